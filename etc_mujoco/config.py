@@ -1,0 +1,545 @@
+"""Frozen, typed configuration of a run, with TOML in and out.
+
+A run is described by one :class:`RunConfig` made of sections. Every field carries its unit and,
+where it has one, the paper's symbol in its ``metadata``; ``etc-mujoco config --doc`` prints the
+table. The defaults *are* the paper's Section IV scenario, so ``RunConfig()`` is the paper run.
+
+Loading is strict: an unknown section or key, a value of the wrong type, NaN or infinity, or a
+value outside its range raises :class:`~etc_mujoco.errors.ConfigError` naming ``section.key`` and
+the value. Per-follower quantities are tuples; a tuple of length one is broadcast to every
+follower by :meth:`RunConfig.per_follower`.
+
+Overrides use dotted keys, ``--set controller.zeta=2.0`` or ``--set scene.theta0=[0,0.1,0.2]``;
+the right-hand side is parsed as a TOML value (a bare word is taken as a string).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+#: Repository root (where ``models/`` and ``controllers/`` live).
+ROOT = Path(__file__).resolve().parent.parent
+MODELS_DIR = ROOT / "models"
+CONTROLLERS_DIR = ROOT / "controllers"
+
+#: Longest simulated duration [s] accepted without ``--force``.
+MAX_DURATION_WITHOUT_FORCE = 3600.0
+
+
+def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any) -> Any:
+    """A dataclass field with unit / paper symbol / doc metadata."""
+    meta = {"unit": unit, "symbol": symbol, "doc": doc}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples for defaults")
+    return field(default=default, metadata=meta, **kw)
+
+
+def _positive(section: str, name: str, value: float, *, strict: bool = True) -> None:
+    if (value <= 0) if strict else (value < 0):
+        rel = "> 0" if strict else ">= 0"
+        raise ConfigError(f"{section}.{name} must be {rel}, got {value!r}")
+
+
+def _one_of(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{section}.{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Time base and randomness of a run."""
+
+    duration: float = _f(15.0, "s", "T", "simulated time")
+    control_dt: float = _f(0.01, "s", "", "control period; the paper's 'time-step of 0.01' (1500 updates in 15 s)")
+    physics_dt: float = _f(0.002, "s", "", "MuJoCo time step; control_dt must be a whole multiple of it")
+    seed: int = _f(0, "", "", "seed of the one numpy Generator every random draw comes from")
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "control_dt", "physics_dt"):
+            _positive("sim", name, getattr(self, name))
+        if self.physics_dt > self.control_dt:
+            raise ConfigError(
+                f"sim.physics_dt ({self.physics_dt!r} s) is longer than sim.control_dt ({self.control_dt!r} s)")
+        ratio = self.control_dt / self.physics_dt
+        if abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ConfigError(
+                f"sim.control_dt ({self.control_dt!r} s) is not a whole multiple of sim.physics_dt "
+                f"({self.physics_dt!r} s): ratio {ratio:.6g}")
+        if self.seed < 0:
+            raise ConfigError(f"sim.seed must be >= 0, got {self.seed!r}")
+
+    @property
+    def n_substeps(self) -> int:
+        """Physics steps per control period."""
+        return int(round(self.control_dt / self.physics_dt))
+
+    @property
+    def n_steps(self) -> int:
+        """Control periods in the run (the paper's 'continuous counts', 1500)."""
+        return int(round(self.duration / self.control_dt))
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Which MJCF each follower is, how many followers, and where they start."""
+
+    model: str = _f("models/arm.xml", "", "", "MJCF of one follower (relative paths: to the config file, else the repo)")
+    n_followers: int = _f(3, "", "N", "number of followers (copies of the model attached into one scene)")
+    joint: str = _f("", "", "", "actuated joint of the follower model; empty = the only actuated hinge/slide")
+    actuator: str = _f("", "", "", "actuator driving that joint; empty = the one whose transmission is the joint")
+    spacing: float = _f(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
+    theta0: tuple[float, ...] = _f((0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower")
+    theta_dot0: tuple[float, ...] = _f((0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)")
+
+    def __post_init__(self) -> None:
+        if self.n_followers < 1:
+            raise ConfigError(f"scene.n_followers must be >= 1, got {self.n_followers!r}")
+        if not self.model:
+            raise ConfigError("scene.model must name an MJCF file, got ''")
+        _positive("scene", "spacing", self.spacing, strict=False)
+
+
+GRAPH_KINDS = ("paper", "chain", "star", "ring", "tree", "custom", "file")
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """Communication graph: adjacency 𝒜 (a_ij = 1: i hears j) and pinning ℬ = diag(b)."""
+
+    kind: str = _f("paper", "", "𝒢", "paper | chain | star | ring | tree | custom | file")
+    adjacency: tuple[tuple[float, ...], ...] = _f((), "", "𝒜", "custom adjacency, rows = receivers")
+    pinning: tuple[float, ...] = _f((), "", "b_i", "custom pinning gains (leader → follower i)")
+    file: str = _f("", "", "", "kind = 'file': TOML with 'adjacency' and 'pinning'")
+    pinned: tuple[int, ...] = _f((1,), "", "", "1-based followers the leader talks to (generated graphs)")
+
+    def __post_init__(self) -> None:
+        _one_of("graph", "kind", self.kind, GRAPH_KINDS)
+
+
+REFERENCE_SHAPES = ("paper", "constant", "sine", "chirp")
+
+
+@dataclass(frozen=True)
+class LeaderConfig:
+    """Leader trajectory y_r(t); the default is the paper's θ_r."""
+
+    shape: str = _f("paper", "", "y_r", "paper | constant | sine | chirp")
+    amplitude: float = _f(1.0, "rad (or m)", "", "scale of the shape (paper: multiplies θ_r - offset)")
+    offset: float = _f(0.0, "rad (or m)", "", "added to the shape (paper: on top of its own +0.1)")
+    frequency: float = _f(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
+    time_scale: float = _f(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
+
+    def __post_init__(self) -> None:
+        _one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
+        _positive("leader", "time_scale", self.time_scale)
+
+
+F_MODES = ("deterministic", "wiener", "diffusion", "off")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Torques injected at every physics step (PAPER_NOTES item 3).
+
+    ``f_mode`` chooses how the paper's f = θ̇² sin θ + 0.1 sin(t) cos(θ θ̇) enters:
+
+    * ``deterministic`` (default): f is a torque subtracted every physics step, exactly as the arm
+      equation writes it; a separate Wiener torque of intensity ``wiener_intensity`` is added when
+      ``noise`` is on.
+    * ``wiener``: f is not applied; only the Wiener torque σ_w dW/dt is (Euler–Maruyama).
+    * ``diffusion``: f is the diffusion coefficient of eq. (1): torque f·ΔW/Δt, ΔW ~ N(0, Δt).
+    * ``off``: no f at all.
+
+    ``noise = false`` turns every random term off (deterministic runs).
+    """
+
+    paper_terms: bool = _f(True, "", "", "apply the paper arm's f and fault (off for other models unless asked)")
+    f_mode: str = _f("deterministic", "", "f", "deterministic | wiener | diffusion | off")
+    noise: bool = _f(True, "", "dw", "switch for every random term")
+    wiener_intensity: float = _f(1.0, "N·m·s^½", "σ_w", "Wiener torque intensity: torque = σ_w ΔW/Δt")
+    fault: bool = _f(True, "", "c_i ξ", "inject the fault c_i(t) ξ(θ, θ̇, u)")
+    fault_mu: tuple[float, ...] = _f((15.0,), "1/s", "μ", "fault evolution rate, per follower")
+    fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
+
+    def __post_init__(self) -> None:
+        _one_of("disturbance", "f_mode", self.f_mode, F_MODES)
+        _positive("disturbance", "wiener_intensity", self.wiener_intensity, strict=False)
+        for v in self.fault_mu:
+            _positive("disturbance", "fault_mu", v)
+        for v in self.fault_t0:
+            _positive("disturbance", "fault_t0", v, strict=False)
+
+
+CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
+TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative")
+SWITCH_READINGS = ("equations", "prose")
+INPUT_GAINS = ("torque", "inertia")
+FEEDFORWARD = ("none", "known")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The paper's controller (eqs. 2, 12–19) and its open choices; defaults = published values."""
+
+    preset: str = _f("paper", "", "", "name of the preset in controllers/ this config started from")
+    kind: str = _f("optimal", "", "", "optimal (eqs. 12–16) | non-optimal (no actor–critic) | pd (stand-in)")
+    trigger: str = _f("hybrid", "", "", "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only)")
+    switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
+    input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
+    nominal_inertia: float = _f(10.5, "kg·m²", "𝓘", "nominal inertia used when input_gain = inertia")
+    feedforward: str = _f("none", "", "", "none: identifier learns u̇*_1 and ẏ_r terms; known: feed them forward")
+    zeta: tuple[float, ...] = _f((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
+    phi_u: float = _f(13.0, "", "φ_u", "actor gain")
+    phi_c: float = _f(15.0, "", "φ_c", "critic gain")
+    delta: float = _f(1.5, "", "δ", "identifier adaptation gain")
+    sigma: float = _f(1.5, "", "σ", "identifier leakage")
+    H_g: float = _f(6.0, "controller units of u", "𝓗_g", "hybrid gate")
+    rho: float = _f(0.28, "", "ϱ", "relative threshold coefficient")
+    rho_bar: float = _f(3.0, "", "ϱ̄", "eq. (19) robustifying gain")
+    upsilon: float = _f(0.3, "", "Υ", "tanh smoothing width")
+    lam: float = _f(5.2, "controller units of u", "λ", "fixed threshold")
+    lam_bar: float = _f(3.0, "", "λ̄", "eq. (18) robustifying gain")
+    lam_star: float = _f(3.2, "controller units of u", "λ*", "offset of the relative threshold")
+    lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
+    rbf_nodes: int = _f(9, "", "", "RBF nodes per network")
+    rbf_width: float = _f(1.0, "", "", "Gaussian width of every node")
+    rbf_span: float = _f(2.0, "", "", "centres spread uniformly on [-span, span] in every input")
+    w_actor0: float = _f(0.5, "", "Ŵ_u(0)", "initial actor weights (every entry)")
+    w_critic0: float = _f(0.5, "", "Ŵ_c(0)", "initial critic weights (every entry)")
+    w_identifier0: float = _f(0.0, "", "Ŵ_h(0)", "initial identifier weights (every entry)")
+    kp: float = _f(400.0, "N·m/rad", "", "pd stand-in: proportional gain")
+    kd: float = _f(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
+
+    def __post_init__(self) -> None:
+        _one_of("controller", "kind", self.kind, CONTROLLER_KINDS)
+        _one_of("controller", "trigger", self.trigger, TRIGGER_MODES)
+        _one_of("controller", "switch", self.switch, SWITCH_READINGS)
+        _one_of("controller", "input_gain", self.input_gain, INPUT_GAINS)
+        _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
+        for name in ("nominal_inertia", "upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta"):
+            _positive("controller", name, getattr(self, name))
+        for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho_bar", "kp", "kd"):
+            _positive("controller", name, getattr(self, name), strict=False)
+        for v in self.zeta:
+            _positive("controller", "zeta", v)
+        if not self.zeta:
+            raise ConfigError("controller.zeta must hold at least one gain, got ()")
+        if self.rbf_nodes < 1:
+            raise ConfigError(f"controller.rbf_nodes must be >= 1, got {self.rbf_nodes!r}")
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """What a run writes besides config.toml and summary.json."""
+
+    mcap: bool = _f(True, "", "", "write run.mcap")
+    rerun: bool = _f(True, "", "", "write run.rrd")
+    flush_every: float = _f(1.0, "s (simulated)", "", "flush the recorders this often")
+
+    def __post_init__(self) -> None:
+        _positive("record", "flush_every", self.flush_every)
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """How results are scored (paper Sec. IV)."""
+
+    error: str = _f("y", "", "e_i", "y: e = y_i - y_r (default); z1: e = z_{i,1}")
+    alpha: float = _f(0.3, "", "α", "K_u weight of K_trigger")
+    beta: float = _f(0.6, "", "β", "K_u weight of K_track")
+    gamma: float = _f(0.1, "", "γ", "K_u weight of K_control")
+    settle_after: float = _f(2.0, "s", "", "transient excluded from 'RMS error after' (the paper's 2 s)")
+    band: float = _f(0.05, "rad (or m)", "", "tracking tolerance band for the settling time")
+
+    def __post_init__(self) -> None:
+        _one_of("metrics", "error", self.error, ("y", "z1"))
+        for name in ("alpha", "beta", "gamma", "settle_after"):
+            _positive("metrics", name, getattr(self, name), strict=False)
+        _positive("metrics", "band", self.band)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run needs. ``RunConfig()`` is the paper's Section IV scenario."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    leader: LeaderConfig = field(default_factory=LeaderConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+
+    def __post_init__(self) -> None:
+        n = self.scene.n_followers
+        for section, name in (("scene", "theta0"), ("scene", "theta_dot0"),
+                              ("disturbance", "fault_mu"), ("disturbance", "fault_t0")):
+            value = getattr(getattr(self, section), name)
+            if len(value) not in (1, n):
+                raise ConfigError(
+                    f"{section}.{name} must have 1 or scene.n_followers = {n} entries, got {len(value)}: {value!r}")
+
+    def per_follower(self, section: str, name: str) -> tuple[float, ...]:
+        """A per-follower tuple broadcast to ``scene.n_followers`` entries."""
+        value = getattr(getattr(self, section), name)
+        n = self.scene.n_followers
+        return tuple(value) * n if len(value) == 1 else tuple(value)
+
+    def replace(self, **sections: Any) -> "RunConfig":
+        """A copy with whole sections replaced, e.g. ``cfg.replace(sim=...)``."""
+        return dataclasses.replace(self, **sections)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> "RunConfig":
+        """A copy with dotted-key overrides applied (``{"sim.seed": 3}``); validated again."""
+        data = to_dict(self)
+        for key, value in overrides.items():
+            section, _, name = key.partition(".")
+            if not name:
+                raise ConfigError(f"override key {key!r} must be 'section.key'")
+            if section not in data:
+                raise ConfigError(f"unknown config section {section!r} in {key!r}; sections: {', '.join(data)}")
+            data[section][name] = value
+        return from_dict(data)
+
+    def to_toml(self) -> str:
+        return to_toml(self)
+
+    def digest(self) -> str:
+        """SHA-256 of the resolved TOML: the run's config hash."""
+        return hashlib.sha256(self.to_toml().encode()).hexdigest()
+
+
+_SECTION_TYPES = {
+    "sim": SimConfig, "scene": SceneConfig, "graph": GraphConfig, "leader": LeaderConfig,
+    "disturbance": DisturbanceConfig, "controller": ControllerConfig, "record": RecordConfig,
+    "metrics": MetricsConfig,
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Conversion
+# --------------------------------------------------------------------------------------------
+
+
+def _coerce(where: str, tp: Any, value: Any) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert lists to tuples."""
+    origin = typing.get_origin(tp)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} must be finite, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and args[0] in (int, float):
+            value = [value]
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list, got {value!r}")
+        return tuple(_coerce(f"{where}[{k}]", args[0], v) for k, v in enumerate(value))
+    raise TypeError(f"unsupported config type {tp!r} at {where}")  # pragma: no cover
+
+
+def _section_from_dict(name: str, cls: type, data: Any) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"config section [{name}] must be a table, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ConfigError(f"unknown key {name}.{unknown[0]} (known: {', '.join(sorted(fields))})")
+    kwargs = {k: _coerce(f"{name}.{k}", hints[k], v) for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def from_dict(data: dict[str, Any]) -> RunConfig:
+    """Build and validate a :class:`RunConfig` from nested dicts (as TOML parses)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"config must be a table, got {data!r}")
+    unknown = sorted(set(data) - set(_SECTION_TYPES))
+    if unknown:
+        raise ConfigError(f"unknown config section [{unknown[0]}] (known: {', '.join(_SECTION_TYPES)})")
+    sections = {name: _section_from_dict(name, cls, data.get(name, {})) for name, cls in _SECTION_TYPES.items()}
+    return RunConfig(**sections)
+
+
+def to_dict(cfg: RunConfig) -> dict[str, dict[str, Any]]:
+    """Nested plain dicts (tuples become lists) of every field, defaults included."""
+    out: dict[str, dict[str, Any]] = {}
+    for name in _SECTION_TYPES:
+        section = getattr(cfg, name)
+        out[name] = {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+    return out
+
+
+def _plain(v: Any) -> Any:
+    return [_plain(x) for x in v] if isinstance(v, tuple) else v
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")  # pragma: no cover
+
+
+def to_toml(cfg: RunConfig) -> str:
+    """The resolved config as TOML (every field, so the file alone reproduces the run)."""
+    lines = ["# etc-mujoco resolved run configuration", ""]
+    for name, values in to_dict(cfg).items():
+        lines.append(f"[{name}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items())
+        lines.append("")
+    return "\n".join(lines)
+
+
+def parse_value(text: str) -> Any:
+    """Parse the right-hand side of ``--set key=value`` as a TOML value; a bare word is a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["sim.seed=3", ...]`` → ``{"sim.seed": 3, ...}``."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects section.key=value, got {item!r}")
+        out[key.strip()] = parse_value(text.strip())
+    return out
+
+
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{what} is a directory, not a TOML file: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{what} {path} is not UTF-8 text") from None
+
+
+def resolve_path(path: str | Path, base: Path | None = None) -> Path:
+    """An absolute path: as given if absolute, else relative to ``base`` if the file exists there,
+    else relative to the repository root (so ``models/arm.xml`` works from any directory)."""
+    p = Path(path).expanduser()
+    if p.is_absolute():
+        return p
+    if base is not None and (base / p).exists():
+        return (base / p).resolve()
+    if (Path.cwd() / p).exists():
+        return (Path.cwd() / p).resolve()
+    return (ROOT / p).resolve()
+
+
+def load_preset(name: str) -> dict[str, Any]:
+    """The ``[controller]`` table of ``controllers/<name>.toml`` (or of a path to a TOML file)."""
+    path = Path(name) if name.endswith(".toml") else CONTROLLERS_DIR / f"{name}.toml"
+    if not path.exists():
+        known = sorted(p.stem for p in CONTROLLERS_DIR.glob("*.toml"))
+        raise ConfigError(f"unknown controller preset {name!r} (known: {', '.join(known)})")
+    data = _read_toml(path, "controller preset")
+    table = data.get("controller", data)
+    table = dict(table)
+    table.setdefault("preset", path.stem)
+    return table
+
+
+def load(path: str | Path | None = None, *, preset: str | None = None,
+         overrides: dict[str, Any] | None = None) -> RunConfig:
+    """Build the run config: defaults ← preset ← config file ← overrides (later wins).
+
+    A config file may name ``controller.preset``; its own ``[controller]`` keys override the
+    preset's. ``preset`` (the ``--controller`` flag) replaces the file's preset. Relative paths
+    inside a config file (``scene.model``, ``graph.file``) resolve against the file's folder.
+    """
+    data: dict[str, Any] = {}
+    base = None
+    if path is not None:
+        path = Path(path)
+        base = path.resolve().parent
+        data = _read_toml(path, "config file")
+        if not isinstance(data, dict):  # pragma: no cover - tomllib always returns a dict
+            raise ConfigError(f"config file {path} must be a TOML table")
+    file_ctrl = dict(data.get("controller", {})) if isinstance(data.get("controller", {}), dict) else data["controller"]
+    if not isinstance(file_ctrl, dict):
+        raise ConfigError(f"config section [controller] must be a table, got {file_ctrl!r}")
+    chosen = preset or file_ctrl.get("preset") or "paper"
+    ctrl = load_preset(chosen)
+    if preset is None:
+        ctrl.update(file_ctrl)
+    else:
+        ctrl.update({k: v for k, v in file_ctrl.items() if k != "preset"})
+        ctrl["preset"] = Path(preset).stem
+    data = dict(data)
+    data["controller"] = ctrl
+    if base is not None:
+        for section, key in (("scene", "model"), ("graph", "file")):
+            value = data.get(section, {}).get(key) if isinstance(data.get(section), dict) else None
+            if isinstance(value, str) and value and not Path(value).is_absolute() and (base / value).exists():
+                data[section] = dict(data[section])
+                data[section][key] = str((base / value).resolve())
+    cfg = from_dict(data)
+    if overrides:
+        cfg = cfg.with_overrides(overrides)
+    return cfg
+
+
+def field_docs() -> list[tuple[str, str, str, str, str]]:
+    """(``section.key``, default, unit, symbol, doc) for every field: the documentation table."""
+    rows = []
+    for name, cls in _SECTION_TYPES.items():
+        for f in dataclasses.fields(cls):
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+            rows.append((f"{name}.{f.name}", _toml_value(_plain(default)), f.metadata.get("unit", ""),
+                         f.metadata.get("symbol", ""), f.metadata.get("doc", "")))
+    return rows
+
+
+__all__ = [
+    "RunConfig", "SimConfig", "SceneConfig", "GraphConfig", "LeaderConfig", "DisturbanceConfig",
+    "ControllerConfig", "RecordConfig", "MetricsConfig", "load", "load_preset", "from_dict", "to_dict",
+    "to_toml", "parse_overrides", "parse_value", "resolve_path", "field_docs", "ROOT", "MODELS_DIR",
+    "CONTROLLERS_DIR", "MAX_DURATION_WITHOUT_FORCE",
+]

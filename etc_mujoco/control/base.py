@@ -1,0 +1,93 @@
+"""The controller interface the simulation loop talks to.
+
+A controller is plain numpy: it never imports mujoco, rerun or mcap. The loop calls
+:meth:`Controller.reset` once with the initial observation and then :meth:`Controller.step` once per
+control period; whatever ``step`` returns in :attr:`ControlOutput.torque` is held (zero-order hold)
+on the joints until the next period.
+
+Shapes: ``N`` followers, ``n`` backstepping order (2 for a joint: position and velocity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Trigger regimes, the values of :attr:`ControlOutput.mode`.
+MODE_STATIC = 0  #: fixed threshold |π| ≥ λ (the paper's "static" column)
+MODE_DYNAMIC = 1  #: relative threshold |π| ≥ ϱ|u| + λ* (the paper's "dynamic" column)
+MODE_CONTINUOUS = 2  #: updated every period (the benchmark)
+MODE_NAMES = ("static", "dynamic", "continuous")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What every follower can measure at time ``t``, plus the leader's broadcast.
+
+    Attributes:
+        t: simulation time [s].
+        y: joint positions x_{i,1}, shape ``(N,)`` [rad or m].
+        y_dot: joint velocities x_{i,2}, shape ``(N,)`` [rad/s or m/s].
+        y_r, y_r_dot, y_r_ddot: leader position and its exact derivatives (Assumption 1).
+    """
+
+    t: float
+    y: FloatArray
+    y_dot: FloatArray
+    y_r: float
+    y_r_dot: float
+    y_r_ddot: float
+
+
+@dataclass
+class ControlOutput:
+    """One control period's result for all followers.
+
+    Attributes:
+        u: held control u_i of eq. (17), in controller units, ``(N,)``.
+        torque: generalized force applied to each joint for the period, ``(N,)`` [N·m or N]
+            (``u`` times the input gain).
+        u_star: optimal control u*_i of eq. (16), ``(N,)``.
+        kappa: ETC candidate κ_i of eqs. (18)/(19), ``(N,)``.
+        u_f: low-pass filtered control, ``(N,)``.
+        z: backstepping errors z_{i,1..n}, ``(N, n)``.
+        triggered: whether an event fired this period, ``(N,)`` bool.
+        mode: regime used for the trigger test this period (MODE_*), ``(N,)`` int.
+        weights: weight norms per follower, e.g. ``"W_u_1"``, ``"W_c_2"``, ``"W_h_1"``,
+            ``"gap_1"`` (‖Ŵ_u − Ŵ_c‖), each ``(N,)``.
+    """
+
+    u: FloatArray
+    torque: FloatArray
+    u_star: FloatArray
+    kappa: FloatArray
+    u_f: FloatArray
+    z: FloatArray
+    triggered: npt.NDArray[np.bool_]
+    mode: npt.NDArray[np.int8]
+    weights: dict[str, FloatArray] = field(default_factory=dict)
+
+
+class Controller(Protocol):
+    """What the loop needs of a controller."""
+
+    #: Backstepping order n (columns of :attr:`ControlOutput.z`).
+    order: int
+    #: Names of :attr:`ControlOutput.weights` in the order they are produced.
+    weight_names: tuple[str, ...]
+
+    def reset(self, obs: Observation) -> None:
+        """Start from the initial observation (weights to their initial values, counters to 0)."""
+
+    def step(self, obs: Observation) -> ControlOutput:
+        """One control period: errors, networks, candidate κ, trigger test, held u."""
+        ...
+
+    def summary(self) -> dict[str, object]:
+        """Per-follower counters at the end of a run (static, dynamic, total events, ...)."""
+        ...
