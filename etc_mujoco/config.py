@@ -49,6 +49,15 @@ def _positive(section: str, name: str, value: float, *, strict: bool = True) -> 
         raise ConfigError(f"{section}.{name} must be {rel}, got {value!r}")
 
 
+def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
+    """The whole number of physics steps per control period, or a ConfigError naming both numbers."""
+    ratio = control_dt / physics_dt
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise ConfigError(f"sim.control_dt = {control_dt!r} s is not a whole multiple of the physics time step "
+                          f"{physics_dt!r} s{where} (ratio {ratio:.6g}); change sim.control_dt or sim.physics_dt")
+    return int(round(ratio))
+
+
 def _one_of(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise ConfigError(f"{section}.{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
@@ -65,27 +74,18 @@ class SimConfig:
 
     duration: float = _f(15.0, "s", "T", "simulated time")
     control_dt: float = _f(0.01, "s", "", "control period; the paper's 'time-step of 0.01' (1500 updates in 15 s)")
-    physics_dt: float = _f(0.002, "s", "", "MuJoCo time step; control_dt must be a whole multiple of it")
+    physics_dt: float = _f(0.0, "s", "", "MuJoCo time step; 0 = the model's <option timestep>. "
+                           "control_dt must be a whole multiple of it")
     seed: int = _f(0, "", "", "seed of the one numpy Generator every random draw comes from")
 
     def __post_init__(self) -> None:
-        for name in ("duration", "control_dt", "physics_dt"):
+        for name in ("duration", "control_dt"):
             _positive("sim", name, getattr(self, name))
-        if self.physics_dt > self.control_dt:
-            raise ConfigError(
-                f"sim.physics_dt ({self.physics_dt!r} s) is longer than sim.control_dt ({self.control_dt!r} s)")
-        ratio = self.control_dt / self.physics_dt
-        if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ConfigError(
-                f"sim.control_dt ({self.control_dt!r} s) is not a whole multiple of sim.physics_dt "
-                f"({self.physics_dt!r} s): ratio {ratio:.6g}")
+        _positive("sim", "physics_dt", self.physics_dt, strict=False)
+        if self.physics_dt > 0:
+            check_divides(self.control_dt, self.physics_dt)
         if self.seed < 0:
             raise ConfigError(f"sim.seed must be >= 0, got {self.seed!r}")
-
-    @property
-    def n_substeps(self) -> int:
-        """Physics steps per control period."""
-        return int(round(self.control_dt / self.physics_dt))
 
     @property
     def n_steps(self) -> int:
@@ -189,6 +189,7 @@ TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative")
 SWITCH_READINGS = ("equations", "prose")
 INPUT_GAINS = ("torque", "inertia")
 FEEDFORWARD = ("none", "known")
+DYNAMIC_LAWS = ("literal", "signed")
 
 
 @dataclass(frozen=True)
@@ -201,7 +202,9 @@ class ControllerConfig:
     switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
     input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
     nominal_inertia: float = _f(10.5, "kg·m²", "𝓘", "nominal inertia used when input_gain = inertia")
-    feedforward: str = _f("none", "", "", "none: identifier learns u̇*_1 and ẏ_r terms; known: feed them forward")
+    feedforward: str = _f("none", "", "", "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
+                          "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)")
+    dynamic_law: str = _f("literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))")
     zeta: tuple[float, ...] = _f((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
     phi_u: float = _f(13.0, "", "φ_u", "actor gain")
     phi_c: float = _f(15.0, "", "φ_c", "critic gain")
@@ -215,11 +218,12 @@ class ControllerConfig:
     lam_bar: float = _f(3.0, "", "λ̄", "eq. (18) robustifying gain")
     lam_star: float = _f(3.2, "controller units of u", "λ*", "offset of the relative threshold")
     lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
-    rbf_nodes: int = _f(9, "", "", "RBF nodes per network")
-    rbf_width: float = _f(1.0, "", "", "Gaussian width of every node")
-    rbf_span: float = _f(2.0, "", "", "centres spread uniformly on [-span, span] in every input")
-    w_actor0: float = _f(0.5, "", "Ŵ_u(0)", "initial actor weights (every entry)")
-    w_critic0: float = _f(0.5, "", "Ŵ_c(0)", "initial critic weights (every entry)")
+    rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
+    rbf_width: float = _f(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
+    rbf_span: float = _f(2.0, "", "c_l", "centres c_l = c̄_l (1,…,1), c̄_l uniform on [-span, span]")
+    w_actor0: float = _f(0.6, "", "Ŵ_u(0)", "initial actor weights (every entry); non-zero, else the "
+                         "actor stays 0 forever (its law has no error term)")
+    w_critic0: float = _f(0.5, "", "Ŵ_c(0)", "initial critic weights (every entry); ≠ w_actor0 so the gap's decay shows")
     w_identifier0: float = _f(0.0, "", "Ŵ_h(0)", "initial identifier weights (every entry)")
     kp: float = _f(400.0, "N·m/rad", "", "pd stand-in: proportional gain")
     kd: float = _f(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
@@ -230,9 +234,10 @@ class ControllerConfig:
         _one_of("controller", "switch", self.switch, SWITCH_READINGS)
         _one_of("controller", "input_gain", self.input_gain, INPUT_GAINS)
         _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
+        _one_of("controller", "dynamic_law", self.dynamic_law, DYNAMIC_LAWS)
         for name in ("nominal_inertia", "upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta"):
             _positive("controller", name, getattr(self, name))
-        for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho_bar", "kp", "kd"):
+        for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "kp", "kd"):
             _positive("controller", name, getattr(self, name), strict=False)
         for v in self.zeta:
             _positive("controller", "zeta", v)

@@ -1,0 +1,92 @@
+"""Controllers: the paper's optimal event-triggered distributed backstepping law, its baselines.
+
+Plain numpy — this package never imports mujoco, rerun or mcap. The loop builds a controller with
+:func:`make_controller` and talks to it through :class:`~.base.Controller`.
+
+Modules: :mod:`.base` (interface), :mod:`.rbf` (Gaussian RBF bases Q_J, Q_h), :mod:`.laws` (pure
+formulas and exact flows), :mod:`.trigger` (hybrid ETC, eqs. 17–19), :mod:`.backstepping`
+(optimal and non-optimal controllers), :mod:`.pd` (PD stand-in, not the paper's law),
+:mod:`.conditions` (the paper's parameter conditions).
+
+Symbol table (paper → identifier):
+
+=================  ===============================  =========================================
+paper              identifier                       where
+=================  ===============================  =========================================
+a_ij, 𝒜            ``adjacency``, ``A``             make_controller, laws.consensus_error
+b_i, ℬ             ``pinning``, ``b``               idem
+η_i                ``eta``                          laws.in_degree_plus_pinning
+z_{i,1}, z_{i,2}   ``z1``, ``z2`` (``z[:, k]``)     laws.consensus_error, eq. (2)
+v_i                ``v``                            laws.neighbourhood_velocity (not in paper)
+û*_{i,1}           ``u1``                           laws.virtual_control, eq. (12)
+u*_i               ``u_star``                       laws.optimal_control, eq. (16)
+ζ_{i,k}            ``zeta[k]``                      ControllerConfig.zeta
+Q_{J_{i,k}}        ``Q_J1``, ``Q_J2``               rbf.RBFBasis (input z_k)
+Q_{h_{i,k}}        ``Q_h1``, ``Q_h2``               rbf.RBFBasis (inputs χ_k)
+Ŵ_{u_{i,k}}        ``W_u[k]``                       laws.actor_rate / actor_critic_flow
+Ŵ_{c_{i,k}}        ``W_c[k]``                       laws.critic_rate / actor_critic_flow
+Ŵ_{h_{i,k}}        ``W_h[k]``                       laws.identifier_rate / identifier_flow
+φ_u, φ_c           ``phi_u``, ``phi_c``             eqs. (12), (13)
+δ, σ               ``delta``, ``sigma``             eq. (14)
+u_f, ω_f           ``u_f``, ``lowpass_omega``       laws.lowpass_flow (item 4, not in paper)
+u_i (held)         ``u``                            trigger.HybridTrigger, eq. (17)
+κ_i                ``kappa``                        laws.kappa_static / kappa_dynamic
+π_i = κ_i − u_i    ``pi``                           trigger.fires
+𝓗_g                ``H_g``                          trigger.regime
+λ, λ̄, λ*           ``lam``, ``lam_bar``, ``lam_star``  eqs. (17), (18)
+ϱ, ϱ̄               ``rho``, ``rho_bar``             eqs. (17), (19)
+Υ                  ``upsilon``                      eqs. (18), (19)
+ε* ≈ 0.2785        ``laws.EPS_STAR``                Lemma 1
+𝓘 (nominal)        ``nominal_inertia``              input_gain = "inertia"
+=================  ===============================  =========================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import ControllerConfig
+from ..errors import ConfigError
+from .backstepping import BacksteppingController
+from .base import Controller, ControlOutput, Observation
+from .conditions import check_conditions
+from .pd import PDController
+
+
+def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.ndarray,
+                    control_dt: float) -> Controller:
+    """Build the controller ``cfg.kind`` names for the graph (𝒜, b) and control period Δt.
+
+    Args:
+        cfg: controller configuration.
+        adjacency: 𝒜, ``(N, N)``, a_ij = 1 when follower i hears follower j (zero diagonal).
+        pinning: b, ``(N,)``, b_i > 0 when the leader talks to follower i.
+        control_dt: control period Δt [s].
+
+    Raises:
+        ConfigError: bad shapes, a self-loop, negative entries, or a follower that hears nobody
+            (η_i = 0, so eq. (12) divides by zero).
+    """
+    A = np.asarray(adjacency, float)
+    b = np.asarray(pinning, float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ConfigError(f"adjacency must be square (N, N), got shape {A.shape}")
+    if b.shape != (A.shape[0],):
+        raise ConfigError(f"pinning must have shape ({A.shape[0]},), got {b.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))) or np.any(A < 0) or np.any(b < 0):
+        raise ConfigError(f"adjacency and pinning must be finite and >= 0, got {A.tolist()} and {b.tolist()}")
+    if np.any(np.diag(A) != 0):
+        raise ConfigError(f"adjacency must have a zero diagonal (no self edges), got {np.diag(A).tolist()}")
+    eta = A.sum(axis=1) + b
+    if np.any(eta <= 0):
+        who = [int(i) + 1 for i in np.nonzero(eta <= 0)[0]]
+        raise ConfigError(f"followers {who} hear neither a neighbour nor the leader (η_i = 0)")
+    if not control_dt > 0:
+        raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
+    if cfg.kind == "pd":
+        return PDController(cfg, A, b, control_dt)
+    return BacksteppingController(cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"))
+
+
+__all__ = ["make_controller", "check_conditions", "BacksteppingController", "PDController", "Controller",
+           "ControlOutput", "Observation"]

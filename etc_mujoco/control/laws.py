@@ -1,0 +1,234 @@
+"""Pure formulas of the paper: errors, control laws, weight-update laws and their exact flows.
+
+Every function is vectorized over followers (axis 0) and has no state. The *rates* (``*_rate``)
+are the paper's right-hand sides, returned as derivatives; the *flows* (``*_flow``) advance the
+same linear ODEs exactly over one control period Δt with the inputs (Q, z, u) frozen — the
+controller integrates through the flows only (PAPER_NOTES item 7), never by explicit Euler.
+
+Why exact flows: with frozen Q the actor–critic laws are linear with a *scalar* rate
+s = QᵀQ ≥ 0, so
+
+.. math::
+    \\hat W_c(t+Δt) = e^{-φ_c s Δt}\\,\\hat W_c(t),\\qquad
+    (\\hat W_u - \\hat W_c)(t+Δt) = e^{-φ_u s Δt}\\,(\\hat W_u - \\hat W_c)(t)
+
+(the gap g = Ŵ_u − Ŵ_c obeys ġ = −φ_u s g, derived in :func:`actor_critic_flow`), which is
+bounded for every node count, whereas explicit Euler multiplies by (1 − φ s Δt) and blows up as
+soon as φ s Δt > 2 (e.g. φ_c = 15, Δt = 0.01 and s > 13.3, i.e. a few dozen active nodes).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import FloatArray
+
+#: ε* of Lemma 1: the root of ε = e^{−(ε+1)} (≈ 0.2785).
+EPS_STAR = 0.0
+for _ in range(200):  # fixed-point iteration, a contraction (|d/dε e^{−(ε+1)}| < 0.37)
+    EPS_STAR = math.exp(-(EPS_STAR + 1.0))
+del _
+
+
+# ------------------------------------------------------------------------------------------
+# Errors, eq. (2)
+# ------------------------------------------------------------------------------------------
+
+
+def in_degree_plus_pinning(adjacency: FloatArray, pinning: FloatArray) -> FloatArray:
+    """η_i = Σ_j a_ij + b_i (below eq. 3), ``(N,)``."""
+    return np.asarray(adjacency, float).sum(axis=1) + np.asarray(pinning, float)
+
+
+def consensus_error(y: FloatArray, y_r: float, adjacency: FloatArray, pinning: FloatArray) -> FloatArray:
+    """Graph-based tracking error, eq. (2):
+
+    .. math:: z_{i,1} = \\sum_j a_{ij}(y_i - y_j) + b_i (y_i - y_r) = η_i y_i - \\sum_j a_{ij} y_j - b_i y_r
+
+    Args:
+        y: follower outputs ``(N,)``; y_r: leader output; adjacency ``(N, N)``; pinning ``(N,)``.
+
+    Returns:
+        z_{i,1}, ``(N,)``. Applied to velocities (ẏ, ẏ_r) it gives ż_{i,1}.
+    """
+    y = np.asarray(y, float)
+    eta = in_degree_plus_pinning(adjacency, pinning)
+    return eta * y - adjacency @ y - pinning * y_r
+
+
+def neighbourhood_velocity(y_dot: FloatArray, y_r_dot: float, adjacency: FloatArray,
+                           pinning: FloatArray) -> FloatArray:
+    """v_i = (Σ_j a_ij ẏ_j + b_i ẏ_r)/η_i: the velocity follower i's neighbourhood asks for, ``(N,)``.
+
+    It is the known part of ż_{i,1} = η_i ẏ_i − Σ_j a_ij ẏ_j − b_i ẏ_r = η_i (ẏ_i − v_i) (eq. 3
+    without h and f).
+    """
+    eta = in_degree_plus_pinning(adjacency, pinning)
+    return (adjacency @ np.asarray(y_dot, float) + pinning * y_r_dot) / eta
+
+
+# ------------------------------------------------------------------------------------------
+# Control laws, eqs. (12), (16), (18), (19)
+# ------------------------------------------------------------------------------------------
+
+
+def virtual_control(z1: FloatArray, eta: FloatArray, zeta1: float, W_h: FloatArray, Q_h: FloatArray,
+                    W_u: FloatArray | None, Q_J: FloatArray | None) -> FloatArray:
+    """Optimal virtual control, eq. (12):
+
+    .. math:: \\hat u^*_{i,1} = -\\frac{1}{η_i}\\left(ζ_{i,1} z_{i,1} + \\hat W_{h_{i,1}}^T Q_{h_{i,1}}
+              + \\tfrac12 \\hat W_{u_{i,1}}^T Q_{J_{i,1}}\\right)
+
+    Args:
+        z1, eta: ``(N,)``; W_h, Q_h: ``(N, p)``; W_u, Q_J: ``(N, p)``, or ``None`` to drop the
+        actor term (the non-optimal baseline).
+    """
+    inner = zeta1 * z1 + np.einsum("ip,ip->i", W_h, Q_h)
+    if W_u is not None:
+        inner = inner + 0.5 * np.einsum("ip,ip->i", W_u, Q_J)
+    return -inner / eta
+
+
+def optimal_control(zn: FloatArray, zeta_n: float, W_h: FloatArray, Q_h: FloatArray,
+                    W_u: FloatArray | None, Q_J: FloatArray | None) -> FloatArray:
+    """Optimal control of the last step, eq. (16):
+
+    .. math:: u_i^* = -ζ_{i,n} z_{i,n} - \\hat W_{h_{i,n}}^T Q_{h_{i,n}} - \\tfrac12 \\hat W_{u_{i,n}}^T Q_{J_{i,n}}
+
+    ``W_u = None`` drops the actor term (non-optimal baseline). Shapes as :func:`virtual_control`.
+    """
+    out = -zeta_n * zn - np.einsum("ip,ip->i", W_h, Q_h)
+    if W_u is not None:
+        out = out - 0.5 * np.einsum("ip,ip->i", W_u, Q_J)
+    return out
+
+
+def kappa_static(u_star: FloatArray, zn: FloatArray, lam_bar: float, upsilon: float) -> FloatArray:
+    """ETC candidate of the fixed-threshold regime, eq. (18):
+
+    .. math:: κ_i = u_i^* - \\bar λ_i \\tanh(\\bar λ_i z_{i,n} / Υ_i)
+    """
+    return u_star - lam_bar * np.tanh(lam_bar * zn / upsilon)
+
+
+def kappa_dynamic(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar: float, upsilon: float) -> FloatArray:
+    """ETC candidate of the relative-threshold regime, eq. (19), literally:
+
+    .. math:: κ_i = -(1+ϱ_i)\\left(u_i^* \\tanh(u_i^* z_{i,n}/Υ_i) + \\bar ϱ_i \\tanh(\\bar ϱ_i z_{i,n}/Υ_i)\\right)
+
+    Note the sign structure: u* tanh(u* z/Υ) ≈ |u*| sign(z) once |u* z| ≫ Υ, so
+    κ ≈ −(1+ϱ)(|u*| + ϱ̄) sign(z_{i,n}). The law always opposes z_{i,n} (z κ ≤ 0, which is what
+    the Lyapunov argument of eq. (25) uses) but it throws away the sign of u*: it cannot push
+    *with* z_{i,n} when u* asks for it (feed-forward, gravity). It is the relative-threshold law
+    of Xing et al. (IEEE TAC 2017), where it is sign-correct for the same reason.
+    """
+    return -(1.0 + rho) * (u_star * np.tanh(u_star * zn / upsilon) + rho_bar * np.tanh(rho_bar * zn / upsilon))
+
+
+def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar: float,
+                         upsilon: float) -> FloatArray:
+    """Alternative reading of eq. (19) (``dynamic_law = "signed"``), NOT the paper's literal formula:
+
+    .. math:: κ_i = (1+ϱ_i)\\,u_i^* - (1+ϱ_i)\\,\\bar ϱ_i \\tanh(\\bar ϱ_i z_{i,n}/Υ_i)
+
+    It keeps the sign of u* (the proof's own representation κ = (1+ϖ_1ϱ)u* + ϖ_2 λ* below eq. 24
+    is of this form) and keeps the robustifying tanh term of eq. (19).
+    """
+    return (1.0 + rho) * (u_star - rho_bar * np.tanh(rho_bar * zn / upsilon))
+
+
+def threshold_static(lam: float, u: FloatArray) -> FloatArray:
+    """Fixed threshold of eq. (17): next event when |π_i| ≥ λ_i, ``(N,)``."""
+    return np.full(np.shape(u), float(lam))
+
+
+def threshold_dynamic(u: FloatArray, rho: float, lam_star: float) -> FloatArray:
+    """Relative threshold of eq. (17): next event when |π_i| ≥ ϱ_i |u_i| + λ*_i, ``(N,)``."""
+    return rho * np.abs(u) + lam_star
+
+
+# ------------------------------------------------------------------------------------------
+# Weight-update laws: rates (eqs. 12, 13, 14, 16)
+# ------------------------------------------------------------------------------------------
+
+
+def actor_rate(W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: float, phi_c: float) -> FloatArray:
+    """Actor law, eq. (12)/(16):
+
+    .. math:: \\dot{\\hat W}_u = -Q_J^T Q_J \\left(φ_u (\\hat W_u - \\hat W_c) + φ_c \\hat W_c\\right)
+
+    Shapes: W_u, W_c, Q_J ``(N, p)``; Q_JᵀQ_J is a scalar per follower.
+    """
+    s = np.einsum("ip,ip->i", Q_J, Q_J)[:, None]
+    return -s * (phi_u * (W_u - W_c) + phi_c * W_c)
+
+
+def critic_rate(W_c: FloatArray, Q_J: FloatArray, phi_c: float) -> FloatArray:
+    """Critic law, eq. (13)/(16): :math:`\\dot{\\hat W}_c = -φ_c Q_J^T Q_J \\hat W_c`, ``(N, p)``."""
+    s = np.einsum("ip,ip->i", Q_J, Q_J)[:, None]
+    return -phi_c * s * W_c
+
+
+def identifier_rate(W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float) -> FloatArray:
+    """Identifier law, eq. (14)/(16): :math:`\\dot{\\hat W}_h = δ (Q_h z^3 - σ \\hat W_h)`, ``(N, p)``."""
+    return delta * (Q_h * (z**3)[:, None] - sigma * W_h)
+
+
+def lowpass_rate(u_f: FloatArray, u: FloatArray, omega_f: float) -> FloatArray:
+    """First-order low-pass filter (PAPER_NOTES item 4, not written in the paper):
+    :math:`\\dot u_f = ω_f (u - u_f)`."""
+    return omega_f * (u - u_f)
+
+
+# ------------------------------------------------------------------------------------------
+# Exact flows over one control period (the one place that integrates)
+# ------------------------------------------------------------------------------------------
+
+
+def actor_critic_flow(W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: float, phi_c: float,
+                      dt: float) -> tuple[FloatArray, FloatArray]:
+    """Exact solution of the actor and critic laws over Δt with Q_J frozen.
+
+    With s = Q_JᵀQ_J and the gap g = Ŵ_u − Ŵ_c:
+
+    .. math::
+        \\dot g = \\dot{\\hat W}_u - \\dot{\\hat W}_c
+               = -s(φ_u g + φ_c \\hat W_c) + φ_c s \\hat W_c = -φ_u s\\, g
+
+    so :math:`\\hat W_c ← e^{-φ_c s Δt}\\hat W_c`, :math:`g ← e^{-φ_u s Δt} g`, Ŵ_u = Ŵ_c + g.
+
+    Returns:
+        (Ŵ_u, Ŵ_c) at t + Δt, each ``(N, p)``.
+    """
+    s = np.einsum("ip,ip->i", Q_J, Q_J)[:, None]
+    gap = np.exp(-phi_u * s * dt) * (W_u - W_c)
+    W_c_new = np.exp(-phi_c * s * dt) * W_c
+    return W_c_new + gap, W_c_new
+
+
+def identifier_flow(W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float,
+                    dt: float) -> FloatArray:
+    """Exact solution of eq. (14) over Δt with Q_h and z frozen:
+
+    .. math:: \\hat W_h ← e^{-δσΔt}\\hat W_h + \\frac{1 - e^{-δσΔt}}{σ} Q_h z^3
+              \\quad(σ = 0:\\ \\hat W_h + δΔt\\, Q_h z^3)
+    """
+    forcing = Q_h * (z**3)[:, None]
+    if sigma == 0.0:
+        return W_h + delta * dt * forcing
+    decay = math.exp(-delta * sigma * dt)
+    return decay * W_h + (-math.expm1(-delta * sigma * dt) / sigma) * forcing
+
+
+def lowpass_flow(u_f: FloatArray, u: FloatArray, omega_f: float, dt: float) -> FloatArray:
+    """Exact solution of u̇_f = ω_f (u − u_f) over Δt with u held (zero-order hold):
+    :math:`u_f ← u + (u_f - u) e^{-ω_f Δt}`."""
+    return u + (u_f - u) * math.exp(-omega_f * dt)
+
+
+def euler_step(W: FloatArray, rate: FloatArray, dt: float) -> FloatArray:
+    """Explicit Euler W + Δt·Ẇ — NOT used by the controllers; kept to show (in tests) why the
+    exact flows are needed."""
+    return W + dt * rate

@@ -1,0 +1,402 @@
+"""The MuJoCo plant: scene composition, name → index resolution, state I/O, disturbance injection.
+
+Only this module and :mod:`etc_mujoco.sim` touch MuJoCo. The physics of a follower is whatever its
+MJCF says (inertia, damping, gravity, limits); the paper's extra terms are injected as generalized
+forces in ``qfrc_applied`` at **every physics step** (PAPER_NOTES item 3):
+
+.. math::
+    τ_{\\text{dist}} = -f(θ, θ̇, t) \\;-\\; c_i(t)\\, ξ(θ, θ̇, u) \\;+\\; σ_w \\frac{ΔW}{Δt}
+
+with f = θ̇² sin θ + 0.1 sin t cos(θ θ̇), c_i(t) = 1 − e^{−μ (t − T_0)} for t ≥ T_0 (else 0),
+ξ = 10 (θ θ̇ + sin u) + 8 where u is the joint torque actually applied, and ΔW ~ N(0, Δt) per
+physics step (Euler–Maruyama: MuJoCo's velocity update adds Δt·τ/I, so the velocity receives
+σ_w ΔW / I, variance ∝ Δt). ``f_mode = "diffusion"`` applies −f ΔW/Δt instead of −f.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
+
+from .config import RunConfig, check_divides, resolve_path  # noqa: E402
+from .errors import DivergenceError, ModelError  # noqa: E402
+from .records import GeomInfo  # noqa: E402
+
+FloatArray = npt.NDArray[np.float64]
+
+_GEOM_TYPES = {int(v): k.removeprefix("mjGEOM_").lower() for k, v in mujoco.mjtGeom.__members__.items()}
+
+
+def quiet_mujoco_log() -> None:
+    """Stop MuJoCo writing ``MUJOCO_LOG.TXT`` into the working directory (warnings still reach us)."""
+    cfg = mujoco.MjLogConfig.get()
+    cfg.logto_file = False
+    cfg.set()
+
+
+quiet_mujoco_log()
+
+
+# --------------------------------------------------------------------------------------------
+# Scene composition
+# --------------------------------------------------------------------------------------------
+
+
+def _load_mjcf(path: Path):
+    """Parse one follower MJCF with dm_control, turning every failure into a one-line ModelError."""
+    from dm_control import mjcf  # imported here: dm_control is slow to import
+
+    if not path.exists():
+        raise ModelError(f"model file not found: {path}")
+    if path.is_dir():
+        raise ModelError(f"model path is a directory, not an MJCF file: {path}")
+    try:
+        return mjcf.from_path(str(path))
+    except FileNotFoundError as exc:
+        raise ModelError(f"model {path}: a file it refers to cannot be found: {exc.filename or exc}") from None
+    except Exception as exc:  # lxml syntax errors, schema errors, bad attributes
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"model {path} cannot be parsed: {msg}") from None
+
+
+def compose_scene(model_paths: list[Path], spacing: float):
+    """One MJCF root with follower *i* (1-based) attached under the name prefix ``f<i>/``.
+
+    The scene is composed with ``dm_control.mjcf`` (attach, not copy-paste): each follower's own
+    ``<option>``, ``<compiler>``, defaults and assets come along; followers sit ``spacing`` metres
+    apart along x.
+    """
+    from dm_control import mjcf
+
+    arena = mjcf.RootElement(model="etc_scene")
+    for i, path in enumerate(model_paths):
+        follower = _load_mjcf(path)
+        follower.model = f"f{i + 1}"
+        try:
+            frame = arena.attach(follower)
+        except Exception as exc:
+            raise ModelError(f"model {path} cannot be attached as follower {i + 1}: {exc}") from None
+        frame.pos = [i * spacing, 0.0, 0.0]
+    return arena
+
+
+def compile_scene(arena) -> mujoco.MjModel:
+    """Compile a composed scene; compile errors become one-line ModelErrors."""
+    try:
+        xml = arena.to_xml_string()
+        assets = arena.get_assets()
+    except Exception as exc:
+        raise ModelError(f"scene cannot be exported: {exc}") from None
+    try:
+        return mujoco.MjModel.from_xml_string(xml, assets)
+    except ValueError as exc:
+        raise ModelError(f"scene does not compile: {str(exc).strip().splitlines()[0]}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# Index
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FollowerIndex:
+    """Addresses of each follower's actuated joint, resolved by name once.
+
+    Attributes (all ``(N,)`` int arrays, 0-based MuJoCo ids/addresses):
+        joint_id, qpos_adr, dof_adr, actuator_id.
+        joint_names, actuator_names: full (prefixed) names, for messages.
+        joint_type: ``"hinge"`` or ``"slide"`` (every follower the same).
+        gear: actuator gear[0] per follower (torque = gear · actuator force).
+    """
+
+    joint_id: npt.NDArray[np.int64]
+    qpos_adr: npt.NDArray[np.int64]
+    dof_adr: npt.NDArray[np.int64]
+    actuator_id: npt.NDArray[np.int64]
+    joint_names: tuple[str, ...]
+    actuator_names: tuple[str, ...]
+    joint_type: str
+    gear: FloatArray
+
+
+def _name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
+    return mujoco.mj_id2name(model, obj, i) or f"#{i}"
+
+
+def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuator: str = "",
+                     source: str = "") -> tuple[int, int]:
+    """(joint id, actuator id) of the follower whose names start with ``prefix``.
+
+    With ``joint`` empty the follower must have exactly one actuated hinge or slide joint; with
+    several, the error lists them. ``actuator`` empty picks the actuator whose transmission is that
+    joint. Raises :class:`ModelError` with the candidates when something is missing or ambiguous.
+    """
+    where = f" in {source}" if source else ""
+    joints = [j for j in range(model.njnt) if _name(model, mujoco.mjtObj.mjOBJ_JOINT, j).startswith(prefix)]
+    acts = [a for a in range(model.nu) if _name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a).startswith(prefix)]
+    joint_acts: dict[int, list[int]] = {}
+    for a in acts:
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            joint_acts.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
+    strip = len(prefix)
+    ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    if joint:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + joint)
+        if jid < 0:
+            names = [_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)[strip:] for j in joints]
+            raise ModelError(f"joint {joint!r} not found{where}; joints: {', '.join(names) or 'none'}")
+        if int(model.jnt_type[jid]) not in ok_types:
+            kind = mujoco.mjtJoint(model.jnt_type[jid]).name.removeprefix("mjJNT_").lower()
+            raise ModelError(f"joint {joint!r}{where} is a {kind} joint; only hinge and slide joints can be followers")
+    else:
+        actuated = [j for j in joints if j in joint_acts]
+        if not actuated:
+            raise ModelError(f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint")
+        usable = [j for j in actuated if int(model.jnt_type[j]) in ok_types]
+        if not usable:
+            kinds = {mujoco.mjtJoint(model.jnt_type[j]).name.removeprefix("mjJNT_").lower() for j in actuated}
+            raise ModelError(f"the actuated joint{where} is {'/'.join(sorted(kinds))}; "
+                             "only hinge and slide joints can be followers")
+        if len(usable) > 1:
+            names = [_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)[strip:] for j in usable]
+            raise ModelError(f"several actuated joints{where}: {', '.join(names)}; choose one with --joint")
+        jid = usable[0]
+    if actuator:
+        aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + actuator)
+        if aid < 0:
+            names = [_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in acts]
+            raise ModelError(f"actuator {actuator!r} not found{where}; actuators: {', '.join(names) or 'none'}")
+        if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or model.actuator_trnid[aid, 0] != jid:
+            raise ModelError(f"actuator {actuator!r}{where} does not drive joint "
+                             f"{_name(model, mujoco.mjtObj.mjOBJ_JOINT, jid)[strip:]!r}")
+    else:
+        cands = joint_acts.get(jid, [])
+        if not cands:
+            raise ModelError(f"joint {_name(model, mujoco.mjtObj.mjOBJ_JOINT, jid)[strip:]!r}{where} has no actuator")
+        if len(cands) > 1:
+            names = [_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in cands]
+            raise ModelError(f"several actuators drive the joint{where}: {', '.join(names)}; choose one with --actuator")
+        aid = cands[0]
+    if (int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
+            or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
+            or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)):
+        raise ModelError(f"actuator {_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, aid)[strip:]!r}{where} is not a "
+                         "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force")
+    return int(jid), int(aid)
+
+
+# --------------------------------------------------------------------------------------------
+# Plant
+# --------------------------------------------------------------------------------------------
+
+
+class Plant:
+    """N follower joints in one compiled MuJoCo model, with the paper's disturbances.
+
+    Args:
+        cfg: the run configuration (``scene``, ``sim``, ``disturbance`` sections are used).
+        rng: the run's random generator (Wiener increments are drawn from it).
+        base: folder relative model paths resolve against (the config file's), if any.
+    """
+
+    def __init__(self, cfg: RunConfig, rng: np.random.Generator, base: Path | None = None) -> None:
+        self.cfg = cfg
+        self.rng = rng
+        n = cfg.scene.n_followers
+        self.model_path = resolve_path(cfg.scene.model, base)
+        self.arena = compose_scene([self.model_path] * n, cfg.scene.spacing)
+        self.model = compile_scene(self.arena)
+        m = self.model
+        # A diverged run must stop, not be reset silently by MuJoCo.
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self.physics_dt = cfg.sim.physics_dt if cfg.sim.physics_dt > 0 else float(m.opt.timestep)
+        self.n_substeps = check_divides(cfg.sim.control_dt, self.physics_dt, f" (model {self.model_path.name})")
+        m.opt.timestep = self.physics_dt
+        self.data = mujoco.MjData(m)
+
+        ids = [resolve_follower(m, f"f{i + 1}/", cfg.scene.joint, cfg.scene.actuator, str(self.model_path))
+               for i in range(n)]
+        jid = np.array([j for j, _ in ids])
+        aid = np.array([a for _, a in ids])
+        jtype = "hinge" if int(m.jnt_type[jid[0]]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "slide"
+        self.index = FollowerIndex(
+            joint_id=jid, qpos_adr=m.jnt_qposadr[jid].astype(np.int64), dof_adr=m.jnt_dofadr[jid].astype(np.int64),
+            actuator_id=aid,
+            joint_names=tuple(_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in jid),
+            actuator_names=tuple(_name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in aid),
+            joint_type=jtype, gear=m.actuator_gear[aid, 0].copy())
+        if np.any(self.index.gear == 0):
+            raise ModelError(f"actuator {self.index.actuator_names[0]!r} has gear 0")
+        self._gain = m.actuator_gainprm[aid, 0] * self.index.gear  # joint force per unit ctrl
+        d = cfg.disturbance
+        self.paper_terms = d.paper_terms
+        self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
+        self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
+        self._noise_on = d.noise and (d.f_mode in ("wiener", "diffusion") or
+                                      (d.f_mode == "deterministic" and d.wiener_intensity > 0))
+        self._ctrl = np.zeros(n)
+        self._tau_act = np.zeros(n)
+        self.geom_ids, self.geoms = self._visible_geoms()
+
+    # ----------------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return int(self.index.joint_id.shape[0])
+
+    def reset(self, y0: npt.ArrayLike, y_dot0: npt.ArrayLike) -> None:
+        """Model's reference configuration, then each follower joint set to (y0, ẏ0)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.index.qpos_adr] = np.asarray(y0, dtype=float)
+        self.data.qvel[self.index.dof_adr] = np.asarray(y_dot0, dtype=float)
+        self.data.ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def observe(self) -> tuple[FloatArray, FloatArray]:
+        """(y, ẏ): follower joint positions and velocities, fresh copies, shape ``(N,)``."""
+        return self.data.qpos[self.index.qpos_adr].copy(), self.data.qvel[self.index.dof_adr].copy()
+
+    def command(self, torque: FloatArray) -> None:
+        """Hold ``torque`` (joint generalized force) on the actuators: ctrl = torque / (gain · gear)."""
+        self._ctrl[:] = torque / self._gain
+        self.data.ctrl[self.index.actuator_id] = self._ctrl
+
+    # ----------------------------------------------------------------------------------------
+    def disturbance(self, t: float, y: FloatArray, y_dot: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(deterministic, fault, noise) generalized forces [N·m] at time ``t`` for one physics step.
+
+        deterministic = −f (or −f ΔW/Δt in diffusion mode, reported under noise),
+        fault = −c_i(t) ξ(θ, θ̇, u), noise = σ_w ΔW/Δt. ``u`` is the applied joint torque.
+        """
+        n = self.n
+        d = self.cfg.disturbance
+        zero = np.zeros(n)
+        det, fault, noise = zero, zero, zero
+        if self.paper_terms and d.f_mode != "off":
+            f = y_dot * y_dot * np.sin(y) + 0.1 * np.sin(t) * np.cos(y * y_dot)
+            if d.f_mode == "deterministic":
+                det = -f
+            elif d.f_mode == "diffusion" and d.noise:
+                noise = -f * self.rng.standard_normal(n) / np.sqrt(self.physics_dt)
+        if self.paper_terms and d.fault:
+            s = t - self.fault_t0
+            c = np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
+            xi = 10.0 * (y * y_dot + np.sin(u)) + 8.0
+            fault = -c * xi
+        if d.noise and d.f_mode in ("deterministic", "wiener") and d.wiener_intensity > 0:
+            # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt
+            noise = d.wiener_intensity * self.rng.standard_normal(n) / np.sqrt(self.physics_dt)
+        return det, fault, noise
+
+    def step_period(self, t0: float) -> dict[str, FloatArray]:
+        """Advance one control period (``n_substeps`` physics steps) with the held control.
+
+        Disturbances are re-evaluated from the state at every physics step. Returns the period's
+        mean injected torques ``{"deterministic", "fault", "noise"}`` and ``"applied"`` (the mean
+        actuator joint force MuJoCo applied, after its own clipping). Raises
+        :class:`DivergenceError` on a non-finite state or MuJoCo's bad-acceleration warning.
+        """
+        m, dta = self.model, self.data
+        idx = self.index
+        n = self.n
+        acc = np.zeros((4, n))
+        warn_before = int(dta.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        for k in range(self.n_substeps):
+            t = t0 + k * self.physics_dt
+            y = dta.qpos[idx.qpos_adr]
+            yd = dta.qvel[idx.dof_adr]
+            applied = self._applied_force()
+            det, fault, noise = self.disturbance(t, y, yd, applied)
+            dta.qfrc_applied[idx.dof_adr] = det + fault + noise
+            mujoco.mj_step(m, dta)
+            acc[0] += det
+            acc[1] += fault
+            acc[2] += noise
+            acc[3] += applied
+            if dta.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > warn_before:
+                raise DivergenceError(t, self._worst(), "MuJoCo warning BADQACC (bad acceleration)",
+                                      "non-finite")
+        self.check_finite()
+        acc /= self.n_substeps
+        return {"deterministic": acc[0], "fault": acc[1], "noise": acc[2], "applied": acc[3]}
+
+    def _applied_force(self) -> FloatArray:
+        """Joint force the actuator applies for the held ctrl, clipped exactly as MuJoCo clips it."""
+        m, aid = self.model, self.index.actuator_id
+        ctrl = self._ctrl
+        if np.any(m.actuator_ctrllimited[aid]):
+            lim = m.actuator_ctrllimited[aid].astype(bool)
+            lo, hi = m.actuator_ctrlrange[aid, 0], m.actuator_ctrlrange[aid, 1]
+            ctrl = np.where(lim, np.clip(ctrl, lo, hi), ctrl)
+        force = m.actuator_gainprm[aid, 0] * ctrl
+        if np.any(m.actuator_forcelimited[aid]):
+            lim = m.actuator_forcelimited[aid].astype(bool)
+            lo, hi = m.actuator_forcerange[aid, 0], m.actuator_forcerange[aid, 1]
+            force = np.where(lim, np.clip(force, lo, hi), force)
+        return force * self.index.gear
+
+    def check_finite(self) -> None:
+        """Raise :class:`DivergenceError` if any follower's position or velocity is non-finite or huge."""
+        y, yd = self.observe()
+        bad = ~np.isfinite(y) | ~np.isfinite(yd) | (np.abs(yd) > 1e6) | (np.abs(y) > 1e6)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            q = "qvel" if not np.isfinite(yd[i]) or abs(yd[i]) > 1e6 else "qpos"
+            raise DivergenceError(self.time, i + 1, q, float(yd[i] if q == "qvel" else y[i]))
+
+    def _worst(self) -> int:
+        yd = np.abs(self.data.qvel[self.index.dof_adr])
+        yd = np.where(np.isfinite(yd), yd, np.inf)
+        return int(np.argmax(yd)) + 1
+
+    # ----------------------------------------------------------------------------------------
+    def _visible_geoms(self) -> tuple[npt.NDArray[np.int64], tuple[GeomInfo, ...]]:
+        m = self.model
+        ids, infos = [], []
+        for g in range(m.ngeom):
+            if m.geom_rgba[g, 3] == 0:
+                continue
+            name = _name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+            follower = int(name[1:name.index("/")]) if name.startswith("f") and "/" in name \
+                and name[1:name.index("/")].isdigit() else 0
+            ids.append(g)
+            infos.append(GeomInfo(name=name, follower=follower, type=_GEOM_TYPES.get(int(m.geom_type[g]), "?"),
+                                  size=tuple(float(x) for x in m.geom_size[g]),  # type: ignore[arg-type]
+                                  rgba=tuple(float(x) for x in m.geom_rgba[g])))  # type: ignore[arg-type]
+        return np.asarray(ids, dtype=np.int64), tuple(infos)
+
+    def geom_poses(self) -> tuple[FloatArray, FloatArray]:
+        """World positions ``(G, 3)`` and row-major rotation matrices ``(G, 9)`` of the visible geoms."""
+        return self.data.geom_xpos[self.geom_ids].copy(), self.data.geom_xmat[self.geom_ids].copy()
+
+    def drawing_extra(self) -> dict[str, object]:
+        """Joint anchors, axes and the reach of each follower, for drawing the leader's target."""
+        d, idx = self.data, self.index
+        anchors = d.xanchor[idx.joint_id].copy()
+        axes = d.xaxis[idx.joint_id].copy()
+        reach = []
+        for i in range(self.n):
+            pts = [d.geom_xpos[g] for g, info in zip(self.geom_ids, self.geoms) if info.follower == i + 1]
+            reach.append(max((float(np.linalg.norm(p - anchors[i])) for p in pts), default=1.0))
+        return {"pivots": anchors.tolist(), "axes": axes.tolist(), "arm_length": reach,
+                "joint_type": idx.joint_type}
+
+    def inertia(self) -> FloatArray:
+        """Diagonal of the joint-space mass matrix at each follower's dof, ``(N,)``."""
+        full = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, self.data, full)
+        return full[self.index.dof_adr, self.index.dof_adr].copy()
+
+    def damping(self) -> FloatArray:
+        return self.model.dof_damping[self.index.dof_adr].copy()

@@ -1,0 +1,197 @@
+"""Recorders: every run streams to MCAP (``run.mcap``) and to a rerun recording (``run.rrd``).
+
+The simulation loop talks to one :class:`Recorder` — in practice the :class:`MultiRecorder` that
+:func:`make_recorders` builds::
+
+    with make_recorders(run_dir, mcap=True, rerun=True) as recorder:
+        recorder.open(run_dir, meta)
+        for rec in records:            # one StepRecord per control period
+            recorder.record(rec)
+            ...                        # every record.flush_every simulated seconds:
+            recorder.flush()
+        recorder.close(summary)        # idempotent; __exit__ closes too, also on error / Ctrl-C
+
+Recorders copy what they keep from a :class:`~etc_mujoco.records.StepRecord` (the loop may reuse
+its arrays). Topics, schemas and the entity tree are documented in ``docs/recordings.md``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from types import TracebackType
+from typing import Protocol, runtime_checkable
+
+from .errors import ConfigError, EtcError
+from .recording_mcap import McapRecorder, read_mcap_recovering
+from .recording_rerun import RerunRecorder
+from .records import RunMeta, StepRecord
+
+__all__ = [
+    "MCAP_FILE",
+    "RRD_FILE",
+    "McapRecorder",
+    "MultiRecorder",
+    "Recorder",
+    "RerunRecorder",
+    "ViewerError",
+    "make_recorders",
+    "read_mcap_recovering",
+    "view",
+]
+
+#: File names inside a run directory.
+MCAP_FILE = "run.mcap"
+RRD_FILE = "run.rrd"
+
+
+@runtime_checkable
+class Recorder(Protocol):
+    """What the simulation loop needs of a recorder (a context manager whose exit closes it)."""
+
+    def open(self, run_dir: Path, meta: RunMeta) -> None:
+        """Create the output and log the static run metadata once."""
+
+    def record(self, rec: StepRecord) -> None:
+        """Log one control period."""
+
+    def flush(self) -> None:
+        """Push buffered data to the file (called every ``record.flush_every`` simulated seconds)."""
+
+    def close(self, summary: dict | None = None) -> None:
+        """Finish the file (idempotent; always leaves a valid file)."""
+
+    def __enter__(self) -> Recorder: ...
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None: ...
+
+
+class MultiRecorder:
+    """Forwards every call to several recorders; :meth:`close` closes all even if one raises.
+
+    For ``open``/``record``/``flush`` the first exception propagates (the run should stop);
+    for ``close`` every recorder is closed and the first exception is re-raised afterwards.
+    """
+
+    def __init__(self, recorders: list[Recorder] | tuple[Recorder, ...] = ()) -> None:
+        self.recorders: tuple[Recorder, ...] = tuple(recorders)
+        self._closed = False
+
+    def open(self, run_dir: Path, meta: RunMeta) -> None:
+        for r in self.recorders:
+            r.open(run_dir, meta)
+
+    def record(self, rec: StepRecord) -> None:
+        for r in self.recorders:
+            r.record(rec)
+
+    def flush(self) -> None:
+        for r in self.recorders:
+            r.flush()
+
+    def close(self, summary: dict | None = None) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        first: BaseException | None = None
+        for r in self.recorders:
+            try:
+                r.close(summary)
+            except BaseException as e:  # noqa: BLE001 - close the others, re-raise the first below
+                first = first or e
+        if first is not None:
+            raise first
+
+    def __enter__(self) -> MultiRecorder:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def __len__(self) -> int:
+        return len(self.recorders)
+
+
+def make_recorders(run_dir: Path, mcap: bool, rerun: bool) -> MultiRecorder:
+    """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``."""
+    run_dir = Path(run_dir)
+    recorders: list[Recorder] = []
+    if mcap:
+        recorders.append(McapRecorder(run_dir / MCAP_FILE))
+    if rerun:
+        recorders.append(RerunRecorder(run_dir / RRD_FILE))
+    return MultiRecorder(recorders)
+
+
+class ViewerError(EtcError):
+    """The rerun viewer cannot be started (no display, no ``rerun`` executable, viewer failed)."""
+
+    exit_code = 1
+
+
+def _has_display() -> bool:
+    """Whether a GUI can open: always on macOS/Windows, on Linux only with X11 or Wayland."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _rerun_command() -> list[str]:
+    """The ``rerun`` CLI shipped in the rerun-sdk wheel, next to this interpreter if possible."""
+    exe = Path(sys.executable).parent / ("rerun.exe" if os.name == "nt" else "rerun")
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which("rerun")
+    if found:
+        return [found]
+    return [sys.executable, "-m", "rerun"]
+
+
+def view(run_dir: Path, *, web: bool = False, wait: bool = True) -> subprocess.Popen[bytes] | None:
+    """Open ``run_dir/run.rrd`` (or an ``.rrd`` path) in the rerun viewer.
+
+    Args:
+        run_dir: a run directory holding ``run.rrd``, or the ``.rrd`` file itself.
+        web: serve the web viewer instead of opening the native one (needs no display; prints
+            the URL and blocks until Ctrl-C when ``wait``).
+        wait: block until the viewer exits (``True``) or return the running process.
+
+    Raises:
+        ConfigError: there is no such recording.
+        ViewerError: no display (``DISPLAY``/``WAYLAND_DISPLAY`` unset on Linux) for the native
+            viewer, the ``rerun`` executable is missing, or the viewer exited with an error.
+    """
+    path = Path(run_dir)
+    if path.is_dir():
+        path = path / RRD_FILE
+    if not path.is_file():
+        raise ConfigError(f"no rerun recording at {path} (was the run made with record.rerun = false?)")
+    if not web and not _has_display():
+        raise ViewerError(
+            f"cannot open the rerun viewer: no display (DISPLAY and WAYLAND_DISPLAY are unset). "
+            f"Copy {path} to a machine with a display and run `rerun {path.name}`, "
+            f"or use the web viewer (view(..., web=True))."
+        )
+    cmd = [*_rerun_command(), *(["--web-viewer"] if web else []), str(path)]
+    try:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+    except OSError as e:
+        raise ViewerError(f"cannot start the rerun viewer ({' '.join(cmd)}): {e}") from e
+    if not wait:
+        return proc
+    try:
+        rc = proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        proc.wait(timeout=5)
+        return None
+    if rc != 0:
+        raise ViewerError(f"the rerun viewer exited with code {rc} ({' '.join(cmd)})")
+    return None

@@ -1,0 +1,391 @@
+"""Rerun recorder: one ``run.rrd`` per run, written headless, with a default blueprint.
+
+Timeline ``sim_time`` (duration, seconds of *simulation* time). Entity tree (``i`` 1-based)::
+
+    /world                         ViewCoordinates RIGHT_HAND_Z_UP (static)
+    /world/followers/<i>/<geom>    the follower's geoms in their local frame (static)
+                                   + Transform3D(translation, mat3x3) per control period
+    /world/scene/<geom>            scene geometry (follower 0), transform logged at the first period
+    /world/leader_target           Arrows3D per period: from each arm's pivot to where y_r would put
+                                   the tip (only when meta.extra has "pivots" and "arm_length")
+    /followers/<i>/y               Scalars   joint position y_i
+    /followers/<i>/y_ref           Scalars   leader y_r
+    /followers/<i>/error           Scalars   e_i = y_i − y_r
+    /followers/<i>/u               Scalars   held control u_i
+    /followers/<i>/kappa           Scalars   ETC candidate κ_i
+    /followers/<i>/events          Scalars at trigger instants (value κ_i, the new u_i), SeriesPoints
+    /followers/<i>/inter_event     Scalars at trigger instants: time since the previous event [s]
+    /followers/<i>/weights/<name>  Scalars   weight norms (meta.weight_names)
+    /followers/<i>/K_u             Scalars   K_u(t), only through :meth:`RerunRecorder.log_ku`
+
+Series are buffered in memory and sent with ``send_columns`` in blocks at :meth:`flush` and
+:meth:`close`; :meth:`record` only copies arrays.
+"""
+
+from __future__ import annotations
+
+import uuid
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .records import GeomInfo, RunMeta, StepRecord
+
+APPLICATION_ID = "etc-mujoco"
+TIMELINE = "sim_time"
+
+_Y_COLOR = (31, 119, 180)
+_REF_COLOR = (120, 120, 120)
+_U_COLOR = (44, 160, 44)
+_KAPPA_COLOR = (255, 127, 14)
+_EVENT_COLOR = (214, 39, 40)
+
+
+def geom_entity(g: GeomInfo, index: int) -> str:
+    """Entity path of a geom: ``/world/followers/<i>/<name>`` or ``/world/scene/<name>``.
+
+    The geom name becomes one escaped path part (MuJoCo names like ``"f1/arm/link"`` contain
+    slashes, which must not create nested transforms: every geom carries a *world* pose).
+    """
+    name = g.name or f"geom_{index}"
+    part = rr.escape_entity_path_part(name)
+    return f"/world/followers/{g.follower}/{part}" if g.follower > 0 else f"/world/scene/{part}"
+
+
+def geom_shape(g: GeomInfo) -> Any | None:
+    """The rerun archetype drawing ``g`` in its local frame, or ``None`` for types not drawn.
+
+    MuJoCo's capsule and cylinder are centred on the geom frame with the axis along local z
+    (``size = (radius, half-length, -)``); rerun's capsule starts at its translation and extends
+    along +z, hence the ``-half-length`` offset.
+    """
+    r, h, s3 = (float(v) for v in g.size)
+    color = [int(round(255 * c)) for c in g.rgba]
+    if g.type == "capsule":
+        return rr.Capsules3D(lengths=[2 * h], radii=[r], translations=[(0.0, 0.0, -h)], colors=[color])
+    if g.type == "cylinder":
+        return rr.Cylinders3D(lengths=[2 * h], radii=[r], centers=[(0.0, 0.0, 0.0)], colors=[color])
+    if g.type == "box":
+        return rr.Boxes3D(half_sizes=[(r, h, s3)], colors=[color], fill_mode="solid")
+    if g.type == "sphere":
+        return rr.Ellipsoids3D(half_sizes=[(r, r, r)], colors=[color], fill_mode="solid")
+    if g.type == "ellipsoid":
+        return rr.Ellipsoids3D(half_sizes=[(r, h, s3)], colors=[color], fill_mode="solid")
+    if g.type == "plane":
+        # size = (x half-extent, y half-extent, grid spacing); 0 means infinite: draw 2 m × 2 m
+        hx, hy = (r if r > 0 else 1.0), (h if h > 0 else 1.0)
+        return rr.Boxes3D(half_sizes=[(hx, hy, 1e-3)], colors=[color], fill_mode="solid")
+    return None  # meshes and unknown types are not drawn
+
+
+def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
+    """The layout ``rerun run.rrd`` opens on: the arms in 3D beside one tab per follower.
+
+    Each follower tab is a grid of time series: tracking (y, y_ref, error), control (u, κ,
+    events), weight norms, and inter-event intervals with K_u.
+    """
+    tabs = []
+    for i in range(1, meta.n_followers + 1):
+        o = f"/followers/{i}"
+        tabs.append(
+            rrb.Grid(
+                rrb.TimeSeriesView(name=f"{i}: tracking", origin=o,
+                                   contents=["$origin/y", "$origin/y_ref", "$origin/error"]),
+                rrb.TimeSeriesView(name=f"{i}: control & events", origin=o,
+                                   contents=["$origin/u", "$origin/kappa", "$origin/events"]),
+                rrb.TimeSeriesView(name=f"{i}: weights", origin=f"{o}/weights"),
+                rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o,
+                                   contents=["$origin/inter_event", "$origin/K_u"]),
+                grid_columns=2,
+                name=f"follower {i}",
+            )
+        )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="arms", origin="/world"),
+            rrb.Tabs(*tabs, name="followers"),
+            column_shares=[2, 3],
+        ),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=True,
+    )
+
+
+class RerunRecorder:
+    """Writes ``run.rrd`` headless (a file sink, no viewer is spawned).
+
+    Args:
+        path: output file, typically ``run_dir / "run.rrd"``.
+        recording_id: rerun recording id; a fresh UUID when omitted.
+    """
+
+    def __init__(self, path: Path, recording_id: str | None = None) -> None:
+        self.path = Path(path)
+        self.recording_id = recording_id or str(uuid.uuid4())
+        self._rec: rr.RecordingStream | None = None
+        self._meta: RunMeta | None = None
+        self._closed = False
+        self._reset_buffers()
+        self._last_event: npt.NDArray[np.float64] = np.zeros(0)
+        self._geom_entities: list[str] = []
+        self._moving: npt.NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+        self._scene_logged = False
+        self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.n_records = 0
+
+    def _reset_buffers(self) -> None:
+        self._t: list[float] = []
+        self._y: list[np.ndarray] = []
+        self._y_r: list[float] = []
+        self._u: list[np.ndarray] = []
+        self._kappa: list[np.ndarray] = []
+        self._trig: list[np.ndarray] = []
+        self._w: list[np.ndarray] = []  # (n_weights, N) per record
+        self._xpos: list[np.ndarray] = []
+        self._xmat: list[np.ndarray] = []
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def open(self, run_dir: Path, meta: RunMeta) -> None:
+        """Start the file sink with the default blueprint and log the static metadata once."""
+        if self._rec is not None:
+            raise RuntimeError(f"RerunRecorder for {self.path} is already open")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._meta = meta
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
+        rec.save(self.path, default_blueprint=default_blueprint(meta))
+        self._rec = rec
+        n = meta.n_followers
+        self._last_event = np.full(n, np.nan)
+        unit = "rad" if meta.joint_type == "hinge" else "m"
+
+        rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log(
+            "/run",
+            rr.TextDocument(
+                f"config hash `{meta.config_hash}`\n\n```toml\n{meta.config_toml}\n```\n\n"
+                + "\n".join(f"- {k}: {v}" for k, v in meta.versions.items()),
+                media_type="text/markdown",
+            ),
+            static=True,
+        )
+        self._geom_entities = [geom_entity(g, k) for k, g in enumerate(meta.geoms)]
+        for g, ent in zip(meta.geoms, self._geom_entities, strict=True):
+            shape = geom_shape(g)
+            if shape is not None:
+                rec.log(ent, shape, static=True)
+        self._moving = np.array([k for k, g in enumerate(meta.geoms) if g.follower > 0], dtype=np.intp)
+
+        for i in range(1, n + 1):
+            o = f"/followers/{i}"
+            rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[_Y_COLOR]), static=True)
+            rec.log(f"{o}/y_ref", rr.SeriesLines(names=f"y_r [{unit}]", colors=[_REF_COLOR]), static=True)
+            rec.log(f"{o}/error", rr.SeriesLines(names=f"e_{i} = y_{i} - y_r [{unit}]"), static=True)
+            rec.log(f"{o}/u", rr.SeriesLines(names=f"u_{i} (held)", colors=[_U_COLOR]), static=True)
+            rec.log(f"{o}/kappa", rr.SeriesLines(names=f"kappa_{i}", colors=[_KAPPA_COLOR]), static=True)
+            rec.log(f"{o}/events", rr.SeriesPoints(names="event", colors=[_EVENT_COLOR], markers="circle",
+                                                   marker_sizes=3.0), static=True)
+            rec.log(f"{o}/inter_event", rr.SeriesPoints(names="inter-event interval [s]", markers="diamond",
+                                                        marker_sizes=2.0), static=True)
+            rec.log(f"{o}/K_u", rr.SeriesLines(names=f"K_u,{i}"), static=True)
+            for name in meta.weight_names:
+                rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
+        self._target = _leader_target_geometry(meta)
+
+    def record(self, rec: StepRecord) -> None:
+        """Buffer one control period (copies every array it keeps)."""
+        meta = self._meta
+        if self._rec is None or meta is None or self._closed:
+            raise RuntimeError(f"RerunRecorder.record() on a recorder that is not open ({self.path})")
+        obs, out = rec.obs, rec.out
+        self._t.append(float(rec.t))
+        self._y.append(np.array(obs.y, dtype=float))
+        self._y_r.append(float(obs.y_r))
+        self._u.append(np.array(out.u, dtype=float))
+        self._kappa.append(np.array(out.kappa, dtype=float))
+        self._trig.append(np.array(out.triggered, dtype=bool))
+        if meta.weight_names:
+            self._w.append(np.array([out.weights[name] for name in meta.weight_names], dtype=float))
+        if meta.geoms:
+            if not self._scene_logged:
+                self._log_scene_poses(float(rec.t), rec.geom_xpos, rec.geom_xmat)
+            self._xpos.append(np.array(rec.geom_xpos[self._moving], dtype=float))
+            self._xmat.append(np.array(rec.geom_xmat[self._moving], dtype=float))
+        self.n_records += 1
+
+    def _log_scene_poses(self, t: float, xpos: np.ndarray, xmat: np.ndarray) -> None:
+        """Scene geometry does not move: its world pose is logged once, at the first period."""
+        assert self._rec is not None and self._meta is not None
+        self._rec.set_time(TIMELINE, duration=t)
+        for k, g in enumerate(self._meta.geoms):
+            if g.follower == 0:
+                self._rec.log(self._geom_entities[k], rr.Transform3D(
+                    translation=np.asarray(xpos[k], dtype=float),
+                    mat3x3=np.asarray(xmat[k], dtype=float).reshape(3, 3)))
+        self._scene_logged = True
+
+    def flush(self) -> None:
+        """Send the buffered block with ``send_columns`` and flush rerun's batcher to the file."""
+        if self._rec is None or self._closed:
+            return
+        self._send_block()
+        self._rec.flush()
+
+    def _send_block(self) -> None:
+        if not self._t:
+            return
+        rec, meta = self._rec, self._meta
+        assert rec is not None and meta is not None
+        t = np.asarray(self._t)
+        y = np.stack(self._y)  # (T, N)
+        y_r = np.asarray(self._y_r)  # (T,)
+        u, kappa, trig = np.stack(self._u), np.stack(self._kappa), np.stack(self._trig)
+        w = np.stack(self._w) if self._w else None  # (T, n_weights, N)
+        idx = [rr.TimeColumn(TIMELINE, duration=t)]
+
+        def series(entity: str, values: np.ndarray, index: list[rr.TimeColumn] = idx) -> None:
+            rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
+
+        for i in range(meta.n_followers):
+            o = f"/followers/{i + 1}"
+            series(f"{o}/y", y[:, i])
+            series(f"{o}/y_ref", y_r)
+            series(f"{o}/error", y[:, i] - y_r)
+            series(f"{o}/u", u[:, i])
+            series(f"{o}/kappa", kappa[:, i])
+            if w is not None:
+                for k, name in enumerate(meta.weight_names):
+                    series(f"{o}/weights/{name}", w[:, k, i])
+            mask = trig[:, i]
+            if mask.any():
+                te = t[mask]
+                ev_idx = [rr.TimeColumn(TIMELINE, duration=te)]
+                series(f"{o}/events", kappa[mask, i], ev_idx)
+                prev = np.concatenate(([self._last_event[i]], te[:-1]))
+                gap = te - prev  # inter-event interval; the first event of the run has none
+                ok = np.isfinite(gap)
+                if ok.any():
+                    series(f"{o}/inter_event", gap[ok], [rr.TimeColumn(TIMELINE, duration=te[ok])])
+                self._last_event[i] = te[-1]
+
+        if self._xpos and len(self._moving):
+            xpos, xmat = np.stack(self._xpos), np.stack(self._xmat)  # (T, G', 3), (T, G', 9)
+            for j, k in enumerate(self._moving):
+                rec.send_columns(
+                    self._geom_entities[k], indexes=idx,
+                    columns=rr.Transform3D.columns(translation=xpos[:, j], mat3x3=xmat[:, j].reshape(-1, 3, 3)),
+                )
+        if self._target is not None:
+            pivots, axis, rest = self._target  # (N, 3) each
+            vectors = _target_vectors(y_r, pivots, axis, rest, meta.joint_type)  # (T, N, 3)
+            n_t, n = vectors.shape[:2]
+            rec.send_columns(
+                "/world/leader_target", indexes=idx,
+                columns=rr.Arrows3D.columns(
+                    origins=np.broadcast_to(pivots, (n_t, n, 3)).reshape(-1, 3), vectors=vectors.reshape(-1, 3),
+                ).partition([n] * n_t),
+            )
+        self._reset_buffers()
+
+    def log_ku(self, t: npt.ArrayLike, ku: npt.ArrayLike) -> None:
+        """Log K_u(t) of every follower on ``/followers/<i>/K_u``.
+
+        Args:
+            t: simulation times [s], ``(T,)``.
+            ku: K_u values, ``(T, N)``.
+        """
+        if self._rec is None or self._closed or self._meta is None:
+            raise RuntimeError(f"RerunRecorder.log_ku() on a recorder that is not open ({self.path})")
+        t = np.asarray(t, dtype=float).reshape(-1)
+        ku = np.asarray(ku, dtype=float)
+        if ku.ndim == 1:
+            ku = ku[:, None]
+        if ku.shape != (t.size, self._meta.n_followers):
+            raise ValueError(f"ku must have shape (T, N) = ({t.size}, {self._meta.n_followers}), got {ku.shape}")
+        idx = [rr.TimeColumn(TIMELINE, duration=t)]
+        for i in range(ku.shape[1]):
+            self._rec.send_columns(f"/followers/{i + 1}/K_u", indexes=idx,
+                                   columns=rr.Scalars.columns(scalars=ku[:, i]))
+
+    def close(self, summary: dict | None = None) -> None:
+        """Send what is buffered, log the summary (static) and finalize the file. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        rec = self._rec
+        if rec is None:
+            return
+        try:
+            self._send_block()
+            if summary is not None:
+                import json
+
+                rec.log("/summary", rr.TextDocument(
+                    "```json\n" + json.dumps(summary, indent=2, default=_json_default) + "\n```",
+                    media_type="text/markdown"), static=True)
+        finally:
+            rec.flush()
+            rec.disconnect()  # writes the footer and closes the file
+            self._rec = None
+
+    def __enter__(self) -> RerunRecorder:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    return str(o)
+
+
+def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(pivots, axis·L, rest·L)`` from ``meta.extra``, each ``(N, 3)``; ``None`` when absent.
+
+    Keys: ``"pivots"`` (N, 3) [m] and ``"arm_length"`` (scalar or (N,)) [m] are required;
+    ``"joint_axis"`` ((3,) or (N, 3), default y for a hinge, x for a slide) and
+    ``"rest_direction"`` ((3,) or (N, 3), default −z: the arm hangs down at y = 0) are optional.
+    """
+    ex = meta.extra
+    if "pivots" not in ex or "arm_length" not in ex:
+        return None
+    n = meta.n_followers
+    try:
+        pivots = np.asarray(ex["pivots"], dtype=float).reshape(n, 3)
+        length = np.broadcast_to(np.asarray(ex["arm_length"], dtype=float), (n,))
+        default_axis = (0.0, 1.0, 0.0) if meta.joint_type == "hinge" else (1.0, 0.0, 0.0)
+        axis = np.broadcast_to(np.asarray(ex.get("joint_axis", default_axis), dtype=float), (n, 3)).copy()
+        rest = np.broadcast_to(np.asarray(ex.get("rest_direction", (0.0, 0.0, -1.0)), dtype=float), (n, 3)).copy()
+    except (TypeError, ValueError):
+        return None  # malformed optional drawing hints: skip the target rather than fail the run
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    rest /= np.linalg.norm(rest, axis=1, keepdims=True)
+    return pivots, axis, rest * length[:, None]
+
+
+def _target_vectors(y_r: np.ndarray, pivots: np.ndarray, axis: np.ndarray, rest: np.ndarray,
+                    joint_type: str) -> np.ndarray:
+    """Arrow vectors ``(T, N, 3)`` from each pivot to the tip position commanded by y_r.
+
+    Hinge: Rodrigues' rotation of the rest vector r about the unit axis a by θ = y_r,
+
+    .. math:: v = r\\cos θ + (a × r)\\sin θ + a (a · r)(1 − \\cos θ)
+
+    Slide: the rest vector displaced along the axis, v = r + y_r a.
+    """
+    th = np.asarray(y_r, dtype=float)[:, None, None]  # (T, 1, 1)
+    if joint_type != "hinge":
+        return rest[None] + th * axis[None]
+    cross = np.cross(axis, rest)[None]
+    dot = np.sum(axis * rest, axis=1)[None, :, None]
+    return rest[None] * np.cos(th) + cross * np.sin(th) + axis[None] * dot * (1 - np.cos(th))

@@ -1,0 +1,97 @@
+"""Data handed from the simulation loop to recorders: static run metadata and one record per period.
+
+The loop builds one :class:`RunMeta` before the first step and one :class:`StepRecord` per control
+period. Recorders (``etc_mujoco.recording``) must not keep references to the arrays of a
+``StepRecord`` beyond the call (the loop may reuse buffers): copy what they buffer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from .control.base import ControlOutput, Observation
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GeomInfo:
+    """One visible MuJoCo geom, for drawing.
+
+    Attributes:
+        name: geom name in the compiled scene (prefixed per follower, e.g. ``"f1/arm/link"``).
+        follower: 1-based follower owning it, 0 for scene geometry (floor, ...).
+        type: MuJoCo geom type name: ``"capsule"``, ``"box"``, ``"sphere"``, ``"cylinder"``,
+            ``"ellipsoid"``, ``"plane"``, ``"mesh"``.
+        size: MuJoCo ``geom_size`` (3,) — capsule/cylinder: (radius, half-length, -);
+            box: half-extents; sphere: (radius, -, -).
+        rgba: colour (4,), 0..1.
+    """
+
+    name: str
+    follower: int
+    type: str
+    size: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """Static information about a run, logged once.
+
+    Attributes:
+        config_toml: the resolved configuration as TOML text.
+        config_hash: SHA-256 of ``config_toml``.
+        versions: package versions and git commit, e.g. ``{"mujoco": "4.0.1", "git": "abc123"}``.
+        n_followers: N.
+        order: backstepping order n (length of each ``z`` row).
+        weight_names: keys of :attr:`ControlOutput.weights`, in order.
+        control_dt: control period [s].
+        duration: simulated duration [s].
+        joint_type: ``"hinge"`` or ``"slide"`` — the unit of y is rad or m.
+        geoms: visible geometry, in the order of :attr:`StepRecord.geom_xpos` rows.
+        adjacency: (N, N) adjacency matrix; pinning: (N,) leader gains.
+    """
+
+    config_toml: str
+    config_hash: str
+    versions: dict[str, str]
+    n_followers: int
+    order: int
+    weight_names: tuple[str, ...]
+    control_dt: float
+    duration: float
+    joint_type: str
+    geoms: tuple[GeomInfo, ...]
+    adjacency: FloatArray
+    pinning: FloatArray
+    extra: dict[str, object] = field(default_factory=dict)
+
+
+@dataclass
+class StepRecord:
+    """One control period, recorded at the period's start time ``t`` (after the controller ran).
+
+    Attributes:
+        t: simulation time [s].
+        obs: the observation the controller saw.
+        out: the controller's output for this period.
+        disturbance: torques injected over the period, averaged over its physics steps, keyed
+            ``"deterministic"`` (f), ``"fault"`` (c ξ), ``"noise"`` (Wiener), each ``(N,)``.
+        applied: torque MuJoCo actually applied (after actuator clipping), ``(N,)``.
+        saturated: whether the actuator clipped the command, ``(N,)`` bool.
+        geom_xpos: world positions of :attr:`RunMeta.geoms`, ``(G, 3)`` [m].
+        geom_xmat: world rotation matrices, row-major, ``(G, 9)``.
+    """
+
+    t: float
+    obs: Observation
+    out: ControlOutput
+    disturbance: dict[str, FloatArray]
+    applied: FloatArray
+    saturated: npt.NDArray[np.bool_]
+    geom_xpos: FloatArray
+    geom_xmat: FloatArray

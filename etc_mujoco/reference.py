@@ -1,0 +1,87 @@
+"""Leader trajectories y_r(t) with exact (analytic) first and second derivatives.
+
+The paper's leader (Sec. IV):
+
+.. math::  θ_r(t) = 0.8 \\cos(2t) \\sin(t + t^2/2) + 0.2 \\sin^2 t + 0.1
+
+A :class:`Reference` evaluates ``(y_r, ẏ_r, ÿ_r)`` for scalar or array ``t``. Every shape is scaled
+and shifted as ``y_r(t) = offset + amplitude · s(t / τ)`` with τ = ``time_scale``, so
+ẏ_r = amplitude · s'(t/τ)/τ and ÿ_r = amplitude · s''(t/τ)/τ².
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .config import LeaderConfig
+
+ArrayLike = float | npt.NDArray[np.float64]
+
+
+def paper(t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """θ_r and its derivatives.
+
+    With φ = t + t²/2 (φ' = 1 + t, φ'' = 1):
+
+    .. math::
+        θ_r   &= 0.8 \\cos 2t \\sin φ + 0.2 \\sin^2 t + 0.1 \\\\
+        θ̇_r  &= 0.8(-2 \\sin 2t \\sin φ + \\cos 2t \\cos φ \\, φ') + 0.2 \\sin 2t \\\\
+        θ̈_r  &= 0.8(-4 \\cos 2t \\sin φ - 4 \\sin 2t \\cos φ \\, φ'
+                 + \\cos 2t(-\\sin φ \\, φ'^2 + \\cos φ)) + 0.4 \\cos 2t
+    """
+    t = np.asarray(t, dtype=float)
+    phi = t + 0.5 * t * t
+    dphi = 1.0 + t
+    c2, s2 = np.cos(2 * t), np.sin(2 * t)
+    sp, cp = np.sin(phi), np.cos(phi)
+    y = 0.8 * c2 * sp + 0.2 * np.sin(t) ** 2 + 0.1
+    yd = 0.8 * (-2 * s2 * sp + c2 * cp * dphi) + 0.2 * s2  # d(sin²t) = sin 2t
+    ydd = 0.8 * (-4 * c2 * sp - 4 * s2 * cp * dphi + c2 * (-sp * dphi**2 + cp)) + 0.4 * c2
+    return y, yd, ydd
+
+
+def constant(t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """s(t) = 1 (a set point; ``amplitude`` is its value when ``offset`` = 0)."""
+    t = np.asarray(t, dtype=float)
+    return np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
+
+
+def sine(t: ArrayLike, w: float) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """s(t) = sin(ω t), ṡ = ω cos(ω t), s̈ = −ω² sin(ω t)."""
+    t = np.asarray(t, dtype=float)
+    return np.sin(w * t), w * np.cos(w * t), -w * w * np.sin(w * t)
+
+
+def chirp(t: ArrayLike, w: float) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """s(t) = sin(ω t + t²/2): instantaneous frequency ω + t (the paper's chirp without its envelope)."""
+    t = np.asarray(t, dtype=float)
+    phi, dphi = w * t + 0.5 * t * t, w + t
+    return np.sin(phi), np.cos(phi) * dphi, -np.sin(phi) * dphi**2 + np.cos(phi)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """y_r(t) = offset + amplitude · s(t/τ), with exact derivatives."""
+
+    cfg: LeaderConfig
+
+    def __call__(self, t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+        c = self.cfg
+        tau = c.time_scale
+        s = t / tau if not isinstance(t, np.ndarray) else t / tau
+        if c.shape == "paper":
+            y, yd, ydd = paper(s)
+        elif c.shape == "constant":
+            y, yd, ydd = constant(s)
+        elif c.shape == "sine":
+            y, yd, ydd = sine(s, c.frequency)
+        else:
+            y, yd, ydd = chirp(s, c.frequency)
+        a = c.amplitude
+        out = (c.offset + a * y, a * yd / tau, a * ydd / tau**2)
+        if np.ndim(t) == 0:
+            return tuple(float(v) for v in out)  # type: ignore[return-value]
+        return out

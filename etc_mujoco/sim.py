@@ -1,0 +1,411 @@
+"""The one simulation loop: observe → control → actuate → step → record.
+
+:func:`simulate` runs a configured scene in memory and returns a :class:`RunResult` (trajectory
+arrays and the summary); :func:`run` does the same inside a new run directory with
+``config.toml``, ``summary.json`` and the recordings. Only this module and :mod:`etc_mujoco.plant`
+touch MuJoCo.
+
+Timing: the controller runs at ``t_k = k · control_dt``, k = 0 … K−1 (K = duration / control_dt,
+the paper's 1500 "continuous counts"); its torque is held (zero-order hold) for the
+``control_dt / physics_dt`` physics steps of the period. Row k of the trajectory is the state the
+controller saw at ``t_k`` and what it decided.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import time
+import warnings
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from . import metrics
+from .config import ROOT, RunConfig
+from .control.base import Controller, ControlOutput, Observation
+from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning
+from .graph import Graph, build as build_graph
+from .plant import Plant
+from .records import RunMeta, StepRecord
+from .reference import Reference
+
+FloatArray = npt.NDArray[np.float64]
+
+#: |u| above which a controller output counts as exploding [controller units].
+U_EXPLODE = 1e9
+
+
+class Recorder(Protocol):
+    def open(self, run_dir: Path, meta: RunMeta) -> None: ...
+    def record(self, rec: StepRecord) -> None: ...
+    def flush(self) -> None: ...
+    def close(self, summary: dict | None = None) -> None: ...
+
+
+@dataclass
+class Trajectory:
+    """Every control period of a run; row k is time ``t[k]``. Shapes: ``(K,)`` or ``(K, N)``.
+
+    ``z`` is ``(K, N, n)``; ``weights`` and ``disturbance`` map names to ``(K, N)`` arrays.
+    Only the first ``length`` rows are filled when a run stopped early.
+    """
+
+    t: FloatArray
+    y: FloatArray
+    y_dot: FloatArray
+    y_r: FloatArray
+    y_r_dot: FloatArray
+    u: FloatArray
+    torque: FloatArray
+    applied: FloatArray
+    u_star: FloatArray
+    kappa: FloatArray
+    u_f: FloatArray
+    z: FloatArray
+    triggered: npt.NDArray[np.bool_]
+    mode: npt.NDArray[np.int8]
+    saturated: npt.NDArray[np.bool_]
+    weights: dict[str, FloatArray]
+    disturbance: dict[str, FloatArray]
+    length: int = 0
+
+    @classmethod
+    def empty(cls, k: int, n: int, order: int, weight_names: tuple[str, ...]) -> "Trajectory":
+        z = lambda: np.zeros((k, n))  # noqa: E731
+        return cls(t=np.zeros(k), y=z(), y_dot=z(), y_r=np.zeros(k), y_r_dot=np.zeros(k), u=z(), torque=z(),
+                   applied=z(), u_star=z(), kappa=z(), u_f=z(), z=np.zeros((k, n, order)),
+                   triggered=np.zeros((k, n), bool), mode=np.zeros((k, n), np.int8),
+                   saturated=np.zeros((k, n), bool), weights={w: z() for w in weight_names},
+                   disturbance={d: z() for d in ("deterministic", "fault", "noise")})
+
+    def store(self, k: int, obs: Observation, out: ControlOutput, dist: dict[str, FloatArray],
+              saturated: npt.NDArray[np.bool_]) -> None:
+        self.t[k] = obs.t
+        self.y[k], self.y_dot[k] = obs.y, obs.y_dot
+        self.y_r[k], self.y_r_dot[k] = obs.y_r, obs.y_r_dot
+        self.u[k], self.torque[k], self.applied[k] = out.u, out.torque, dist["applied"]
+        self.u_star[k], self.kappa[k], self.u_f[k] = out.u_star, out.kappa, out.u_f
+        self.z[k] = out.z
+        self.triggered[k], self.mode[k], self.saturated[k] = out.triggered, out.mode, saturated
+        for name, arr in self.weights.items():
+            arr[k] = out.weights[name]
+        for name, arr in self.disturbance.items():
+            arr[k] = dist[name]
+        self.length = k + 1
+
+    def trimmed(self) -> "Trajectory":
+        """A view holding only the filled rows."""
+        k = self.length
+        cut = lambda a: a[:k]  # noqa: E731
+        return Trajectory(**{name: (cut(v) if isinstance(v, np.ndarray) else
+                                    {kk: cut(vv) for kk, vv in v.items()} if isinstance(v, dict) else v)
+                             for name, v in self.__dict__.items()})
+
+    def error(self, kind: str = "y") -> FloatArray:
+        """Tracking error e_i: ``"y"`` → y_i − y_r; ``"z1"`` → z_{i,1} (PAPER_NOTES item 9)."""
+        return self.y - self.y_r[:, None] if kind == "y" else self.z[:, :, 0]
+
+
+@dataclass
+class RunResult:
+    """What a run produced: status ``"ok"``, ``"diverged"`` or ``"interrupted"``."""
+
+    config: RunConfig
+    trajectory: Trajectory
+    summary: dict
+    status: str = "ok"
+    run_dir: Path | None = None
+    error: str = ""
+
+
+# --------------------------------------------------------------------------------------------
+# Building blocks
+# --------------------------------------------------------------------------------------------
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages a result depends on, and the git commit of this checkout."""
+    out = {"python": platform.python_version(), "etc-mujoco": _pkg_version("etc-mujoco")}
+    for pkg in ("mujoco", "dm-control", "numpy", "rerun-sdk", "mcap"):
+        out[pkg] = _pkg_version(pkg)
+    try:
+        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        out["git"] = (commit + ("+dirty" if dirty else "")) if commit else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        out["git"] = "unknown"
+    return out
+
+
+def _pkg_version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def make_graph(cfg: RunConfig, base: Path | None = None) -> Graph:
+    g = cfg.graph
+    file = g.file
+    if file and not Path(file).is_absolute() and base is not None:
+        file = str(base / file)
+    return build_graph(g.kind, cfg.scene.n_followers, adjacency=g.adjacency, pinning=g.pinning, file=file,
+                       pinned=g.pinned, rng=np.random.default_rng([cfg.sim.seed, 1]))
+
+
+def make_controller_for(cfg: RunConfig, graph: Graph) -> Controller:
+    from .control import make_controller
+
+    return make_controller(cfg.controller, graph.adjacency, graph.pinning, cfg.sim.control_dt)
+
+
+def condition_warnings(cfg: RunConfig) -> list[str]:
+    """The paper's parameter conditions that ``cfg.controller`` breaks (PAPER_NOTES item 10)."""
+    from .control import check_conditions
+
+    return list(check_conditions(cfg.controller))
+
+
+# --------------------------------------------------------------------------------------------
+# The loop
+# --------------------------------------------------------------------------------------------
+
+
+def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | None = None,
+             controller: Controller | None = None, strict: bool = False,
+             progress: Callable[[float, float], None] | None = None,
+             plant: Plant | None = None) -> RunResult:
+    """Run ``cfg`` in memory.
+
+    Args:
+        cfg: the run configuration.
+        base: folder relative paths in ``cfg`` resolve against (the config file's).
+        recorder: receives :class:`RunMeta` (via ``open``, done by :func:`run`) and one
+            :class:`StepRecord` per period; it is *not* opened or closed here.
+        controller: overrides the one ``cfg.controller`` describes (tests, stand-ins).
+        strict: parameter-condition violations raise :class:`ConfigError` instead of warning.
+        progress: called as ``progress(t, duration)`` about every simulated second.
+
+    Divergence and Ctrl-C stop the loop; the partial trajectory and a summary with
+    ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
+    """
+    rng = np.random.default_rng(cfg.sim.seed)
+    graph = make_graph(cfg, base)
+    warns = condition_warnings(cfg) if controller is None and cfg.controller.kind != "pd" else []
+    if warns and strict:
+        raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
+    for w in warns:
+        warnings.warn(w, ParameterConditionWarning, stacklevel=2)
+    plant = plant if plant is not None else Plant(cfg, rng, base)
+    ctrl = controller if controller is not None else make_controller_for(cfg, graph)
+    ref = Reference(cfg.leader)
+    n = plant.n
+    y0 = np.asarray(cfg.per_follower("scene", "theta0"))
+    yd0 = np.asarray(cfg.per_follower("scene", "theta_dot0"))
+    plant.reset(y0, yd0)
+
+    steps = cfg.sim.n_steps
+    dt = cfg.sim.control_dt
+    traj = Trajectory.empty(steps, n, ctrl.order, tuple(ctrl.weight_names))
+    flush_every = max(1, int(round(cfg.record.flush_every / dt)))
+    progress_every = max(1, int(round(1.0 / dt)))
+    status, error = "ok", ""
+    wall0 = time.perf_counter()
+    t = 0.0
+    try:
+        for k in range(steps):
+            t = k * dt
+            y, yd = plant.observe()
+            yr, yrd, yrdd = ref(t)
+            obs = Observation(t=t, y=y, y_dot=yd, y_r=yr, y_r_dot=yrd, y_r_ddot=yrdd)
+            if k == 0:
+                ctrl.reset(obs)
+            out = ctrl.step(obs)
+            bad = ~np.isfinite(out.torque) | (np.abs(out.torque) > U_EXPLODE)
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                raise DivergenceError(t, i + 1, "control torque", float(out.torque[i]))
+            plant.command(out.torque)
+            if recorder is not None:
+                gpos, gmat = plant.geom_poses()
+            dist = plant.step_period(t)
+            saturated = np.abs(dist["applied"] - out.torque) > 1e-9 * np.maximum(1.0, np.abs(out.torque))
+            traj.store(k, obs, out, dist, saturated)
+            if recorder is not None:
+                recorder.record(StepRecord(t=t, obs=obs, out=out, disturbance=dist, applied=dist["applied"],
+                                           saturated=saturated, geom_xpos=gpos, geom_xmat=gmat))
+                if (k + 1) % flush_every == 0:
+                    recorder.flush()
+            if progress is not None and (k + 1) % progress_every == 0:
+                progress((k + 1) * dt, cfg.sim.duration)
+    except DivergenceError as exc:
+        status, error = "diverged", str(exc)
+    except KeyboardInterrupt:
+        status, error = "interrupted", f"interrupted at t = {t:.4f} s"
+    wall = time.perf_counter() - wall0
+    traj = traj.trimmed()
+    summary = summarize(cfg, traj, ctrl, plant, status=status, error=error, warnings=warns, wall=wall)
+    return RunResult(config=cfg, trajectory=traj, summary=summary, status=status, error=error)
+
+
+def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, *, status: str, error: str,
+              warnings: list[str], wall: float) -> dict:
+    """The machine-readable result of a run (documented in README § summary.json)."""
+    dt = cfg.sim.control_dt
+    e = traj.error(cfg.metrics.error)
+    per = metrics.per_follower(traj.t, e, traj.u, dt=dt, settle_after=cfg.metrics.settle_after,
+                               band=cfg.metrics.band)
+    per["saturated_time"] = (traj.saturated.sum(axis=0) * dt).tolist()
+    per["max_abs_torque"] = (np.abs(traj.applied).max(axis=0) if traj.length else np.zeros(plant.n)).tolist()
+    ctrl_summary = ctrl.summary()
+    followers = []
+    for i in range(plant.n):
+        row = {k: v[i] for k, v in per.items()}
+        for key, val in ctrl_summary.items():
+            if isinstance(val, (list, tuple)) and len(val) == plant.n:
+                row[key] = val[i]
+        row["follower"] = i + 1
+        followers.append(row)
+    sat_warn = [f"follower {i + 1} was saturated {s:.2f} s ({100 * s / max(traj.length * dt, dt):.0f} % of the run)"
+                for i, s in enumerate(per["saturated_time"]) if s > 0.05 * max(traj.length * dt, dt)]
+    return {
+        "status": status,
+        "error": error,
+        "t_reached": float(traj.length * dt),
+        "duration": cfg.sim.duration,
+        "seed": cfg.sim.seed,
+        "config_hash": cfg.digest(),
+        "controller": {"preset": cfg.controller.preset, "kind": cfg.controller.kind,
+                       "trigger": cfg.controller.trigger},
+        "n_followers": plant.n,
+        "control_dt": dt,
+        "physics_dt": plant.physics_dt,
+        "continuous_count": cfg.sim.n_steps,
+        "error_definition": cfg.metrics.error,
+        "followers": followers,
+        "mean": {k: float(np.mean(v)) for k, v in per.items() if len(v)},
+        "warnings": list(warnings) + sat_warn,
+        "versions": versions(),
+        "wall_time": wall,
+        "written": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Run directories
+# --------------------------------------------------------------------------------------------
+
+
+def new_run_dir(parent: Path, name: str) -> Path:
+    """Create and return a new directory ``parent/<timestamp>-<name>`` (a suffix keeps it new)."""
+    parent.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    for k in range(1000):
+        d = parent / (f"{stamp}-{name}" + (f"-{k}" if k else ""))
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+    raise ConfigError(f"cannot create a new run directory under {parent}")
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to ``path`` via a temporary file and a rename: never a half-written file."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        json.dump(_jsonable(data), fh, indent=2)
+        fh.write("\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if np.isfinite(f) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
+        name: str | None = None, progress: Callable[[float, float], None] | None = None) -> RunResult:
+    """Run ``cfg`` into a new run directory under ``out`` (default ``logs/``).
+
+    Everything that can be checked is checked before the directory exists (config, graph, model,
+    controller), so a bad input leaves nothing behind. The directory then receives
+    ``config.toml`` at once, the recordings while running, and ``summary.json`` (atomically) at
+    the end — also after a divergence or Ctrl-C, with the status in it.
+    """
+    from .recording import make_recorders
+
+    rng = np.random.default_rng(cfg.sim.seed)
+    plant = Plant(cfg, rng, base)  # validates the model before any file is written
+    graph = make_graph(cfg, base)
+    if strict:
+        warns = condition_warnings(cfg) if cfg.controller.kind != "pd" else []
+        if warns:
+            raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
+    make_controller_for(cfg, graph)  # validates the controller config
+    parent = Path(out) if out is not None else ROOT / "logs"
+    run_dir = new_run_dir(parent, name or f"{cfg.controller.preset}-s{cfg.sim.seed}")
+    (run_dir / "config.toml").write_text(cfg.to_toml())
+    extra = plant.drawing_extra()
+    meta = RunMeta(config_toml=cfg.to_toml(), config_hash=cfg.digest(), versions=versions(),
+                   n_followers=plant.n, order=2, weight_names=(), control_dt=cfg.sim.control_dt,
+                   duration=cfg.sim.duration, joint_type=plant.index.joint_type, geoms=plant.geoms,
+                   adjacency=graph.adjacency, pinning=graph.pinning, extra=extra)
+    recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun)
+    result: RunResult | None = None
+    try:
+        ctrl = make_controller_for(cfg, graph)
+        meta = RunMeta(**{**meta.__dict__, "order": ctrl.order, "weight_names": tuple(ctrl.weight_names)})
+        recorders.open(run_dir, meta)
+        # The plant holds a Generator seeded like simulate()'s own, so the run equals simulate(cfg).
+        result = simulate(cfg, base=base, recorder=recorders, controller=ctrl, strict=strict, progress=progress,
+                          plant=plant)
+        if cfg.controller.kind != "pd":
+            result.summary["warnings"] = condition_warnings(cfg) + result.summary["warnings"]
+    except KeyboardInterrupt:
+        summary = {"status": "interrupted", "error": "interrupted before the loop started"}
+        recorders.close(summary)
+        write_json_atomic(run_dir / "summary.json", summary)
+        raise
+    except EtcError as exc:
+        summary = {"status": "failed", "error": str(exc)}
+        recorders.close(summary)
+        write_json_atomic(run_dir / "summary.json", summary)
+        raise
+    except BaseException as exc:
+        summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        recorders.close(summary)
+        write_json_atomic(run_dir / "summary.json", summary)
+        raise
+    recorders.close(result.summary)
+    result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
+    write_json_atomic(run_dir / "summary.json", result.summary)
+    result.run_dir = run_dir
+    return result
+
+
+__all__ = ["simulate", "run", "RunResult", "Trajectory", "versions", "new_run_dir", "write_json_atomic"]

@@ -1,0 +1,133 @@
+"""The MuJoCo arm against the paper's equation, integrated independently with scipy."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from etc_mujoco.config import RunConfig, SceneConfig, SimConfig, DisturbanceConfig
+from etc_mujoco.plant import Plant
+from etc_mujoco.sim import simulate
+
+# Paper Sec. IV constants, written here independently of the MJCF.
+I, Q, M, G, K = 10.5, 30.5, 1.0, 9.8, 1.5
+
+
+def torque_seq(t):
+    """A known, rich open-loop torque: steps and sines within ±40 N·m."""
+    return 25.0 * np.sin(1.3 * t) + 10.0 * np.sign(np.sin(0.7 * t)) + 5.0 * np.cos(4.0 * t)
+
+
+def zoh(t, dt=0.01):
+    return torque_seq(np.floor(t / dt + 1e-9) * dt)
+
+
+def paper_rhs(with_fault: bool, mu=15.0, t0=10.0):
+    def rhs(t, x):
+        th, om = x
+        u = zoh(t)
+        f = om * om * np.sin(th) + 0.1 * np.sin(t) * np.cos(th * om)
+        c = (1.0 - np.exp(-mu * (t - t0))) if (with_fault and t >= t0) else 0.0
+        xi = 10.0 * (th * om + np.sin(u)) + 8.0
+        return [om, (u - Q * om - M * G * K * np.sin(th) - f - c * xi) / I]
+    return rhs
+
+
+def ode_solution(theta0, duration, with_fault):
+    # Integrate period by period so the zero-order-held torque has no discontinuity inside a span.
+    x = np.array([theta0, 0.0])
+    out = [x[0]]
+    rhs = paper_rhs(with_fault)
+    for k in range(int(round(duration / 0.01))):
+        sol = solve_ivp(rhs, (k * 0.01, (k + 1) * 0.01), x, rtol=1e-10, atol=1e-12, method="DOP853")
+        x = sol.y[:, -1]
+        out.append(x[0])
+    return np.array(out[:-1])
+
+
+def run_plant(physics_dt, duration, fault):
+    cfg = RunConfig(sim=SimConfig(duration=duration, physics_dt=physics_dt),
+                    disturbance=DisturbanceConfig(noise=False, fault=fault, fault_t0=(0.5,)))
+    from tests.conftest import ScriptedTorque
+    res = simulate(cfg, controller=ScriptedTorque(torque_seq))
+    return res.trajectory
+
+
+# Measured: max |θ_mujoco − θ_ode| over 3 s is 2.8e-4 rad at the 2 ms Euler step and 1.4e-5 rad at
+# 0.1 ms — the error shrinks 20× for a 20× smaller step: first order, as MuJoCo's semi-implicit
+# Euler should be. Tolerances leave ~3.5× headroom.
+TOL_2MS = 1e-3  # rad
+TOL_01MS = 5e-5  # rad
+
+
+@pytest.mark.parametrize("physics_dt,tol", [(0.002, TOL_2MS), (0.0001, TOL_01MS)])
+def test_arm_matches_paper_equation(physics_dt, tol):
+    """Noise off, fault off: MuJoCo's θ(t) against solve_ivp of I θ̈ + Qθ̇ + MgK sinθ + f − u = 0."""
+    traj = run_plant(physics_dt, 3.0, fault=False)
+    for i, th0 in enumerate((0.0, -0.1, 0.2)):
+        ref = ode_solution(th0, 3.0, with_fault=False)
+        err = np.max(np.abs(traj.y[:, i] - ref))
+        assert err < tol, f"follower {i + 1}: max error {err:.2e} rad at dt={physics_dt}"
+
+
+def test_arm_with_fault_matches_paper_equation():
+    """The fault c(t) ξ(θ, θ̇, u) injected per physics step matches the ODE (onset moved to 0.5 s)."""
+    from scipy.integrate import solve_ivp  # noqa: F401
+    cfg_t0 = 0.5
+    traj = run_plant(0.0001, 1.5, fault=True)
+
+    def rhs(t, x):
+        th, om = x
+        u = zoh(t)
+        f = om * om * np.sin(th) + 0.1 * np.sin(t) * np.cos(th * om)
+        c = (1.0 - np.exp(-15.0 * (t - cfg_t0))) if t >= cfg_t0 else 0.0
+        xi = 10.0 * (th * om + np.sin(u)) + 8.0
+        return [om, (u - Q * om - M * G * K * np.sin(th) - f - c * xi) / I]
+
+    x = np.array([0.2, 0.0])
+    ref = []
+    for k in range(150):
+        ref.append(x[0])
+        x = solve_ivp(rhs, (k * 0.01, (k + 1) * 0.01), x, rtol=1e-10, atol=1e-12, method="DOP853").y[:, -1]
+    err = np.max(np.abs(traj.y[:, 2] - np.array(ref)))
+    print(f"fault run: max error {err:.2e} rad")
+    assert err < TOL_01MS, f"max error {err:.2e} rad"  # measured 1.3e-5 rad
+    assert np.any(traj.disturbance["fault"][:, 2] != 0) and np.all(traj.disturbance["fault"][:50, 2] == 0)
+
+
+def test_mass_matrix_and_damping_read_back():
+    cfg = RunConfig()
+    plant = Plant(cfg, np.random.default_rng(0))
+    plant.reset([0.0, -0.1, 0.2], [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(plant.inertia(), [10.5] * 3, rtol=1e-12)
+    np.testing.assert_allclose(plant.damping(), [30.5] * 3, rtol=1e-12)
+    np.testing.assert_allclose(plant.model.opt.gravity, [0, 0, -9.8], rtol=1e-12)
+    assert plant.index.joint_names == ("f1/hinge", "f2/hinge", "f3/hinge")
+
+
+def test_gravity_torque_is_MgK_sin_theta():
+    import mujoco
+    plant = Plant(RunConfig(), np.random.default_rng(0))
+    plant.reset([0.3, -1.0, 2.0], [0.0, 0.0, 0.0])
+    bias = plant.data.qfrc_bias[plant.index.dof_adr]
+    np.testing.assert_allclose(bias, M * G * K * np.sin([0.3, -1.0, 2.0]), rtol=1e-12)
+    assert mujoco.mjtDisableBit.mjDSBL_AUTORESET & plant.model.opt.disableflags
+
+
+def test_wiener_increment_variance_scales_with_step():
+    """σ_w ΔW/Δt per step: the torque's variance is σ_w²/Δt, so the velocity kick has variance ∝ Δt."""
+    for dt in (0.002, 0.0005):
+        cfg = RunConfig(sim=SimConfig(physics_dt=dt), scene=SceneConfig(n_followers=3),
+                        disturbance=DisturbanceConfig(paper_terms=False, wiener_intensity=2.0))
+        plant = Plant(cfg, np.random.default_rng(1))
+        z = np.zeros(3)
+        samples = np.array([plant.disturbance(0.0, z, z, z)[2] for _ in range(20000)])
+        var = samples.var()
+        np.testing.assert_allclose(var, 4.0 / dt, rtol=0.05)
+
+
+def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = RunConfig(sim=SimConfig(duration=0.2))
+    from tests.conftest import ScriptedTorque
+    simulate(cfg, controller=ScriptedTorque(lambda t: 1e12))  # provoke a huge torque
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
