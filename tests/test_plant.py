@@ -131,3 +131,33 @@ def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
     from tests.conftest import ScriptedTorque
     simulate(cfg, controller=ScriptedTorque(lambda t: 1e12))  # provoke a huge torque
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def _noisy(seed):
+    from tests.conftest import ScriptedTorque
+    cfg = RunConfig(sim=SimConfig(duration=1.0, seed=seed))
+    return simulate(cfg, controller=ScriptedTorque(torque_seq)).trajectory
+
+
+def test_same_seed_bit_identical_different_seed_differs():
+    a, b, c = _noisy(5), _noisy(5), _noisy(6)
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.y_dot, b.y_dot)
+    np.testing.assert_array_equal(a.disturbance["noise"], b.disturbance["noise"])
+    assert not np.array_equal(a.disturbance["noise"], c.disturbance["noise"])
+    assert not np.array_equal(a.y, c.y)
+
+
+def test_no_noise_switch_is_deterministic_across_seeds():
+    from tests.conftest import ScriptedTorque
+    runs = [simulate(RunConfig(sim=SimConfig(duration=0.5, seed=s), disturbance=DisturbanceConfig(noise=False)),
+                     controller=ScriptedTorque(torque_seq)).trajectory for s in (1, 2)]
+    np.testing.assert_array_equal(runs[0].y, runs[1].y)
+    assert np.all(runs[0].disturbance["noise"] == 0)
+
+
+def test_divergence_stops_the_run_with_time_and_follower():
+    from tests.conftest import ScriptedTorque
+    res = simulate(RunConfig(sim=SimConfig(duration=1.0)), controller=ScriptedTorque(lambda t: np.nan))
+    assert res.status == "diverged" and "control torque of follower 1" in res.error
+    assert res.trajectory.length == 0
