@@ -28,6 +28,7 @@ import numpy.typing as npt  # noqa: E402
 
 from .config import RunConfig, check_divides, resolve_path  # noqa: E402
 from .errors import DivergenceError, ModelError  # noqa: E402
+from .noise import NormalSource  # noqa: E402
 from .records import GeomInfo  # noqa: E402
 
 FloatArray = npt.NDArray[np.float64]
@@ -205,12 +206,16 @@ class Plant:
         cfg: the run configuration (``scene``, ``sim``, ``disturbance`` sections are used).
         rng: the run's random generator (Wiener increments are drawn from it).
         base: folder relative model paths resolve against (the config file's), if any.
+        noise: replaces ``rng`` as the source of the increments (batched replicas: one
+            Generator per block of followers, see :mod:`etc_mujoco.noise`).
     """
 
-    def __init__(self, cfg: RunConfig, rng: np.random.Generator, base: Path | None = None) -> None:
+    def __init__(self, cfg: RunConfig, rng: np.random.Generator, base: Path | None = None, *,
+                 noise: NormalSource | None = None) -> None:
         self.cfg = cfg
-        self.rng = rng
         n = cfg.scene.n_followers
+        #: where the Wiener increments come from: one stream, or one per Monte Carlo replica block
+        self.noise = noise if noise is not None else NormalSource([rng], [n])
         self.model_path = resolve_path(cfg.scene.model, base)
         self.arena = compose_scene([self.model_path] * n, cfg.scene.spacing)
         self.model = compile_scene(self.arena)
@@ -288,7 +293,7 @@ class Plant:
             if d.f_mode == "deterministic":
                 det = -f
             elif d.f_mode == "diffusion" and d.noise:
-                noise = -f * self.rng.standard_normal(n) / np.sqrt(self.physics_dt)
+                noise = -f * self.noise.draw() / np.sqrt(self.physics_dt)
         if self.paper_terms and d.fault:
             s = t - self.fault_t0
             c = np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
@@ -296,7 +301,7 @@ class Plant:
             fault = -c * xi
         if d.noise and d.f_mode in ("deterministic", "wiener") and d.wiener_intensity > 0:
             # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt
-            noise = d.wiener_intensity * self.rng.standard_normal(n) / np.sqrt(self.physics_dt)
+            noise = d.wiener_intensity * self.noise.draw() / np.sqrt(self.physics_dt)
         return det, fault, noise
 
     def step_period(self, t0: float) -> dict[str, FloatArray]:

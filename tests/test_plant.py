@@ -161,3 +161,13 @@ def test_divergence_stops_the_run_with_time_and_follower():
     res = simulate(RunConfig(sim=SimConfig(duration=1.0)), controller=ScriptedTorque(lambda t: np.nan))
     assert res.status == "diverged" and "control torque of follower 1" in res.error
     assert res.trajectory.length == 0
+
+
+def test_chunked_normal_draws_equal_step_by_step_draws():
+    """NormalSource's chunked stream is the Generator's own stream, block by block."""
+    from etc_mujoco.noise import NormalSource
+    src = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
+    got = np.array([src.draw().copy() for _ in range(30)])
+    a = np.random.default_rng(4).standard_normal((35, 2))[:30]
+    b = np.random.default_rng(9).standard_normal((35, 3))[:30]
+    np.testing.assert_array_equal(got, np.hstack([a, b]))
