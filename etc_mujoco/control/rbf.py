@@ -2,7 +2,7 @@
 
 The paper never says how many nodes, where the centres are, how wide they are or what each
 network is fed (PAPER_NOTES item 5). The choices made here, all in :class:`RBFBasis` and
-:func:`network_inputs`:
+``BacksteppingController._errors_and_bases`` (backstepping.py):
 
 * **Gaussian nodes**, the convention of the adaptive-backstepping literature the paper cites:
 
