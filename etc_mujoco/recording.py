@@ -154,19 +154,22 @@ def _rerun_command() -> list[str]:
     return [sys.executable, "-m", "rerun"]
 
 
-def view(run_dir: Path, *, web: bool = False, wait: bool = True) -> subprocess.Popen[bytes] | None:
-    """Open ``run_dir/run.rrd`` (or an ``.rrd`` path) in the rerun viewer.
+def view(run_dir: Path, *, web: bool = False) -> int:
+    """Open ``run_dir/run.rrd`` (or an ``.rrd`` path) in the rerun viewer and wait for it to close.
 
     Args:
         run_dir: a run directory holding ``run.rrd``, or the ``.rrd`` file itself.
-        web: serve the web viewer instead of opening the native one (needs no display; prints
-            the URL and blocks until Ctrl-C when ``wait``).
-        wait: block until the viewer exits (``True``) or return the running process.
+        web: serve the web viewer instead of opening the native one (needs no display; the
+            viewer prints its URL, Ctrl-C stops it).
+
+    Returns:
+        0 once the viewer has been closed (an exit code for the CLI).
 
     Raises:
         ConfigError: there is no such recording.
         ViewerError: no display (``DISPLAY``/``WAYLAND_DISPLAY`` unset on Linux) for the native
-            viewer, the ``rerun`` executable is missing, or the viewer exited with an error.
+            viewer, the ``rerun`` executable cannot be started, or the viewer exited with an error.
+        KeyboardInterrupt: Ctrl-C; the viewer is terminated first.
     """
     path = Path(run_dir)
     if path.is_dir():
@@ -177,21 +180,22 @@ def view(run_dir: Path, *, web: bool = False, wait: bool = True) -> subprocess.P
         raise ViewerError(
             f"cannot open the rerun viewer: no display (DISPLAY and WAYLAND_DISPLAY are unset). "
             f"Copy {path} to a machine with a display and run `rerun {path.name}`, "
-            f"or use the web viewer (view(..., web=True))."
+            f"or serve the web viewer: `rerun --web-viewer {path}`."
         )
     cmd = [*_rerun_command(), *(["--web-viewer"] if web else []), str(path)]
     try:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
     except OSError as e:
         raise ViewerError(f"cannot start the rerun viewer ({' '.join(cmd)}): {e}") from e
-    if not wait:
-        return proc
     try:
         rc = proc.wait()
     except KeyboardInterrupt:
         proc.terminate()
-        proc.wait(timeout=5)
-        return None
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        raise
     if rc != 0:
         raise ViewerError(f"the rerun viewer exited with code {rc} ({' '.join(cmd)})")
-    return None
+    return 0

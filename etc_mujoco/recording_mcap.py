@@ -138,6 +138,32 @@ DISTURBANCE_SCHEMA = _object_schema(
 DISTURBANCE_KEYS = ("deterministic", "fault", "noise")
 
 
+def _template(example: dict[str, Any]) -> str:
+    """A %-format template writing ``example``'s keys as compact JSON: floats ``%r``, ints ``%d``,
+    strings ``"%s"`` (only for the fixed MODE_NAMES), bools and pre-joined lists ``%s``."""
+    parts = []
+    for key, v in example.items():
+        if isinstance(v, bool) or isinstance(v, list):
+            fmt = "[%s]" if isinstance(v, list) else "%s"
+        elif isinstance(v, int):
+            fmt = "%d"
+        elif isinstance(v, str):
+            fmt = '"%s"'
+        else:
+            fmt = "%r"
+        parts.append(json.dumps(key).replace("%", "%%") + ":" + fmt)
+    return "{" + ",".join(parts) + "}"
+
+
+_BOOL = ("false", "true")
+_STATE_T = _template({"t": 0.0, "y": 0.0, "y_dot": 0.0, "y_ref": 0.0, "z": [], "u_star": 0.0, "kappa": 0.0,
+                      "u": 0.0, "u_f": 0.0, "torque": 0.0, "applied": 0.0, "saturated": False,
+                      "triggered": False, "mode": ""})
+_DIST_T = _template({"t": 0.0, "deterministic": 0.0, "fault": 0.0, "noise": 0.0})
+_LEADER_T = _template({"t": 0.0, "y_r": 0.0, "y_r_dot": 0.0})
+_EVENT_T = _template({"t": 0.0, "follower": 1, "mode": "", "kappa": 0.0, "u_before": 0.0, "pi": 0.0})
+
+
 def to_ns(t: float) -> int:
     """Simulation time [s] → integer nanoseconds, ``round(t · 1e9)``."""
     return round(t * 1e9)
@@ -152,10 +178,14 @@ def _finite_or_none(x: Any) -> Any:
     return x
 
 
+_encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+
+
 def _dumps(obj: dict[str, Any], finite: bool) -> bytes:
+    """Compact JSON; with ``finite=False`` non-finite floats become ``null`` first."""
     if not finite:
         obj = {k: _finite_or_none(v) for k, v in obj.items()}
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+    return _encode(obj).encode()
 
 
 class McapRecorder:
@@ -182,6 +212,9 @@ class McapRecorder:
         self._ch_leader = -1
         self._ch_events = -1
         self._u_before: np.ndarray | None = None
+        self._zero = np.zeros(0)
+        self._weight_keys: tuple[str, ...] = ()
+        self._weights_t = ""
         self.n_records = 0
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -195,10 +228,19 @@ class McapRecorder:
             raise RuntimeError(f"McapRecorder for {self.path} is already open")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._meta = meta
-        n = meta.n_followers
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        try:
+            self._writer = self._start(meta)
+        except BaseException:
+            self._file.close()
+            self._file = None
+            raise
+
+    def _start(self, meta: RunMeta) -> Writer:
+        """Header, schemas, channels and metadata records, flushed to the file."""
+        assert self._file is not None
+        n = meta.n_followers
         w = Writer(self._file, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
-        self._writer = w
         w.start(profile=PROFILE, library="etc-mujoco")
 
         def schema(s: dict[str, Any]) -> int:
@@ -235,72 +277,80 @@ class McapRecorder:
             },
         )
         self._u_before = np.zeros(n)
+        self._zero = np.zeros(n)  # a disturbance kind missing from StepRecord.disturbance
+        self._weight_keys = tuple(meta.weight_names)
+        self._weights_t = _template({"t": 0.0, **{k: 0.0 for k in meta.weight_names}})
         w.flush()  # header, schemas, channels and metadata reach the disk before the first step
+        return w
 
     def record(self, rec: StepRecord) -> None:
         """Write one control period: N states, N weights, N disturbances, the leader and events."""
-        w, meta = self._writer, self._meta
-        if w is None or meta is None or self._closed:
+        w, meta, u_before = self._writer, self._meta, self._u_before
+        if w is None or meta is None or u_before is None or self._closed:
             raise RuntimeError(f"McapRecorder.record() on a recorder that is not open ({self.path})")
         n = meta.n_followers
         obs, out = rec.obs, rec.out
         t = float(rec.t)
+        y_r, y_r_dot = float(obs.y_r), float(obs.y_r_dot)
         ns = to_ns(t)
-        u_before = self._u_before
-        assert u_before is not None
-
-        arrays = {
-            "y": obs.y, "y_dot": obs.y_dot, "u_star": out.u_star, "kappa": out.kappa, "u": out.u,
-            "u_f": out.u_f, "torque": out.torque, "applied": rec.applied,
-        }
-        weights = {name: out.weights[name] for name in meta.weight_names}
-        dist = {k: rec.disturbance.get(k) for k in DISTURBANCE_KEYS}
-        finite = (
-            math.isfinite(t) and math.isfinite(obs.y_r) and math.isfinite(obs.y_r_dot)
-            and all(np.isfinite(a).all() for a in arrays.values())
-            and all(np.isfinite(a).all() for a in weights.values())
-            and all(a is None or np.isfinite(a).all() for a in dist.values())
-            and bool(np.isfinite(out.z).all()) and bool(np.isfinite(u_before).all())
-        )
-        # .tolist() once per array: Python floats serialize much faster than numpy scalars
-        cols = {k: np.asarray(v, dtype=float).tolist() for k, v in arrays.items()}
-        wcols = {k: np.asarray(v, dtype=float).tolist() for k, v in weights.items()}
-        dcols = {k: ([0.0] * n if v is None else np.asarray(v, dtype=float).tolist()) for k, v in dist.items()}
-        z = np.asarray(out.z, dtype=float).reshape(n, -1).tolist()
+        seq = self.n_records
+        zero = self._zero
+        # one (rows, N) block: a single finiteness test and a single .tolist() per period
+        block = np.vstack((
+            obs.y, obs.y_dot, out.u_star, out.kappa, out.u, out.u_f, out.torque, rec.applied,
+            *(out.weights[name] for name in meta.weight_names),
+            *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
+            u_before,
+        )).astype(float, copy=False)
+        z = np.asarray(out.z, dtype=float).reshape(n, -1)
+        finite = bool(np.isfinite(block).all() and np.isfinite(z).all()) and math.isfinite(t + y_r + y_r_dot)
+        rows = block.T.tolist()  # per follower: Python floats, which json encodes fastest
+        zs = z.tolist()
         saturated = np.asarray(rec.saturated, dtype=bool).tolist()
         triggered = np.asarray(out.triggered, dtype=bool).tolist()
-        modes = [MODE_NAMES[int(m)] for m in np.asarray(out.mode).tolist()]
-        y_r = float(obs.y_r)
-        ub = u_before.tolist()
-
+        modes = [MODE_NAMES[m] for m in np.asarray(out.mode).tolist()]
+        n_w = len(meta.weight_names)
+        w_keys, d_keys = self._weight_keys, DISTURBANCE_KEYS
         add = w.add_message
-        for i in range(n):
-            state = {
-                "t": t, "y": cols["y"][i], "y_dot": cols["y_dot"][i], "y_ref": y_r, "z": z[i],
-                "u_star": cols["u_star"][i], "kappa": cols["kappa"][i], "u": cols["u"][i],
-                "u_f": cols["u_f"][i], "torque": cols["torque"][i], "applied": cols["applied"][i],
-                "saturated": saturated[i], "triggered": triggered[i], "mode": modes[i],
-            }
-            add(self._ch_state[i], ns, _dumps(state, finite), ns, self.n_records)
-            wmsg = {"t": t}
-            wmsg.update({k: v[i] for k, v in wcols.items()})
-            add(self._ch_weights[i], ns, _dumps(wmsg, finite), ns, self.n_records)
-            dmsg = {"t": t}
-            dmsg.update({k: v[i] for k, v in dcols.items()})
-            add(self._ch_dist[i], ns, _dumps(dmsg, finite), ns, self.n_records)
-        leader = {"t": t, "y_r": y_r, "y_r_dot": float(obs.y_r_dot)}
-        add(self._ch_leader, ns, _dumps(leader, finite), ns, self.n_records)
-        for i in range(n):
-            if triggered[i]:
-                kappa = cols["kappa"][i]
-                event = {
-                    "t": t, "follower": i + 1, "mode": modes[i], "kappa": kappa,
-                    "u_before": ub[i], "pi": kappa - ub[i],
+        if finite:  # fast path: %-templates, byte-identical to compact json.dumps (both use float repr)
+            st, wt, dt_ = _STATE_T, self._weights_t, _DIST_T
+            for i in range(n):
+                row = rows[i]
+                add(self._ch_state[i], ns, (st % (
+                    t, row[0], row[1], y_r, ",".join(map(repr, zs[i])), row[2], row[3], row[4], row[5], row[6],
+                    row[7], _BOOL[saturated[i]], _BOOL[triggered[i]], modes[i])).encode(), ns, seq)
+                add(self._ch_weights[i], ns, (wt % (t, *row[8:8 + n_w])).encode(), ns, seq)
+                add(self._ch_dist[i], ns, (dt_ % (t, *row[8 + n_w:11 + n_w])).encode(), ns, seq)
+            add(self._ch_leader, ns, (_LEADER_T % (t, y_r, y_r_dot)).encode(), ns, seq)
+            for i in range(n):
+                if triggered[i]:
+                    kappa, ub = rows[i][3], rows[i][-1]
+                    add(self._ch_events, ns, (_EVENT_T % (t, i + 1, modes[i], kappa, ub, kappa - ub)).encode(),
+                        ns, seq)
+        else:  # a non-finite value somewhere: dicts through json, NaN/inf → null
+            for i in range(n):
+                row = rows[i]
+                state = {
+                    "t": t, "y": row[0], "y_dot": row[1], "y_ref": y_r, "z": zs[i],
+                    "u_star": row[2], "kappa": row[3], "u": row[4], "u_f": row[5], "torque": row[6],
+                    "applied": row[7], "saturated": saturated[i], "triggered": triggered[i], "mode": modes[i],
                 }
-                add(self._ch_events, ns, _dumps(event, finite), ns, self.n_records)
-        np.copyto(u_before, out.u)  # held u after this period = u_before of the next one
+                add(self._ch_state[i], ns, _dumps(state, finite), ns, seq)
+                wmsg = {"t": t}
+                wmsg.update(zip(w_keys, row[8:8 + n_w]))
+                add(self._ch_weights[i], ns, _dumps(wmsg, finite), ns, seq)
+                dmsg = {"t": t}
+                dmsg.update(zip(d_keys, row[8 + n_w:11 + n_w]))
+                add(self._ch_dist[i], ns, _dumps(dmsg, finite), ns, seq)
+            add(self._ch_leader, ns, _dumps({"t": t, "y_r": y_r, "y_r_dot": y_r_dot}, finite), ns, seq)
+            for i in range(n):
+                if triggered[i]:
+                    kappa, ub = rows[i][3], rows[i][-1]
+                    event = {"t": t, "follower": i + 1, "mode": modes[i], "kappa": kappa, "u_before": ub,
+                             "pi": kappa - ub}
+                    add(self._ch_events, ns, _dumps(event, finite), ns, seq)
+        np.copyto(u_before, out.u)  # the held u after this period is the next period's u_before
         self.n_records += 1
-
     def flush(self) -> None:
         """Close the chunk in progress and push everything to the OS (survives SIGKILL)."""
         if self._writer is not None and not self._closed:
@@ -354,7 +404,7 @@ def read_mcap_recovering(path: Path) -> Iterator[tuple[str, int, dict[str, Any]]
     with open(path, "rb") as f:
         reader = NonSeekingReader(f, record_size_limit=None)
         try:
-            for _schema, channel, message in reader.iter_messages():
+            for _schema, channel, message in reader.iter_messages(log_time_order=False):
                 yield channel.topic, message.log_time, json.loads(message.data)
         except (McapError, EOFError, ValueError):
             return

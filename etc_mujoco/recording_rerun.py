@@ -4,7 +4,7 @@ Timeline ``sim_time`` (duration, seconds of *simulation* time). Entity tree (``i
 
     /world                         ViewCoordinates RIGHT_HAND_Z_UP (static)
     /world/followers/<i>/<geom>    the follower's geoms in their local frame (static)
-                                   + Transform3D(translation, mat3x3) per control period
+                                   + Transform3D(translation, quaternion from geom_xmat) per control period
     /world/scene/<geom>            scene geometry (follower 0), transform logged at the first period
     /world/leader_target           Arrows3D per period: from each arm's pivot to where y_r would put
                                    the tip (only when meta.extra has "pivots" and "arm_length")
@@ -24,6 +24,7 @@ Series are buffered in memory and sent with ``send_columns`` in blocks at :meth:
 
 from __future__ import annotations
 
+import json
 import uuid
 from pathlib import Path
 from types import TracebackType
@@ -156,8 +157,12 @@ class RerunRecorder:
             raise RuntimeError(f"RerunRecorder for {self.path} is already open")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._meta = meta
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
+        # no wall-clock anywhere: no start-time property, no log_time/log_tick timelines
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id, send_properties=False)
         rec.save(self.path, default_blueprint=default_blueprint(meta))
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        rec.send_recording_name(Path(run_dir).name or self.path.stem)
         self._rec = rec
         n = meta.n_followers
         self._last_event = np.full(n, np.nan)
@@ -273,11 +278,12 @@ class RerunRecorder:
                 self._last_event[i] = te[-1]
 
         if self._xpos and len(self._moving):
-            xpos, xmat = np.stack(self._xpos), np.stack(self._xmat)  # (T, G', 3), (T, G', 9)
+            xpos = np.stack(self._xpos)  # (T, G', 3)
+            quat = mat_to_quat_xyzw(np.stack(self._xmat).reshape(len(self._t), -1, 3, 3))  # (T, G', 4)
             for j, k in enumerate(self._moving):
                 rec.send_columns(
                     self._geom_entities[k], indexes=idx,
-                    columns=rr.Transform3D.columns(translation=xpos[:, j], mat3x3=xmat[:, j].reshape(-1, 3, 3)),
+                    columns=rr.Transform3D.columns(translation=xpos[:, j], quaternion=quat[:, j]),
                 )
         if self._target is not None:
             pivots, axis, rest = self._target  # (N, 3) each
@@ -322,8 +328,6 @@ class RerunRecorder:
         try:
             self._send_block()
             if summary is not None:
-                import json
-
                 rec.log("/summary", rr.TextDocument(
                     "```json\n" + json.dumps(summary, indent=2, default=_json_default) + "\n```",
                     media_type="text/markdown"), static=True)
@@ -341,6 +345,30 @@ class RerunRecorder:
         self.close()
 
 
+def mat_to_quat_xyzw(mat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Rotation matrices ``(..., 3, 3)`` → unit quaternions ``(..., 4)`` in rerun's (x, y, z, w) order.
+
+    Shepperd's method, vectorized: take the largest of 4w², 4x², 4y², 4z² (from the trace and the
+    diagonal) as the pivot, e.g. for w: :math:`w = \\tfrac12\\sqrt{1 + \\operatorname{tr} R}`,
+    :math:`x = (R_{21} - R_{12}) / 4w`, … — numerically safe for every rotation. Used instead of
+    ``Transform3D(mat3x3=...)`` because rerun converts a column of matrices one by one.
+    """
+    m = np.asarray(mat, dtype=float)
+    r00, r01, r02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    r10, r11, r12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    r20, r21, r22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    # rows: candidate (x, y, z, w) for each pivot w, x, y, z, each scaled by 4·pivot
+    cand = np.stack([
+        np.stack([r21 - r12, r02 - r20, r10 - r01, 1 + r00 + r11 + r22], axis=-1),
+        np.stack([1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12], axis=-1),
+        np.stack([r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20], axis=-1),
+        np.stack([r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01], axis=-1),
+    ], axis=-2)  # (..., 4, 4)
+    pivot = np.argmax(np.stack([r00 + r11 + r22, r00, r11, r22], axis=-1), axis=-1)
+    q = np.take_along_axis(cand, pivot[..., None, None], axis=-2)[..., 0, :]
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
 def _json_default(o: Any) -> Any:
     if isinstance(o, np.ndarray):
         return o.tolist()
@@ -353,7 +381,8 @@ def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.n
     """``(pivots, axis·L, rest·L)`` from ``meta.extra``, each ``(N, 3)``; ``None`` when absent.
 
     Keys: ``"pivots"`` (N, 3) [m] and ``"arm_length"`` (scalar or (N,)) [m] are required;
-    ``"joint_axis"`` ((3,) or (N, 3), default y for a hinge, x for a slide) and
+    ``"joint_axis"`` or ``"axes"`` ((3,) or (N, 3), world frame; default y for a hinge, x for a
+    slide) and
     ``"rest_direction"`` ((3,) or (N, 3), default −z: the arm hangs down at y = 0) are optional.
     """
     ex = meta.extra
@@ -364,7 +393,8 @@ def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.n
         pivots = np.asarray(ex["pivots"], dtype=float).reshape(n, 3)
         length = np.broadcast_to(np.asarray(ex["arm_length"], dtype=float), (n,))
         default_axis = (0.0, 1.0, 0.0) if meta.joint_type == "hinge" else (1.0, 0.0, 0.0)
-        axis = np.broadcast_to(np.asarray(ex.get("joint_axis", default_axis), dtype=float), (n, 3)).copy()
+        axis_hint = ex.get("joint_axis", ex.get("axes", default_axis))  # plant.drawing_extra() says "axes"
+        axis = np.broadcast_to(np.asarray(axis_hint, dtype=float), (n, 3)).copy()
         rest = np.broadcast_to(np.asarray(ex.get("rest_direction", (0.0, 0.0, -1.0)), dtype=float), (n, 3)).copy()
     except (TypeError, ValueError):
         return None  # malformed optional drawing hints: skip the target rather than fail the run

@@ -1,0 +1,532 @@
+"""Recorders: MCAP and rerun round trips on a synthetic run (no simulation loop needed)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import NonSeekingReader, make_reader
+
+from etc_mujoco.control.base import MODE_NAMES, ControlOutput, Observation
+from etc_mujoco.recording import (
+    McapRecorder,
+    MultiRecorder,
+    RerunRecorder,
+    ViewerError,
+    make_recorders,
+    read_mcap_recovering,
+    view,
+)
+from etc_mujoco.records import GeomInfo, RunMeta, StepRecord
+
+N = 2
+ORDER = 2
+STEPS = 200
+DT = 0.01
+WEIGHTS = ("W_u_1", "W_c_1", "W_h_1", "gap_1")
+ATOL = 0.0  # JSON round-trips float64 exactly (repr is shortest round-trip)
+
+
+def make_meta(n: int = N, extra: dict[str, object] | None = None) -> RunMeta:
+    geoms = [GeomInfo("floor", 0, "plane", (2.0, 2.0, 0.1), (0.8, 0.8, 0.8, 1.0))]
+    for i in range(1, n + 1):
+        geoms += [
+            GeomInfo(f"f{i}/arm/link", i, "capsule", (0.02, 0.25, 0.0), (0.2, 0.4, 0.8, 1.0)),
+            GeomInfo(f"f{i}/arm/base", i, "box", (0.05, 0.05, 0.05), (0.5, 0.5, 0.5, 1.0)),
+            GeomInfo(f"f{i}/arm/tip", i, "sphere", (0.03, 0.0, 0.0), (0.9, 0.1, 0.1, 1.0)),
+            GeomInfo(f"f{i}/arm/hub", i, "cylinder", (0.03, 0.02, 0.0), (0.1, 0.1, 0.1, 1.0)),
+        ]
+    if extra is None:
+        extra = {"pivots": [[0.5 * i, 0.0, 1.0] for i in range(n)], "arm_length": 0.5}
+    return RunMeta(
+        config_toml='[sim]\ncontrol_dt = 0.01\n',
+        config_hash="0" * 64,
+        versions={"mujoco": "4.0.1", "git": "abc123"},
+        n_followers=n,
+        order=ORDER,
+        weight_names=WEIGHTS,
+        control_dt=DT,
+        duration=STEPS * DT,
+        joint_type="hinge",
+        geoms=tuple(geoms),
+        adjacency=np.array([[0.0, 1.0], [1.0, 0.0]])[:n, :n] if n <= 2 else np.ones((n, n)) - np.eye(n),
+        pinning=np.eye(1, n).ravel(),
+        extra=extra,
+    )
+
+
+class FakeRun:
+    """Deterministic StepRecords that reuse their buffers, like the real loop may."""
+
+    def __init__(self, meta: RunMeta) -> None:
+        self.meta = meta
+        n, g = meta.n_followers, len(meta.geoms)
+        self.u = np.zeros(n)
+        self.xpos = np.zeros((g, 3))
+        self.xmat = np.tile(np.eye(3).ravel(), (g, 1))
+        self.held = np.zeros(n)
+
+    def record(self, k: int) -> StepRecord:
+        n = self.meta.n_followers
+        t = k * DT
+        i = np.arange(n)
+        y = np.sin(t + i)
+        kappa = np.cos(3 * t + i)
+        triggered = ((k + i) % (7 + i) == 0)
+        self.held = np.where(triggered, kappa, self.held)
+        self.u[:] = self.held  # reused buffer
+        mode = np.array([k % 3, (k + 1) % 3][:n] + [0] * max(0, n - 2), dtype=np.int8)
+        self.xpos[:, 0] = t  # reused buffer
+        self.xpos[:, 2] = np.arange(len(self.meta.geoms))
+        c, s = np.cos(t), np.sin(t)
+        self.xmat[:] = np.array([c, 0, s, 0, 1, 0, -s, 0, c])
+        out = ControlOutput(
+            u=self.u, torque=2 * self.u, u_star=0.5 * kappa, kappa=kappa, u_f=0.9 * self.u,
+            z=np.stack([y - np.sin(t), np.cos(t + i)], axis=1),
+            triggered=triggered, mode=mode,
+            weights={w: (j + 1) * (1 + t) + i for j, w in enumerate(WEIGHTS)},
+        )
+        obs = Observation(t=t, y=y, y_dot=np.cos(t + i), y_r=np.sin(t), y_r_dot=np.cos(t), y_r_ddot=-np.sin(t))
+        return StepRecord(
+            t=t, obs=obs, out=out,
+            disturbance={"deterministic": 0.1 * y, "fault": 0.01 * i + t, "noise": 0.001 * kappa},
+            applied=np.clip(2 * self.u, -1.5, 1.5), saturated=np.abs(2 * self.u) > 1.5,
+            geom_xpos=self.xpos, geom_xmat=self.xmat,
+        )
+
+
+def expected(meta: RunMeta, steps: int = STEPS) -> list[StepRecord]:
+    """Independent copies of what FakeRun hands out (deep-copied arrays)."""
+    run = FakeRun(meta)
+    out = []
+    for k in range(steps):
+        r = run.record(k)
+        out.append(StepRecord(
+            t=r.t, obs=r.obs,
+            out=ControlOutput(u=r.out.u.copy(), torque=r.out.torque.copy(), u_star=r.out.u_star, kappa=r.out.kappa,
+                              u_f=r.out.u_f.copy(), z=r.out.z, triggered=r.out.triggered, mode=r.out.mode,
+                              weights=r.out.weights),
+            disturbance=r.disturbance, applied=r.applied, saturated=r.saturated,
+            geom_xpos=r.geom_xpos.copy(), geom_xmat=r.geom_xmat.copy()))
+    return out
+
+
+def write_run(recorder: Any, run_dir: Path, meta: RunMeta, steps: int = STEPS, flush_every: int = 50,
+              summary: dict | None = None) -> None:
+    run = FakeRun(meta)
+    with recorder:
+        recorder.open(run_dir, meta)
+        for k in range(steps):
+            recorder.record(run.record(k))
+            if (k + 1) % flush_every == 0:
+                recorder.flush()
+        recorder.close(summary)
+
+
+# -- a tiny validator for the JSON Schema subset the recorder uses -------------------------------
+_TYPES = {
+    "number": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+    "integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "boolean": lambda v: isinstance(v, bool),
+    "string": lambda v: isinstance(v, str),
+    "array": lambda v: isinstance(v, list),
+    "object": lambda v: isinstance(v, dict),
+    "null": lambda v: v is None,
+}
+_KNOWN = {"$schema", "title", "description", "type", "properties", "required", "additionalProperties",
+          "items", "minItems", "maxItems", "enum", "minimum"}
+
+
+def validate(value: Any, schema: dict[str, Any], where: str = "$") -> None:
+    unknown = set(schema) - _KNOWN
+    assert not unknown, f"{where}: schema keyword(s) the test validator does not know: {unknown}"
+    if "type" in schema:
+        types = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
+        assert any(_TYPES[t](value) for t in types), f"{where}: {value!r} is not {types}"
+    if "enum" in schema:
+        assert value in schema["enum"], f"{where}: {value!r} not in {schema['enum']}"
+    if "minimum" in schema:
+        assert value >= schema["minimum"], f"{where}: {value!r} < {schema['minimum']}"
+    if isinstance(value, dict):
+        for key in schema.get("required", []):
+            assert key in value, f"{where}: missing required {key!r}"
+        props = schema.get("properties", {})
+        if schema.get("additionalProperties") is False:
+            assert set(value) <= set(props), f"{where}: extra keys {set(value) - set(props)}"
+        for key, v in value.items():
+            if key in props:
+                validate(v, props[key], f"{where}.{key}")
+    if isinstance(value, list):
+        if "minItems" in schema:
+            assert len(value) >= schema["minItems"], where
+        if "maxItems" in schema:
+            assert len(value) <= schema["maxItems"], where
+        for j, v in enumerate(value):
+            if "items" in schema:
+                validate(v, schema["items"], f"{where}[{j}]")
+
+
+def read_all(path: Path) -> tuple[dict[str, list[tuple[int, dict]]], dict[str, dict[str, str]], Any]:
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        msgs: dict[str, list[tuple[int, dict]]] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert schema is not None and schema.encoding == "jsonschema"
+            assert channel.message_encoding == "json"
+            data = json.loads(message.data)
+            # the writer's %-templates produce exactly compact json.dumps output
+            assert message.data == json.dumps(data, separators=(",", ":")).encode()
+            validate(data, json.loads(schema.data), channel.topic)
+            assert message.publish_time == message.log_time
+            msgs.setdefault(channel.topic, []).append((message.log_time, data))
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return msgs, metadata, summary
+
+
+# -- MCAP ------------------------------------------------------------------------------------------
+def test_mcap_round_trip(tmp_path: Path) -> None:
+    meta = make_meta()
+    write_run(McapRecorder(tmp_path / "run.mcap"), tmp_path, meta, summary={"events": np.array([3, 4])})
+    msgs, metadata, summary = read_all(tmp_path / "run.mcap")
+    recs = expected(meta)
+
+    topics = {f"/follower/{i}/{k}" for i in (1, 2) for k in ("state", "weights")}
+    topics |= {"/leader", "/events", "/disturbance/1", "/disturbance/2"}
+    assert set(msgs) == topics
+    assert {c.topic for c in summary.channels.values()} == topics
+    for i in (1, 2):
+        for topic in (f"/follower/{i}/state", f"/follower/{i}/weights", f"/disturbance/{i}"):
+            assert len(msgs[topic]) == STEPS
+    assert len(msgs["/leader"]) == STEPS
+    n_events = sum(int(r.out.triggered.sum()) for r in recs)
+    assert len(msgs["/events"]) == n_events > 0
+    assert summary.statistics.message_count == STEPS * (3 * N + 1) + n_events
+    assert summary.statistics.chunk_count >= STEPS // 50
+
+    for k, r in enumerate(recs):
+        ns = round(r.t * 1e9)
+        lt, lead = msgs["/leader"][k]
+        assert lt == ns and lead == {"t": r.t, "y_r": r.obs.y_r, "y_r_dot": r.obs.y_r_dot}
+        for i in range(N):
+            lt, s = msgs[f"/follower/{i + 1}/state"][k]
+            assert lt == ns
+            assert s["t"] == r.t and s["y"] == r.obs.y[i] and s["y_dot"] == r.obs.y_dot[i]
+            assert s["y_ref"] == r.obs.y_r and s["z"] == r.out.z[i].tolist()
+            for key in ("u_star", "kappa", "u", "u_f", "torque"):
+                assert s[key] == getattr(r.out, key)[i], key
+            assert s["applied"] == r.applied[i]
+            assert s["saturated"] is bool(r.saturated[i]) and s["triggered"] is bool(r.out.triggered[i])
+            assert s["mode"] == MODE_NAMES[r.out.mode[i]]
+            lt, w = msgs[f"/follower/{i + 1}/weights"][k]
+            assert lt == ns and w == {"t": r.t, **{n: float(r.out.weights[n][i]) for n in WEIGHTS}}
+            lt, d = msgs[f"/disturbance/{i + 1}"][k]
+            assert lt == ns and d == {"t": r.t, **{n: float(v[i]) for n, v in r.disturbance.items()}}
+
+    # events: u_before = held u of the previous period (0 at the first), pi = kappa - u_before
+    held = np.zeros(N)
+    ev = iter(msgs["/events"])
+    for r in recs:
+        for i in range(N):
+            if r.out.triggered[i]:
+                lt, e = next(ev)
+                assert lt == round(r.t * 1e9)
+                assert e == {"t": r.t, "follower": i + 1, "mode": MODE_NAMES[r.out.mode[i]],
+                             "kappa": r.out.kappa[i], "u_before": held[i], "pi": r.out.kappa[i] - held[i]}
+        held = r.out.u.copy()
+    assert next(ev, None) is None
+    assert msgs["/events"][0][1]["u_before"] == 0.0  # t = 0 event of follower 1
+
+    assert metadata["config"] == {"toml": meta.config_toml, "hash": meta.config_hash}
+    assert metadata["versions"] == meta.versions
+    assert json.loads(metadata["summary"]["json"]) == {"events": [3, 4]}
+    assert json.loads(metadata["run"]["weight_names"]) == list(WEIGHTS)
+
+
+def test_mcap_non_finite_values_are_null(tmp_path: Path) -> None:
+    meta = make_meta()
+    run = FakeRun(meta)
+    with McapRecorder(tmp_path / "run.mcap") as r:
+        r.open(tmp_path, meta)
+        rec = run.record(1)
+        rec.obs.y[0] = np.nan
+        rec.out.kappa[1] = np.inf
+        r.record(rec)
+    msgs, _, _ = read_all(tmp_path / "run.mcap")  # validates: null is allowed
+    assert msgs["/follower/1/state"][0][1]["y"] is None
+    assert msgs["/follower/2/state"][0][1]["kappa"] is None
+    assert msgs["/follower/2/state"][0][1]["y_ref"] == rec.obs.y_r
+
+
+def test_mcap_truncated_file_recovers_completed_chunks(tmp_path: Path) -> None:
+    meta = make_meta()
+    path = tmp_path / "run.mcap"
+    run = FakeRun(meta)
+    rec = McapRecorder(path)
+    rec.open(tmp_path, meta)
+    sizes = []
+    for k in range(STEPS):
+        rec.record(run.record(k))
+        if (k + 1) % 50 == 0:
+            rec.flush()
+            sizes.append(path.stat().st_size)  # what is on disk right after a flush
+    # "SIGKILL" after the 3rd flush plus half of what the 4th chunk would have written:
+    # copy the bytes that were on disk at that moment, never finish().
+    data = path.read_bytes()
+    cut = sizes[2] + (sizes[3] - sizes[2]) // 2
+    truncated = tmp_path / "killed.mcap"
+    truncated.write_bytes(data[:cut])
+    rec.close()
+
+    got = list(read_mcap_recovering(truncated))
+    state1 = [d for topic, _, d in got if topic == "/follower/1/state"]
+    assert [d["t"] for d in state1] == [k * DT for k in range(150)]
+    # the plain mcap non-seeking reader yields the same messages before hitting the cut
+    n = 0
+    with open(truncated, "rb") as f:
+        with pytest.raises(Exception):  # noqa: B017 - mcap raises EndOfFile or struct errors
+            for _ in NonSeekingReader(f).iter_messages(log_time_order=False):
+                n += 1
+    assert n == len(got) == 150 * (3 * N + 1) + sum(
+        int(r.out.triggered.sum()) for r in expected(meta, 150))
+    # a file cut right after a flush is recovered up to that flush as well
+    truncated.write_bytes(data[: sizes[0]])
+    assert len([1 for topic, _, _ in read_mcap_recovering(truncated) if topic == "/leader"]) == 50
+
+
+def test_mcap_close_twice_and_exception_inside_with(tmp_path: Path) -> None:
+    meta = make_meta()
+    run = FakeRun(meta)
+    path = tmp_path / "run.mcap"
+    with pytest.raises(RuntimeError, match="boom"):
+        with McapRecorder(path) as r:
+            r.open(tmp_path, meta)
+            for k in range(30):
+                r.record(run.record(k))
+            raise RuntimeError("boom")
+    r.close()
+    r.close({"late": 1})  # ignored: already closed
+    msgs, metadata, summary = read_all(path)  # seeking reader: needs the footer of finish()
+    assert len(msgs["/leader"]) == 30
+    assert "summary" not in metadata
+    assert summary is not None and summary.statistics.message_count > 0
+
+
+# -- rerun -----------------------------------------------------------------------------------------
+def _rrd_contents(path: Path) -> tuple[dict[str, set[str]], dict[str, int], Any]:
+    import rerun as rr
+
+    reader = rr.chunk.RrdReader(path)
+    components: dict[str, set[str]] = {}
+    rows: dict[str, int] = {}
+    for chunk in reader.stream():
+        components.setdefault(chunk.entity_path, set()).update(chunk.to_record_batch().schema.names)
+        if not chunk.is_static:
+            rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    return components, rows, reader
+
+
+def _scalars(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sim_time [s], value) of a Scalars entity, sorted by time."""
+    import rerun as rr
+
+    ts, vs = [], []
+    for chunk in rr.chunk.RrdReader(path).stream():
+        if chunk.entity_path != entity or chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        t = rb.column("sim_time").to_numpy()
+        ts.append(t.astype("timedelta64[ns]").astype(np.int64) / 1e9 if t.dtype.kind == "m" else t / 1e9)
+        vs.append(np.array([v[0] for v in rb.column("Scalars:scalars").to_pylist()]))
+    t, v = np.concatenate(ts), np.concatenate(vs)
+    order = np.argsort(t, kind="stable")
+    return t[order], v[order]
+
+
+def test_rerun_recording_round_trip(tmp_path: Path) -> None:
+    meta = make_meta()
+    path = tmp_path / "run.rrd"
+    rec = RerunRecorder(path)
+    write_run(rec, tmp_path, meta, summary={"events": 3})
+    rec.close()  # twice is fine
+    components, rows, reader = _rrd_contents(path)
+
+    assert [r.application_id for r in reader.recordings()] == ["etc-mujoco"]
+    assert len(reader.blueprints()) == 1
+    bp_entities = {c.entity_path for c in reader.stream(store=reader.blueprints()[0])}
+    assert any("view" in e for e in bp_entities) and any("container" in e for e in bp_entities)
+
+    recs = expected(meta)
+    for i in (1, 2):
+        o = f"/followers/{i}"
+        for name in ("y", "y_ref", "error", "u", "kappa", *(f"weights/{w}" for w in WEIGHTS)):
+            assert rows[f"{o}/{name}"] == STEPS, name
+        n_ev = sum(bool(r.out.triggered[i - 1]) for r in recs)
+        assert rows[f"{o}/events"] == n_ev
+        assert rows[f"{o}/inter_event"] == n_ev - 1
+        assert any("SeriesPoints" in c for c in components[f"{o}/events"])
+        t, y = _scalars(path, f"{o}/y")
+        np.testing.assert_allclose(t, [r.t for r in recs], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(y, [r.obs.y[i - 1] for r in recs])
+        _, e = _scalars(path, f"{o}/error")
+        np.testing.assert_array_equal(e, [r.obs.y[i - 1] - r.obs.y_r for r in recs])
+        _, u = _scalars(path, f"{o}/u")
+        np.testing.assert_array_equal(u, [r.out.u[i - 1] for r in recs])  # copies, not the reused buffer
+        te, gap = _scalars(path, f"{o}/inter_event")
+        ev_t = np.array([r.t for r in recs if r.out.triggered[i - 1]])
+        np.testing.assert_allclose(gap, np.diff(ev_t), atol=1e-12)
+        # geometry: static shape + one transform per period
+        assert any("Capsules3D" in c for c in components[f"/world/followers/{i}/f{i}\\/arm\\/link"]), components.keys()
+        assert rows[f"/world/followers/{i}/f{i}\\/arm\\/link"] == STEPS
+        assert any("Cylinders3D" in c for c in components[f"/world/followers/{i}/f{i}\\/arm\\/hub"])
+    assert any("Boxes3D" in c for c in components["/world/scene/floor"])
+    assert rows["/world/scene/floor"] == 1
+    assert rows["/world/leader_target"] == STEPS
+    assert "/summary" in components
+
+
+def test_rerun_log_ku_and_no_leader_target(tmp_path: Path) -> None:
+    meta = make_meta(extra={})
+    path = tmp_path / "run.rrd"
+    with RerunRecorder(path) as rec:
+        rec.open(tmp_path, meta)
+        run = FakeRun(meta)
+        for k in range(20):
+            rec.record(run.record(k))
+        t = np.arange(20) * DT
+        rec.log_ku(t, np.stack([t, 2 * t], axis=1))
+        with pytest.raises(ValueError, match="shape"):
+            rec.log_ku(t, np.zeros((20, 3)))
+    _, rows, _ = _rrd_contents(path)
+    assert rows["/followers/2/K_u"] == 20
+    assert "/world/leader_target" not in rows
+    _, ku = _scalars(path, "/followers/2/K_u")
+    np.testing.assert_array_equal(ku, 2 * t)
+
+
+# -- together --------------------------------------------------------------------------------------
+def test_make_recorders_and_multi_close_all_even_if_one_raises(tmp_path: Path) -> None:
+    multi = make_recorders(tmp_path, mcap=True, rerun=True)
+    assert [type(r) for r in multi.recorders] == [McapRecorder, RerunRecorder]
+    write_run(multi, tmp_path, make_meta(), steps=40)
+    assert (tmp_path / "run.mcap").stat().st_size > 0 and (tmp_path / "run.rrd").stat().st_size > 0
+    assert len(make_recorders(tmp_path, mcap=False, rerun=False)) == 0
+
+    class Failing:
+        closed = False
+
+        def close(self, summary: dict | None = None) -> None:
+            raise OSError("disk full")
+
+    mcap = McapRecorder(tmp_path / "b.mcap")
+    mcap.open(tmp_path, make_meta())
+    multi = MultiRecorder([Failing(), mcap])  # type: ignore[list-item]
+    with pytest.raises(OSError, match="disk full"):
+        multi.close()
+    multi.close()  # idempotent
+    read_all(tmp_path / "b.mcap")  # the second recorder was still finished
+
+
+def test_view_without_display_fails_fast(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import etc_mujoco.recording as recording
+
+    with pytest.raises(Exception, match="no rerun recording"):
+        view(tmp_path)
+    (tmp_path / "run.rrd").write_bytes(b"")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(recording.sys, "platform", "linux")
+    with pytest.raises(ViewerError, match="no display"):
+        view(tmp_path)
+    assert recording._rerun_command()  # the CLI from the wheel is found
+    assert shutil.which(recording._rerun_command()[0]) or Path(recording._rerun_command()[0]).exists()
+
+
+def test_mat_to_quat_matches_axis_angle() -> None:
+    from etc_mujoco.recording_rerun import mat_to_quat_xyzw
+
+    rng = np.random.default_rng(0)
+    axes = rng.normal(size=(500, 3))
+    axes = np.concatenate([axes, np.eye(3), -np.eye(3)])  # include the 180° cases (trace = -1)
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([rng.uniform(-np.pi, np.pi, 500), np.full(6, np.pi)])
+    k = np.zeros((len(axes), 3, 3))  # cross-product matrices [a]_x
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axes[:, 2], axes[:, 1], -axes[:, 0]
+    k -= k.transpose(0, 2, 1)
+    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
+    mats = np.eye(3) + s * k + (1 - c) * k @ k  # Rodrigues: R = I + sin θ K + (1 − cos θ) K²
+    q = mat_to_quat_xyzw(mats)
+    want = np.concatenate([axes * np.sin(angles / 2)[:, None], np.cos(angles / 2)[:, None]], axis=1)
+    sign = np.sign(np.sum(q * want, axis=1, keepdims=True))  # q and −q are the same rotation
+    np.testing.assert_allclose(q * sign, want, atol=1e-12)
+
+
+_KILLED_CHILD = """
+import os, signal, sys
+from pathlib import Path
+sys.path.insert(0, {tests!r})
+from test_recording import FakeRun, make_meta
+from etc_mujoco.recording import make_recorders
+run_dir = Path({run_dir!r})
+meta = make_meta()
+run = FakeRun(meta)
+rec = make_recorders(run_dir, mcap=True, rerun=True)
+rec.open(run_dir, meta)
+for k in range(120):
+    rec.record(run.record(k))
+    if (k + 1) % 50 == 0:
+        rec.flush()
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_sigkill_leaves_flushed_data_readable(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    import rerun as rr
+
+    code = _KILLED_CHILD.format(tests=str(Path(__file__).parent), run_dir=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[1], timeout=60,
+                          capture_output=True, text=True)
+    assert proc.returncode == -9, proc.stderr
+    leader = [d["t"] for topic, _, d in read_mcap_recovering(tmp_path / "run.mcap") if topic == "/leader"]
+    assert 100 <= len(leader) <= 120 and leader[:100] == [k * DT for k in range(100)]
+    # the .rrd has no footer but its flushed chunks stream back
+    with pytest.warns(rr.error_utils.RerunWarning, match="no footer"):
+        reader = rr.chunk.RrdReader(tmp_path / "run.rrd")
+    ys = [c.num_rows for c in reader.stream() if c.entity_path == "/followers/1/y" and not c.is_static]
+    assert sum(ys) >= 100
+
+
+def test_view_runs_the_viewer_and_reports_its_failure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    import etc_mujoco.recording as recording
+
+    (tmp_path / "run.rrd").write_bytes(b"")
+    monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.setattr(recording, "_rerun_command", lambda: [sys.executable, "-c", "import sys; sys.exit(0)"])
+    assert view(tmp_path) == 0
+    monkeypatch.setattr(recording, "_rerun_command", lambda: [sys.executable, "-c", "import sys; sys.exit(3)"])
+    with pytest.raises(ViewerError, match="code 3"):
+        view(tmp_path / "run.rrd")
+
+
+def test_leader_target_points_where_y_r_puts_the_tip() -> None:
+    from etc_mujoco.recording_rerun import _leader_target_geometry, _target_vectors
+
+    # the keys plant.drawing_extra() writes: pivots, axes, arm_length (per follower)
+    meta = make_meta(extra={"pivots": [[0, 0, 1], [1, 0, 1]], "axes": [[0, 1, 0], [0, 1, 0]],
+                            "arm_length": [0.5, 0.25]})
+    geometry = _leader_target_geometry(meta)
+    assert geometry is not None
+    v = _target_vectors(np.array([0.0, np.pi / 2]), *geometry, joint_type="hinge")  # (T, N, 3)
+    np.testing.assert_allclose(v[0], [[0, 0, -0.5], [0, 0, -0.25]], atol=1e-15)  # hanging down at y_r = 0
+    # +90° about +y turns −z into −x (right-hand rule, as MuJoCo's hinge)
+    np.testing.assert_allclose(v[1], [[-0.5, 0, 0], [-0.25, 0, 0]], atol=1e-15)
+    assert _leader_target_geometry(make_meta(extra={"pivots": "bad", "arm_length": 1.0})) is None
