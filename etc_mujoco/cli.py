@@ -1,7 +1,8 @@
 """The ``etc-mujoco`` command: parse, build the config, call the library, map errors to exit codes.
 
 Exit codes: 0 success; 2 bad usage, config or model (one line on stderr, no traceback unless
-``--debug``); 3 divergence; 130 interrupted (Ctrl-C or SIGTERM).
+``--debug``); 3 divergence; 130 interrupted (Ctrl-C or SIGTERM); 1 an unexpected error (a bug: the
+traceback is shown). See docs/failure-modes.md.
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--joint", help="actuated joint of the model, when it has several")
     g.add_argument("--actuator", help="actuator driving that joint, when several do")
     g.add_argument("--controller", help="controller preset in controllers/ (paper, tuned, non-optimal, ...)")
+    g.add_argument("--reference", help="leader preset models/NAME.reference.toml (arm, cart, two_link) or a "
+                   "TOML file with a [leader] table")
     g.add_argument("--followers", type=int, help="number of followers N")
     g.add_argument("--graph", help="paper | chain | star | ring | tree | file:PATH")
     g.add_argument("--seed", type=int, help="random seed")
@@ -78,6 +81,8 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
         overrides["scene.joint"] = args.joint
     if args.actuator:
         overrides["scene.actuator"] = args.actuator
+    if getattr(args, "reference", None):
+        overrides.update({f"leader.{k}": v for k, v in config_mod.LeaderConfig.preset_table(args.reference).items()})
     if args.followers is not None:
         overrides["scene.n_followers"] = args.followers
     if args.graph:

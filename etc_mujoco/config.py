@@ -44,6 +44,8 @@ def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any)
 
 
 def _positive(section: str, name: str, value: float, *, strict: bool = True) -> None:
+    if not math.isfinite(value):  # NaN compares False with everything: test it first
+        raise ConfigError(f"{section}.{name} must be finite, got {value!r}")
     if (value <= 0) if strict else (value < 0):
         rel = "> 0" if strict else ">= 0"
         raise ConfigError(f"{section}.{name} must be {rel}, got {value!r}")
@@ -52,7 +54,7 @@ def _positive(section: str, name: str, value: float, *, strict: bool = True) -> 
 def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
     """The whole number of physics steps per control period, or a ConfigError naming both numbers."""
     ratio = control_dt / physics_dt
-    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+    if not math.isfinite(ratio) or round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise ConfigError(f"sim.control_dt = {control_dt!r} s is not a whole multiple of the physics time step "
                           f"{physics_dt!r} s{where} (ratio {ratio:.6g}); change sim.control_dt or sim.physics_dt")
     return int(round(ratio))
@@ -104,6 +106,13 @@ class SceneConfig:
     spacing: float = _f(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
     theta0: tuple[float, ...] = _f((0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower")
     theta_dot0: tuple[float, ...] = _f((0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)")
+    theta0_spread: float = _f(0.0, "rad (or m)", "", "> 0: θ_i(0) = theta0_i + U(−spread, spread), drawn from "
+                              "default_rng([sim.seed, 2]) (independent of the noise stream); 0 = theta0 exactly")
+    models: tuple[str, ...] = _f((), "", "", "per-follower MJCF paths (heterogeneous followers); empty = every "
+                                 "follower is scene.model; 1 or N entries")
+    joints: tuple[str, ...] = _f((), "", "", "per-follower actuated joint names; empty = scene.joint for all; 1 or N entries")
+    actuators: tuple[str, ...] = _f((), "", "", "per-follower actuator names; empty = scene.actuator for all; "
+                                    "1 or N entries")
 
     def __post_init__(self) -> None:
         if self.n_followers < 1:
@@ -111,6 +120,30 @@ class SceneConfig:
         if not self.model:
             raise ConfigError("scene.model must name an MJCF file, got ''")
         _positive("scene", "spacing", self.spacing, strict=False)
+        _positive("scene", "theta0_spread", self.theta0_spread, strict=False)
+        for name in ("models", "joints", "actuators"):
+            value = getattr(self, name)
+            if len(value) not in (0, 1, self.n_followers):
+                raise ConfigError(f"scene.{name} must have 0, 1 or scene.n_followers = {self.n_followers} entries, "
+                                  f"got {len(value)}: {value!r}")
+        if any(not m for m in self.models):
+            raise ConfigError(f"scene.models entries must name MJCF files, got {self.models!r}")
+
+    def _each(self, many: tuple[str, ...], one: str) -> tuple[str, ...]:
+        n = self.n_followers
+        return (one,) * n if not many else tuple(many) * n if len(many) == 1 else tuple(many)
+
+    def follower_models(self) -> tuple[str, ...]:
+        """The MJCF path of each follower, ``(N,)``: ``models`` broadcast, or ``model`` for all."""
+        return self._each(self.models, self.model)
+
+    def follower_joints(self) -> tuple[str, ...]:
+        """The actuated joint name of each follower, ``(N,)`` ('' = find the only actuated one)."""
+        return self._each(self.joints, self.joint)
+
+    def follower_actuators(self) -> tuple[str, ...]:
+        """The actuator name of each follower, ``(N,)`` ('' = the one driving the joint)."""
+        return self._each(self.actuators, self.actuator)
 
 
 GRAPH_KINDS = ("paper", "chain", "star", "ring", "tree", "custom", "file")
@@ -147,8 +180,24 @@ class LeaderConfig:
         _one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
         _positive("leader", "time_scale", self.time_scale)
 
+    @staticmethod
+    def preset_table(name: str) -> dict[str, Any]:
+        """The ``[leader]`` table of the reference preset ``models/<name>.reference.toml`` (or of a
+        path to a TOML file): what ``--reference NAME`` applies. Keys are validated by the caller
+        like any other ``leader.*`` setting."""
+        path = Path(name).expanduser() if name.endswith(".toml") else MODELS_DIR / f"{name}.reference.toml"
+        if not path.exists():
+            known = sorted(p.name.removesuffix(".reference.toml") for p in MODELS_DIR.glob("*.reference.toml"))
+            raise ConfigError(f"unknown reference preset {name!r} (known: {', '.join(known) or 'none'})")
+        data = _read_toml(path, "reference preset")
+        table = data.get("leader")
+        if not isinstance(table, dict):
+            raise ConfigError(f"reference preset {path} must have a [leader] table")
+        return dict(table)
+
 
 F_MODES = ("deterministic", "wiener", "diffusion", "off")
+PAPER_TERMS = ("auto", "on", "off")
 
 
 @dataclass(frozen=True)
@@ -165,9 +214,17 @@ class DisturbanceConfig:
     * ``off``: no f at all.
 
     ``noise = false`` turns every random term off (deterministic runs).
+
+    f and the fault are terms of the paper's arm, not of physics in general. ``paper_terms``
+    decides who gets them: ``auto`` (default) gives them to the followers whose model file *is*
+    ``models/arm.xml`` (so the paper scenario is unchanged and any other model is left to its own
+    MJCF physics), ``on`` to every follower, ``off`` to none. The Wiener torque is not a paper
+    term: it follows ``noise`` and ``wiener_intensity`` for every model. (A Python ``bool`` is
+    accepted for the former boolean field: True → ``on``, False → ``off``.)
     """
 
-    paper_terms: bool = _f(True, "", "", "apply the paper arm's f and fault (off for other models unless asked)")
+    paper_terms: str = _f("auto", "", "", "apply the paper arm's f and fault: auto (only to followers whose "
+                          "model is models/arm.xml) | on (every follower) | off")
     f_mode: str = _f("deterministic", "", "f", "deterministic | wiener | diffusion | off")
     noise: bool = _f(True, "", "dw", "switch for every random term")
     wiener_intensity: float = _f(1.0, "N·m·s^½", "σ_w", "Wiener torque intensity: torque = σ_w ΔW/Δt")
@@ -176,6 +233,9 @@ class DisturbanceConfig:
     fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
 
     def __post_init__(self) -> None:
+        if isinstance(self.paper_terms, bool):  # the former bool field: True → "on", False → "off"
+            object.__setattr__(self, "paper_terms", "on" if self.paper_terms else "off")
+        _one_of("disturbance", "paper_terms", self.paper_terms, PAPER_TERMS)
         _one_of("disturbance", "f_mode", self.f_mode, F_MODES)
         _positive("disturbance", "wiener_intensity", self.wiener_intensity, strict=False)
         for v in self.fault_mu:
@@ -525,6 +585,11 @@ def load(path: str | Path | None = None, *, preset: str | None = None,
             if isinstance(value, str) and value and not Path(value).is_absolute() and (base / value).exists():
                 data[section] = dict(data[section])
                 data[section][key] = str((base / value).resolve())
+        models = data.get("scene", {}).get("models") if isinstance(data.get("scene"), dict) else None
+        if isinstance(models, list):  # per-follower models: the same rule, entry by entry
+            data["scene"] = dict(data["scene"])
+            data["scene"]["models"] = [str((base / m).resolve()) if isinstance(m, str) and m and
+                                       not Path(m).is_absolute() and (base / m).exists() else m for m in models]
     cfg = from_dict(data)
     if overrides:
         cfg = cfg.with_overrides(overrides)

@@ -11,11 +11,17 @@ with f = θ̇² sin θ + 0.1 sin t cos(θ θ̇), c_i(t) = 1 − e^{−μ (t − 
 ξ = 10 (θ θ̇ + sin u) + 8 where u is the joint torque actually applied, and ΔW ~ N(0, Δt) per
 physics step (Euler–Maruyama: MuJoCo's velocity update adds Δt·τ/I, so the velocity receives
 σ_w ΔW / I, variance ∝ Δt). ``f_mode = "diffusion"`` applies −f ΔW/Δt instead of −f.
+
+f and the fault belong to the paper's arm: with ``disturbance.paper_terms = "auto"`` only followers
+whose model file is ``models/arm.xml`` receive them (:attr:`Plant.paper_mask`). Any MJCF whose
+follower has one actuated hinge or slide joint (a plain motor) can be a follower; scenes may mix
+models (``scene.models``) when their ``<option>`` agree. docs/models.md says what is required.
 """
 
 from __future__ import annotations
 
 import os
+import re
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -26,12 +32,15 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from .config import RunConfig, check_divides, resolve_path  # noqa: E402
+from .config import MODELS_DIR, ROOT, RunConfig, check_divides, resolve_path  # noqa: E402
 from .errors import DivergenceError, ModelError  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .records import GeomInfo  # noqa: E402
 
 FloatArray = npt.NDArray[np.float64]
+
+#: The paper's arm: the one model ``disturbance.paper_terms = "auto"`` gives f and the fault to.
+PAPER_ARM = MODELS_DIR / "arm.xml"
 
 _GEOM_TYPES = {int(v): k.removeprefix("mjGEOM_").lower() for k, v in mujoco.mjtGeom.__members__.items()}
 
@@ -52,7 +61,11 @@ quiet_mujoco_log()
 
 
 def _load_mjcf(path: Path):
-    """Parse one follower MJCF with dm_control, turning every failure into a one-line ModelError."""
+    """Parse one follower MJCF with dm_control, turning every failure into a one-line ModelError.
+
+    ``<include>``, meshes, textures and other asset files resolve relative to the model's own
+    folder (and its ``<compiler meshdir/texturedir/assetdir>``), never to the working directory.
+    """
     from dm_control import mjcf  # imported here: dm_control is slow to import
 
     if not path.exists():
@@ -62,29 +75,74 @@ def _load_mjcf(path: Path):
     try:
         return mjcf.from_path(str(path))
     except FileNotFoundError as exc:
-        raise ModelError(f"model {path}: a file it refers to cannot be found: {exc.filename or exc}") from None
+        found = re.search(r"No such file or directory: '([^']+)'", str(exc))
+        what = exc.filename or (found.group(1) if found else _first_line(exc))
+        what = str(path.parent / what) if not Path(what).is_absolute() and found is None else what
+        raise ModelError(f"model {path}: a file it refers to cannot be found: {what}") from None
     except Exception as exc:  # lxml syntax errors, schema errors, bad attributes
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"model {path} cannot be parsed: {msg}") from None
+        raise ModelError(f"model {path} cannot be parsed: {_first_line(exc)}") from None
 
 
-def compose_scene(model_paths: list[Path], spacing: float):
+def _first_line(exc: BaseException) -> str:
+    """MuJoCo and dm_control messages span several lines ("Error: …", "Element …, line 13"): join them."""
+    lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+    return "; ".join(lines).removeprefix("Error: ") if lines else type(exc).__name__
+
+
+#: ``<option>`` fields that followers sharing one scene must agree on (MuJoCo has one per model).
+_SHARED_OPTIONS = ("timestep", "integrator", "gravity", "wind", "magnetic", "density", "viscosity", "cone",
+                   "jacobian", "solver", "iterations", "tolerance", "impratio", "disableflags", "enableflags")
+
+
+def _option_value(m: mujoco.MjModel, name: str) -> object:
+    v = getattr(m.opt, name)
+    if name == "integrator":
+        return mujoco.mjtIntegrator(int(v)).name.removeprefix("mjINT_")
+    return tuple(float(x) for x in v) if isinstance(v, np.ndarray) else v
+
+
+def _compile_alone(path: Path) -> mujoco.MjModel:
+    """Compile one follower MJCF file on its own with MuJoCo: errors name the file and the line in
+    it (not in dm_control's re-export), and its effective options show."""
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:
+        raise ModelError(f"model {path} does not compile: {_first_line(exc)}") from None
+
+
+def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):
     """One MJCF root with follower *i* (1-based) attached under the name prefix ``f<i>/``.
 
     The scene is composed with ``dm_control.mjcf`` (attach, not copy-paste): each follower's own
     ``<option>``, ``<compiler>``, defaults and assets come along; followers sit ``spacing`` metres
-    apart along x.
+    apart along x. Followers may come from different files (heterogeneous followers), but one
+    MuJoCo model has one ``<option>``: every distinct file is compiled alone first and their
+    effective options (timestep, integrator, gravity, flags, ...) must agree, else a ModelError
+    names both files, the option and both values. With ``physics_dt`` > 0 the timestep is
+    overridden anyway, so only it may differ.
     """
     from dm_control import mjcf
 
     arena = mjcf.RootElement(model="etc_scene")
+    options: dict[Path, dict[str, object]] = {}
     for i, path in enumerate(model_paths):
         follower = _load_mjcf(path)
+        if path not in options:
+            alone = _compile_alone(path)
+            options[path] = {k: _option_value(alone, k) for k in _SHARED_OPTIONS if k != "timestep" or physics_dt <= 0}
+            first = next(iter(options))
+            for key, value in options[path].items():
+                if value != options[first][key]:
+                    raise ModelError(f"models {first} and {path} disagree on <option {key}>: {options[first][key]} "
+                                     f"vs {value}; followers in one scene share one <option> — make them equal"
+                                     + ("" if key != "timestep" else " or pass --physics-dt"))
+        if physics_dt > 0:
+            follower.option.timestep = None  # the run's physics_dt replaces every model's own
         follower.model = f"f{i + 1}"
         try:
             frame = arena.attach(follower)
         except Exception as exc:
-            raise ModelError(f"model {path} cannot be attached as follower {i + 1}: {exc}") from None
+            raise ModelError(f"model {path} cannot be attached as follower {i + 1}: {_first_line(exc)}") from None
         frame.pos = [i * spacing, 0.0, 0.0]
     return arena
 
@@ -95,11 +153,29 @@ def compile_scene(arena) -> mujoco.MjModel:
         xml = arena.to_xml_string()
         assets = arena.get_assets()
     except Exception as exc:
-        raise ModelError(f"scene cannot be exported: {exc}") from None
+        raise ModelError(f"scene cannot be exported: {_first_line(exc)}") from None
     try:
         return mujoco.MjModel.from_xml_string(xml, assets)
     except ValueError as exc:
-        raise ModelError(f"scene does not compile: {str(exc).strip().splitlines()[0]}") from None
+        raise ModelError(f"scene does not compile: {_first_line(exc)}") from None
+
+
+def model_file(given: str, base: Path | None = None) -> Path:
+    """The follower MJCF ``given`` names (see :func:`~etc_mujoco.config.resolve_path`); a ModelError
+    naming every place looked in when it exists nowhere."""
+    path = resolve_path(given, base)
+    if not path.exists() and not Path(given).expanduser().is_absolute():
+        places = [str(b) for b in ((base,) if base is not None else ()) + (Path.cwd(), ROOT)]
+        raise ModelError(f"model file not found: {given} (looked in {', '.join(dict.fromkeys(places))})")
+    return path
+
+
+def is_paper_arm(path: Path) -> bool:
+    """Whether ``path`` is the paper's arm, ``models/arm.xml`` (``disturbance.paper_terms = "auto"``)."""
+    try:
+        return path.samefile(PAPER_ARM)
+    except OSError:
+        return False
 
 
 # --------------------------------------------------------------------------------------------
@@ -114,8 +190,10 @@ class FollowerIndex:
     Attributes (all ``(N,)`` int arrays, 0-based MuJoCo ids/addresses):
         joint_id, qpos_adr, dof_adr, actuator_id.
         joint_names, actuator_names: full (prefixed) names, for messages.
-        joint_type: ``"hinge"`` or ``"slide"`` (every follower the same).
+        joint_type: ``"hinge"`` or ``"slide"`` when every follower's joint is of that type, else
+            ``"mixed"`` (heterogeneous followers; see ``joint_types``).
         gear: actuator gear[0] per follower (torque = gear · actuator force).
+        joint_types: ``"hinge"`` / ``"slide"`` per follower, ``(N,)``.
     """
 
     joint_id: npt.NDArray[np.int64]
@@ -126,6 +204,7 @@ class FollowerIndex:
     actuator_names: tuple[str, ...]
     joint_type: str
     gear: FloatArray
+    joint_types: tuple[str, ...] = ()
 
 
 def _name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
@@ -149,26 +228,30 @@ def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuat
             joint_acts.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
     strip = len(prefix)
     ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    jname = lambda j: _name(model, mujoco.mjtObj.mjOBJ_JOINT, j)[strip:]  # noqa: E731
+    kind = lambda j: mujoco.mjtJoint(model.jnt_type[j]).name.removeprefix("mjJNT_").lower()  # noqa: E731
+    actuated = [j for j in joints if j in joint_acts]
+    usable = [j for j in actuated if int(model.jnt_type[j]) in ok_types]
+    listing = ", ".join(f"{jname(j)} ({kind(j)})" for j in usable) or "none"
     if joint:
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + joint)
-        if jid < 0:
-            names = [_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)[strip:] for j in joints]
-            raise ModelError(f"joint {joint!r} not found{where}; joints: {', '.join(names) or 'none'}")
+        if jid < 0 or jid not in joints:
+            raise ModelError(f"joint {joint!r} not found{where}; actuated hinge/slide joints: {listing}; "
+                             f"all joints: {', '.join(jname(j) for j in joints) or 'none'}")
         if int(model.jnt_type[jid]) not in ok_types:
-            kind = mujoco.mjtJoint(model.jnt_type[jid]).name.removeprefix("mjJNT_").lower()
-            raise ModelError(f"joint {joint!r}{where} is a {kind} joint; only hinge and slide joints can be followers")
+            raise ModelError(f"joint {joint!r}{where} is a {kind(jid)} joint; only hinge and slide joints can be "
+                             f"followers (actuated hinge/slide joints: {listing})")
     else:
-        actuated = [j for j in joints if j in joint_acts]
         if not actuated:
-            raise ModelError(f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint")
-        usable = [j for j in actuated if int(model.jnt_type[j]) in ok_types]
+            raise ModelError(f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint "
+                             f"(joints: {', '.join(jname(j) for j in joints) or 'none'}; actuators: "
+                             f"{', '.join(_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in acts) or 'none'})")
         if not usable:
-            kinds = {mujoco.mjtJoint(model.jnt_type[j]).name.removeprefix("mjJNT_").lower() for j in actuated}
+            kinds = {kind(j) for j in actuated}
             raise ModelError(f"the actuated joint{where} is {'/'.join(sorted(kinds))}; "
                              "only hinge and slide joints can be followers")
         if len(usable) > 1:
-            names = [_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)[strip:] for j in usable]
-            raise ModelError(f"several actuated joints{where}: {', '.join(names)}; choose one with --joint")
+            raise ModelError(f"several actuated joints{where}: {listing}; choose one with --joint")
         jid = usable[0]
     if actuator:
         aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + actuator)
@@ -181,7 +264,7 @@ def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuat
     else:
         cands = joint_acts.get(jid, [])
         if not cands:
-            raise ModelError(f"joint {_name(model, mujoco.mjtObj.mjOBJ_JOINT, jid)[strip:]!r}{where} has no actuator")
+            raise ModelError(f"joint {jname(jid)!r}{where} has no actuator; actuated hinge/slide joints: {listing}")
         if len(cands) > 1:
             names = [_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in cands]
             raise ModelError(f"several actuators drive the joint{where}: {', '.join(names)}; choose one with --actuator")
@@ -216,33 +299,44 @@ class Plant:
         n = cfg.scene.n_followers
         #: where the Wiener increments come from: one stream, or one per Monte Carlo replica block
         self.noise = noise if noise is not None else NormalSource([rng], [n])
-        self.model_path = resolve_path(cfg.scene.model, base)
-        self.arena = compose_scene([self.model_path] * n, cfg.scene.spacing)
+        sc = cfg.scene
+        #: each follower's MJCF file, ``(N,)`` (all equal unless ``scene.models`` mixes models)
+        self.model_paths = tuple(model_file(p, base) for p in sc.follower_models())
+        self.model_path = self.model_paths[0]
+        self.arena = compose_scene(list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt)
         self.model = compile_scene(self.arena)
         m = self.model
         # A diverged run must stop, not be reset silently by MuJoCo.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.physics_dt = cfg.sim.physics_dt if cfg.sim.physics_dt > 0 else float(m.opt.timestep)
-        self.n_substeps = check_divides(cfg.sim.control_dt, self.physics_dt, f" (model {self.model_path.name})")
+        where = (f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else "")
+        self.n_substeps = check_divides(cfg.sim.control_dt, self.physics_dt, where)
         m.opt.timestep = self.physics_dt
         self.data = mujoco.MjData(m)
 
-        ids = [resolve_follower(m, f"f{i + 1}/", cfg.scene.joint, cfg.scene.actuator, str(self.model_path))
+        joints, actuators = sc.follower_joints(), sc.follower_actuators()
+        ids = [resolve_follower(m, f"f{i + 1}/", joints[i], actuators[i], str(self.model_paths[i]))
                for i in range(n)]
         jid = np.array([j for j, _ in ids])
         aid = np.array([a for _, a in ids])
-        jtype = "hinge" if int(m.jnt_type[jid[0]]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "slide"
+        jtypes = tuple("hinge" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "slide" for j in jid)
         self.index = FollowerIndex(
             joint_id=jid, qpos_adr=m.jnt_qposadr[jid].astype(np.int64), dof_adr=m.jnt_dofadr[jid].astype(np.int64),
             actuator_id=aid,
             joint_names=tuple(_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in jid),
             actuator_names=tuple(_name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in aid),
-            joint_type=jtype, gear=m.actuator_gear[aid, 0].copy())
-        if np.any(self.index.gear == 0):
-            raise ModelError(f"actuator {self.index.actuator_names[0]!r} has gear 0")
+            joint_type=jtypes[0] if len(set(jtypes)) == 1 else "mixed", gear=m.actuator_gear[aid, 0].copy(),
+            joint_types=jtypes)
         self._gain = m.actuator_gainprm[aid, 0] * self.index.gear  # joint force per unit ctrl
+        if np.any(self._gain == 0):
+            i = int(np.flatnonzero(self._gain == 0)[0])
+            raise ModelError(f"actuator {self.index.actuator_names[i]!r} in {self.model_paths[i]} has gear · gain = 0: "
+                             "it cannot apply any force")
         d = cfg.disturbance
-        self.paper_terms = d.paper_terms
+        #: which followers receive the paper arm's f and fault, ``(N,)`` bool (``disturbance.paper_terms``)
+        self.paper_mask = np.array([d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p))
+                                    for p in self.model_paths])
+        self.paper_terms = bool(self.paper_mask.any())
         self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
         self._noise_on = d.noise and (d.f_mode in ("wiener", "diffusion") or
@@ -288,17 +382,18 @@ class Plant:
         d = self.cfg.disturbance
         zero = np.zeros(n)
         det, fault, noise = zero, zero, zero
+        mask = self.paper_mask  # f and the fault only where the model is the paper's arm (or "on")
         if self.paper_terms and d.f_mode != "off":
             f = y_dot * y_dot * np.sin(y) + 0.1 * np.sin(t) * np.cos(y * y_dot)
             if d.f_mode == "deterministic":
-                det = -f
+                det = np.where(mask, -f, 0.0)
             elif d.f_mode == "diffusion" and d.noise:
-                noise = -f * self.noise.draw() / np.sqrt(self.physics_dt)
+                noise = np.where(mask, -f * self.noise.draw() / np.sqrt(self.physics_dt), 0.0)
         if self.paper_terms and d.fault:
             s = t - self.fault_t0
             c = np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
             xi = 10.0 * (y * y_dot + np.sin(u)) + 8.0
-            fault = -c * xi
+            fault = np.where(mask, -c * xi, 0.0)
         if d.noise and d.f_mode in ("deterministic", "wiener") and d.wiener_intensity > 0:
             # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt
             noise = d.wiener_intensity * self.noise.draw() / np.sqrt(self.physics_dt)
@@ -317,11 +412,11 @@ class Plant:
         n = self.n
         acc = np.zeros((4, n))
         warn_before = int(dta.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        applied = self._applied_force()  # ctrl is held over the period: the same force every substep
         for k in range(self.n_substeps):
             t = t0 + k * self.physics_dt
             y = dta.qpos[idx.qpos_adr]
             yd = dta.qvel[idx.dof_adr]
-            applied = self._applied_force()
             det, fault, noise = self.disturbance(t, y, yd, applied)
             dta.qfrc_applied[idx.dof_adr] = det + fault + noise
             mujoco.mj_step(m, dta)
@@ -337,10 +432,22 @@ class Plant:
         return {"deterministic": acc[0], "fault": acc[1], "noise": acc[2], "applied": acc[3]}
 
     def _applied_force(self) -> FloatArray:
-        """Joint force the actuator applies for the held ctrl, clipped exactly as MuJoCo clips it."""
+        """Joint force the actuator applies for the held ctrl, clipped exactly as MuJoCo clips it.
+
+        MuJoCo's order (``mj_fwdActuation``), for a plain motor on a hinge/slide joint:
+
+        .. math::
+            c = \\operatorname{clip}(\\text{ctrl}, \\text{ctrlrange}) \\;(\\text{unless clampctrl is disabled}),\\quad
+            F = \\operatorname{clip}(\\text{gain}\\, c, \\text{forcerange}),\\quad
+            τ = \\operatorname{clip}(\\text{gear}\\, F, \\text{joint actuatorfrcrange})
+
+        each clip only when that range is limited; ``<flag actuation="disable"/>`` gives τ = 0.
+        """
         m, aid = self.model, self.index.actuator_id
+        if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION):
+            return np.zeros(self.n)
         ctrl = self._ctrl
-        if np.any(m.actuator_ctrllimited[aid]):
+        if np.any(m.actuator_ctrllimited[aid]) and not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL):
             lim = m.actuator_ctrllimited[aid].astype(bool)
             lo, hi = m.actuator_ctrlrange[aid, 0], m.actuator_ctrlrange[aid, 1]
             ctrl = np.where(lim, np.clip(ctrl, lo, hi), ctrl)
@@ -349,7 +456,13 @@ class Plant:
             lim = m.actuator_forcelimited[aid].astype(bool)
             lo, hi = m.actuator_forcerange[aid, 0], m.actuator_forcerange[aid, 1]
             force = np.where(lim, np.clip(force, lo, hi), force)
-        return force * self.index.gear
+        tau = force * self.index.gear
+        jid = self.index.joint_id
+        if np.any(m.jnt_actfrclimited[jid]):
+            lim = m.jnt_actfrclimited[jid].astype(bool)
+            lo, hi = m.jnt_actfrcrange[jid, 0], m.jnt_actfrcrange[jid, 1]
+            tau = np.where(lim, np.clip(tau, lo, hi), tau)
+        return tau
 
     def check_finite(self) -> None:
         """Raise :class:`DivergenceError` if any follower's position or velocity is non-finite or huge."""
@@ -395,7 +508,7 @@ class Plant:
             pts = [d.geom_xpos[g] for g, info in zip(self.geom_ids, self.geoms) if info.follower == i + 1]
             reach.append(max((float(np.linalg.norm(p - anchors[i])) for p in pts), default=1.0))
         return {"pivots": anchors.tolist(), "axes": axes.tolist(), "arm_length": reach,
-                "joint_type": idx.joint_type}
+                "joint_type": idx.joint_type, "joint_types": list(idx.joint_types)}
 
     def inertia(self) -> FloatArray:
         """Diagonal of the joint-space mass matrix at each follower's dof, ``(N,)``."""
