@@ -13,6 +13,8 @@ Timeline ``sim_time`` (duration, seconds of *simulation* time). Entity tree (``i
     /followers/<i>/error           Scalars   e_i = y_i − y_r
     /followers/<i>/u               Scalars   held control u_i
     /followers/<i>/kappa           Scalars   ETC candidate κ_i
+    /followers/<i>/applied         Scalars   joint torque/force MuJoCo applied (after actuator clipping)
+    /followers/<i>/saturated       Scalars   1 while the actuator clipped the command, else 0
     /followers/<i>/events          Scalars at trigger instants (value κ_i, the new u_i), SeriesPoints
     /followers/<i>/inter_event     Scalars at trigger instants: time since the previous event [s]
     /followers/<i>/weights/<name>  Scalars   weight norms (meta.weight_names)
@@ -102,6 +104,8 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
                 rrb.TimeSeriesView(name=f"{i}: weights", origin=f"{o}/weights"),
                 rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o,
                                    contents=["$origin/inter_event", "$origin/K_u"]),
+                rrb.TimeSeriesView(name=f"{i}: applied torque, saturation", origin=o,
+                                   contents=["$origin/applied", "$origin/saturated"]),
                 grid_columns=2,
                 name=f"follower {i}",
             )
@@ -146,6 +150,8 @@ class RerunRecorder:
         self._u: list[np.ndarray] = []
         self._kappa: list[np.ndarray] = []
         self._trig: list[np.ndarray] = []
+        self._applied: list[np.ndarray] = []
+        self._sat: list[np.ndarray] = []
         self._w: list[np.ndarray] = []  # (n_weights, N) per record
         self._xpos: list[np.ndarray] = []
         self._xmat: list[np.ndarray] = []
@@ -197,6 +203,9 @@ class RerunRecorder:
             rec.log(f"{o}/inter_event", rr.SeriesPoints(names="inter-event interval [s]", markers="diamond",
                                                         marker_sizes=2.0), static=True)
             rec.log(f"{o}/K_u", rr.SeriesLines(names=f"K_u,{i}"), static=True)
+            force = "N·m" if meta.joint_type == "hinge" else "N"
+            rec.log(f"{o}/applied", rr.SeriesLines(names=f"applied [{force}]"), static=True)
+            rec.log(f"{o}/saturated", rr.SeriesLines(names="saturated (1 = clipped)"), static=True)
             for name in meta.weight_names:
                 rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
         self._target = _leader_target_geometry(meta)
@@ -213,6 +222,8 @@ class RerunRecorder:
         self._u.append(np.array(out.u, dtype=float))
         self._kappa.append(np.array(out.kappa, dtype=float))
         self._trig.append(np.array(out.triggered, dtype=bool))
+        self._applied.append(np.array(rec.applied, dtype=float))
+        self._sat.append(np.array(rec.saturated, dtype=float))
         if meta.weight_names:
             self._w.append(np.array([out.weights[name] for name in meta.weight_names], dtype=float))
         if meta.geoms:
@@ -249,6 +260,7 @@ class RerunRecorder:
         y = np.stack(self._y)  # (T, N)
         y_r = np.asarray(self._y_r)  # (T,)
         u, kappa, trig = np.stack(self._u), np.stack(self._kappa), np.stack(self._trig)
+        applied, sat = np.stack(self._applied), np.stack(self._sat)
         w = np.stack(self._w) if self._w else None  # (T, n_weights, N)
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
 
@@ -262,6 +274,8 @@ class RerunRecorder:
             series(f"{o}/error", y[:, i] - y_r)
             series(f"{o}/u", u[:, i])
             series(f"{o}/kappa", kappa[:, i])
+            series(f"{o}/applied", applied[:, i])
+            series(f"{o}/saturated", sat[:, i])
             if w is not None:
                 for k, name in enumerate(meta.weight_names):
                     series(f"{o}/weights/{name}", w[:, k, i])

@@ -376,6 +376,10 @@ def test_rerun_recording_round_trip(tmp_path: Path) -> None:
         np.testing.assert_array_equal(e, [r.obs.y[i - 1] - r.obs.y_r for r in recs])
         _, u = _scalars(path, f"{o}/u")
         np.testing.assert_array_equal(u, [r.out.u[i - 1] for r in recs])  # copies, not the reused buffer
+        _, applied = _scalars(path, f"{o}/applied")
+        np.testing.assert_array_equal(applied, [r.applied[i - 1] for r in recs])
+        _, sat = _scalars(path, f"{o}/saturated")
+        np.testing.assert_array_equal(sat, [float(r.saturated[i - 1]) for r in recs])
         te, gap = _scalars(path, f"{o}/inter_event")
         ev_t = np.array([r.t for r in recs if r.out.triggered[i - 1]])
         np.testing.assert_allclose(gap, np.diff(ev_t), atol=1e-12)
