@@ -108,7 +108,7 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
 
 def _print_summary(result, stream=sys.stdout) -> None:
     s = result.summary
-    unit = "rad" if "hinge" in str(s.get("joint_type", "hinge")) else "m"
+    unit = {"hinge": "rad", "slide": "m"}.get(str(s.get("joint_type", "hinge")), "rad or m")
     print(f"status: {s['status']}  t = {s['t_reached']:.2f}/{s['duration']:.2f} s  "
           f"controller: {s['controller']['preset']} ({s['controller']['kind']}, {s['controller']['trigger']})  "
           f"seed {s['seed']}  wall {s['wall_time']:.2f} s", file=stream)

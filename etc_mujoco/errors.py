@@ -7,7 +7,12 @@ exception              exit code  meaning
 ``ModelError``         2          the MJCF cannot be used (subclass of ConfigError)
 ``DivergenceError``    3          the closed loop blew up (non-finite / exploding)
 ``KeyboardInterrupt``  130        Ctrl-C or SIGTERM
+any other exception    1          a bug or an environment failure (traceback shown)
 =====================  =========  ==================================================
+
+After the run directory exists, every one of these still leaves ``summary.json`` with the status
+(``diverged``, ``interrupted``, ``failed``) and finished recordings; docs/failure-modes.md has the
+table of what the user sees in each case.
 """
 
 from __future__ import annotations

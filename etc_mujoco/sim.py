@@ -16,14 +16,17 @@ from __future__ import annotations
 import json
 import os
 import platform
+import signal
 import subprocess
+import threading
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Callable, Iterator, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -87,14 +90,17 @@ class Trajectory:
                    disturbance={d: z() for d in ("deterministic", "fault", "noise")})
 
     def store(self, k: int, obs: Observation, out: ControlOutput, dist: dict[str, FloatArray],
-              saturated: npt.NDArray[np.bool_]) -> None:
+              saturated: npt.NDArray[np.bool_] | None) -> None:
+        """Fill row ``k`` (``saturated=None``: left for the caller to fill in bulk)."""
         self.t[k] = obs.t
         self.y[k], self.y_dot[k] = obs.y, obs.y_dot
         self.y_r[k], self.y_r_dot[k] = obs.y_r, obs.y_r_dot
         self.u[k], self.torque[k], self.applied[k] = out.u, out.torque, dist["applied"]
         self.u_star[k], self.kappa[k], self.u_f[k] = out.u_star, out.kappa, out.u_f
         self.z[k] = out.z
-        self.triggered[k], self.mode[k], self.saturated[k] = out.triggered, out.mode, saturated
+        self.triggered[k], self.mode[k] = out.triggered, out.mode
+        if saturated is not None:
+            self.saturated[k] = saturated
         for name, arr in self.weights.items():
             arr[k] = out.weights[name]
         for name, arr in self.disturbance.items():
@@ -163,6 +169,18 @@ def make_graph(cfg: RunConfig, base: Path | None = None) -> Graph:
                        pinned=g.pinned, rng=np.random.default_rng([cfg.sim.seed, 1]))
 
 
+def initial_positions(cfg: RunConfig) -> FloatArray:
+    """θ_i(0), ``(N,)``: ``scene.theta0`` broadcast, plus, when ``scene.theta0_spread`` = s > 0, a
+    uniform draw U(−s, s) per follower from ``default_rng([sim.seed, 2])`` — its own stream, so the
+    noise realisation of a seed is the same with or without a spread.
+    """
+    y0 = np.asarray(cfg.per_follower("scene", "theta0"), dtype=float)
+    s = cfg.scene.theta0_spread
+    if s > 0:
+        y0 = y0 + np.random.default_rng([cfg.sim.seed, 2]).uniform(-s, s, y0.shape[0])
+    return y0
+
+
 def make_controller_for(cfg: RunConfig, graph: Graph) -> Controller:
     from .control import make_controller
 
@@ -174,6 +192,67 @@ def condition_warnings(cfg: RunConfig) -> list[str]:
     from .control import check_conditions
 
     return list(check_conditions(cfg.controller))
+
+
+# --------------------------------------------------------------------------------------------
+# Interruption
+# --------------------------------------------------------------------------------------------
+
+
+class StopRequest:
+    """Set by SIGINT/SIGTERM while :func:`deferred_interrupts` is active; read between periods.
+
+    Attributes:
+        signal: name of the first signal received (``"SIGINT"``, ``"SIGTERM"``), ``""`` if none.
+    """
+
+    def __init__(self) -> None:
+        self.signal = ""
+
+    @property
+    def requested(self) -> bool:
+        return bool(self.signal)
+
+
+_ACTIVE_STOP: StopRequest | None = None
+
+
+@contextmanager
+def deferred_interrupts() -> Iterator[StopRequest]:
+    """Turn SIGINT and SIGTERM into a request the loop acts on at the next control period.
+
+    A ``KeyboardInterrupt`` raised at an arbitrary bytecode could land inside a recorder while it
+    writes a chunk and leave a corrupt file; inside this context the first signal only sets
+    :attr:`StopRequest.signal`, the loop stops cleanly at the next period boundary and every file
+    is closed normally. A *second* signal raises ``KeyboardInterrupt`` at once (the escape hatch
+    when something hangs). Re-entrant (an inner use shares the outer request); outside the main
+    thread, or for a signal the process was started with ignored (``SIG_IGN``), it changes nothing.
+    """
+    global _ACTIVE_STOP
+    if _ACTIVE_STOP is not None:
+        yield _ACTIVE_STOP
+        return
+    stop = StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        if stop.requested:
+            raise KeyboardInterrupt
+        stop.signal = signal.Signals(signum).name
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, handler)
+    _ACTIVE_STOP = stop
+    try:
+        yield stop
+    finally:
+        _ACTIVE_STOP = None
+        for sig, old in previous.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
 
 
 # --------------------------------------------------------------------------------------------
@@ -200,47 +279,57 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | N
     ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
     """
     rng = np.random.default_rng(cfg.sim.seed)
-    graph = make_graph(cfg, base)
+    graph = make_graph(cfg, base) if controller is None else None  # a given controller has its own graph
     warns = condition_warnings(cfg) if controller is None and cfg.controller.kind != "pd" else []
     if warns and strict:
         raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
     for w in warns:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
     plant = plant if plant is not None else Plant(cfg, rng, base)
-    ctrl = controller if controller is not None else make_controller_for(cfg, graph)
+    ctrl = controller if controller is not None else make_controller_for(cfg, graph)  # type: ignore[arg-type]
     ref = Reference(cfg.leader)
     n = plant.n
-    y0 = np.asarray(cfg.per_follower("scene", "theta0"))
+    y0 = initial_positions(cfg)
     yd0 = np.asarray(cfg.per_follower("scene", "theta_dot0"))
     plant.reset(y0, yd0)
 
     steps = cfg.sim.n_steps
     dt = cfg.sim.control_dt
+    # The leader for every period at once (one numpy call, not one per period); t_k = k·Δt exactly
+    # as the scalar k * dt (elementwise ufuncs give the same bits for an array as for a scalar).
+    yr_all, yrd_all, yrdd_all = (np.broadcast_to(np.asarray(a, float), (steps,))
+                                 for a in ref(np.arange(steps) * dt))
     traj = Trajectory.empty(steps, n, ctrl.order, tuple(ctrl.weight_names))
     flush_every = max(1, int(round(cfg.record.flush_every / dt)))
     progress_every = max(1, int(round(1.0 / dt)))
     status, error = "ok", ""
+    divergence: dict | None = None
     wall0 = time.perf_counter()
     t = 0.0
+    stop_guard = deferred_interrupts()  # SIGINT/SIGTERM stop the loop between periods, files intact
+    stop = stop_guard.__enter__()
     try:
         for k in range(steps):
             t = k * dt
+            if stop.requested:
+                raise KeyboardInterrupt
             y, yd = plant.observe()
-            yr, yrd, yrdd = ref(t)
-            obs = Observation(t=t, y=y, y_dot=yd, y_r=yr, y_r_dot=yrd, y_r_ddot=yrdd)
+            obs = Observation(t=t, y=y, y_dot=yd, y_r=yr_all[k], y_r_dot=yrd_all[k], y_r_ddot=yrdd_all[k])
             if k == 0:
                 ctrl.reset(obs)
             out = ctrl.step(obs)
-            bad = ~np.isfinite(out.torque) | (np.abs(out.torque) > U_EXPLODE)
-            if np.any(bad):
+            abs_torque = np.abs(out.torque)
+            if not abs_torque.max() <= U_EXPLODE:  # one reduction; NaN compares False
+                bad = ~np.isfinite(out.torque) | (abs_torque > U_EXPLODE)
                 i = int(np.flatnonzero(bad)[0])
                 raise DivergenceError(t, i + 1, "control torque", float(out.torque[i]))
             plant.command(out.torque)
             if recorder is not None:
                 gpos, gmat = plant.geom_poses()
             dist = plant.step_period(t)
-            saturated = np.abs(dist["applied"] - out.torque) > 1e-9 * np.maximum(1.0, np.abs(out.torque))
-            traj.store(k, obs, out, dist, saturated)
+            if recorder is not None:  # else computed for all periods at once after the loop
+                saturated = np.abs(dist["applied"] - out.torque) > 1e-9 * np.maximum(1.0, abs_torque)
+            traj.store(k, obs, out, dist, None if recorder is None else saturated)
             if recorder is not None:
                 recorder.record(StepRecord(t=t, obs=obs, out=out, disturbance=dist, applied=dist["applied"],
                                            saturated=saturated, geom_xpos=gpos, geom_xmat=gmat))
@@ -250,11 +339,18 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | N
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:
         status, error = "diverged", str(exc)
+        divergence = {"t": exc.t, "follower": exc.follower, "quantity": exc.quantity, "value": exc.value}
     except KeyboardInterrupt:
-        status, error = "interrupted", f"interrupted at t = {t:.4f} s"
+        status, error = "interrupted", f"interrupted at t = {t:.4f} s ({stop.signal or 'KeyboardInterrupt'})"
+    finally:
+        stop_guard.__exit__(None, None, None)
     wall = time.perf_counter() - wall0
     traj = traj.trimmed()
+    if recorder is None:  # saturated, in one vectorized pass (the same formula as in the loop)
+        traj.saturated[:] = np.abs(traj.applied - traj.torque) > 1e-9 * np.maximum(1.0, np.abs(traj.torque))
     summary = summarize(cfg, traj, ctrl, plant, status=status, error=error, warnings=warns, wall=wall)
+    if divergence is not None:
+        summary["divergence"] = divergence  # t [s], 1-based follower, quantity, value
     return RunResult(config=cfg, trajectory=traj, summary=summary, status=status, error=error)
 
 
@@ -288,6 +384,7 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
         "controller": {"preset": cfg.controller.preset, "kind": cfg.controller.kind,
                        "trigger": cfg.controller.trigger},
         "n_followers": plant.n,
+        "joint_type": plant.index.joint_type,
         "control_dt": dt,
         "physics_dt": plant.physics_dt,
         "continuous_count": cfg.sim.n_steps,
@@ -307,9 +404,19 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
 
 
 def new_run_dir(parent: Path, name: str) -> Path:
-    """Create and return a new directory ``parent/<timestamp>-<name>`` (a suffix keeps it new)."""
-    parent.mkdir(parents=True, exist_ok=True)
+    """Create and return a new directory ``parent/<timestamp>-<name>`` (a suffix keeps it new).
+
+    Never reuses an existing directory (``mkdir`` without ``exist_ok`` is the atomic test); a
+    parent that cannot be created or written raises :class:`ConfigError` naming it.
+    """
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {parent}: cannot create the folder for run directories: "
+                          f"{exc.strerror or exc}") from None
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    # the name comes from the config (controller.preset): one safe path component, never "../x"
+    name = "".join(c if c.isalnum() or c in "._-" else "_" for c in name).replace("..", "_") or "run"
     for k in range(1000):
         d = parent / (f"{stamp}-{name}" + (f"-{k}" if k else ""))
         try:
@@ -317,18 +424,24 @@ def new_run_dir(parent: Path, name: str) -> Path:
             return d
         except FileExistsError:
             continue
+        except OSError as exc:
+            raise ConfigError(f"--out {parent}: cannot create run directory {d.name}: {exc.strerror or exc}") from None
     raise ConfigError(f"cannot create a new run directory under {parent}")
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
     """Write JSON to ``path`` via a temporary file and a rename: never a half-written file."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        json.dump(_jsonable(data), fh, indent=2)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"  # fails before any file is touched
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _jsonable(v):
@@ -366,46 +479,59 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
         warns = condition_warnings(cfg) if cfg.controller.kind != "pd" else []
         if warns:
             raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
-    make_controller_for(cfg, graph)  # validates the controller config
+    ctrl = make_controller_for(cfg, graph)  # validates the controller config; this instance runs
+    toml = cfg.to_toml()
+    meta = RunMeta(config_toml=toml, config_hash=cfg.digest(), versions=versions(),
+                   n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),
+                   control_dt=cfg.sim.control_dt, duration=cfg.sim.duration, joint_type=plant.index.joint_type,
+                   geoms=plant.geoms, adjacency=graph.adjacency, pinning=graph.pinning,
+                   extra=plant.drawing_extra())
     parent = Path(out) if out is not None else ROOT / "logs"
-    run_dir = new_run_dir(parent, name or f"{cfg.controller.preset}-s{cfg.sim.seed}")
-    (run_dir / "config.toml").write_text(cfg.to_toml())
-    extra = plant.drawing_extra()
-    meta = RunMeta(config_toml=cfg.to_toml(), config_hash=cfg.digest(), versions=versions(),
-                   n_followers=plant.n, order=2, weight_names=(), control_dt=cfg.sim.control_dt,
-                   duration=cfg.sim.duration, joint_type=plant.index.joint_type, geoms=plant.geoms,
-                   adjacency=graph.adjacency, pinning=graph.pinning, extra=extra)
-    recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun)
-    result: RunResult | None = None
-    try:
-        ctrl = make_controller_for(cfg, graph)
-        meta = RunMeta(**{**meta.__dict__, "order": ctrl.order, "weight_names": tuple(ctrl.weight_names)})
-        recorders.open(run_dir, meta)
-        # The plant holds a Generator seeded like simulate()'s own, so the run equals simulate(cfg).
-        result = simulate(cfg, base=base, recorder=recorders, controller=ctrl, strict=strict, progress=progress,
-                          plant=plant)
-        if cfg.controller.kind != "pd":
-            result.summary["warnings"] = condition_warnings(cfg) + result.summary["warnings"]
-    except KeyboardInterrupt:
-        summary = {"status": "interrupted", "error": "interrupted before the loop started"}
-        recorders.close(summary)
-        write_json_atomic(run_dir / "summary.json", summary)
-        raise
-    except EtcError as exc:
-        summary = {"status": "failed", "error": str(exc)}
-        recorders.close(summary)
-        write_json_atomic(run_dir / "summary.json", summary)
-        raise
-    except BaseException as exc:
-        summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-        recorders.close(summary)
-        write_json_atomic(run_dir / "summary.json", summary)
-        raise
-    recorders.close(result.summary)
-    result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
-    write_json_atomic(run_dir / "summary.json", result.summary)
+    with deferred_interrupts():  # from here a signal stops the loop; it never cuts a file short
+        run_dir = new_run_dir(parent, name or f"{cfg.controller.preset}-s{cfg.sim.seed}")
+        # The directory exists: every way out of here leaves summary.json saying how the run ended.
+        recorders = None
+        result: RunResult | None = None
+        try:
+            (run_dir / "config.toml").write_text(toml)
+            recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun)
+            recorders.open(run_dir, meta)
+            # The plant holds a Generator seeded like simulate()'s own, so the run equals simulate(cfg).
+            result = simulate(cfg, base=base, recorder=recorders, controller=ctrl, strict=strict,
+                              progress=progress, plant=plant)
+            if cfg.controller.kind != "pd":
+                result.summary["warnings"] = condition_warnings(cfg) + result.summary["warnings"]
+            recorders.close(result.summary)
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                status, error = "interrupted", ("interrupted while closing the recordings" if result is not None
+                                                else "interrupted before the loop started")
+            else:
+                status = "failed"
+                error = str(exc) if isinstance(exc, EtcError) else f"{type(exc).__name__}: {exc}"
+            _finish_failed(run_dir, recorders, {
+                "status": status, "error": error, "t_reached": result.summary["t_reached"] if result else 0.0,
+                "duration": cfg.sim.duration, "seed": cfg.sim.seed, "config_hash": meta.config_hash,
+                "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+            raise
+        result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
+        write_json_atomic(run_dir / "summary.json", result.summary)
     result.run_dir = run_dir
     return result
+
+
+def _finish_failed(run_dir: Path, recorders, summary: dict) -> None:
+    """Close whatever recorders exist (each finishes its file) and write ``summary`` atomically.
+
+    A recorder that fails to close does not stop summary.json from being written; its error is
+    appended to ``summary["error"]``.
+    """
+    if recorders is not None:
+        try:
+            recorders.close(summary)
+        except BaseException as exc:  # noqa: BLE001 - the summary must still be written
+            summary["error"] += f"; closing the recordings failed: {type(exc).__name__}: {exc}"
+    write_json_atomic(run_dir / "summary.json", summary)
 
 
 __all__ = ["simulate", "run", "RunResult", "Trajectory", "versions", "new_run_dir", "write_json_atomic"]
