@@ -1,0 +1,52 @@
+"""The paper scene in closed loop, end to end: the published preset and the tuned one.
+
+These are measurements, not targets: the bounds below are the measured values with headroom,
+so a regression (divergence, lost events, a broken summary) fails, while the honest gap to the
+paper's Table I stays visible in the README and docs/reproduction.md.
+"""
+
+import json
+
+import pytest
+
+from etc_mujoco import config, sim
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    cfg = config.load(preset="paper", overrides={"record.mcap": False, "record.rerun": False})
+    return sim.run(cfg, out=tmp_path_factory.mktemp("runs"))
+
+
+def test_paper_preset_completes_and_reports_every_number(paper_run):
+    s = json.loads((paper_run.run_dir / "summary.json").read_text())
+    assert s["status"] == "ok" and s["t_reached"] == pytest.approx(15.0)
+    assert s["continuous_count"] == 1500 and len(s["followers"]) == 3
+    for row in s["followers"]:
+        for key in ("static_events", "dynamic_events", "events", "continuous_count", "rate", "min_inter_event",
+                    "rms_error_after", "int_e2", "int_u2", "max_abs_u"):
+            assert key in row, key
+        assert row["events"] == row["static_events"] + row["dynamic_events"] >= 1
+        assert row["rate"] == pytest.approx((1500 - row["events"]) / 1500)
+        assert row["continuous_count"] == 1500
+    # The published parameters break two of the paper's own conditions; the run says so.
+    assert any("phi_c" in w for w in s["warnings"]) and any("rho_bar" in w for w in s["warnings"])
+
+
+def test_event_times_agree_with_the_trajectory(paper_run):
+    traj = paper_run.trajectory
+    for i, row in enumerate(paper_run.summary["followers"]):
+        fired = traj.t[traj.triggered[:, i]].tolist()
+        assert row["event_times"] == pytest.approx(fired)
+        assert row["events"] == len(fired)
+
+
+def test_tuned_preset_tracks():
+    """Measured: RMS error after 2 s of 0.028 / 0.053 / 0.054 rad (seed 0); bound 0.1 rad."""
+    cfg = config.load(preset="tuned")
+    res = sim.simulate(cfg)
+    assert res.status == "ok"
+    rms = [row["rms_error_after"] for row in res.summary["followers"]]
+    assert max(rms) < 0.1, rms
+    events = [row["events"] for row in res.summary["followers"]]
+    assert all(100 < e < 1500 for e in events), events
