@@ -65,3 +65,147 @@ def per_follower(t: FloatArray, e: FloatArray, u: FloatArray, *, dt: float, sett
         "max_abs_u": np.abs(u).max(axis=0).tolist(),
         "settling_time": settling_time(t, e, band).tolist(),
     }
+
+
+# --------------------------------------------------------------------------------------------
+# Event statistics and the paper's benchmark-normalised index K_u (Sec. IV, Table I)
+# --------------------------------------------------------------------------------------------
+
+
+def _ratio(num: npt.ArrayLike, den: npt.ArrayLike) -> FloatArray:
+    """num / den elementwise, NaN where den = 0."""
+    num, den = np.asarray(num, float), np.asarray(den, float)
+    out = np.full(np.broadcast(num, den).shape, np.nan)
+    np.divide(num, den, out=out, where=den != 0)
+    return out
+
+
+def rate(events: npt.ArrayLike, continuous: npt.ArrayLike) -> FloatArray:
+    """Saved fraction of controller updates (Table I's rate, also K_trigger).
+
+    .. math:: \\text{Rate} = \\frac{\\text{continuous counts} - \\text{hybrid counts}}{\\text{continuous counts}}
+
+    A fraction in [0, 1] (the paper prints it ×100 %); NaN where continuous = 0.
+    """
+    events, continuous = np.asarray(events, float), np.asarray(continuous, float)
+    return _ratio(continuous - events, continuous)
+
+
+def cumulative_integral_sq(x: FloatArray, dt: float) -> FloatArray:
+    """Running ∫_0^{t_k+Δt} x² dt per column, ``(K, N)`` → ``(K, N)``; the last row is :func:`integral_sq`.
+
+    .. math:: I_k = \\sum_{j \\le k} x_j^2 \\, Δt
+    """
+    return np.cumsum(np.asarray(x, float) ** 2, axis=0) * dt
+
+
+def k_terms(*, events: npt.ArrayLike, continuous: npt.ArrayLike, int_e2: npt.ArrayLike,
+            int_e2_continuous: npt.ArrayLike, int_u2: npt.ArrayLike, int_u2_continuous: npt.ArrayLike,
+            alpha: float, beta: float, gamma: float) -> dict[str, FloatArray]:
+    """The paper's K terms of an ETC run against the continuous benchmark, per follower.
+
+    .. math::
+        K_\\text{trigger} = \\frac{n_\\text{cont} - n_\\text{ETC}}{n_\\text{cont}}, \\quad
+        K_\\text{track} = \\frac{\\int e^2|_\\text{ETC}}{\\int e^2|_\\text{cont}}, \\quad
+        K_\\text{control} = \\frac{\\int u^2|_\\text{ETC}}{\\int u^2|_\\text{cont}}, \\\\
+        K_u = α K_\\text{trigger} + β K_\\text{track} + γ K_\\text{control}
+
+    All arguments broadcast (scalars or ``(N,)``); a zero denominator gives NaN.
+    """
+    kt = rate(events, continuous)
+    ktr = _ratio(int_e2, int_e2_continuous)
+    kc = _ratio(int_u2, int_u2_continuous)
+    return {"K_trigger": kt, "K_track": ktr, "K_control": kc, "K_u": alpha * kt + beta * ktr + gamma * kc}
+
+
+def k_u_series(*, triggered: npt.ArrayLike, e: FloatArray, u: FloatArray, e_continuous: FloatArray,
+               u_continuous: FloatArray, dt: float, alpha: float, beta: float, gamma: float,
+               triggered_continuous: npt.ArrayLike | None = None) -> dict[str, FloatArray]:
+    """The time-varying K terms from cumulative counts and integrals, each ``(K, N)``.
+
+    Row k uses everything up to and including period k:
+
+    .. math::
+        K_\\text{trigger}(t_k) = \\frac{n_\\text{cont}(t_k) - n_\\text{ETC}(t_k)}{n_\\text{cont}(t_k)},\\quad
+        K_\\text{track}(t_k) = \\frac{\\sum_{j\\le k} e_j^2|_\\text{ETC}}{\\sum_{j\\le k} e_j^2|_\\text{cont}},\\ \\ldots
+
+    with n(t_k) the events in periods 0…k; without ``triggered_continuous`` the benchmark counts
+    one update per period, n_cont(t_k) = k + 1. The last row equals :func:`k_terms` of the totals.
+    """
+    trig = np.asarray(triggered, bool)
+    n_etc = np.cumsum(trig, axis=0)
+    if triggered_continuous is None:
+        n_cont = np.broadcast_to(np.arange(1, trig.shape[0] + 1)[:, None], trig.shape)
+    else:
+        n_cont = np.cumsum(np.asarray(triggered_continuous, bool), axis=0)
+    return k_terms(events=n_etc, continuous=n_cont,
+                   int_e2=cumulative_integral_sq(e, dt), int_e2_continuous=cumulative_integral_sq(e_continuous, dt),
+                   int_u2=cumulative_integral_sq(u, dt), int_u2_continuous=cumulative_integral_sq(u_continuous, dt),
+                   alpha=alpha, beta=beta, gamma=gamma)
+
+
+def fraction_in_band(t: FloatArray, x: FloatArray, lo: float, hi: float, after: float) -> FloatArray:
+    """Fraction of the samples with t ≥ ``after`` where lo ≤ x ≤ hi, per column (NaN: no sample).
+
+    For K_u(t) the paper's band is [0.9, 1.1] after about 5 s. NaN samples count as outside.
+    """
+    t, x = np.asarray(t), np.asarray(x, float)
+    sel = t >= after - 1e-12
+    if x.ndim == 1:
+        x = x[:, None]
+    if not np.any(sel):
+        return np.full(x.shape[1], np.nan)
+    inside = (x[sel] >= lo) & (x[sel] <= hi)
+    return inside.mean(axis=0)
+
+
+def inter_event_intervals(event_times: npt.ArrayLike) -> FloatArray:
+    """Gaps t_{s+1} − t_s between consecutive events of one follower [s], ``(n_events − 1,)``."""
+    return np.diff(np.asarray(event_times, float))
+
+
+def inter_event_stats(event_times: npt.ArrayLike) -> dict[str, float]:
+    """Minimum, median, mean and maximum inter-event time of one follower [s] (NaN: < 2 events).
+
+    A positive minimum over a run is the simulation-side evidence against Zeno behaviour.
+    """
+    gaps = inter_event_intervals(event_times)
+    if gaps.size == 0:
+        nan = float("nan")
+        return {"min": nan, "median": nan, "mean": nan, "max": nan, "n_intervals": 0}
+    return {"min": float(gaps.min()), "median": float(np.median(gaps)), "mean": float(gaps.mean()),
+            "max": float(gaps.max()), "n_intervals": int(gaps.size)}
+
+
+def errors_after_settling(t: FloatArray, e: FloatArray, band: float) -> dict[str, FloatArray]:
+    """Settling time into ``band`` (enter and stay) and the RMS / max |e| from then on, per column.
+
+    All three are NaN for a follower that never stays inside the band.
+    """
+    t, e = np.asarray(t), np.asarray(e, float)
+    ts = settling_time(t, e, band)
+    rms = np.full(e.shape[1], np.nan)
+    mx = np.full(e.shape[1], np.nan)
+    for i, tsi in enumerate(ts):
+        if np.isfinite(tsi):
+            sel = t >= tsi - 1e-12
+            rms[i] = np.sqrt(np.mean(e[sel, i] ** 2))
+            mx[i] = np.abs(e[sel, i]).max()
+    return {"settling_time": ts, "rms_after_settling": rms, "max_after_settling": mx}
+
+
+def pareto_front(cost: npt.ArrayLike, benefit: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+    """Mask of the non-dominated points when ``cost`` is minimised and ``benefit`` maximised.
+
+    Point p is dominated when some q has cost_q ≤ cost_p and benefit_q ≥ benefit_p with at least
+    one strict. Non-finite points are never on the front. (Here cost = RMS tracking error,
+    benefit = event savings.)
+    """
+    c, b = np.asarray(cost, float), np.asarray(benefit, float)
+    ok = np.isfinite(c) & np.isfinite(b)
+    on = ok.copy()
+    for i in np.flatnonzero(ok):
+        better = ok & (c <= c[i]) & (b >= b[i]) & ((c < c[i]) | (b > b[i]))
+        if np.any(better):
+            on[i] = False
+    return on

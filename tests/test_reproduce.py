@@ -1,0 +1,122 @@
+"""`etc-mujoco reproduce` and `sweep` end to end on short horizons (one preset, tiny grid)."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from etc_mujoco import cli, experiments, metrics
+
+DURATION = 2.0
+
+
+@pytest.fixture(scope="module")
+def repro(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    rc = cli.main(["reproduce", "--duration", str(DURATION), "--presets", "tuned", "--seed", "3", "--out", str(out),
+                   "--quiet", "--workers", "2"])
+    assert rc == 0
+    (d,) = list(out.iterdir())
+    return d
+
+
+def _summaries(d: Path) -> dict[str, dict]:
+    out = {}
+    for s in (d / "runs").glob("*/summary.json"):
+        name = s.parent.name.split("-", 2)[2]  # <date>-<time>-<preset>-<variant>
+        out[name] = json.loads(s.read_text())
+    return out
+
+
+def test_report_and_every_figure_exist(repro):
+    report = (repro / "report.md").read_text()
+    figs = sorted((repro / "figures").glob("*.png"))
+    names = {f.name for f in figs}
+    for stem in ("fig2_tracking", "fig3_weights", "fig4_control", "fig5_intervals", "fig5b_interval_hist", "fig6_ku",
+                 "fig7_tracking_opt_vs_nonopt", "fig8_errors_opt_vs_nonopt"):
+        assert f"{stem}_tuned.png" in names
+    assert "fig9_tradeoff.png" in names
+    for f in figs:
+        assert f.stat().st_size > 5000
+        assert f"figures/{f.name}" in report  # every figure is in the report
+    for needed in ("Table I", "K_u", "verdict", "Interpretation choices", "etc-mujoco reproduce --seed 3",
+                   "input_gain", "f_mode", "Versions"):
+        assert needed in report
+    assert (repro / "table1.csv").exists() and (repro / "ku_series_tuned.csv").exists()
+
+
+def test_all_variants_ran_with_the_same_seed(repro):
+    s = _summaries(repro)
+    assert set(s) == {f"tuned-{v.name}" for v in experiments.VARIANTS}
+    assert {x["seed"] for x in s.values()} == {3}
+    assert all(x["status"] == "ok" for x in s.values())
+
+
+def test_table_one_equals_the_run_summaries(repro):
+    results = json.loads((repro / "results.json").read_text())
+    rows = results["table_i"]["tuned"]
+    method = _summaries(repro)["tuned-method"]
+    assert len(rows) == len(method["followers"]) == 3  # one row per follower
+    report = (repro / "report.md").read_text()
+    n_periods = int(round(DURATION / 0.01))
+    for row, f, paper in zip(rows, method["followers"], experiments.PAPER_TABLE_I):
+        assert (row["static"], row["dynamic"], row["hybrid"]) == (f["static_events"], f["dynamic_events"], f["events"])
+        assert row["continuous"] == f["continuous_count"] == n_periods
+        assert row["rate"] == pytest.approx(f["rate"], abs=1e-15)
+        assert row["paper_hybrid"] == paper["hybrid"]
+        line = (f"| Follower {row['follower']} | {f['static_events']} | {f['dynamic_events']} | {f['events']} | "
+                f"{n_periods} | {100 * f['rate']:.2f} % |")
+        assert line in report
+
+
+def test_k_terms_equal_those_from_the_summaries(repro):
+    results = json.loads((repro / "results.json").read_text())
+    k = results["families"]["tuned"]["variants"]["method"]["K"]
+    s = _summaries(repro)
+    m, c = s["tuned-method"]["followers"], s["tuned-continuous"]["followers"]
+    ref = metrics.k_terms(events=[f["events"] for f in m], continuous=[f["continuous_count"] for f in m],
+                          int_e2=[f["int_e2"] for f in m], int_e2_continuous=[f["int_e2"] for f in c],
+                          int_u2=[f["int_u2"] for f in m], int_u2_continuous=[f["int_u2"] for f in c],
+                          alpha=0.3, beta=0.6, gamma=0.1)
+    for key in ("K_trigger", "K_track", "K_control", "K_u"):
+        assert_allclose(k[key], ref[key], rtol=1e-12)
+    # K_u(t) CSV: the last row equals the totals
+    data = np.genfromtxt(repro / "ku_series_tuned.csv", delimiter=",", names=True)
+    assert_allclose([data["K_u_1"][-1], data["K_u_2"][-1], data["K_u_3"][-1]], k["K_u"], rtol=1e-5)
+    assert data["t"][-1] == pytest.approx(DURATION - 0.01)
+
+
+def test_verdicts_are_plain(repro):
+    results = json.loads((repro / "results.json").read_text())
+    for v in results["verdicts"]["tuned"]:
+        assert v["verdict"] in ("reproduced", "not reproduced", "partly")
+
+
+def test_sweep_tiny_grid_writes_csv(tmp_path, capsys):
+    rc = cli.main(["sweep", "--duration", "3", "--replace-grid", "--grid", "lam=[5.2, 15.0]", "--grid",
+                   "controller.zeta=[15.0]", "--out", str(tmp_path), "--quiet", "--workers", "2"])
+    assert rc == 0
+    (d,) = list(tmp_path.iterdir())
+    with open(d / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    grid = [r for r in rows if r["kind"] == "grid"]
+    assert len(grid) == 2 and len(rows) == 3  # + the paper preset as published
+    assert {float(r["controller.lam"]) for r in grid} == {5.2, 15.0}
+    assert all(r["status"] == "ok" for r in rows)
+    assert any(r["pareto"] == "True" for r in grid)
+    assert (d / "pareto.png").stat().st_size > 5000
+    assert "Pareto front" in capsys.readouterr().out
+
+
+def test_parse_grid():
+    g = experiments.parse_grid(["lam=[1, 2]", "controller.zeta=3.0"])
+    assert g["controller.lam"] == [1, 2] and g["controller.zeta"] == [3.0]
+    assert set(experiments.DEFAULT_GRID) <= set(g)
+    assert list(experiments.parse_grid(["rho=[0.1]"], replace=True)) == ["controller.rho"]
+    n = int(np.prod([len(v) for v in experiments.DEFAULT_GRID.values()]))
+    assert n <= 200
+    with pytest.raises(Exception):
+        experiments.parse_grid(["lam"])
