@@ -1,0 +1,203 @@
+"""``etc-mujoco bench``: the simulation measured against its own floor, as ratios.
+
+Everything runs in this one process; each number is the median of repeated runs (the machine is
+shared, timings are noisy). Cases:
+
+1. the paper scene (3 followers, 15 s, full controller, no recorders) against a *physics-only*
+   loop that calls ``mj_step`` on the same compiled model the same number of times (the floor);
+2. the same run with both recorders (MCAP + rerun) against without (both through ``sim.run``,
+   which also builds the plant and writes the run directory);
+3. N = 300 and N = 3000 followers (chain graph) against their physics-only floors;
+4. a 100-seed Monte Carlo batched into one model against 100 sequential single runs (both end to
+   end: building the plant(s) included);
+5. the peak memory of the largest case (process peak RSS, and numpy's peak from tracemalloc).
+
+``--quick`` shrinks everything (fewer repeats, shorter runs, N = 30 and 300, 10 seeds) so the
+command runs in the test suite. Timings are printed, never asserted. docs/performance.md records
+the measured numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import resource
+import statistics
+import tempfile
+import time
+import tracemalloc
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .config import RunConfig
+from .errors import ParameterConditionWarning
+
+
+@dataclass(frozen=True)
+class BenchPlan:
+    """Sizes of the benchmark (``full`` or ``quick``)."""
+
+    repeats: int
+    paper_duration: float  # [s] simulated, cases 1 and 2
+    large_n: tuple[int, ...]  # followers, case 3
+    large_duration: tuple[float, ...]  # [s] simulated per large N
+    mc_seeds: int  # case 4
+    mc_duration: float  # [s]
+    mc_sequential_repeats: int
+
+
+FULL = BenchPlan(repeats=5, paper_duration=15.0, large_n=(300, 3000), large_duration=(15.0, 3.0),
+                 mc_seeds=100, mc_duration=15.0, mc_sequential_repeats=1)
+QUICK = BenchPlan(repeats=2, paper_duration=2.0, large_n=(30, 300), large_duration=(1.0, 0.5),
+                  mc_seeds=10, mc_duration=1.0, mc_sequential_repeats=1)
+
+
+_PLANTS: dict[str, object] = {}
+
+
+def _median_time(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall time [s] of ``repeats`` calls of ``fn``."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _cfg(n: int, duration: float, *, graph: str = "paper", record: bool = False) -> RunConfig:
+    cfg = RunConfig()
+    over = {"sim.duration": duration, "record.mcap": record, "record.rerun": record}
+    if n != 3 or graph != "paper":
+        over.update({"scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.2,
+                     "graph.kind": graph})
+    return cfg.with_overrides(over)
+
+
+def physics_floor(plant, cfg: RunConfig) -> Callable[[], None]:
+    """A loop of ``n_steps · n_substeps`` bare ``mj_step`` calls on the plant's compiled model."""
+    import mujoco
+
+    m, d = plant.model, plant.data
+    count = cfg.sim.n_steps * plant.n_substeps
+
+    def loop() -> None:
+        mujoco.mj_resetData(m, d)
+        step = mujoco.mj_step
+        for _ in range(count):
+            step(m, d)
+
+    return loop
+
+
+def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
+    """Median time of ``simulate`` (plant built once, outside the timing) and of its physics floor."""
+    from .plant import Plant
+    from .sim import simulate
+
+    t0 = time.perf_counter()
+    plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
+    build = time.perf_counter() - t0
+    _PLANTS[cfg.digest()] = plant  # reused by peak_memory (N = 3000 takes a minute to compose)
+    run = _median_time(lambda: simulate(cfg, plant=plant), repeats)
+    floor = _median_time(physics_floor(plant, cfg), repeats)
+    return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "build_s": build, "run_s": run,
+            "floor_s": floor, "ratio": run / floor}
+
+
+def recorders_vs_none(cfg: RunConfig, repeats: int) -> dict[str, float]:
+    """Median time of ``sim.run`` with MCAP + rerun against ``sim.run`` without recorders."""
+    from .sim import run
+
+    with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
+        on = dataclasses.replace(cfg.record, mcap=True, rerun=True)
+        off = dataclasses.replace(cfg.record, mcap=False, rerun=False)
+        t_on = _median_time(lambda: run(cfg.replace(record=on), out=Path(tmp)), repeats)
+        t_off = _median_time(lambda: run(cfg.replace(record=off), out=Path(tmp)), repeats)
+    return {"with_s": t_on, "without_s": t_off, "ratio": t_on / t_off}
+
+
+def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats: int) -> dict[str, float]:
+    """A ``seeds``-replica Monte Carlo in one batched model against ``seeds`` single runs, in-process."""
+    from .montecarlo import replica_config, run_replicas
+    from .sim import simulate
+
+    batched = _median_time(lambda: run_replicas(cfg, seeds, workers=1, batch=seeds), repeats)
+    seq = _median_time(lambda: [simulate(replica_config(cfg, r)) for r in range(seeds)], seq_repeats)
+    return {"seeds": seeds, "batched_s": batched, "sequential_s": seq, "speedup": seq / batched}
+
+
+def peak_memory(cfg: RunConfig) -> dict[str, float]:
+    """Peak numpy/Python allocation (tracemalloc) of one run of ``cfg``, and the process peak RSS."""
+    from .sim import simulate
+
+    plant = _PLANTS.pop(cfg.digest(), None)
+    tracemalloc.start()
+    simulate(cfg, plant=plant)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux → MiB
+    return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "tracemalloc_peak_mib": peak / 2**20,
+            "process_peak_rss_mib": rss}
+
+
+def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str, object]:
+    """Run every case; print as it goes; return the numbers."""
+    plan = QUICK if quick else FULL
+    out: dict[str, object] = {"quick": quick}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ParameterConditionWarning)
+        r1 = loop_vs_floor(_cfg(3, plan.paper_duration), plan.repeats)
+        out["paper_vs_floor"] = r1
+        echo(f"(1) paper scene, {r1['duration']:g} s, full controller vs physics-only floor: "
+             f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)")
+        r2 = recorders_vs_none(_cfg(3, plan.paper_duration), plan.repeats)
+        out["recorders"] = r2
+        echo(f"(2) with MCAP + rerun vs without (sim.run): {r2['with_s']:.3f} s / {r2['without_s']:.3f} s "
+             f"= {r2['ratio']:.2f}x   (goal <= 1.5x)")
+        large = []
+        for n, dur in zip(plan.large_n, plan.large_duration):
+            r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), max(1, plan.repeats - 2) if n >= 1000 else plan.repeats)
+            large.append(r3)
+            echo(f"(3) N = {n}, chain, {dur:g} s: {r3['run_s']:.3f} s / floor {r3['floor_s']:.3f} s = "
+                 f"{r3['ratio']:.2f}x   (goal <= 1.3x; plant build {r3['build_s']:.1f} s, not timed)")
+        out["large"] = large
+        r4 = batched_vs_sequential(_cfg(3, plan.mc_duration), plan.mc_seeds, plan.repeats, plan.mc_sequential_repeats)
+        out["montecarlo"] = r4
+        echo(f"(4) {r4['seeds']}-seed Monte Carlo, {plan.mc_duration:g} s: sequential {r4['sequential_s']:.2f} s / "
+             f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 10x)")
+        n_big, d_big = plan.large_n[-1], plan.large_duration[-1]
+        r5 = peak_memory(_cfg(n_big, d_big, graph="chain"))
+        out["memory"] = r5
+        echo(f"(5) peak memory, N = {n_big}, {d_big:g} s: numpy/Python {r5['tracemalloc_peak_mib']:.0f} MiB "
+             f"(tracemalloc), process peak RSS {r5['process_peak_rss_mib']:.0f} MiB")
+    return out
+
+
+def add_commands(subparsers, register, add_scenario_args) -> None:
+    p = subparsers.add_parser("bench", help="time the loop against its physics-only floor (ratios)")
+    p.add_argument("--quick", action="store_true", help="few repeats, short runs, small N (for the tests)")
+    p.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
+    register("bench", cmd_bench)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    import os
+    import platform
+
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    print(f"machine: {os.cpu_count()} cores, {cpu}; medians of repeated runs", flush=True)
+    out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
+    out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2) + "\n")
+    return 0
+
+
+__all__ = ["bench", "loop_vs_floor", "physics_floor", "recorders_vs_none", "batched_vs_sequential"]

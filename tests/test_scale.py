@@ -1,0 +1,134 @@
+"""Scale: many followers, batched Monte Carlo replicas, the benchmark command (issue 6)."""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+from etc_mujoco import cli, config as C
+from etc_mujoco.control import make_controller
+from etc_mujoco.control.base import Observation
+from etc_mujoco.errors import ParameterConditionWarning
+from etc_mujoco.graph import unreachable
+from etc_mujoco.montecarlo import montecarlo, replica_config, run_replicas, simulate_batch, statistics
+from etc_mujoco.sim import initial_positions, make_graph, simulate
+
+#: vectorized vs per-follower evaluation of the same equations: only summation order differs
+TOL_STEP = 1e-12
+
+pytestmark = pytest.mark.filterwarnings("ignore::etc_mujoco.errors.ParameterConditionWarning")
+
+
+def _cfg(n=20, graph="chain", duration=0.5, preset="paper", **over):
+    o = {"sim.duration": duration, "scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.3,
+         "graph.kind": graph, "record.mcap": False, "record.rerun": False}
+    if n == 3 and graph == "paper":
+        o.pop("scene.theta0")
+    o.update(over)
+    return C.load(None, preset=preset, overrides=o)
+
+
+@pytest.mark.parametrize("graph", ["chain", "star", "tree"])
+def test_twenty_followers_run_and_are_reachable(graph):
+    cfg = _cfg(graph=graph, **{"sim.seed": 3})
+    g = make_graph(cfg)
+    assert g.n == 20 and unreachable(g.adjacency, g.pinning) == []
+    res = simulate(cfg)
+    assert res.status == "ok", res.error
+    tr = res.trajectory
+    assert tr.y.shape == (cfg.sim.n_steps, 20) and np.all(np.isfinite(tr.y))
+    assert len(res.summary["followers"]) == 20
+
+
+def test_seeded_initial_spread_is_reproducible_and_in_range():
+    cfg = _cfg(**{"sim.seed": 11})
+    a, b = initial_positions(cfg), initial_positions(cfg)
+    np.testing.assert_array_equal(a, b)
+    assert np.all(np.abs(a) <= 0.3) and np.std(a) > 0
+    assert not np.array_equal(a, initial_positions(replica_config(cfg, 1)))
+
+
+def _rbf(chi, centres, width):
+    """Gaussian node l: exp(−Σ_d (χ_d − c̄_l)²/b²), for one follower."""
+    return np.array([np.exp(-sum((x - c) ** 2 for x in chi) / width**2) for c in centres])
+
+
+def test_vectorized_step_matches_per_follower_loop():
+    """eqs. (2), (12), (16) evaluated follower by follower equal the controller's vectorized step."""
+    cfg = _cfg(graph="tree", **{"sim.seed": 4})
+    g = make_graph(cfg)
+    ctrl = make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt)
+    rng = np.random.default_rng(0)
+    n, p = 20, cfg.controller.rbf_nodes
+    obs = Observation(t=0.3, y=rng.normal(0, 0.3, n), y_dot=rng.normal(0, 1, n), y_r=0.2, y_r_dot=-0.4,
+                      y_r_ddot=1.0)
+    ctrl.reset(obs)
+    for k in range(2):  # non-trivial weights
+        ctrl.W_h[k] = rng.normal(size=(n, p))
+        ctrl.W_u[k] = rng.normal(size=(n, p))
+    W_h = [w.copy() for w in ctrl.W_h]
+    W_u = [w.copy() for w in ctrl.W_u]
+    out = ctrl.step(obs)
+
+    c = cfg.controller
+    zeta = c.zeta * 2 if len(c.zeta) == 1 else c.zeta
+    centres = np.linspace(-c.rbf_span, c.rbf_span, p)
+    A, b = g.adjacency, g.pinning
+    for i in range(n):
+        eta = sum(A[i]) + b[i]
+        z1 = sum(A[i, j] * (obs.y[i] - obs.y[j]) for j in range(n)) + b[i] * (obs.y[i] - obs.y_r)  # eq. (2)
+        v = (sum(A[i, j] * obs.y_dot[j] for j in range(n)) + b[i] * obs.y_r_dot) / eta
+        QJ1, Qh1 = _rbf([z1], centres, c.rbf_width), _rbf([z1, obs.y[i], v], centres, c.rbf_width)
+        u1 = -(zeta[0] * z1 + W_h[0][i] @ Qh1 + 0.5 * W_u[0][i] @ QJ1) / eta  # eq. (12)
+        z2 = obs.y_dot[i] - u1
+        QJ2, Qh2 = _rbf([z2], centres, c.rbf_width), _rbf([z2, obs.y[i], obs.y_dot[i], 0.0], centres, c.rbf_width)
+        u_star = -zeta[1] * z2 - W_h[1][i] @ Qh2 - 0.5 * W_u[1][i] @ QJ2  # eq. (16)
+        np.testing.assert_allclose(out.z[i], [z1, z2], rtol=0, atol=TOL_STEP)
+        np.testing.assert_allclose(out.u_star[i], u_star, rtol=TOL_STEP, atol=TOL_STEP)
+
+
+@pytest.mark.parametrize("preset", ["paper", "tuned"])
+def test_batch_replica_equals_single_run_bit_for_bit(preset):
+    """Replica r of a batch is the single run with seed base + r (arms at one base: spacing 0)."""
+    cfg = _cfg(n=3, graph="paper", duration=1.5, preset=preset, **{"sim.seed": 5, "scene.spacing": 0.0})
+    batch = simulate_batch(cfg, [0, 1, 2])
+    assert batch.status == "ok"
+    for r in range(3):
+        single = simulate(replica_config(cfg, r)).trajectory
+        sl = slice(3 * r, 3 * r + 3)
+        for name in ("y", "y_dot", "u", "torque", "u_star", "triggered"):
+            np.testing.assert_array_equal(getattr(batch.trajectory, name)[:, sl], getattr(single, name),
+                                          err_msg=f"replica {r} {name}")
+
+
+def test_montecarlo_statistics_identical_for_one_and_two_workers(tmp_path):
+    cfg = _cfg(n=3, graph="paper", duration=0.6, **{"sim.seed": 20})
+    one = run_replicas(cfg, 4, workers=1)  # one batch of 4
+    two = run_replicas(cfg, 4, workers=2)  # two processes, batches of 2
+    odd = run_replicas(cfg, 4, workers=1, batch=3)  # batches of 3 and 1
+    for other in (two, odd):
+        for f in ("replicas", "e2", "z2", "rate", "rms", "max_e", "diverged"):
+            np.testing.assert_array_equal(getattr(one, f), getattr(other, f), err_msg=f)
+    s1, s2 = statistics(cfg, one, 0.5), statistics(cfg, two, 0.5)
+    for key in ("e2", "z2"):
+        for q in s1[key]:
+            np.testing.assert_array_equal(s1[key][q], s2[key][q])
+    assert repr(s1["verdict"]) == repr(s2["verdict"])  # NaN-safe: the run is shorter than the transient
+
+
+def test_montecarlo_command_writes_its_directory(tmp_path):
+    rc = cli.main(["montecarlo", "--seeds", "3", "--duration", "0.5", "--workers", "1", "--no-progress",
+                   "--out", str(tmp_path)])
+    assert rc == 0
+    (d,) = tmp_path.iterdir()
+    for f in ("montecarlo.csv", "followers.csv", "montecarlo.png", "summary.md", "summary.json", "config.toml"):
+        assert (d / f).stat().st_size > 0, f
+    assert "Verdict" in (d / "summary.md").read_text()
+
+
+def test_bench_quick_runs(capsys):
+    assert cli.main(["bench", "--quick"]) == 0
+    text = capsys.readouterr().out
+    for case in ("(1)", "(2)", "(3)", "(4)", "(5)"):
+        assert case in text
