@@ -499,8 +499,14 @@ class Plant:
         return self.data.geom_xpos[self.geom_ids].copy(), self.data.geom_xmat[self.geom_ids].copy()
 
     def drawing_extra(self) -> dict[str, object]:
-        """Joint anchors, axes and the reach of each follower, for drawing the leader's target."""
-        d, idx = self.data, self.index
+        """Joint anchors, axes and the reach of each follower, for drawing the leader's target.
+
+        Evaluated on a scratch ``MjData`` at the model's reference configuration (``qpos0``), so
+        the result does not depend on the simulation state and the kinematics are computed.
+        """
+        idx = self.index
+        d = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, d)
         anchors = d.xanchor[idx.joint_id].copy()
         axes = d.xaxis[idx.joint_id].copy()
         reach = []

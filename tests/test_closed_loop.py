@@ -50,3 +50,24 @@ def test_tuned_preset_tracks():
     assert max(rms) < 0.1, rms
     events = [row["events"] for row in res.summary["followers"]]
     assert all(100 < e < 1500 for e in events), events
+
+
+def test_rerun_leader_target_matches_the_arm_kinematics(tmp_path):
+    """The drawn target arrow for angle y_r equals where MuJoCo puts the arm tip at θ = y_r."""
+    import numpy as np
+    import rerun as rr
+
+    from etc_mujoco.reference import Reference
+
+    cfg = config.load(overrides={"sim.duration": 0.2, "record.mcap": False})
+    res = sim.run(cfg, out=tmp_path)
+    vectors = None
+    for chunk in rr.chunk.RrdReader(res.run_dir / "run.rrd").stream():
+        if chunk.entity_path == "/world/leader_target" and not chunk.is_static:
+            vectors = np.array(chunk.to_record_batch().column("Arrows3D:vectors").to_pylist()[0])
+            break
+    assert vectors is not None and np.all(np.isfinite(vectors))
+    y_r = Reference(cfg.leader)(0.0)[0]
+    # Independent kinematics: a 1.5 m arm hanging along −z, rotated by y_r about +y.
+    expect = np.array([-1.5 * np.sin(y_r), 0.0, -1.5 * np.cos(y_r)])
+    np.testing.assert_allclose(vectors, np.tile(expect, (3, 1)), atol=1e-6)  # rerun stores float32
