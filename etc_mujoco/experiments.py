@@ -36,7 +36,6 @@ import os
 import shlex
 import signal
 import sys
-import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,42 +134,31 @@ def variant_config(base: RunConfig, variant: Variant) -> RunConfig:
 # --------------------------------------------------------------------------------------------
 
 
-def _progress_bar(label: str, done: int, total: int, t0: float, stream=None) -> None:
-    stream = stream if stream is not None else sys.stderr
-    if done < total and not stream.isatty():  # a log file gets the final line only
-        return
-    width = 30
-    filled = int(width * done / max(total, 1))
-    print(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}  {time.perf_counter() - t0:6.1f} s",
-          end="" if done < total else "\n", file=stream, flush=True)
-
-
 def _pool_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int, label: str,
               progress: bool = True) -> list[Any]:
     """``[fn(j) for j in jobs]`` in ``workers`` processes (in-process when 1), in job order."""
+    from tqdm import tqdm
+
     results: list[Any] = [None] * len(jobs)
-    t0 = time.perf_counter()
-    if progress:
-        _progress_bar(label, 0, len(jobs), t0)
     indexed = list(enumerate(jobs))
-    if workers <= 1 or len(jobs) <= 1:
-        for k, (i, job) in enumerate(indexed):
-            results[i] = fn(job)
-            if progress:
-                _progress_bar(label, k + 1, len(jobs), t0)
-        return results
-    pool = multiprocessing.get_context().Pool(processes=min(workers, len(jobs)), initializer=_worker_init)
-    try:
-        for k, (i, res) in enumerate(pool.imap_unordered(_indexed_call, [(fn, i, j) for i, j in indexed])):
-            results[i] = res
-            if progress:
-                _progress_bar(label, k + 1, len(jobs), t0)
-        pool.close()
-    except BaseException:
-        pool.terminate()  # Ctrl-C / SIGTERM / a worker's error: stop the others at once
-        raise
-    finally:
-        pool.join()
+    with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr, disable=not progress,
+              dynamic_ncols=True) as bar:
+        if workers <= 1 or len(jobs) <= 1:
+            for i, job in indexed:
+                results[i] = fn(job)
+                bar.update()
+            return results
+        pool = multiprocessing.get_context().Pool(processes=min(workers, len(jobs)), initializer=_worker_init)
+        try:
+            for i, res in pool.imap_unordered(_indexed_call, [(fn, i, j) for i, j in indexed]):
+                results[i] = res
+                bar.update()
+            pool.close()
+        except BaseException:
+            pool.terminate()  # Ctrl-C / SIGTERM / a worker's error: stop the others at once
+            raise
+        finally:
+            pool.join()
     return results
 
 

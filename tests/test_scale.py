@@ -1,17 +1,13 @@
 """Scale: many followers, batched Monte Carlo replicas, the benchmark command (issue 6)."""
 
-import dataclasses
-import warnings
-
 import numpy as np
 import pytest
 
 from etc_mujoco import cli, config as C
 from etc_mujoco.control import make_controller
 from etc_mujoco.control.base import Observation
-from etc_mujoco.errors import ParameterConditionWarning
 from etc_mujoco.graph import unreachable
-from etc_mujoco.montecarlo import montecarlo, replica_config, run_replicas, simulate_batch, statistics
+from etc_mujoco.montecarlo import replica_config, run_replicas, simulate_batch, statistics
 from etc_mujoco.sim import initial_positions, make_graph, simulate
 
 #: vectorized vs per-follower evaluation of the same equations: only summation order differs
