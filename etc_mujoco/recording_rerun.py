@@ -86,6 +86,20 @@ def geom_shape(g: GeomInfo) -> Any | None:
     return None  # meshes and unknown types are not drawn
 
 
+def _eye(meta: RunMeta) -> rrb.EyeControls3D | None:
+    """A camera in front of the row of followers (the arms swing in the x–z plane), seeing them all."""
+    pivots = meta.extra.get("pivots")
+    if not pivots:
+        return None
+    p = np.asarray(pivots, dtype=float).reshape(-1, 3)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    reach = float(np.max(np.asarray(meta.extra.get("arm_length", 1.0), dtype=float)))
+    centre = 0.5 * (lo + hi) - np.array([0.0, 0.0, 0.5 * reach])
+    d = max(float(np.max(hi - lo)), 2.0 * reach) * 1.1 + 2.0 * reach
+    return rrb.EyeControls3D(position=centre + np.array([0.0, -d, 0.35 * d]), look_target=centre,
+                             eye_up=[0.0, 0.0, 1.0])
+
+
 def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
     """The layout ``rerun run.rrd`` opens on: the arms in 3D beside one tab per follower.
 
@@ -112,7 +126,7 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
         )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="arms", origin="/world"),
+            rrb.Spatial3DView(name="arms", origin="/world", eye_controls=_eye(meta)),
             rrb.Tabs(*tabs, name="followers"),
             column_shares=[2, 3],
         ),
