@@ -171,8 +171,9 @@ class LeaderConfig:
     """Leader trajectory y_r(t); the default is the paper's θ_r."""
 
     shape: str = _f("paper", "", "y_r", "paper | constant | sine | chirp")
-    amplitude: float = _f(1.0, "rad (or m)", "", "scale of the shape (paper: multiplies θ_r - offset)")
-    offset: float = _f(0.0, "rad (or m)", "", "added to the shape (paper: on top of its own +0.1)")
+    amplitude: float = _f(1.0, "rad (or m)", "", "y_r = offset + amplitude · shape(t / time_scale); "
+                          "for 'paper' the shape is θ_r itself, its +0.1 included")
+    offset: float = _f(0.0, "rad (or m)", "", "added to the scaled shape")
     frequency: float = _f(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
     time_scale: float = _f(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
 
