@@ -50,3 +50,15 @@ class NormalSource:
         row = self._buf[self._pos]
         self._pos += 1
         return row
+
+    def draw_block(self, k: int) -> FloatArray:
+        """The next ``k`` steps' vectors, ``(k, n)``: the same numbers as ``k`` calls of :meth:`draw`.
+
+        A view into the chunk buffer when the chunk holds them (use it before the next draw),
+        else a new array joining the end of this chunk and the start of the next ones.
+        """
+        if self._pos + k <= self._buf.shape[0]:
+            block = self._buf[self._pos:self._pos + k]
+            self._pos += k
+            return block
+        return np.stack([self.draw() for _ in range(k)])

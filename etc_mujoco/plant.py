@@ -211,17 +211,38 @@ def _name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
     return mujoco.mj_id2name(model, obj, i) or f"#{i}"
 
 
+def names_by_prefix(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[int]]]:
+    """Joint and actuator ids grouped by the first part of their name (``"f3/"`` for ``"f3/arm/hinge"``).
+
+    One pass over the model, so that resolving N followers is O(N) name lookups, not O(N²).
+    """
+    out: dict[str, tuple[list[int], list[int]]] = {}
+    for slot, (obj, count) in enumerate(((mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
+                                         (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu))):
+        for k in range(count):
+            name = _name(model, obj, k)
+            cut = name.find("/")
+            out.setdefault(name[:cut + 1] if cut >= 0 else "", ([], []))[slot].append(k)
+    return out
+
+
 def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuator: str = "",
-                     source: str = "") -> tuple[int, int]:
+                     source: str = "", *, names: dict[str, tuple[list[int], list[int]]] | None = None
+                     ) -> tuple[int, int]:
     """(joint id, actuator id) of the follower whose names start with ``prefix``.
 
     With ``joint`` empty the follower must have exactly one actuated hinge or slide joint; with
     several, the error lists them. ``actuator`` empty picks the actuator whose transmission is that
     joint. Raises :class:`ModelError` with the candidates when something is missing or ambiguous.
+    ``names``: :func:`names_by_prefix` of the model, when resolving many followers (``prefix``
+    must then be one name part and its ``/``, like ``"f1/"``).
     """
     where = f" in {source}" if source else ""
-    joints = [j for j in range(model.njnt) if _name(model, mujoco.mjtObj.mjOBJ_JOINT, j).startswith(prefix)]
-    acts = [a for a in range(model.nu) if _name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a).startswith(prefix)]
+    if names is not None and prefix.count("/") == 1 and prefix.endswith("/"):
+        joints, acts = names.get(prefix, ([], []))
+    else:
+        joints = [j for j in range(model.njnt) if _name(model, mujoco.mjtObj.mjOBJ_JOINT, j).startswith(prefix)]
+        acts = [a for a in range(model.nu) if _name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a).startswith(prefix)]
     joint_acts: dict[int, list[int]] = {}
     for a in acts:
         if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
@@ -277,6 +298,30 @@ def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuat
     return int(jid), int(aid)
 
 
+def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
+    """``field[adr]`` as a view (basic slicing) when ``adr`` is evenly spaced and increasing, else ``None``."""
+    adr = np.asarray(adr)
+    if adr.size == 0:
+        return None
+    step = int(adr[1] - adr[0]) if adr.size > 1 else 1
+    if step <= 0 or not np.array_equal(adr, adr[0] + step * np.arange(adr.size)):
+        return None
+    return field[int(adr[0]):int(adr[-1]) + 1:step]
+
+
+def _clip_spec(limited: npt.ArrayLike, ranges: FloatArray) -> tuple[npt.NDArray[np.bool_], FloatArray, FloatArray]:
+    """(which entries are limited, lower, upper) of a MuJoCo range pair, ``(N,)`` each."""
+    return np.asarray(limited).astype(bool), ranges[:, 0].copy(), ranges[:, 1].copy()
+
+
+def _clip(x: FloatArray, spec: tuple[npt.NDArray[np.bool_], FloatArray, FloatArray] | None) -> FloatArray:
+    """``x`` clipped to [lower, upper] where limited (``spec`` from :func:`_clip_spec`; ``None``: no clip)."""
+    if spec is None:
+        return x
+    lim, lo, hi = spec
+    return np.where(lim, np.clip(x, lo, hi), x)
+
+
 # --------------------------------------------------------------------------------------------
 # Plant
 # --------------------------------------------------------------------------------------------
@@ -315,7 +360,8 @@ class Plant:
         self.data = mujoco.MjData(m)
 
         joints, actuators = sc.follower_joints(), sc.follower_actuators()
-        ids = [resolve_follower(m, f"f{i + 1}/", joints[i], actuators[i], str(self.model_paths[i]))
+        names = names_by_prefix(m)
+        ids = [resolve_follower(m, f"f{i + 1}/", joints[i], actuators[i], str(self.model_paths[i]), names=names)
                for i in range(n)]
         jid = np.array([j for j, _ in ids])
         aid = np.array([a for _, a in ids])
@@ -344,6 +390,7 @@ class Plant:
         self._ctrl = np.zeros(n)
         self._tau_act = np.zeros(n)
         self.geom_ids, self.geoms = self._visible_geoms()
+        self._prepare_period_loop()
 
     # ----------------------------------------------------------------------------------------
     @property
@@ -364,6 +411,9 @@ class Plant:
 
     def observe(self) -> tuple[FloatArray, FloatArray]:
         """(y, ẏ): follower joint positions and velocities, fresh copies, shape ``(N,)``."""
+        yv, ydv = self._y_view, self._yd_view
+        if yv is not None and ydv is not None:
+            return yv.copy(), ydv.copy()
         return self.data.qpos[self.index.qpos_adr].copy(), self.data.qvel[self.index.dof_adr].copy()
 
     def command(self, torque: FloatArray) -> None:
@@ -399,37 +449,125 @@ class Plant:
             noise = d.wiener_intensity * self.noise.draw() / np.sqrt(self.physics_dt)
         return det, fault, noise
 
+    def _prepare_period_loop(self) -> None:
+        """Everything :meth:`step_period` can decide once: which terms are on, views, buffers, clipping.
+
+        The follower joints' ``qpos``/``qvel``/``qfrc_applied`` entries are held as numpy *views*
+        into MjData when their addresses are evenly spaced (one joint per follower: always), so
+        the physics-step loop reads and writes them without gathering.
+        """
+        m, dta, idx, d = self.model, self.data, self.index, self.cfg.disturbance
+        n, n_sub = self.n, self.n_substeps
+        mask = self.paper_mask
+        #: which disturbance terms :meth:`disturbance` computes (the same conditions, decided once)
+        self._f_det = self.paper_terms and d.f_mode == "deterministic"
+        self._f_diffusion = self.paper_terms and d.f_mode == "diffusion" and d.noise
+        self._fault_on = self.paper_terms and d.fault
+        self._wiener = d.noise and d.f_mode in ("deterministic", "wiener") and d.wiener_intensity > 0
+        self._all_paper = bool(mask.all())
+        #: no follower's fault has started before this time [s] (c_i(t) = 0 for t < T_0,i)
+        self._fault_start = float(np.min(self.fault_t0[mask])) if self.paper_terms else np.inf
+        self._sqrt_dt = np.sqrt(self.physics_dt)
+        self._sub_t = np.arange(n_sub) * self.physics_dt  # t_k − t_0 of the period's physics steps
+        # (deterministic, fault, noise) of every physics step of a period; never-written entries stay 0
+        self._terms = np.zeros((n_sub, 3, n))
+        self._rows = [tuple(self._terms[k]) for k in range(n_sub)]
+        self._scratch = np.zeros((4, n))
+        self._y_view = _view(dta.qpos, idx.qpos_adr)
+        self._yd_view = _view(dta.qvel, idx.dof_adr)
+        self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
+        # the actuator's clipping chain (see _applied_force), read from the compiled model once
+        aid, jid = idx.actuator_id, idx.joint_id
+        flags = int(m.opt.disableflags)
+        self._actuation_off = bool(flags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION))
+        clip_ctrl = np.any(m.actuator_ctrllimited[aid]) and not flags & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
+        self._clip_ctrl = _clip_spec(m.actuator_ctrllimited[aid], m.actuator_ctrlrange[aid]) if clip_ctrl else None
+        self._clip_force = (_clip_spec(m.actuator_forcelimited[aid], m.actuator_forcerange[aid])
+                            if np.any(m.actuator_forcelimited[aid]) else None)
+        self._clip_joint = (_clip_spec(m.jnt_actfrclimited[jid], m.jnt_actfrcrange[jid])
+                            if np.any(m.jnt_actfrclimited[jid]) else None)
+        self._gainprm = m.actuator_gainprm[aid, 0].copy()
+
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
 
-        Disturbances are re-evaluated from the state at every physics step. Returns the period's
-        mean injected torques ``{"deterministic", "fault", "noise"}`` and ``"applied"`` (the mean
-        actuator joint force MuJoCo applied, after its own clipping). Raises
-        :class:`DivergenceError` on a non-finite state or MuJoCo's bad-acceleration warning.
+        Disturbances are re-evaluated from the state at every physics step — the terms of
+        :meth:`disturbance`, computed the same way but with everything that is constant over the
+        period done once per period: sin t_k and the fault factor c_i(t_k) of all its steps, sin u
+        of the held torque, the period's Wiener draws (one block of the same stream). Returns the
+        period's mean injected torques ``{"deterministic", "fault", "noise"}`` and ``"applied"``
+        (the actuator joint force MuJoCo applied, after its own clipping; constant over the
+        period). Raises :class:`DivergenceError` on a non-finite state or MuJoCo's
+        bad-acceleration warning.
         """
         m, dta = self.model, self.data
-        idx = self.index
-        n = self.n
-        acc = np.zeros((4, n))
-        warn_before = int(dta.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        n_sub = self.n_substeps
         applied = self._applied_force()  # ctrl is held over the period: the same force every substep
-        for k in range(self.n_substeps):
-            t = t0 + k * self.physics_dt
-            y = dta.qpos[idx.qpos_adr]
-            yd = dta.qvel[idx.dof_adr]
-            det, fault, noise = self.disturbance(t, y, yd, applied)
-            dta.qfrc_applied[idx.dof_adr] = det + fault + noise
-            mujoco.mj_step(m, dta)
-            acc[0] += det
-            acc[1] += fault
-            acc[2] += noise
-            acc[3] += applied
-            if dta.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > warn_before:
-                raise DivergenceError(t, self._worst(), "MuJoCo warning BADQACC (bad acceleration)",
+        ts = t0 + self._sub_t  # t_k = t_0 + k Δt
+        terms, rows = self._terms, self._rows
+        draws = self.noise.draw_block(n_sub) if (self._wiener or self._f_diffusion) else None
+        if self._wiener:  # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt, for every step at once
+            noise = terms[:, 2]
+            np.multiply(self.cfg.disturbance.wiener_intensity, draws, out=noise)
+            np.divide(noise, self._sqrt_dt, out=noise)
+        fault = self._fault_on and ts[-1] >= self._fault_start
+        if fault:  # −c_i(t_k) for every step: c = 1 − e^{−μ (t − T_0)} for t ≥ T_0, else 0
+            s = ts[:, None] - self.fault_t0
+            neg_c = -np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
+            sin_u = np.sin(applied)
+        else:
+            terms[:, 1] = 0.0
+        need_f = self._f_det or self._f_diffusion
+        st = (0.1 * np.sin(ts)).tolist() if need_f else None  # 0.1 sin t_k
+        mask = None if self._all_paper else self.paper_mask
+        yv, ydv, qv = self._y_view, self._yd_view, self._qfrc_view
+        idx = self.index
+        P, F, T, X = self._scratch
+        wstat = dta.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        warn_before = int(wstat.number)
+        mj_step = mujoco.mj_step
+        for k in range(n_sub):
+            y = yv if yv is not None else dta.qpos[idx.qpos_adr]
+            yd = ydv if ydv is not None else dta.qvel[idx.dof_adr]
+            det_k, fault_k, noise_k = rows[k]
+            np.multiply(y, yd, P)  # θ θ̇
+            if need_f:  # f = θ̇² sin θ + 0.1 sin t cos(θ θ̇)
+                np.cos(P, T)
+                np.multiply(st[k], T, T)
+                np.multiply(yd, yd, F)
+                np.sin(y, X)
+                np.multiply(F, X, F)
+                np.add(F, T, F)
+                if self._f_det:  # deterministic = −f
+                    np.negative(F, out=det_k) if mask is None else np.negative(F, out=det_k, where=mask)
+                else:  # diffusion: −f ΔW/Δt
+                    np.negative(F, F)
+                    np.multiply(F, draws[k], F)
+                    if mask is None:
+                        np.divide(F, self._sqrt_dt, noise_k)
+                    else:
+                        np.divide(F, self._sqrt_dt, out=noise_k, where=mask)
+            if fault:  # fault = −c ξ, ξ = 10 (θ θ̇ + sin u) + 8
+                np.add(P, sin_u, X)
+                np.multiply(10.0, X, X)
+                np.add(X, 8.0, X)
+                if mask is None:
+                    np.multiply(neg_c[k], X, fault_k)
+                else:
+                    np.multiply(neg_c[k], X, out=fault_k, where=mask)
+            if qv is not None:
+                np.add(det_k, fault_k, qv)
+                np.add(qv, noise_k, qv)
+            else:
+                dta.qfrc_applied[idx.dof_adr] = det_k + fault_k + noise_k
+            mj_step(m, dta)
+            if wstat.number > warn_before:
+                raise DivergenceError(float(ts[k]), self._worst(), "MuJoCo warning BADQACC (bad acceleration)",
                                       "non-finite")
         self.check_finite()
-        acc /= self.n_substeps
-        return {"deterministic": acc[0], "fault": acc[1], "noise": acc[2], "applied": acc[3]}
+        mean = np.add.reduce(terms, axis=0)  # Σ_k over the period, in step order
+        mean /= n_sub
+        return {"deterministic": mean[0], "fault": mean[1], "noise": mean[2], "applied": applied}
 
     def _applied_force(self) -> FloatArray:
         """Joint force the actuator applies for the held ctrl, clipped exactly as MuJoCo clips it.
@@ -442,31 +580,19 @@ class Plant:
             τ = \\operatorname{clip}(\\text{gear}\\, F, \\text{joint actuatorfrcrange})
 
         each clip only when that range is limited; ``<flag actuation="disable"/>`` gives τ = 0.
+        (Which ranges are limited is read from the compiled model once, in the constructor.)
         """
-        m, aid = self.model, self.index.actuator_id
-        if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION):
+        if self._actuation_off:
             return np.zeros(self.n)
-        ctrl = self._ctrl
-        if np.any(m.actuator_ctrllimited[aid]) and not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL):
-            lim = m.actuator_ctrllimited[aid].astype(bool)
-            lo, hi = m.actuator_ctrlrange[aid, 0], m.actuator_ctrlrange[aid, 1]
-            ctrl = np.where(lim, np.clip(ctrl, lo, hi), ctrl)
-        force = m.actuator_gainprm[aid, 0] * ctrl
-        if np.any(m.actuator_forcelimited[aid]):
-            lim = m.actuator_forcelimited[aid].astype(bool)
-            lo, hi = m.actuator_forcerange[aid, 0], m.actuator_forcerange[aid, 1]
-            force = np.where(lim, np.clip(force, lo, hi), force)
-        tau = force * self.index.gear
-        jid = self.index.joint_id
-        if np.any(m.jnt_actfrclimited[jid]):
-            lim = m.jnt_actfrclimited[jid].astype(bool)
-            lo, hi = m.jnt_actfrcrange[jid, 0], m.jnt_actfrcrange[jid, 1]
-            tau = np.where(lim, np.clip(tau, lo, hi), tau)
-        return tau
+        ctrl = _clip(self._ctrl, self._clip_ctrl)
+        force = _clip(self._gainprm * ctrl, self._clip_force)
+        return _clip(force * self.index.gear, self._clip_joint)
 
     def check_finite(self) -> None:
         """Raise :class:`DivergenceError` if any follower's position or velocity is non-finite or huge."""
         y, yd = self.observe()
+        if np.abs(y).max() <= 1e6 and np.abs(yd).max() <= 1e6:  # one test for the common case (NaN fails it)
+            return
         bad = ~np.isfinite(y) | ~np.isfinite(yd) | (np.abs(yd) > 1e6) | (np.abs(y) > 1e6)
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])

@@ -221,3 +221,30 @@ def test_conditions_all_hold_and_each_can_break():
     assert len(check_conditions(ControllerConfig(phi_c=10.0, rho_bar=5.0, sigma=0.0))) == 1  # positive σ
     # the actor–critic conditions do not apply to the non-optimal baseline
     assert len(check_conditions(ControllerConfig(kind="non-optimal"))) == 1
+
+
+def test_edge_list_neighbour_sums_equal_dense_matrix():
+    """laws.Neighbours (O(E) sums) and the dense adjacency give the same eq. (2) errors."""
+    rng = np.random.default_rng(2)
+    for A in (A_PAPER, (rng.random((40, 40)) < 0.1) * rng.uniform(0.5, 2.0, (40, 40))):
+        np.fill_diagonal(A, 0.0)
+        n = A.shape[0]
+        b = np.zeros(n)
+        b[0] = 1.0
+        nb = laws.Neighbours.from_dense(A)
+        y, y_dot = rng.normal(size=n), rng.normal(size=n)
+        np.testing.assert_allclose(nb.sum(y), A @ y, rtol=0, atol=EXACT)
+        np.testing.assert_allclose(laws.in_degree_plus_pinning(nb, b), laws.in_degree_plus_pinning(A, b), atol=EXACT)
+        eta = laws.in_degree_plus_pinning(A, b)
+        np.testing.assert_allclose(laws.consensus_error(y, 0.3, nb, b, eta), laws.consensus_error(y, 0.3, A, b),
+                                   atol=EXACT)
+        np.testing.assert_allclose(laws.neighbourhood_velocity(y_dot, -0.2, nb, b),
+                                   laws.neighbourhood_velocity(y_dot, -0.2, A, b), atol=EXACT)
+
+
+def test_fused_rbf_bases_equal_separate_calls_bit_for_bit():
+    basis = RBFBasis.uniform(7, 2.0, 1.3)
+    chi = np.random.default_rng(5).normal(size=(6, 4))
+    both = basis.first_and_all(chi)
+    np.testing.assert_array_equal(both[0], basis(chi[:, 0]))
+    np.testing.assert_array_equal(both[1], basis(chi))

@@ -171,3 +171,55 @@ def test_chunked_normal_draws_equal_step_by_step_draws():
     a = np.random.default_rng(4).standard_normal((35, 2))[:30]
     b = np.random.default_rng(9).standard_normal((35, 3))[:30]
     np.testing.assert_array_equal(got, np.hstack([a, b]))
+
+
+def test_chunked_block_draws_equal_step_by_step_draws():
+    """NormalSource.draw_block(k) gives the same numbers as k draws, also across chunk ends."""
+    from etc_mujoco.noise import NormalSource
+    a = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
+    b = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
+    got = np.vstack([a.draw_block(5).copy() for _ in range(9)])  # 45 rows: blocks straddle chunk ends
+    ref = np.array([b.draw().copy() for _ in range(45)])
+    np.testing.assert_array_equal(got, ref)
+
+
+def _reference_step_period(plant, t0):
+    """Plant.step_period written the plain way: Plant.disturbance at every physics step."""
+    import mujoco
+    dta, idx = plant.data, plant.index
+    acc = np.zeros((3, plant.n))
+    applied = plant._applied_force()
+    for k in range(plant.n_substeps):
+        t = t0 + k * plant.physics_dt
+        terms = plant.disturbance(t, dta.qpos[idx.qpos_adr], dta.qvel[idx.dof_adr], applied)
+        dta.qfrc_applied[idx.dof_adr] = terms[0] + terms[1] + terms[2]
+        mujoco.mj_step(plant.model, dta)
+        acc += terms
+    return dict(zip(("deterministic", "fault", "noise"), acc / plant.n_substeps))
+
+
+@pytest.mark.parametrize("over", [
+    {},  # the paper's arm: f, the fault (onset inside the run) and the Wiener torque
+    {"f_mode": "diffusion"},
+    {"f_mode": "wiener", "fault": False},
+    {"f_mode": "off", "wiener_intensity": 0.0},
+])
+@pytest.mark.parametrize("models", [None, ("models/arm.xml", "models/cart.xml")])
+def test_fast_step_period_equals_per_step_disturbance(over, models):
+    """step_period's per-period shortcuts (views, sin t and c(t) per period, block draws, the
+    all-paper-arm path) give the trajectory of Plant.disturbance evaluated at every physics step."""
+    from etc_mujoco.config import ROOT
+    sc = SceneConfig() if models is None else SceneConfig(models=tuple(str(ROOT / m) for m in models),
+                                                          n_followers=2, theta0=(0.1, -0.2))
+    cfg = RunConfig(scene=sc, disturbance=DisturbanceConfig(fault_t0=(0.2,), **over))
+    fast, ref = Plant(cfg, np.random.default_rng(7)), Plant(cfg, np.random.default_rng(7))
+    for p in (fast, ref):
+        p.reset(sc.theta0 * (p.n if len(sc.theta0) == 1 else 1), np.zeros(p.n))
+    for k in range(40):
+        torque = 20.0 * np.sin(0.3 * k + np.arange(fast.n))
+        fast.command(torque)
+        ref.command(torque)
+        got, want = fast.step_period(k * 0.01), _reference_step_period(ref, k * 0.01)
+        for name in want:
+            np.testing.assert_allclose(got[name], want[name], rtol=1e-12, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(fast.observe(), ref.observe(), rtol=1e-12, atol=1e-12)

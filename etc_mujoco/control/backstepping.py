@@ -62,7 +62,11 @@ class BacksteppingController:
 
     Attributes:
         order: backstepping order n = 2.
-        W_u, W_c, W_h: per-step lists of weights Ŵ_{u,k}, Ŵ_{c,k}, Ŵ_{h,k}, each ``(N, p)``.
+        W_u, W_c, W_h: weights Ŵ_{u,k}, Ŵ_{c,k}, Ŵ_{h,k} of every step k, each ``(n, N, p)``
+            (``W_h[k]`` is step k's ``(N, p)``; assigning ``W_h[k] = …`` sets it). They are
+            views into one array, so the eight weight norms of a period are one reduction.
+        neighbours: the adjacency as an edge list (:class:`~.laws.Neighbours`), built once.
+        eta: η_i = Σ_j a_ij + b_i, ``(N,)``, computed once (the graph does not change).
         u_f: low-pass-filtered held control, ``(N,)``.
     """
 
@@ -77,28 +81,39 @@ class BacksteppingController:
         self.n_followers = self.A.shape[0]
         self.dt = float(control_dt)
         self.optimal = bool(optimal)
-        self.eta = laws.in_degree_plus_pinning(self.A, self.b)
+        self.neighbours = laws.Neighbours.from_dense(self.A)
+        self.eta = laws.in_degree_plus_pinning(self.neighbours, self.b)
         self.zeta = per_step(cfg.zeta, self.order, "zeta")
         self.basis_J = RBFBasis.uniform(cfg.rbf_nodes, cfg.rbf_span, cfg.rbf_width)
         self.basis_h = RBFBasis.uniform(cfg.rbf_nodes, cfg.rbf_span, cfg.rbf_width)
+        # Q_J,k and Q_h,k share their first input (z_k): one exponential for both when the banks agree
+        self._fused_bases = (self.basis_J.width == self.basis_h.width
+                             and np.array_equal(self.basis_J.centres, self.basis_h.centres))
         self.gain = 1.0 if cfg.input_gain == "torque" else cfg.nominal_inertia
         self.trigger = HybridTrigger(TriggerParams(
             mode=cfg.trigger, switch=cfg.switch, dynamic_law=cfg.dynamic_law, H_g=cfg.H_g, lam=cfg.lam,
             lam_bar=cfg.lam_bar, lam_star=cfg.lam_star, rho=cfg.rho, rho_bar=cfg.rho_bar,
             upsilon=cfg.upsilon), self.n_followers)
         self.conditions = check_conditions(cfg)
+        N, p = self.n_followers, cfg.rbf_nodes
+        # Ŵ of every step, [step k][Ŵ_u, Ŵ_c, Ŵ_h, Ŵ_u − Ŵ_c] (flattened: WEIGHT_NAMES' order), stored
+        # node-major (p, N) so that sums over the nodes are vector additions over all followers;
+        # W_u, W_c, W_h are (n, N, p) views of it.
+        self._W = np.zeros((self.order, 4, p, N))
+        self._W2 = np.empty_like(self._W)  # scratch for the norms
+        self.W_u, self.W_c, self.W_h = (self._W[:, j].swapaxes(-1, -2) for j in range(3))
+        self._Q = np.empty((2, self.order, p, N))  # [Q_J, Q_h] of every step, this period, node-major
+        self._chi1 = np.empty((3, N))  # χ_1 = (z_1, y, v), one row per input
+        self._chi2 = np.empty((4, N))  # χ_2 = (z_2, y, ẏ, u_f)
         self._init_state()
 
     # --------------------------------------------------------------------------------------
     def _init_state(self) -> None:
-        N, p = self.n_followers, self.cfg.rbf_nodes
         c = self.cfg
-        w_u0 = c.w_actor0 if self.optimal else 0.0
-        w_c0 = c.w_critic0 if self.optimal else 0.0
-        self.W_u = [np.full((N, p), w_u0) for _ in range(self.order)]
-        self.W_c = [np.full((N, p), w_c0) for _ in range(self.order)]
-        self.W_h = [np.full((N, p), c.w_identifier0) for _ in range(self.order)]
-        self.u_f = np.zeros(N)
+        self.W_u[...] = c.w_actor0 if self.optimal else 0.0
+        self.W_c[...] = c.w_critic0 if self.optimal else 0.0
+        self.W_h[...] = c.w_identifier0
+        self.u_f = np.zeros(self.n_followers)
         self._y_dot_prev: FloatArray | None = None
         self.trigger.reset()
 
@@ -107,65 +122,82 @@ class BacksteppingController:
         self._init_state()
 
     # --------------------------------------------------------------------------------------
+    def _bases(self, chi: FloatArray, k: int) -> tuple[FloatArray, FloatArray]:
+        """Q_J,k (fed z_k, χ's first row) and Q_h,k (fed all of χ, ``(d, N)``), each ``(N, p)``,
+        written into this period's buffer."""
+        out = self._Q[:, k].swapaxes(-1, -2)  # (2, N, p) view of the node-major buffer
+        if self._fused_bases:
+            self.basis_J.first_and_all(chi.T, out=out)
+        else:
+            out[0] = self.basis_J(chi[0])
+            out[1] = self.basis_h(chi.T)
+        return out[0], out[1]
+
     def _errors_and_bases(self, obs: Observation) -> dict[str, FloatArray]:
         """Errors z_{i,1}, z_{i,2} (eq. 2), bases Q_J,k and Q_h,k, û*_{i,1} (eq. 12) and u*_i (eq. 16)."""
         c = self.cfg
         y = np.asarray(obs.y, float)
         y_dot = np.asarray(obs.y_dot, float)
+        nb, b, eta = self.neighbours, self.b, self.eta
         actor = self.optimal
         # step 1 -------------------------------------------------------------------------
-        z1 = laws.consensus_error(y, obs.y_r, self.A, self.b)  # Σa_ij(y_i−y_j) + b_i(y_i−y_r)
-        v = laws.neighbourhood_velocity(y_dot, obs.y_r_dot, self.A, self.b)  # (Σa_ij ẏ_j + b_i ẏ_r)/η_i
-        Q_J1 = self.basis_J(z1)
-        Q_h1 = self.basis_h(np.stack([z1, y, v], axis=1))
-        u1 = laws.virtual_control(z1, self.eta, self.zeta[0], self.W_h[0], Q_h1,
-                                  self.W_u[0] if actor else None, Q_J1)
+        z1 = laws.consensus_error(y, obs.y_r, nb, b, eta)  # Σa_ij(y_i−y_j) + b_i(y_i−y_r)
+        v = laws.neighbourhood_velocity(y_dot, obs.y_r_dot, nb, b, eta)  # (Σa_ij ẏ_j + b_i ẏ_r)/η_i
+        chi1 = self._chi1
+        chi1[0], chi1[1], chi1[2] = z1, y, v
+        Q_J1, Q_h1 = self._bases(chi1, 0)
+        u1 = laws.virtual_control(z1, eta, self.zeta[0], self.W_h[0], Q_h1, self.W_u[0] if actor else None, Q_J1)
         known = c.feedforward == "known"
         if known:
             u1 = u1 + v
         # step 2 -------------------------------------------------------------------------
         z2 = y_dot - u1  # z_{i,2} = x_{i,2} − û*_{i,1}
-        Q_J2 = self.basis_J(z2)
-        Q_h2 = self.basis_h(np.stack([z2, y, y_dot, self.u_f], axis=1))
-        u_star = laws.optimal_control(z2, self.zeta[1], self.W_h[1], Q_h2,
-                                      self.W_u[1] if actor else None, Q_J2)
+        chi2 = self._chi2
+        chi2[0], chi2[1], chi2[2], chi2[3] = z2, y, y_dot, self.u_f
+        Q_J2, Q_h2 = self._bases(chi2, 1)
+        u_star = laws.optimal_control(z2, self.zeta[1], self.W_h[1], Q_h2, self.W_u[1] if actor else None, Q_J2)
         if known:
             y_ddot = (np.zeros_like(y_dot) if self._y_dot_prev is None
                       else (y_dot - self._y_dot_prev) / self.dt)  # backward difference of ẏ_j
-            v_dot = (self.A @ y_ddot + self.b * obs.y_r_ddot) / self.eta
+            v_dot = (nb.sum(y_ddot) + b * obs.y_r_ddot) / eta
             u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)  # d/dt[v − ζ_1 z_1/η] (known part)
-        return {"z1": z1, "z2": z2, "Q_J1": Q_J1, "Q_h1": Q_h1, "Q_J2": Q_J2, "Q_h2": Q_h2,
+        z = np.empty((self.order, self.n_followers))  # z[k] = z_{i,k+1}; the output is its transpose
+        z[0], z[1] = z1, z2
+        return {"z": z, "z1": z1, "z2": z2, "Q_J1": Q_J1, "Q_h1": Q_h1, "Q_J2": Q_J2, "Q_h2": Q_h2,
                 "u1": u1, "u_star": u_star}
 
     def _integrate(self, e: dict[str, FloatArray], u: FloatArray) -> None:
-        """The one place that integrates: exact flows of eqs. (12)–(14), (16) and the filter over Δt."""
+        """The one place that integrates: exact flows of eqs. (12)–(14), (16) and the filter over Δt.
+
+        Both backstepping steps advance in one call of each flow (the laws broadcast over the
+        leading step axis: ``Q_J``, ``Q_h``, ``W_*`` are ``(n, N, p)``, ``z`` is ``(n, N)``).
+        """
         c, dt = self.cfg, self.dt
-        for k, (Q_J, Q_h, z) in enumerate(((e["Q_J1"], e["Q_h1"], e["z1"]), (e["Q_J2"], e["Q_h2"], e["z2"]))):
-            if self.optimal:
-                self.W_u[k], self.W_c[k] = laws.actor_critic_flow(self.W_u[k], self.W_c[k], Q_J, c.phi_u, c.phi_c, dt)
-            self.W_h[k] = laws.identifier_flow(self.W_h[k], Q_h, z, c.delta, c.sigma, dt)
+        Q_J, Q_h = self._Q[0].swapaxes(-1, -2), self._Q[1].swapaxes(-1, -2)  # (n, N, p)
+        if self.optimal:
+            self.W_u[...], self.W_c[...] = laws.actor_critic_flow(self.W_u, self.W_c, Q_J, c.phi_u, c.phi_c, dt)
+        self.W_h[...] = laws.identifier_flow(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt)
         self.u_f = laws.lowpass_flow(self.u_f, u, c.lowpass_omega, dt)  # u held over [t, t+Δt)
 
     def _weight_norms(self) -> dict[str, FloatArray]:
-        out: dict[str, FloatArray] = {}
-        for k in range(self.order):
-            out[f"W_u_{k + 1}"] = np.linalg.norm(self.W_u[k], axis=1)
-            out[f"W_c_{k + 1}"] = np.linalg.norm(self.W_c[k], axis=1)
-            out[f"W_h_{k + 1}"] = np.linalg.norm(self.W_h[k], axis=1)
-            out[f"gap_{k + 1}"] = np.linalg.norm(self.W_u[k] - self.W_c[k], axis=1)
-        return out
+        """‖Ŵ_u‖, ‖Ŵ_c‖, ‖Ŵ_h‖, ‖Ŵ_u − Ŵ_c‖ of both steps per follower: one reduction, ``(N,)`` each."""
+        W = self._W  # (n, 4, p, N)
+        np.subtract(W[:, 0], W[:, 1], W[:, 3])
+        norms = np.add.reduce(np.multiply(W, W, self._W2), -2)  # Σ_l Ŵ_l², (n, 4, N)
+        np.sqrt(norms, norms)
+        norms = norms.reshape(len(WEIGHT_NAMES), self.n_followers)
+        return dict(zip(WEIGHT_NAMES, norms))
 
     def step(self, obs: Observation) -> ControlOutput:
         """Errors → u* → κ and event test → held u → torque; then the weights advance over Δt."""
         e = self._errors_and_bases(obs)
         u, kappa, fired, mode = self.trigger.step(obs.t, e["u_star"], e["z2"])
         weights = self._weight_norms()  # the weights used this period
-        u_f = self.u_f.copy()
-        self._integrate(e, u)
+        u_f = self.u_f
+        self._integrate(e, u)  # rebinds self.u_f: the u_f used this period stays in the output
         self._y_dot_prev = np.array(obs.y_dot, float)
         return ControlOutput(u=u, torque=self.gain * u, u_star=e["u_star"], kappa=kappa, u_f=u_f,
-                             z=np.stack([e["z1"], e["z2"]], axis=1), triggered=fired, mode=mode,
-                             weights=weights)
+                             z=e["z"].T, triggered=fired, mode=mode, weights=weights)
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = dict(self.trigger.summary())

@@ -1,6 +1,7 @@
 """Pure formulas of the paper: errors, control laws, weight-update laws and their exact flows.
 
-Every function is vectorized over followers (axis 0) and has no state. The *rates* (``*_rate``)
+Every function is vectorized over followers (axis 0 of ``(N,)`` and ``(N, p)``; the flows and
+weight laws also broadcast over leading axes, e.g. the backstepping step) and has no state. The *rates* (``*_rate``)
 are the paper's right-hand sides, returned as derivatives; the *flows* (``*_flow``) advance the
 same linear ODEs exactly over one control period Δt with the inputs (Q, z, u) frozen — the
 controller integrates through the flows only (PAPER_NOTES item 7), never by explicit Euler.
@@ -20,8 +21,10 @@ soon as φ s Δt > 2 (e.g. φ_c = 15, Δt = 0.01 and s > 13.3, i.e. a few dozen 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from .base import FloatArray
 
@@ -37,36 +40,100 @@ del _
 # ------------------------------------------------------------------------------------------
 
 
-def in_degree_plus_pinning(adjacency: FloatArray, pinning: FloatArray) -> FloatArray:
+@dataclass(frozen=True, eq=False)
+class Neighbours:
+    """The adjacency 𝒜 as an edge list, built once: neighbour sums Σ_j a_ij x_j in O(E), not O(N²).
+
+    Edge e says follower ``rows[e]`` hears follower ``cols[e]`` with weight ``weights[e]`` = a_ij;
+    edges are sorted by receiver, then by sender (``np.nonzero`` order), so each follower's sum
+    is accumulated sequentially over its own neighbours in ascending j — the same additions
+    whether the graph stands alone or is one block of a block-diagonal (batched) graph.
+
+    Every function below that takes ``adjacency`` accepts either this or the dense ``(N, N)``
+    matrix (the dense path is ``A @ x``; both agree to rounding, tests/test_control_laws.py).
+    """
+
+    n: int
+    rows: npt.NDArray[np.intp]  #: receiver i of each edge, ``(E,)``
+    cols: npt.NDArray[np.intp]  #: sender j of each edge, ``(E,)``
+    weights: FloatArray  #: a_ij of each edge, ``(E,)``
+    unit: bool  #: every a_ij = 1 (the product a_ij x_j is skipped: it is exactly x_j)
+
+    @classmethod
+    def from_dense(cls, adjacency: FloatArray) -> "Neighbours":
+        """The non-zero entries of a dense ``(N, N)`` adjacency."""
+        A = np.asarray(adjacency, float)
+        rows, cols = np.nonzero(A)
+        weights = A[rows, cols]
+        return cls(n=int(A.shape[0]), rows=rows.astype(np.intp), cols=cols.astype(np.intp), weights=weights,
+                   unit=bool(np.all(weights == 1.0)))
+
+    def in_degree(self) -> FloatArray:
+        """Σ_j a_ij, ``(N,)``."""
+        return np.bincount(self.rows, weights=self.weights, minlength=self.n)
+
+    def sum(self, x: FloatArray) -> FloatArray:
+        """Σ_j a_ij x_j for every follower i, ``(N,)`` (x is ``(N,)``)."""
+        xj = x[self.cols]
+        if not self.unit:
+            xj *= self.weights
+        return np.bincount(self.rows, weights=xj, minlength=self.n)
+
+
+def neighbour_sum(adjacency: "FloatArray | Neighbours", x: FloatArray) -> FloatArray:
+    """Σ_j a_ij x_j, ``(N,)``, from a :class:`Neighbours` or a dense ``(N, N)`` adjacency."""
+    if isinstance(adjacency, Neighbours):
+        return adjacency.sum(np.asarray(x, float))
+    return np.asarray(adjacency, float) @ np.asarray(x, float)
+
+
+def in_degree_plus_pinning(adjacency: "FloatArray | Neighbours", pinning: FloatArray) -> FloatArray:
     """η_i = Σ_j a_ij + b_i (below eq. 3), ``(N,)``."""
+    if isinstance(adjacency, Neighbours):
+        return adjacency.in_degree() + np.asarray(pinning, float)
     return np.asarray(adjacency, float).sum(axis=1) + np.asarray(pinning, float)
 
 
-def consensus_error(y: FloatArray, y_r: float, adjacency: FloatArray, pinning: FloatArray) -> FloatArray:
+def consensus_error(y: FloatArray, y_r: float, adjacency: "FloatArray | Neighbours", pinning: FloatArray,
+                    eta: FloatArray | None = None) -> FloatArray:
     """Graph-based tracking error, eq. (2):
 
     .. math:: z_{i,1} = \\sum_j a_{ij}(y_i - y_j) + b_i (y_i - y_r) = η_i y_i - \\sum_j a_{ij} y_j - b_i y_r
 
     Args:
-        y: follower outputs ``(N,)``; y_r: leader output; adjacency ``(N, N)``; pinning ``(N,)``.
+        y: follower outputs ``(N,)``; y_r: leader output; adjacency: dense ``(N, N)`` or
+            :class:`Neighbours`; pinning ``(N,)``; eta: η (:func:`in_degree_plus_pinning`), if
+            already known (it is constant: controllers compute it once).
 
     Returns:
         z_{i,1}, ``(N,)``. Applied to velocities (ẏ, ẏ_r) it gives ż_{i,1}.
     """
     y = np.asarray(y, float)
-    eta = in_degree_plus_pinning(adjacency, pinning)
-    return eta * y - adjacency @ y - pinning * y_r
+    if eta is None:
+        eta = in_degree_plus_pinning(adjacency, pinning)
+    return eta * y - neighbour_sum(adjacency, y) - pinning * y_r
 
 
-def neighbourhood_velocity(y_dot: FloatArray, y_r_dot: float, adjacency: FloatArray,
-                           pinning: FloatArray) -> FloatArray:
+def neighbourhood_velocity(y_dot: FloatArray, y_r_dot: float, adjacency: "FloatArray | Neighbours",
+                           pinning: FloatArray, eta: FloatArray | None = None) -> FloatArray:
     """v_i = (Σ_j a_ij ẏ_j + b_i ẏ_r)/η_i: the velocity follower i's neighbourhood asks for, ``(N,)``.
 
     It is the known part of ż_{i,1} = η_i ẏ_i − Σ_j a_ij ẏ_j − b_i ẏ_r = η_i (ẏ_i − v_i) (eq. 3
-    without h and f).
+    without h and f). ``adjacency`` and ``eta`` as in :func:`consensus_error`.
     """
-    eta = in_degree_plus_pinning(adjacency, pinning)
-    return (adjacency @ np.asarray(y_dot, float) + pinning * y_r_dot) / eta
+    if eta is None:
+        eta = in_degree_plus_pinning(adjacency, pinning)
+    return (neighbour_sum(adjacency, y_dot) + pinning * y_r_dot) / eta
+
+
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Σ_l a_l b_l over the last axis (the RBF nodes l = 1..p), one value per follower.
+
+    An elementwise product and a reduction, so it keeps the memory layout of its inputs: the
+    controller stores weights and bases node-major (physically ``(p, N)``, exposed as ``(N, p)``
+    views), and there this is p − 1 vector additions over all followers at once.
+    """
+    return np.add.reduce(a * b, axis=-1)
 
 
 # ------------------------------------------------------------------------------------------
@@ -85,9 +152,9 @@ def virtual_control(z1: FloatArray, eta: FloatArray, zeta1: float, W_h: FloatArr
         z1, eta: ``(N,)``; W_h, Q_h: ``(N, p)``; W_u, Q_J: ``(N, p)``, or ``None`` to drop the
         actor term (the non-optimal baseline).
     """
-    inner = zeta1 * z1 + np.einsum("ip,ip->i", W_h, Q_h)
+    inner = zeta1 * z1 + _dot(W_h, Q_h)
     if W_u is not None:
-        inner = inner + 0.5 * np.einsum("ip,ip->i", W_u, Q_J)
+        inner = inner + 0.5 * _dot(W_u, Q_J)
     return -inner / eta
 
 
@@ -99,9 +166,9 @@ def optimal_control(zn: FloatArray, zeta_n: float, W_h: FloatArray, Q_h: FloatAr
 
     ``W_u = None`` drops the actor term (non-optimal baseline). Shapes as :func:`virtual_control`.
     """
-    out = -zeta_n * zn - np.einsum("ip,ip->i", W_h, Q_h)
+    out = -zeta_n * zn - _dot(W_h, Q_h)
     if W_u is not None:
-        out = out - 0.5 * np.einsum("ip,ip->i", W_u, Q_J)
+        out = out - 0.5 * _dot(W_u, Q_J)
     return out
 
 
@@ -161,19 +228,19 @@ def actor_rate(W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: float, 
 
     Shapes: W_u, W_c, Q_J ``(N, p)``; Q_JᵀQ_J is a scalar per follower.
     """
-    s = np.einsum("ip,ip->i", Q_J, Q_J)[:, None]
+    s = _dot(Q_J, Q_J)[..., None]
     return -s * (phi_u * (W_u - W_c) + phi_c * W_c)
 
 
 def critic_rate(W_c: FloatArray, Q_J: FloatArray, phi_c: float) -> FloatArray:
     """Critic law, eq. (13)/(16): :math:`\\dot{\\hat W}_c = -φ_c Q_J^T Q_J \\hat W_c`, ``(N, p)``."""
-    s = np.einsum("ip,ip->i", Q_J, Q_J)[:, None]
+    s = _dot(Q_J, Q_J)[..., None]
     return -phi_c * s * W_c
 
 
 def identifier_rate(W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float) -> FloatArray:
     """Identifier law, eq. (14)/(16): :math:`\\dot{\\hat W}_h = δ (Q_h z^3 - σ \\hat W_h)`, ``(N, p)``."""
-    return delta * (Q_h * (z**3)[:, None] - sigma * W_h)
+    return delta * (Q_h * (z**3)[..., None] - sigma * W_h)
 
 
 def lowpass_rate(u_f: FloatArray, u: FloatArray, omega_f: float) -> FloatArray:
@@ -202,7 +269,7 @@ def actor_critic_flow(W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: 
     Returns:
         (Ŵ_u, Ŵ_c) at t + Δt, each ``(N, p)``.
     """
-    s = np.einsum("ip,ip->i", Q_J, Q_J)[:, None]
+    s = _dot(Q_J, Q_J)[..., None]
     gap = np.exp(-phi_u * s * dt) * (W_u - W_c)
     W_c_new = np.exp(-phi_c * s * dt) * W_c
     return W_c_new + gap, W_c_new
@@ -215,7 +282,7 @@ def identifier_flow(W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: floa
     .. math:: \\hat W_h ← e^{-δσΔt}\\hat W_h + \\frac{1 - e^{-δσΔt}}{σ} Q_h z^3
               \\quad(σ = 0:\\ \\hat W_h + δΔt\\, Q_h z^3)
     """
-    forcing = Q_h * (z**3)[:, None]
+    forcing = Q_h * (z**3)[..., None]
     if sigma == 0.0:
         return W_h + delta * dt * forcing
     decay = math.exp(-delta * sigma * dt)

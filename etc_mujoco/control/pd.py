@@ -31,7 +31,8 @@ class PDController:
         self.b = np.asarray(pinning, float)
         self.n_followers = self.A.shape[0]
         self.dt = float(control_dt)
-        self.eta = laws.in_degree_plus_pinning(self.A, self.b)
+        self.neighbours = laws.Neighbours.from_dense(self.A)  # O(E) neighbour sums, built once
+        self.eta = laws.in_degree_plus_pinning(self.neighbours, self.b)
         self.periods = 0
         self._times: list[float] = []
 
@@ -40,8 +41,8 @@ class PDController:
         self._times = []
 
     def step(self, obs: Observation) -> ControlOutput:
-        z1 = laws.consensus_error(obs.y, obs.y_r, self.A, self.b)
-        z1_dot = laws.consensus_error(obs.y_dot, obs.y_r_dot, self.A, self.b)
+        z1 = laws.consensus_error(obs.y, obs.y_r, self.neighbours, self.b, self.eta)
+        z1_dot = laws.consensus_error(obs.y_dot, obs.y_r_dot, self.neighbours, self.b, self.eta)
         tau = -self.cfg.kp * z1 / self.eta - self.cfg.kd * z1_dot / self.eta
         n = self.n_followers
         self.periods += 1

@@ -72,3 +72,28 @@ class RBFBasis:
         # ‖χ − c̄_l 1‖² = Σ_d (χ_d − c̄_l)²
         sq = np.sum((chi[:, :, None] - self.centres[None, None, :]) ** 2, axis=1)
         return np.exp(-sq / self.width**2)
+
+    def first_and_all(self, chi: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        """Q(χ_1) and Q(χ) together, with one exponential: ``out[0]`` = Q of the first input
+        column alone, ``out[1]`` = Q of every column, each ``(N, p)``.
+
+        The controller's Q_J,k is fed z_k and its Q_h,k is fed (z_k, …): both come from the same
+        squared distances, (χ_1 − c̄_l)² and Σ_d (χ_d − c̄_l)² (summed over d in the same order as
+        :meth:`__call__`, so each half equals a call of :meth:`__call__` bit for bit). The work is
+        done node-major, ``(p, N)``, so each operation runs over all followers at once.
+
+        Args:
+            chi: network inputs, ``(N, d)`` (a transposed ``(d, N)`` array is the fastest).
+            out: where to write the result, ``(2, N, p)``, ideally a view of a ``(2, p, N)``
+                array (``.swapaxes(-1, -2)``); ``None`` allocates one like that.
+        """
+        chi = np.asarray(chi, dtype=float)
+        if out is None:
+            out = np.empty((2, self.nodes, chi.shape[0])).swapaxes(-1, -2)
+        sq = np.subtract(chi.T[:, None, :], self.centres[:, None])  # (d, p, N): χ_d − c̄_l
+        np.multiply(sq, sq, sq)
+        node_major = out.swapaxes(-1, -2)  # (2, p, N)
+        node_major[0] = sq[0]
+        np.add.reduce(sq, 0, None, node_major[1])
+        np.divide(out, -self.width**2, out)  # = −sq/b² exactly (IEEE division is sign-symmetric)
+        return np.exp(out, out)

@@ -84,9 +84,12 @@ def fires(kappa: FloatArray, u_held: FloatArray, dynamic: npt.NDArray[np.bool_],
     if p.mode == "continuous":
         return np.ones(np.shape(kappa), bool)
     pi = np.abs(kappa - u_held)
-    thr = np.where(dynamic, laws.threshold_dynamic(u_held, p.rho, p.lam_star),
-                   laws.threshold_static(p.lam, u_held))
+    # static threshold: the constant λ (laws.threshold_static), broadcast by np.where
+    thr = np.where(dynamic, laws.threshold_dynamic(u_held, p.rho, p.lam_star), float(p.lam))
     return pi >= thr
+
+
+assert (MODE_STATIC, MODE_DYNAMIC) == (0, 1)  # HybridTrigger.step writes the mode as dynamic.astype(int8)
 
 
 class HybridTrigger:
@@ -130,7 +133,7 @@ class HybridTrigger:
         if self.p.mode == "continuous":
             mode = np.full(self.n, MODE_CONTINUOUS, np.int8)
         else:
-            mode = np.where(dynamic, MODE_DYNAMIC, MODE_STATIC).astype(np.int8)
+            mode = dynamic.astype(np.int8)  # MODE_DYNAMIC = 1 where dynamic, MODE_STATIC = 0 elsewhere
         return self.u.copy(), kappa, fired, mode
 
     def event_times(self) -> list[list[float]]:
