@@ -113,7 +113,7 @@ def _print_summary(result, stream=sys.stdout) -> None:
           f"controller: {s['controller']['preset']} ({s['controller']['kind']}, {s['controller']['trigger']})  "
           f"seed {s['seed']}  wall {s['wall_time']:.2f} s", file=stream)
     cols = [("follower", "follower"), ("RMS e>2s", "rms_error_after"), ("max|u|", "max_abs_u"),
-            ("events", "events"), ("static", "static_events"), ("dynamic", "dynamic_events"),
+            ("max|τ|", "max_abs_torque"), ("events", "events"), ("static", "static_events"), ("dynamic", "dynamic_events"),
             ("rate %", "rate"), ("min Δt s", "min_inter_event")]
     print(" ".join(h.rjust(9) for h, _ in cols), file=stream)
     for row in s["followers"]:
@@ -125,11 +125,13 @@ def _print_summary(result, stream=sys.stdout) -> None:
             elif key == "rate":
                 cells.append(f"{100 * v:9.2f}")
             elif isinstance(v, float):
-                cells.append(f"{v:9.4f}" if abs(v) < 1e4 else f"{v:9.3g}")
+                cells.append(f"{v:9.4f}" if abs(v) < 1e3 else f"{v:9.1f}" if abs(v) < 1e7 else f"{v:9.3g}")
             else:
                 cells.append(f"{v:>9}")
         print(" ".join(cells), file=stream)
-    print(f"(errors in {unit}; RMS after {s.get('settle_after', 2.0):g} s)", file=stream)
+    force = {"hinge": "N·m", "slide": "N"}.get(str(s.get("joint_type", "hinge")), "N·m or N")
+    print(f"(errors in {unit}, RMS after {s.get('settle_after', 2.0):g} s; u in controller units, "
+          f"τ = applied joint force in {force})", file=stream)
     for w in s.get("warnings", []):
         print(f"warning: {w}", file=stream)
 
