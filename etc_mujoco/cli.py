@@ -65,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("config", help="print the resolved config as TOML (or the field table with --doc)")
     _add_scenario_args(c)
     c.add_argument("--doc", action="store_true", help="print every field with unit, symbol and meaning")
+    c.add_argument("--markdown", action="store_true", help="with --doc: as the markdown table of docs/config.md")
 
     v = sub.add_parser("view", help="open a run's recording in the rerun viewer")
     v.add_argument("run_dir", nargs="?", type=Path, help="run directory (default: the latest under logs/)")
@@ -171,6 +172,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
+    if args.doc and args.markdown:
+        print(config_mod.field_docs_markdown(), end="")
+        return EXIT_OK
     if args.doc:
         print(f"{'key':32} {'default':24} {'unit':16} {'symbol':10} meaning")
         for key, default, unit, symbol, doc in config_mod.field_docs():

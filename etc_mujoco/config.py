@@ -608,6 +608,18 @@ def field_docs() -> list[tuple[str, str, str, str, str]]:
     return rows
 
 
+def field_docs_markdown() -> str:
+    """docs/config.md: every field as a markdown table (kept in sync by a test)."""
+    lines = ["# Configuration reference", "",
+             "Generated from `etc_mujoco/config.py` (`etc-mujoco config --doc --markdown`); a test keeps it in sync.",
+             "Defaults are the paper's Section IV scenario; the `[controller]` defaults are the `paper` preset.", "",
+             "| key | default | unit | paper symbol | meaning |", "|---|---|---|---|---|"]
+    for key, default, unit, symbol, doc in field_docs():
+        cell = lambda x: x.replace("|", "\\|")  # noqa: E731
+        lines.append(f"| `{key}` | `{cell(default)}` | {cell(unit)} | {cell(symbol)} | {cell(doc)} |")
+    return "\n".join(lines) + "\n"
+
+
 __all__ = [
     "RunConfig", "SimConfig", "SceneConfig", "GraphConfig", "LeaderConfig", "DisturbanceConfig",
     "ControllerConfig", "RecordConfig", "MetricsConfig", "load", "load_preset", "from_dict", "to_dict",

@@ -109,3 +109,14 @@ def test_validator_never_accepts_garbage(section_key, value):
     section, key = section_key.split(".")
     got = getattr(getattr(cfg, section), key)
     assert isinstance(got, float) and math.isfinite(got) and got >= 0
+
+
+def test_docs_config_md_is_in_sync():
+    """docs/config.md is generated from the dataclasses; regenerate with
+    `etc-mujoco config --doc --markdown > docs/config.md`."""
+    assert (C.ROOT / "docs" / "config.md").read_text() == C.field_docs_markdown()
+
+
+def test_every_field_documents_its_meaning():
+    for key, _default, _unit, _symbol, doc in C.field_docs():
+        assert doc, f"{key} has no documentation"
