@@ -314,10 +314,17 @@ class RecordConfig:
 
     mcap: bool = _f(True, "", "", "write run.mcap")
     rerun: bool = _f(True, "", "", "write run.rrd")
-    flush_every: float = _f(1.0, "s (simulated)", "", "flush the recorders this often")
+    flush_every: float = _f(1.0, "s (simulated)", "",
+                            "flush points: every this many simulated seconds (a flush happens at one "
+                            "only if flush_wall has passed too)")
+    flush_wall: float = _f(2.0, "s (wall clock)", "",
+                           "flush at the first flush point at least this long after the previous flush "
+                           "(0: at every flush point); close always flushes. A SIGKILL loses at most "
+                           "the data since the last flush")
 
     def __post_init__(self) -> None:
         _positive("record", "flush_every", self.flush_every)
+        _positive("record", "flush_wall", self.flush_wall, strict=False)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ The simulation loop talks to one :class:`Recorder` — in practice the :class:`M
         recorder.open(run_dir, meta)
         for rec in records:            # one StepRecord per control period
             recorder.record(rec)
-            ...                        # every record.flush_every simulated seconds:
+            ...                        # at a record.flush_every point ≥ record.flush_wall after the last:
             recorder.flush()
         recorder.close(summary)        # idempotent; __exit__ closes too, also on error / Ctrl-C
 
@@ -59,7 +59,8 @@ class Recorder(Protocol):
         """Log one control period."""
 
     def flush(self) -> None:
-        """Push buffered data to the file (called every ``record.flush_every`` simulated seconds)."""
+        """Push buffered data to the file (called at ``record.flush_every`` points, at most every
+        ``record.flush_wall`` wall seconds; see docs/recordings.md)."""
 
     def close(self, summary: dict | None = None) -> None:
         """Finish the file (idempotent; always leaves a valid file)."""

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from collections.abc import Iterator
+from itertools import chain
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -33,6 +35,7 @@ from typing import IO, Any
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from .control.base import MODE_NAMES
@@ -138,13 +141,26 @@ DISTURBANCE_SCHEMA = _object_schema(
 DISTURBANCE_KEYS = ("deterministic", "fault", "noise")
 
 
+class _Pre:
+    """Marks a template field filled with an already formatted string (``%s``)."""
+
+
+PRE = _Pre()
+
+
 def _template(example: dict[str, Any]) -> str:
     """A %-format template writing ``example``'s keys as compact JSON: floats ``%r``, ints ``%d``,
-    strings ``"%s"`` (only for the fixed MODE_NAMES), bools and pre-joined lists ``%s``."""
+    strings ``"%s"`` (only for the fixed MODE_NAMES), bools and :data:`PRE` (a value formatted
+    beforehand, e.g. ``repr(t)`` shared by several messages) ``%s``, a list of floats one ``%r``
+    per item (``[]`` when empty)."""
     parts = []
     for key, v in example.items():
-        if isinstance(v, bool) or isinstance(v, list):
-            fmt = "[%s]" if isinstance(v, list) else "%s"
+        if isinstance(v, list) and v:
+            fmt = "[" + ",".join("%r" for _ in v) + "]"
+        elif isinstance(v, list):
+            fmt = "[]"
+        elif isinstance(v, bool) or isinstance(v, _Pre):
+            fmt = "%s"
         elif isinstance(v, int):
             fmt = "%d"
         elif isinstance(v, str):
@@ -156,12 +172,26 @@ def _template(example: dict[str, Any]) -> str:
 
 
 _BOOL = ("false", "true")
-_STATE_T = _template({"t": 0.0, "y": 0.0, "y_dot": 0.0, "y_ref": 0.0, "z": [], "u_star": 0.0, "kappa": 0.0,
-                      "u": 0.0, "u_f": 0.0, "torque": 0.0, "applied": 0.0, "saturated": False,
-                      "triggered": False, "mode": ""})
-_DIST_T = _template({"t": 0.0, "deterministic": 0.0, "fault": 0.0, "noise": 0.0})
-_LEADER_T = _template({"t": 0.0, "y_r": 0.0, "y_r_dot": 0.0})
 _EVENT_T = _template({"t": 0.0, "follower": 1, "mode": "", "kappa": 0.0, "u_before": 0.0, "pi": 0.0})
+
+
+def _period_template(n: int, order: int, weight_names: tuple[str, ...]) -> str:
+    """One %-template for all messages of a period without events, ``\n``-separated (compact JSON
+    never contains a newline): per follower state, weights, disturbance, then the leader.
+
+    Arguments per follower: ``repr(t)``, y, y_dot, ``repr(y_r)``, z_1..z_order, u_star, kappa, u,
+    u_f, torque, applied, saturated, triggered, mode, ``repr(t)``, the weights, ``repr(t)``, the
+    three disturbances; then ``repr(t)``, y_r, y_r_dot. ``t`` and ``y_r`` are formatted once per
+    period. Formatting a whole period in one ``%`` and one ``encode`` is byte-identical to the
+    per-message templates (tested) and saves ~10 Python-level calls per message.
+    """
+    state = _template({"t": PRE, "y": 0.0, "y_dot": 0.0, "y_ref": PRE, "z": [0.0] * order, "u_star": 0.0,
+                       "kappa": 0.0, "u": 0.0, "u_f": 0.0, "torque": 0.0, "applied": 0.0, "saturated": PRE,
+                       "triggered": PRE, "mode": ""})
+    weights = _template({"t": PRE, **{k: 0.0 for k in weight_names}})
+    dist = _template({"t": PRE, **{k: 0.0 for k in DISTURBANCE_KEYS}})
+    leader = _template({"t": PRE, "y_r": 0.0, "y_r_dot": 0.0})
+    return "\n".join([*(f"{state}\n{weights}\n{dist}" for _ in range(n)), leader])
 
 
 def to_ns(t: float) -> int:
@@ -188,6 +218,107 @@ def _dumps(obj: dict[str, Any], finite: bool) -> bytes:
     return _encode(obj).encode()
 
 
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode 0x05, record length, channel, sequence, log/publish time
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_INDEX_OPCODE = 0x07
+_MESSAGE_FIXED = 2 + 4 + 8 + 8  # record bytes before the data
+_HEAD_SIZE = _MESSAGE_HEAD.size  # 31: opcode + length + the fixed fields
+
+
+class _MessageIndex(MessageIndex):
+    """``MessageIndex`` whose ``write`` packs the record in one ``struct.pack`` (same bytes):
+    the library writes two ``write8`` calls per message at every chunk end."""
+
+    def write(self, stream: Any) -> None:
+        k = len(self.records)
+        stream.write(struct.pack(f"<BQHI{2 * k}Q", _MESSAGE_INDEX_OPCODE, 2 + 4 + 16 * k, self.channel_id,
+                                 16 * k, *chain.from_iterable(self.records)))
+
+
+class _PeriodWriter(Writer):
+    """``mcap.writer.Writer`` plus :meth:`add_messages`: one call for all messages of a period.
+
+    ``Writer.add_message`` costs ~4 µs per message in pure Python (a ``Message`` dataclass, five
+    ``struct.pack`` + ``BytesIO.write`` calls, a seek back to patch the length, the statistics).
+    :meth:`add_messages` writes the *same bytes* — one ``struct.pack`` for the 31-byte record head
+    and one buffer write per period — and updates the same chunk builder, message indexes and
+    statistics, finalizing the chunk after a message exactly where ``add_message`` would (when
+    the chunk exceeds ``chunk_size``), so the file is byte-identical to one written message by
+    message (tested). It relies on the private state of mcap 1.6's Writer (pinned in
+    pyproject.toml); if that is absent it falls back to ``add_message``.
+    """
+
+    def __init__(self, output: IO[bytes], chunk_size: int, compression: CompressionType) -> None:
+        super().__init__(output, chunk_size=chunk_size, compression=compression)
+        self._limit = chunk_size
+        cb = getattr(self, "_Writer__chunk_builder", None)
+        stats = getattr(self, "_Writer__statistics", None)
+        finalize = getattr(self, "_Writer__finalize_chunk", None)
+        ok = (cb is not None and stats is not None and finalize is not None
+              and hasattr(getattr(cb, "record_writer", None), "_buffer")
+              and all(hasattr(cb, a) for a in ("message_indices", "message_start_time", "message_end_time",
+                                               "num_messages"))
+              and all(hasattr(stats, a) for a in ("channel_message_counts", "message_count",
+                                                  "message_start_time", "message_end_time")))
+        self._fast = ok
+        self._cb, self._stats, self._finalize = cb, stats, finalize
+
+    def add_messages(self, channels: list[int], datas: list[bytes], log_time: int, sequence: int) -> None:
+        """``add_message(ch, log_time, data, log_time, sequence)`` for each pair, in order."""
+        if not self._fast:
+            for ch, data in zip(channels, datas):
+                self.add_message(ch, log_time, data, log_time, sequence)
+            return
+        cb, stats = self._cb, self._stats
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        else:
+            stats.message_start_time = min(log_time, stats.message_start_time)
+        stats.message_end_time = max(log_time, stats.message_end_time)
+        stats.message_count += len(datas)
+        counts = stats.channel_message_counts
+        for ch in channels:
+            counts[ch] += 1
+        pack, limit, head = _MESSAGE_HEAD.pack, self._limit, _HEAD_SIZE
+        buf = cb.record_writer._buffer
+        pos = buf.tell()
+        parts: list[bytes] = []
+        put = parts.append
+        indices = cb.message_indices
+        in_chunk = 0  # messages added to the current chunk by this call
+        for ch, data in zip(channels, datas):
+            index = indices.get(ch)
+            if index is None:
+                index = indices[ch] = _MessageIndex(channel_id=ch, records=[])
+            index.records.append((log_time, pos))
+            size = len(data)
+            put(pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + size, ch, sequence, log_time, log_time))
+            put(data)
+            pos += head + size
+            in_chunk += 1
+            if pos > limit:  # where add_message would finalize the chunk
+                self._chunk_times(in_chunk, log_time)
+                buf.write(b"".join(parts))
+                parts.clear()
+                in_chunk = 0
+                self._finalize()
+                buf = cb.record_writer._buffer
+                pos = buf.tell()
+        if in_chunk:
+            self._chunk_times(in_chunk, log_time)
+            buf.write(b"".join(parts))
+
+    def _chunk_times(self, count: int, log_time: int) -> None:
+        """The chunk builder's message count and time range after ``count`` more messages."""
+        cb = self._cb
+        if cb.num_messages == 0:
+            cb.message_start_time = log_time
+        else:
+            cb.message_start_time = min(cb.message_start_time, log_time)
+        cb.message_end_time = max(cb.message_end_time, log_time)
+        cb.num_messages += count
+
+
 class McapRecorder:
     """Writes ``run.mcap``: follower states, weights, leader, events and disturbances.
 
@@ -203,7 +334,7 @@ class McapRecorder:
         self.path = Path(path)
         self.chunk_size = int(chunk_size)
         self._file: IO[bytes] | None = None
-        self._writer: Writer | None = None
+        self._writer: _PeriodWriter | None = None
         self._closed = False
         self._meta: RunMeta | None = None
         self._ch_state: list[int] = []
@@ -211,10 +342,11 @@ class McapRecorder:
         self._ch_dist: list[int] = []
         self._ch_leader = -1
         self._ch_events = -1
+        self._period_channels: list[int] = []
         self._u_before: np.ndarray | None = None
         self._zero = np.zeros(0)
         self._weight_keys: tuple[str, ...] = ()
-        self._weights_t = ""
+        self._period_t: dict[int, str] = {}  # period template per number of z columns
         self.n_records = 0
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -236,11 +368,11 @@ class McapRecorder:
             self._file = None
             raise
 
-    def _start(self, meta: RunMeta) -> Writer:
+    def _start(self, meta: RunMeta) -> _PeriodWriter:
         """Header, schemas, channels and metadata records, flushed to the file."""
         assert self._file is not None
         n = meta.n_followers
-        w = Writer(self._file, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
+        w = _PeriodWriter(self._file, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
         w.start(profile=PROFILE, library="etc-mujoco")
 
         def schema(s: dict[str, Any]) -> int:
@@ -260,6 +392,9 @@ class McapRecorder:
         self._ch_leader = channel("/leader", sid_leader)
         self._ch_events = channel("/events", sid_event)
         self._ch_dist = [channel(f"/disturbance/{i}", sid_dist) for i in range(1, n + 1)]
+        self._period_channels = [ch for i in range(n) for ch in
+                                 (self._ch_state[i], self._ch_weights[i], self._ch_dist[i])]
+        self._period_channels.append(self._ch_leader)
 
         w.add_metadata("config", {"toml": meta.config_toml, "hash": meta.config_hash})
         w.add_metadata("versions", {str(k): str(v) for k, v in meta.versions.items()})
@@ -279,7 +414,6 @@ class McapRecorder:
         self._u_before = np.zeros(n)
         self._zero = np.zeros(n)  # a disturbance kind missing from StepRecord.disturbance
         self._weight_keys = tuple(meta.weight_names)
-        self._weights_t = _template({"t": 0.0, **{k: 0.0 for k in meta.weight_names}})
         w.flush()  # header, schemas, channels and metadata reach the disk before the first step
         return w
 
@@ -295,60 +429,81 @@ class McapRecorder:
         ns = to_ns(t)
         seq = self.n_records
         zero = self._zero
-        # one (rows, N) block: a single finiteness test and a single .tolist() per period
-        block = np.vstack((
-            obs.y, obs.y_dot, out.u_star, out.kappa, out.u, out.u_f, out.torque, rec.applied,
-            *(out.weights[name] for name in meta.weight_names),
-            *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
-            u_before,
-        )).astype(float, copy=False)
         z = np.asarray(out.z, dtype=float).reshape(n, -1)
-        finite = bool(np.isfinite(block).all() and np.isfinite(z).all()) and math.isfinite(t + y_r + y_r_dot)
-        rows = block.T.tolist()  # per follower: Python floats, which json encodes fastest
-        zs = z.tolist()
+        n_z = z.shape[1]
+        # one (rows, N) block in template order: a single finiteness test and a single .tolist()
+        parts = (obs.y, obs.y_dot, *z.T, out.u_star, out.kappa, out.u, out.u_f, out.torque, rec.applied,
+                 *(out.weights[name] for name in meta.weight_names),
+                 *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
+                 u_before)
+        flat = np.concatenate(parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
+        if flat.size != len(parts) * n:  # some part is not (N,): let vstack say which
+            flat = np.vstack(parts).astype(float, copy=False)
+        block = flat.reshape(len(parts), n)
+        finite = bool(np.isfinite(block).all()) and math.isfinite(t + y_r + y_r_dot)
+        rows = block.T.tolist()  # per follower: Python floats
         saturated = np.asarray(rec.saturated, dtype=bool).tolist()
         triggered = np.asarray(out.triggered, dtype=bool).tolist()
         modes = [MODE_NAMES[m] for m in np.asarray(out.mode).tolist()]
         n_w = len(meta.weight_names)
         w_keys, d_keys = self._weight_keys, DISTURBANCE_KEYS
-        add = w.add_message
-        if finite:  # fast path: %-templates, byte-identical to compact json.dumps (both use float repr)
-            st, wt, dt_ = _STATE_T, self._weights_t, _DIST_T
+        o_st = 2 + n_z  # u_star, kappa, u, u_f, torque, applied at o_st .. o_st + 5
+        o_w = o_st + 6  # weights at o_w .. o_w + n_w - 1, disturbances next, u_before last
+        o_d = o_w + n_w
+        # per follower state, weights, disturbance; then the leader; then the events (file order)
+        datas: list[bytes] = []
+        put = datas.append
+        if finite:  # fast path: one %-template per period, byte-identical to compact json.dumps
+            template = self._period_t.get(n_z)
+            if template is None:
+                template = self._period_t[n_z] = _period_template(n, n_z, self._weight_keys)
+            ts, yrs = repr(t), repr(y_r)
+            args: list[Any] = []
+            add = args.extend
             for i in range(n):
                 row = rows[i]
-                add(self._ch_state[i], ns, (st % (
-                    t, row[0], row[1], y_r, ",".join(map(repr, zs[i])), row[2], row[3], row[4], row[5], row[6],
-                    row[7], _BOOL[saturated[i]], _BOOL[triggered[i]], modes[i])).encode(), ns, seq)
-                add(self._ch_weights[i], ns, (wt % (t, *row[8:8 + n_w])).encode(), ns, seq)
-                add(self._ch_dist[i], ns, (dt_ % (t, *row[8 + n_w:11 + n_w])).encode(), ns, seq)
-            add(self._ch_leader, ns, (_LEADER_T % (t, y_r, y_r_dot)).encode(), ns, seq)
-            for i in range(n):
-                if triggered[i]:
-                    kappa, ub = rows[i][3], rows[i][-1]
-                    add(self._ch_events, ns, (_EVENT_T % (t, i + 1, modes[i], kappa, ub, kappa - ub)).encode(),
-                        ns, seq)
+                add((ts, row[0], row[1], yrs))
+                add(row[2:o_w])
+                add((_BOOL[saturated[i]], _BOOL[triggered[i]], modes[i], ts))
+                add(row[o_w:o_d])
+                args.append(ts)
+                add(row[o_d:o_d + 3])
+            add((ts, y_r, y_r_dot))
+            datas.extend((template % tuple(args)).encode().split(b"\n"))
+            channels = self._period_channels
+            if True in triggered:
+                channels = channels.copy()
+                for i in range(n):
+                    if triggered[i]:
+                        kappa, ub = rows[i][o_st + 1], rows[i][-1]
+                        put((_EVENT_T % (t, i + 1, modes[i], kappa, ub, kappa - ub)).encode())
+                        channels.append(self._ch_events)
         else:  # a non-finite value somewhere: dicts through json, NaN/inf → null
             for i in range(n):
                 row = rows[i]
                 state = {
-                    "t": t, "y": row[0], "y_dot": row[1], "y_ref": y_r, "z": zs[i],
-                    "u_star": row[2], "kappa": row[3], "u": row[4], "u_f": row[5], "torque": row[6],
-                    "applied": row[7], "saturated": saturated[i], "triggered": triggered[i], "mode": modes[i],
+                    "t": t, "y": row[0], "y_dot": row[1], "y_ref": y_r, "z": row[2:o_st],
+                    "u_star": row[o_st], "kappa": row[o_st + 1], "u": row[o_st + 2], "u_f": row[o_st + 3],
+                    "torque": row[o_st + 4], "applied": row[o_st + 5], "saturated": saturated[i],
+                    "triggered": triggered[i], "mode": modes[i],
                 }
-                add(self._ch_state[i], ns, _dumps(state, finite), ns, seq)
+                put(_dumps(state, finite))
                 wmsg = {"t": t}
-                wmsg.update(zip(w_keys, row[8:8 + n_w]))
-                add(self._ch_weights[i], ns, _dumps(wmsg, finite), ns, seq)
+                wmsg.update(zip(w_keys, row[o_w:o_d]))
+                put(_dumps(wmsg, finite))
                 dmsg = {"t": t}
-                dmsg.update(zip(d_keys, row[8 + n_w:11 + n_w]))
-                add(self._ch_dist[i], ns, _dumps(dmsg, finite), ns, seq)
-            add(self._ch_leader, ns, _dumps({"t": t, "y_r": y_r, "y_r_dot": y_r_dot}, finite), ns, seq)
+                dmsg.update(zip(d_keys, row[o_d:o_d + 3]))
+                put(_dumps(dmsg, finite))
+            put(_dumps({"t": t, "y_r": y_r, "y_r_dot": y_r_dot}, finite))
+            channels = self._period_channels.copy()
             for i in range(n):
                 if triggered[i]:
-                    kappa, ub = rows[i][3], rows[i][-1]
+                    kappa, ub = rows[i][o_st + 1], rows[i][-1]
                     event = {"t": t, "follower": i + 1, "mode": modes[i], "kappa": kappa, "u_before": ub,
                              "pi": kappa - ub}
-                    add(self._ch_events, ns, _dumps(event, finite), ns, seq)
+                    put(_dumps(event, finite))
+                    channels.append(self._ch_events)
+        w.add_messages(channels, datas, ns, seq)
         np.copyto(u_before, out.u)  # the held u after this period is the next period's u_before
         self.n_records += 1
     def flush(self) -> None:

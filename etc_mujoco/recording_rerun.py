@@ -153,20 +153,17 @@ class RerunRecorder:
         self._last_event: npt.NDArray[np.float64] = np.zeros(0)
         self._geom_entities: list[str] = []
         self._moving: npt.NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+        self._moving_sel: slice | npt.NDArray[np.intp] = self._moving
         self._scene_logged = False
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.n_records = 0
 
     def _reset_buffers(self) -> None:
         self._t: list[float] = []
-        self._y: list[np.ndarray] = []
         self._y_r: list[float] = []
-        self._u: list[np.ndarray] = []
-        self._kappa: list[np.ndarray] = []
-        self._trig: list[np.ndarray] = []
-        self._applied: list[np.ndarray] = []
-        self._sat: list[np.ndarray] = []
-        self._w: list[np.ndarray] = []  # (n_weights, N) per record
+        # one flat copy per record: y, u, kappa, applied, saturated, triggered, the weight norms
+        # (each (N,)), so record() is one numpy call instead of one per series
+        self._rows: list[np.ndarray] = []
         self._xpos: list[np.ndarray] = []
         self._xmat: list[np.ndarray] = []
 
@@ -204,6 +201,9 @@ class RerunRecorder:
             if shape is not None:
                 rec.log(ent, shape, static=True)
         self._moving = np.array([k for k, g in enumerate(meta.geoms) if g.follower > 0], dtype=np.intp)
+        m = self._moving  # usually one contiguous run of geoms: copy a slice, not a fancy index
+        contiguous = len(m) > 0 and bool(np.all(np.diff(m) == 1))
+        self._moving_sel = slice(int(m[0]), int(m[-1]) + 1) if contiguous else m
 
         for i in range(1, n + 1):
             o = f"/followers/{i}"
@@ -231,20 +231,19 @@ class RerunRecorder:
             raise RuntimeError(f"RerunRecorder.record() on a recorder that is not open ({self.path})")
         obs, out = rec.obs, rec.out
         self._t.append(float(rec.t))
-        self._y.append(np.array(obs.y, dtype=float))
         self._y_r.append(float(obs.y_r))
-        self._u.append(np.array(out.u, dtype=float))
-        self._kappa.append(np.array(out.kappa, dtype=float))
-        self._trig.append(np.array(out.triggered, dtype=bool))
-        self._applied.append(np.array(rec.applied, dtype=float))
-        self._sat.append(np.array(rec.saturated, dtype=float))
-        if meta.weight_names:
-            self._w.append(np.array([out.weights[name] for name in meta.weight_names], dtype=float))
+        parts = (obs.y, out.u, out.kappa, rec.applied, rec.saturated, out.triggered,
+                 *(out.weights[name] for name in meta.weight_names))
+        row = np.concatenate(parts, dtype=float, casting="unsafe")  # a copy; bools → 0/1
+        if row.size != len(parts) * meta.n_followers:  # some part is not (N,): let stack say which
+            row = np.stack([np.asarray(a, dtype=float) for a in parts]).reshape(-1)
+        self._rows.append(row)
         if meta.geoms:
             if not self._scene_logged:
                 self._log_scene_poses(float(rec.t), rec.geom_xpos, rec.geom_xmat)
-            self._xpos.append(np.array(rec.geom_xpos[self._moving], dtype=float))
-            self._xmat.append(np.array(rec.geom_xmat[self._moving], dtype=float))
+            sel = self._moving_sel
+            self._xpos.append(np.array(rec.geom_xpos[sel], dtype=float))
+            self._xmat.append(np.array(rec.geom_xmat[sel], dtype=float))
         self.n_records += 1
 
     def _log_scene_poses(self, t: float, xpos: np.ndarray, xmat: np.ndarray) -> None:
@@ -271,11 +270,11 @@ class RerunRecorder:
         rec, meta = self._rec, self._meta
         assert rec is not None and meta is not None
         t = np.asarray(self._t)
-        y = np.stack(self._y)  # (T, N)
         y_r = np.asarray(self._y_r)  # (T,)
-        u, kappa, trig = np.stack(self._u), np.stack(self._kappa), np.stack(self._trig)
-        applied, sat = np.stack(self._applied), np.stack(self._sat)
-        w = np.stack(self._w) if self._w else None  # (T, n_weights, N)
+        block = np.stack(self._rows).reshape(len(self._t), -1, meta.n_followers)  # (T, 6 + n_weights, N)
+        y, u, kappa, applied, sat = (block[:, j] for j in range(5))  # (T, N) each
+        trig = block[:, 5] != 0
+        w = block[:, 6:] if meta.weight_names else None  # (T, n_weights, N)
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
 
         def series(entity: str, values: np.ndarray, index: list[rr.TimeColumn] = idx) -> None:

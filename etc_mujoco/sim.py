@@ -300,11 +300,16 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | N
     yr_all, yrd_all, yrdd_all = (np.broadcast_to(np.asarray(a, float), (steps,))
                                  for a in ref(np.arange(steps) * dt))
     traj = Trajectory.empty(steps, n, ctrl.order, tuple(ctrl.weight_names))
+    # flush points every record.flush_every simulated seconds; a flush happens at one only when
+    # record.flush_wall wall seconds have passed since the last (rerun's send_columns cost is per
+    # call, so a fast run flushes a few large blocks; a slow one still flushes every flush_every)
     flush_every = max(1, int(round(cfg.record.flush_every / dt)))
+    flush_wall = cfg.record.flush_wall
     progress_every = max(1, int(round(1.0 / dt)))
     status, error = "ok", ""
     divergence: dict | None = None
     wall0 = time.perf_counter()
+    last_flush = wall0
     t = 0.0
     stop_guard = deferred_interrupts()  # SIGINT/SIGTERM stop the loop between periods, files intact
     stop = stop_guard.__enter__()
@@ -333,8 +338,9 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | N
             if recorder is not None:
                 recorder.record(StepRecord(t=t, obs=obs, out=out, disturbance=dist, applied=dist["applied"],
                                            saturated=saturated, geom_xpos=gpos, geom_xmat=gmat))
-                if (k + 1) % flush_every == 0:
+                if (k + 1) % flush_every == 0 and time.perf_counter() - last_flush >= flush_wall:
                     recorder.flush()
+                    last_flush = time.perf_counter()
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:

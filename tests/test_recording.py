@@ -262,6 +262,33 @@ def test_mcap_non_finite_values_are_null(tmp_path: Path) -> None:
     assert msgs["/follower/2/state"][0][1]["y_ref"] == rec.obs.y_r
 
 
+@pytest.mark.parametrize("chunk_size", [1000, 5000, 128 * 1024])
+def test_mcap_period_writer_writes_the_same_bytes_as_add_message(tmp_path: Path, chunk_size: int) -> None:
+    """The one-call-per-period fast path equals mcap's own Writer.add_message, byte for byte
+    (chunk boundaries, message indexes, statistics, summary), also with non-finite values."""
+    meta = make_meta()
+    files = []
+    for fast in (True, False):
+        run = FakeRun(meta)
+        path = tmp_path / f"run-{fast}.mcap"
+        rec = McapRecorder(path, chunk_size=chunk_size)
+        rec.open(tmp_path, meta)
+        assert rec._writer is not None and rec._writer._fast  # mcap is pinned: the fast path is taken
+        rec._writer._fast = fast
+        for k in range(STEPS):
+            r = run.record(k)
+            if k in (7, 60):
+                r.obs.y[1] = np.nan
+                r.out.kappa[0] = -np.inf
+            rec.record(r)
+            if (k + 1) % 37 == 0:
+                rec.flush()
+        rec.close({"ok": 1})
+        files.append(path.read_bytes())
+    assert files[0] == files[1]
+    read_all(tmp_path / "run-True.mcap")  # and it is a valid file
+
+
 def test_mcap_truncated_file_recovers_completed_chunks(tmp_path: Path) -> None:
     meta = make_meta()
     path = tmp_path / "run.mcap"
@@ -534,3 +561,26 @@ def test_leader_target_points_where_y_r_puts_the_tip() -> None:
     # +90° about +y turns −z into −x (right-hand rule, as MuJoCo's hinge)
     np.testing.assert_allclose(v[1], [[-0.5, 0, 0], [-0.25, 0, 0]], atol=1e-15)
     assert _leader_target_geometry(make_meta(extra={"pivots": "bad", "arm_length": 1.0})) is None
+
+
+def test_loop_flushes_at_flush_points_only_after_flush_wall() -> None:
+    """record.flush_every sets the flush points (simulated time); a flush happens at one only when
+    record.flush_wall wall seconds have passed since the previous flush (0: at every point)."""
+    from etc_mujoco.config import RunConfig
+    from etc_mujoco.sim import simulate
+
+    class Counting:
+        def __init__(self) -> None:
+            self.records = self.flushes = 0
+
+        def record(self, rec: StepRecord) -> None:
+            self.records += 1
+
+        def flush(self) -> None:
+            self.flushes += 1
+
+    base = RunConfig().with_overrides({"sim.duration": 0.5, "record.flush_every": 0.1})
+    for wall, want in ((0.0, 5), (1e6, 0)):
+        rec = Counting()
+        simulate(base.with_overrides({"record.flush_wall": wall}), recorder=rec)
+        assert (rec.records, rec.flushes) == (50, want)
