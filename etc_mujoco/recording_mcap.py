@@ -23,9 +23,18 @@ chunk readable by a non-seeking reader (:func:`read_mcap_recovering`).
 
 from __future__ import annotations
 
+import dataclasses
+import fcntl
 import json
 import math
+import os
+import pickle
+import select
+import signal
 import struct
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 from itertools import chain
 from pathlib import Path
@@ -39,6 +48,7 @@ from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from .control.base import MODE_NAMES
+from .errors import EtcError
 from .records import RunMeta, StepRecord
 
 #: Uncompressed bytes after which the mcap writer closes a chunk (~40 periods of 3 followers).
@@ -319,60 +329,37 @@ class _PeriodWriter(Writer):
         cb.num_messages += count
 
 
-class McapRecorder:
-    """Writes ``run.mcap``: follower states, weights, leader, events and disturbances.
+def _row_parts(n_z: int, n_w: int) -> int:
+    """Rows of the per-period (parts, N) block: y, y_dot, z_1..z_n_z, u_star, kappa, u, u_f, torque,
+    applied, the weights, the three disturbances, u_before."""
+    return 2 + n_z + 6 + n_w + len(DISTURBANCE_KEYS) + 1
 
-    Use as a context manager; :meth:`close` is idempotent and always calls the writer's
-    ``finish()``, so the file ends with a valid summary even after an exception.
 
-    Args:
-        path: output file, typically ``run_dir / "run.mcap"``.
-        chunk_size: uncompressed bytes per chunk (small chunks lose less on a crash).
+class _Encoder:
+    """The one MCAP encoder: opens the file, writes header/schemas/channels/metadata and turns packed
+    period rows into messages. Used in process (``background=False`` or as a fallback) and by the
+    writer process (:func:`_child_main`).
+
+    A packed row (float64) is ``[t, y_r, y_r_dot, block (parts × N, row-major), saturated (N),
+    triggered (N), mode (N)]``: exact float64 copies, so the JSON is byte-identical wherever the
+    row is encoded.
     """
 
-    def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE) -> None:
-        self.path = Path(path)
-        self.chunk_size = int(chunk_size)
-        self._file: IO[bytes] | None = None
-        self._writer: _PeriodWriter | None = None
-        self._closed = False
-        self._meta: RunMeta | None = None
-        self._ch_state: list[int] = []
-        self._ch_weights: list[int] = []
-        self._ch_dist: list[int] = []
-        self._ch_leader = -1
-        self._ch_events = -1
-        self._period_channels: list[int] = []
-        self._u_before: np.ndarray | None = None
-        self._zero = np.zeros(0)
-        self._weight_keys: tuple[str, ...] = ()
+    def __init__(self, path: Path, meta: RunMeta, chunk_size: int) -> None:
+        self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
+        try:
+            self.writer = self._start(meta, chunk_size)
+        except BaseException:
+            self._file.close()
+            raise
+        self._meta = meta
         self._period_t: dict[int, str] = {}  # period template per number of z columns
         self.n_records = 0
 
-    # -- lifecycle ---------------------------------------------------------------------------
-    def open(self, run_dir: Path, meta: RunMeta) -> None:
-        """Create the file, write schemas, channels and the ``config``/``versions``/``run`` metadata.
-
-        ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.Recorder` interface;
-        the file goes to :attr:`path`.
-        """
-        if self._writer is not None:
-            raise RuntimeError(f"McapRecorder for {self.path} is already open")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._meta = meta
-        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        try:
-            self._writer = self._start(meta)
-        except BaseException:
-            self._file.close()
-            self._file = None
-            raise
-
-    def _start(self, meta: RunMeta) -> _PeriodWriter:
+    def _start(self, meta: RunMeta, chunk_size: int) -> _PeriodWriter:
         """Header, schemas, channels and metadata records, flushed to the file."""
-        assert self._file is not None
         n = meta.n_followers
-        w = _PeriodWriter(self._file, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
+        w = _PeriodWriter(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         w.start(profile=PROFILE, library="etc-mujoco")
 
         def schema(s: dict[str, Any]) -> int:
@@ -411,41 +398,32 @@ class McapRecorder:
                 "pinning": json.dumps(np.asarray(meta.pinning, dtype=float).tolist()),
             },
         )
-        self._u_before = np.zeros(n)
-        self._zero = np.zeros(n)  # a disturbance kind missing from StepRecord.disturbance
         self._weight_keys = tuple(meta.weight_names)
         w.flush()  # header, schemas, channels and metadata reach the disk before the first step
         return w
 
-    def record(self, rec: StepRecord) -> None:
+    def write_block(self, n_z: int, rows: np.ndarray) -> None:
+        """:meth:`write_period` for each row of a (count, width) block."""
+        for row in rows:
+            self.write_period(row, n_z)
+
+    def write_period(self, packed: np.ndarray, n_z: int) -> None:
         """Write one control period: N states, N weights, N disturbances, the leader and events."""
-        w, meta, u_before = self._writer, self._meta, self._u_before
-        if w is None or meta is None or u_before is None or self._closed:
-            raise RuntimeError(f"McapRecorder.record() on a recorder that is not open ({self.path})")
+        w, meta = self.writer, self._meta
         n = meta.n_followers
-        obs, out = rec.obs, rec.out
-        t = float(rec.t)
-        y_r, y_r_dot = float(obs.y_r), float(obs.y_r_dot)
+        n_w = len(meta.weight_names)
+        n_parts = _row_parts(n_z, n_w)
+        end = 3 + n_parts * n
+        t, y_r, y_r_dot = packed[:3].tolist()
         ns = to_ns(t)
         seq = self.n_records
-        zero = self._zero
-        z = np.asarray(out.z, dtype=float).reshape(n, -1)
-        n_z = z.shape[1]
-        # one (rows, N) block in template order: a single finiteness test and a single .tolist()
-        parts = (obs.y, obs.y_dot, *z.T, out.u_star, out.kappa, out.u, out.u_f, out.torque, rec.applied,
-                 *(out.weights[name] for name in meta.weight_names),
-                 *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
-                 u_before)
-        flat = np.concatenate(parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
-        if flat.size != len(parts) * n:  # some part is not (N,): let vstack say which
-            flat = np.vstack(parts).astype(float, copy=False)
-        block = flat.reshape(len(parts), n)
+        block = packed[3:end].reshape(n_parts, n)
         finite = bool(np.isfinite(block).all()) and math.isfinite(t + y_r + y_r_dot)
         rows = block.T.tolist()  # per follower: Python floats
-        saturated = np.asarray(rec.saturated, dtype=bool).tolist()
-        triggered = np.asarray(out.triggered, dtype=bool).tolist()
-        modes = [MODE_NAMES[m] for m in np.asarray(out.mode).tolist()]
-        n_w = len(meta.weight_names)
+        flags = packed[end:end + 3 * n].reshape(3, n)
+        saturated = (flags[0] != 0).tolist()
+        triggered = (flags[1] != 0).tolist()
+        modes = [MODE_NAMES[m] for m in flags[2].astype(int).tolist()]
         w_keys, d_keys = self._weight_keys, DISTURBANCE_KEYS
         o_st = 2 + n_z  # u_star, kappa, u, u_f, torque, applied at o_st .. o_st + 5
         o_w = o_st + 6  # weights at o_w .. o_w + n_w - 1, disturbances next, u_before last
@@ -504,30 +482,354 @@ class McapRecorder:
                     put(_dumps(event, finite))
                     channels.append(self._ch_events)
         w.add_messages(channels, datas, ns, seq)
+        self.n_records += 1
+
+    def flush(self) -> None:
+        self.writer.flush()
+
+    def close(self, summary_json: str | None) -> None:
+        """Write the ``summary`` metadata (JSON text, if given), ``finish()`` the file, close it."""
+        try:
+            try:
+                if summary_json is not None:
+                    self.writer.add_metadata("summary", {"json": summary_json})
+            finally:
+                self.writer.finish()
+        finally:
+            self._file.close()
+
+
+class McapWriterError(EtcError):
+    """The background MCAP writer process died or stopped answering."""
+
+
+#: Periods per block sent to the writer process.
+BLOCK_PERIODS = 128
+#: Bytes asked for the pipe to the writer process (a 15 s paper run is ~0.8 MB): the loop never
+#: waits for the child while it starts.
+PIPE_SIZE = 1 << 20
+_F_SETPIPE_SZ = 1031
+_FRAME = struct.Struct("<cI")  # tag, payload length
+_BLOCK_HEAD = struct.Struct("<II")  # n_z, row width
+#: Seconds to wait for the writer process's answer (it is alive and busy, or it is dead).
+CHILD_TIMEOUT = 300.0
+_CHILD_CODE = (
+    "import signal as s\n"
+    "s.signal(s.SIGINT, s.SIG_IGN); s.signal(s.SIGTERM, s.SIG_IGN)\n"
+    "s.pthread_sigmask(s.SIG_UNBLOCK, {s.SIGINT, s.SIGTERM})\n"
+    "import sys; sys.path.insert(0, %r)\n"
+    "from etc_mujoco.recording_mcap import _child_main; sys.exit(_child_main())\n"
+)
+
+
+class McapRecorder:
+    """Writes ``run.mcap``: follower states, weights, leader, events and disturbances.
+
+    Use as a context manager; :meth:`close` is idempotent and always calls the writer's
+    ``finish()``, so the file ends with a valid summary even after an exception.
+
+    With ``background=True`` (default) :meth:`record` only copies the period's numbers into a
+    block; full blocks go through a pipe to a writer *process* that encodes and writes them with
+    the same :class:`_Encoder` (byte-identical file), on the other core. The child ignores
+    SIGINT/SIGTERM (the parent handles them and closes the recorder) and finishes the file when the
+    pipe closes, so even a SIGKILLed parent leaves a finished file with every block it sent. If
+    the child cannot be started, the recorder silently writes in process; a child that dies later
+    raises :class:`McapWriterError` at the next record/flush/close.
+
+    Args:
+        path: output file, typically ``run_dir / "run.mcap"``.
+        chunk_size: uncompressed bytes per chunk (small chunks lose less on a crash).
+        background: encode and write in a child process.
+    """
+
+    def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE, background: bool = True) -> None:
+        self.path = Path(path)
+        self.chunk_size = int(chunk_size)
+        self.background = bool(background)
+        self._enc: _Encoder | None = None
+        self._proc: subprocess.Popen | None = None
+        self._fd = -1  # write end of the pipe to the child
+        self._reply = -1  # read end of the child's answers
+        self._ready = False  # the child opened the file; until then blocks are kept for a fallback
+        self._kept: list[tuple[int, np.ndarray]] = []
+        self._buf = np.zeros((0, 0))
+        self._count = 0
+        self._buf_nz = -1
+        self._opened = False
+        self._closed = False
+        self._meta: RunMeta | None = None
+        self._u_before: np.ndarray | None = None
+        self._zero = np.zeros(0)
+        self.n_records = 0
+
+    @property
+    def _writer(self) -> _PeriodWriter | None:
+        """The in-process writer (``None`` while a writer process does the work)."""
+        return self._enc.writer if self._enc is not None else None
+
+    @property
+    def in_background(self) -> bool:
+        """A writer process is encoding and writing the file."""
+        return self._proc is not None
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def open(self, run_dir: Path, meta: RunMeta) -> None:
+        """Create the file, write schemas, channels and the ``config``/``versions``/``run`` metadata.
+
+        ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.Recorder` interface;
+        the file goes to :attr:`path`.
+        """
+        if self._opened:
+            raise RuntimeError(f"McapRecorder for {self.path} is already open")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        n = meta.n_followers
+        if self.background:
+            open(self.path, "wb").close()  # an unwritable path fails here, as in process
+            self._spawn(meta)
+        if self._proc is None:
+            self._enc = _Encoder(self.path, meta, self.chunk_size)
+        self._meta = meta
+        self._u_before = np.zeros(n)
+        self._zero = np.zeros(n)  # a disturbance kind missing from StepRecord.disturbance
+        self._opened = True
+
+    def _spawn(self, meta: RunMeta) -> None:
+        """Start the writer process and send it the path and metadata; on failure leave no child."""
+        root = str(Path(__file__).resolve().parents[1])
+        sigs = {signal.SIGINT, signal.SIGTERM}
+        try:
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)  # inherited: the child starts immune
+            try:
+                proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE % root], stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, bufsize=0, close_fds=True)
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        except (OSError, ValueError):
+            return
+        assert proc.stdin is not None and proc.stdout is not None
+        self._proc, self._fd, self._reply = proc, proc.stdin.fileno(), proc.stdout.fileno()
+        try:
+            fcntl.fcntl(self._fd, _F_SETPIPE_SZ, PIPE_SIZE)
+        except OSError:
+            pass
+        light = dataclasses.replace(meta, geoms=(), extra={})  # only what the file needs
+        try:
+            self._send(b"O", pickle.dumps((str(self.path), self.chunk_size, light), protocol=5))
+        except McapWriterError:
+            self._fallback()
+
+    def _fallback(self) -> None:
+        """The child died before it opened the file: write in process, replaying what was sent."""
+        self._drop_child()
+        assert self._meta is not None or self._enc is None
+        meta = self._meta
+        if meta is None:  # still inside open(): nothing was recorded yet
+            return
+        self._enc = _Encoder(self.path, meta, self.chunk_size)
+        for n_z, rows in self._kept:
+            self._enc.write_block(n_z, rows)
+        self._kept.clear()
+
+    def _drop_child(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        for f in (proc.stdin, proc.stdout):
+            try:
+                if f is not None:
+                    f.close()
+            except OSError:
+                pass
+        if proc.poll() is None:
+            try:
+                proc.wait(timeout=CHILD_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def _died(self, what: str) -> McapWriterError:
+        proc = self._proc
+        rc = proc.poll() if proc is not None else None
+        text = ""
+        try:
+            while select.select([self._reply], [], [], 0)[0]:
+                tag, payload = self._read_frame()
+                if tag == b"E":
+                    text = ": " + payload.decode(errors="replace").strip().splitlines()[-1]
+        except (OSError, McapWriterError, ValueError):
+            pass
+        return McapWriterError(f"the MCAP writer process for {self.path} died ({what}, exit code {rc}){text}; "
+                               "the file is not finished")
+
+    def _send(self, tag: bytes, payload: bytes | memoryview) -> None:
+        view = memoryview(b"".join((_FRAME.pack(tag, len(payload)), payload)))
+        try:
+            while view:
+                view = view[os.write(self._fd, view):]
+        except (BrokenPipeError, OSError):
+            raise McapWriterError(f"the MCAP writer process for {self.path} is gone") from None
+
+    def _read_frame(self) -> tuple[bytes, bytes]:
+        def read(k: int) -> bytes:
+            out = b""
+            while len(out) < k:
+                chunk = os.read(self._reply, k - len(out))
+                if not chunk:
+                    raise McapWriterError("EOF")
+                out += chunk
+            return out
+
+        tag, size = _FRAME.unpack(read(_FRAME.size))
+        return tag, read(size) if size else b""
+
+    def _wait(self, want: bytes, what: str) -> None:
+        """Wait for the child's ``want`` answer (``R`` also counts first); raise if it died."""
+        deadline = time.monotonic() + CHILD_TIMEOUT
+        while True:
+            if select.select([self._reply], [], [], 0.5)[0]:
+                try:
+                    tag, _ = self._read_frame()
+                except McapWriterError:
+                    raise self._died(what) from None
+                if tag == b"R":
+                    self._ready = True
+                    self._kept.clear()
+                    if want == b"R":
+                        return
+                elif tag == want:
+                    return
+                elif tag == b"E":
+                    raise self._died(what)
+            elif self._proc is not None and self._proc.poll() is not None:
+                raise self._died(what)
+            if time.monotonic() > deadline:
+                raise McapWriterError(f"the MCAP writer process for {self.path} did not answer in "
+                                      f"{CHILD_TIMEOUT:.0f} s ({what})")
+
+    def _poll_ready(self) -> None:
+        """Non-blocking: note the child's ``R`` (file open) once it arrives."""
+        if not self._ready and select.select([self._reply], [], [], 0)[0]:
+            self._wait(b"R", "record")
+
+    def _ensure_ready(self, what: str) -> bool:
+        """Before a flush/close: wait until the child opened the file; fall back if it died first.
+        True when the child does the work."""
+        if self._proc is None:
+            return False
+        if not self._ready:
+            try:
+                self._wait(b"R", what)
+            except McapWriterError:
+                self._fallback()
+                return False
+        return True
+
+    def _send_block(self) -> None:
+        """Send the buffered periods to the child (kept until it is ready, for a fallback)."""
+        count, self._count = self._count, 0
+        if not count:
+            return
+        rows = self._buf[:count]
+        if self._proc is not None:
+            try:
+                self._poll_ready()
+                self._send(b"B", _BLOCK_HEAD.pack(self._buf_nz, rows.shape[1]) + rows.tobytes())
+            except McapWriterError:
+                if self._ready:
+                    raise self._died("record") from None
+                self._fallback()
+            else:
+                if not self._ready:
+                    self._kept.append((self._buf_nz, rows.copy()))
+                return
+        assert self._enc is not None
+        self._enc.write_block(self._buf_nz, rows)
+
+    def record(self, rec: StepRecord) -> None:
+        """Record one control period (encoded in process, or buffered for the writer process)."""
+        meta, u_before = self._meta, self._u_before
+        if not self._opened or meta is None or u_before is None or self._closed:
+            raise RuntimeError(f"McapRecorder.record() on a recorder that is not open ({self.path})")
+        n = meta.n_followers
+        obs, out = rec.obs, rec.out
+        zero = self._zero
+        z = np.asarray(out.z, dtype=float).reshape(n, -1)
+        n_z = z.shape[1]
+        # one (parts, N) block in template order
+        parts = (obs.y, obs.y_dot, *z.T, out.u_star, out.kappa, out.u, out.u_f, out.torque, rec.applied,
+                 *(out.weights[name] for name in meta.weight_names),
+                 *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
+                 u_before)
+        flat = np.concatenate(parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
+        if flat.size != len(parts) * n:  # some part is not (N,): let vstack say which
+            flat = np.vstack(parts).astype(float, copy=False).ravel()
+        if n_z != self._buf_nz:  # first period, or the number of z columns changed
+            self._send_block()
+            width = 3 + flat.size + 3 * n
+            self._buf = np.zeros((BLOCK_PERIODS if self._proc is not None else 1, width))
+            self._buf_nz = n_z
+        row = self._buf[self._count]
+        row[0], row[1], row[2] = float(rec.t), float(obs.y_r), float(obs.y_r_dot)
+        end = 3 + flat.size
+        row[3:end] = flat
+        row[end:end + n] = rec.saturated
+        row[end + n:end + 2 * n] = out.triggered
+        row[end + 2 * n:] = out.mode
+        self._count += 1
+        if self._proc is None:  # in process: encode now
+            self._count = 0
+            assert self._enc is not None
+            self._enc.write_period(row, n_z)
+        elif self._count == len(self._buf):
+            self._send_block()
         np.copyto(u_before, out.u)  # the held u after this period is the next period's u_before
         self.n_records += 1
+
     def flush(self) -> None:
-        """Close the chunk in progress and push everything to the OS (survives SIGKILL)."""
-        if self._writer is not None and not self._closed:
-            self._writer.flush()
+        """Close the chunk in progress and push everything to the OS (survives SIGKILL).
+        In background, waits until the writer process has written everything sent."""
+        if not self._opened or self._closed:
+            return
+        self._send_block()
+        if self._ensure_ready("flush"):
+            try:
+                self._send(b"F", b"")
+            except McapWriterError:
+                raise self._died("flush") from None
+            self._wait(b"F", "flush")
+        elif self._enc is not None:
+            self._enc.flush()
 
     def close(self, summary: dict | None = None) -> None:
         """Write the ``summary`` metadata (if given), ``finish()`` the file and close it. Idempotent."""
         if self._closed:
             return
         self._closed = True
-        w, f = self._writer, self._file
-        self._writer = self._file = None
+        if not self._opened:
+            return
+        summary_json: str | None = None
+        error: BaseException | None = None
         try:
-            if w is not None:
+            if summary is not None:
+                summary_json = json.dumps(summary, default=_json_default)
+        except BaseException as e:  # noqa: BLE001 - finish the file first, raise below
+            error = e
+        try:
+            self._send_block()
+            if self._ensure_ready("close"):
+                payload = b"" if summary_json is None else b"\x01" + summary_json.encode()
                 try:
-                    if summary is not None:
-                        w.add_metadata("summary", {"json": json.dumps(summary, default=_json_default)})
-                finally:
-                    w.finish()
+                    self._send(b"C", payload)
+                except McapWriterError:
+                    raise self._died("close") from None
+                self._wait(b"C", "close")
+            elif self._enc is not None:
+                enc, self._enc = self._enc, None
+                enc.close(summary_json)
         finally:
-            if f is not None:
-                f.close()
+            self._drop_child()
+        if error is not None:
+            raise error
 
     def __enter__(self) -> McapRecorder:
         return self
@@ -536,6 +838,63 @@ class McapRecorder:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def _child_main() -> int:
+    """The writer process: frames on stdin (``O`` open, ``B`` block, ``F`` flush, ``C`` close),
+    answers on the original stdout. EOF (the parent died) finishes the file with what arrived."""
+    import traceback
+
+    reply = os.dup(1)
+    os.dup2(2, 1)  # nothing but answers on the reply pipe
+    src = sys.stdin.buffer
+    enc: _Encoder | None = None
+
+    def answer(tag: bytes, payload: bytes = b"") -> None:
+        try:
+            os.write(reply, _FRAME.pack(tag, len(payload)) + payload)
+        except OSError:
+            pass  # the parent is gone: keep writing the file
+
+    try:
+        while True:
+            head = src.read(_FRAME.size)
+            if len(head) < _FRAME.size:
+                break  # EOF: the parent closed the pipe or died
+            tag, size = _FRAME.unpack(head)
+            payload = src.read(size) if size else b""
+            if len(payload) < size:
+                break
+            if tag == b"B":
+                assert enc is not None
+                n_z, width = _BLOCK_HEAD.unpack_from(payload)
+                rows = np.frombuffer(payload, dtype=np.float64, offset=_BLOCK_HEAD.size).reshape(-1, width)
+                enc.write_block(n_z, rows)
+            elif tag == b"O":
+                path, chunk_size, meta = pickle.loads(payload)
+                enc = _Encoder(Path(path), meta, chunk_size)
+                answer(b"R")
+            elif tag == b"F":
+                assert enc is not None
+                enc.flush()
+                answer(b"F")
+            elif tag == b"C":
+                assert enc is not None
+                e, enc = enc, None
+                e.close(payload[1:].decode() if payload else None)
+                answer(b"C")
+                return 0
+    except BaseException:  # noqa: BLE001 - report, then still try to finish the file
+        answer(b"E", traceback.format_exc().encode())
+        if enc is not None:
+            try:
+                enc.close(None)
+            except BaseException:  # noqa: BLE001
+                pass
+        return 1
+    if enc is not None:
+        enc.close(None)
+    return 0
 
 
 def _json_default(o: Any) -> Any:

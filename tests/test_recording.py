@@ -271,7 +271,7 @@ def test_mcap_period_writer_writes_the_same_bytes_as_add_message(tmp_path: Path,
     for fast in (True, False):
         run = FakeRun(meta)
         path = tmp_path / f"run-{fast}.mcap"
-        rec = McapRecorder(path, chunk_size=chunk_size)
+        rec = McapRecorder(path, chunk_size=chunk_size, background=False)
         rec.open(tmp_path, meta)
         assert rec._writer is not None and rec._writer._fast  # mcap is pinned: the fast path is taken
         rec._writer._fast = fast
@@ -584,3 +584,114 @@ def test_loop_flushes_at_flush_points_only_after_flush_wall() -> None:
         rec = Counting()
         simulate(base.with_overrides({"record.flush_wall": wall}), recorder=rec)
         assert (rec.records, rec.flushes) == (50, want)
+
+
+# -- MCAP writer process (background=True) ---------------------------------------------------------
+def _write_fake(path: Path, meta: RunMeta, **kw: Any) -> McapRecorder:
+    run = FakeRun(meta)
+    rec = McapRecorder(path, chunk_size=5000, **kw)
+    rec.open(path.parent, meta)
+    for k in range(STEPS):
+        r = run.record(k)
+        if k in (7, 60):
+            r.obs.y[1] = np.nan
+            r.out.kappa[0] = -np.inf
+        rec.record(r)
+        if (k + 1) % 37 == 0:
+            rec.flush()
+    rec.close({"ok": 1, "a": np.arange(3)})
+    rec.close()
+    return rec
+
+
+def test_mcap_background_writes_the_same_bytes_as_in_process(tmp_path: Path) -> None:
+    meta = make_meta()
+    assert _write_fake(tmp_path / "bg.mcap", meta).background
+    _write_fake(tmp_path / "in.mcap", meta, background=False)
+    assert (tmp_path / "bg.mcap").read_bytes() == (tmp_path / "in.mcap").read_bytes()
+    read_all(tmp_path / "bg.mcap")
+
+
+def test_mcap_child_that_cannot_start_falls_back_to_in_process(tmp_path: Path, monkeypatch) -> None:
+    import etc_mujoco.recording_mcap as rm
+
+    monkeypatch.setattr(rm, "_CHILD_CODE", "import sys; sys.exit(3)  # %r")
+    meta = make_meta()
+    _write_fake(tmp_path / "bg.mcap", meta)
+    _write_fake(tmp_path / "in.mcap", meta, background=False)
+    assert (tmp_path / "bg.mcap").read_bytes() == (tmp_path / "in.mcap").read_bytes()
+
+
+def test_mcap_killed_writer_process_raises_in_the_parent(tmp_path: Path) -> None:
+    import os
+    import signal
+
+    from etc_mujoco.recording_mcap import McapWriterError
+
+    meta = make_meta()
+    run = FakeRun(meta)
+    rec = McapRecorder(tmp_path / "run.mcap")
+    rec.open(tmp_path, meta)
+    rec.record(run.record(0))
+    rec.flush()  # the child is up and has opened the file
+    assert rec._proc is not None
+    os.kill(rec._proc.pid, signal.SIGKILL)
+    rec._proc.wait(timeout=10)
+    for k in range(1, 10):
+        rec.record(run.record(k))
+    with pytest.raises(McapWriterError, match="died .*exit code -9"):
+        rec.flush()
+    with pytest.raises(McapWriterError):
+        rec.close()
+    rec.close()  # idempotent
+
+
+_KILLED_PARENT = """
+import os, signal, sys
+from pathlib import Path
+sys.path.insert(0, {tests!r})
+from test_recording import FakeRun, make_meta
+from etc_mujoco.recording import McapRecorder
+path = Path({path!r})
+meta = make_meta()
+run = FakeRun(meta)
+rec = McapRecorder(path)
+rec.open(path.parent, meta)
+for k in range(150):
+    rec.record(run.record(k))
+    if k == 49:
+        rec.flush()
+rec._send_block()  # what a full block would send (150 is not a multiple of the block size)
+print(rec._proc.pid, flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_sigkilled_parent_leaves_a_finished_mcap(tmp_path: Path) -> None:
+    """The writer process sees EOF when the parent dies and finish()es the file with every block
+    the parent sent: the seeking reader (footer, summary) reads all of it."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "run.mcap"
+    code = _KILLED_PARENT.format(tests=str(Path(__file__).parent), path=str(path))
+    proc = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[1], timeout=60,
+                          stdout=subprocess.PIPE, text=True)
+    assert proc.returncode == -9
+    child = int(proc.stdout.split()[0])
+    deadline = time.monotonic() + 30
+    while True:  # the child (not ours: no waitpid) exits once the file is finished
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        stat = Path(f"/proc/{child}/stat")
+        if stat.exists() and stat.read_text().rsplit(")", 1)[-1].split()[0] == "Z":
+            break  # exited, waiting to be reaped
+        assert time.monotonic() < deadline, "the writer process did not exit"
+        time.sleep(0.05)
+    msgs, metadata, summary = read_all(path)  # make_reader: needs the footer written by finish()
+    assert [lt for lt, _ in msgs["/leader"]] == [round(k * DT * 1e9) for k in range(150)]
+    assert "summary" not in metadata and summary.statistics.message_count > 150 * (3 * N + 1)
