@@ -37,7 +37,8 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--controller", help="controller preset in controllers/ (paper, tuned, non-optimal, ...)")
     g.add_argument("--reference", help="leader preset models/NAME.reference.toml (arm, cart, two_link) or a "
                    "TOML file with a [leader] table")
-    g.add_argument("--followers", type=int, help="number of followers N")
+    g.add_argument("--followers", type=int, help="number of followers N (per-follower settings written for "
+                   "another N, like the paper's θ(0) for 3 arms, repeat cyclically)")
     g.add_argument("--graph", help="paper | chain | star | ring | tree | file:PATH")
     g.add_argument("--seed", type=int, help="random seed")
     g.add_argument("--duration", type=float, help="simulated seconds (default 15)")
@@ -100,11 +101,37 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
     if args.no_noise:
         overrides["disturbance.noise"] = False
     overrides.update(config_mod.parse_overrides(args.set))
+    if args.followers is not None:
+        overrides = _tile_per_follower(args, overrides, args.followers)
     cfg = config_mod.load(args.config, preset=args.controller, overrides=overrides or None)
     if cfg.sim.duration > config_mod.MAX_DURATION_WITHOUT_FORCE and not args.force:
         raise ConfigError(f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "
                           "pass --force to run it anyway")
     return cfg
+
+
+#: Per-follower settings that ``--followers N`` repeats cyclically when they were given for another N.
+PER_FOLLOWER = ("scene.theta0", "scene.theta_dot0", "disturbance.fault_mu", "disturbance.fault_t0")
+
+
+def _tile_per_follower(args: argparse.Namespace, overrides: dict[str, Any], n: int) -> dict[str, Any]:
+    """``--followers N`` with per-follower values written for another count (the paper's
+    θ(0) = (0, −0.1, 0.2) for 3 arms): repeat them cyclically to N entries, unless ``--set`` gave
+    them explicitly (then a wrong length stays an error naming the key)."""
+    base = {k: v for k, v in overrides.items() if k != "scene.n_followers"}
+    try:
+        base_cfg = config_mod.load(args.config, preset=args.controller, overrides=base or None)
+    except ConfigError:
+        return overrides  # the same error will surface, with its own message, in the real load
+    out = dict(overrides)
+    for key in PER_FOLLOWER:
+        if key in base:
+            continue
+        section, name = key.split(".")
+        value = tuple(getattr(getattr(base_cfg, section), name))
+        if len(value) not in (1, n):
+            out[key] = [value[i % len(value)] for i in range(n)]
+    return out
 
 
 def _print_summary(result, stream=sys.stdout) -> None:
