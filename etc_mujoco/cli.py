@@ -134,6 +134,25 @@ def _tile_per_follower(args: argparse.Namespace, overrides: dict[str, Any], n: i
     return out
 
 
+#: Followers listed one per line by ``run``; beyond this the table ends with their mean.
+MAX_TABLE_ROWS = 12
+
+
+def _table_row(row: dict, cols: list[tuple[str, str]]) -> str:
+    cells = []
+    for _, key in cols:
+        v = row.get(key)
+        if v is None:
+            cells.append("-".rjust(9))
+        elif key == "rate":
+            cells.append(f"{100 * v:9.2f}")
+        elif isinstance(v, float):
+            cells.append(f"{v:9.4f}" if abs(v) < 1e3 else f"{v:9.1f}" if abs(v) < 1e7 else f"{v:9.3g}")
+        else:
+            cells.append(f"{v:>9}")
+    return " ".join(cells)
+
+
 def _print_summary(result, stream=sys.stdout) -> None:
     s = result.summary
     unit = {"hinge": "rad", "slide": "m"}.get(str(s.get("joint_type", "hinge")), "rad or m")
@@ -144,19 +163,17 @@ def _print_summary(result, stream=sys.stdout) -> None:
             ("max|τ|", "max_abs_torque"), ("events", "events"), ("static", "static_events"), ("dynamic", "dynamic_events"),
             ("rate %", "rate"), ("min Δt s", "min_inter_event")]
     print(" ".join(h.rjust(9) for h, _ in cols), file=stream)
-    for row in s["followers"]:
-        cells = []
-        for _, key in cols:
-            v = row.get(key)
-            if v is None:
-                cells.append("-".rjust(9))
-            elif key == "rate":
-                cells.append(f"{100 * v:9.2f}")
-            elif isinstance(v, float):
-                cells.append(f"{v:9.4f}" if abs(v) < 1e3 else f"{v:9.1f}" if abs(v) < 1e7 else f"{v:9.3g}")
-            else:
-                cells.append(f"{v:>9}")
-        print(" ".join(cells), file=stream)
+    rows = s["followers"]
+    shown = rows if len(rows) <= MAX_TABLE_ROWS else rows[:MAX_TABLE_ROWS]
+    for row in shown:
+        print(_table_row(row, cols), file=stream)
+    if len(rows) > len(shown):
+        print(f"... {len(rows) - len(shown)} more followers in summary.json", file=stream)
+        mean: dict[str, object] = {"follower": "mean"}
+        for _, key in cols[1:]:
+            vals = [r[key] for r in rows if isinstance(r.get(key), (int, float)) and not isinstance(r.get(key), bool)]
+            mean[key] = float(sum(vals) / len(vals)) if vals else None
+        print(_table_row(mean, cols), file=stream)
     force = {"hinge": "N·m", "slide": "N"}.get(str(s.get("joint_type", "hinge")), "N·m or N")
     print(f"(errors in {unit}, RMS after {s.get('settle_after', 2.0):g} s; u in controller units, "
           f"τ = applied joint force in {force})", file=stream)
