@@ -31,6 +31,9 @@ ROOT = Path(__file__).resolve().parent.parent
 MODELS_DIR = ROOT / "models"
 CONTROLLERS_DIR = ROOT / "controllers"
 
+#: Most control periods one run may have (its trajectory is preallocated).
+MAX_CONTROL_PERIODS = 1e8
+
 #: Longest simulated duration [s] accepted without ``--force``.
 MAX_DURATION_WITHOUT_FORCE = 3600.0
 
@@ -86,6 +89,13 @@ class SimConfig:
         _positive("sim", "physics_dt", self.physics_dt, strict=False)
         if self.physics_dt > 0:
             check_divides(self.control_dt, self.physics_dt)
+        steps = self.duration / self.control_dt
+        if not math.isfinite(steps) or steps > MAX_CONTROL_PERIODS:
+            raise ConfigError(f"sim.duration / sim.control_dt = {steps:.3g} control periods; at most "
+                              f"{MAX_CONTROL_PERIODS:.0e} are supported")
+        if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise ConfigError(f"sim.duration = {self.duration!r} s is not a whole number (>= 1) of control periods of "
+                              f"sim.control_dt = {self.control_dt!r} s ({steps:.6g} periods)")
         if self.seed < 0:
             raise ConfigError(f"sim.seed must be >= 0, got {self.seed!r}")
 
@@ -378,7 +388,14 @@ class RunConfig:
         return dataclasses.replace(self, **sections)
 
     def with_overrides(self, overrides: dict[str, Any]) -> "RunConfig":
-        """A copy with dotted-key overrides applied (``{"sim.seed": 3}``); validated again."""
+        """A copy with dotted-key overrides applied (``{"sim.seed": 3}``); validated again.
+
+        ``controller.preset`` cannot be overridden: it records which preset the controller
+        values came from, and changing it alone would label one controller with another's name.
+        """
+        if "controller.preset" in overrides:
+            raise ConfigError("controller.preset only records where the controller came from; "
+                              "choose a preset with --controller NAME")
         data = to_dict(self)
         for key, value in overrides.items():
             section, _, name = key.partition(".")
@@ -555,8 +572,13 @@ def load_preset(name: str) -> dict[str, Any]:
     data = _read_toml(path, "controller preset")
     table = data.get("controller", data)
     table = dict(table)
-    table.setdefault("preset", path.stem)
+    # a preset given as a file keeps its full path, so a run's config.toml can load it again
+    table.setdefault("preset", str(path.resolve()) if name.endswith(".toml") else path.stem)
     return table
+
+
+#: Every field of the [controller] table.
+_CONTROLLER_FIELDS = tuple(f.name for f in dataclasses.fields(ControllerConfig))
 
 
 def load(path: str | Path | None = None, *, preset: str | None = None,
@@ -564,8 +586,10 @@ def load(path: str | Path | None = None, *, preset: str | None = None,
     """Build the run config: defaults ← preset ← config file ← overrides (later wins).
 
     A config file may name ``controller.preset``; its own ``[controller]`` keys override the
-    preset's. ``preset`` (the ``--controller`` flag) replaces the file's preset. Relative paths
-    inside a config file (``scene.model``, ``graph.file``) resolve against the file's folder.
+    preset's (a file listing every controller field, like a run directory's config.toml, needs no
+    preset file). ``preset`` (the ``--controller`` flag) names the whole controller: the file's
+    ``[controller]`` table is then ignored, the rest of the file applies. Relative paths inside a
+    config file (``scene.model``, ``graph.file``) resolve against the file's folder.
     """
     data: dict[str, Any] = {}
     base = None
@@ -578,13 +602,19 @@ def load(path: str | Path | None = None, *, preset: str | None = None,
     file_ctrl = dict(data.get("controller", {})) if isinstance(data.get("controller", {}), dict) else data["controller"]
     if not isinstance(file_ctrl, dict):
         raise ConfigError(f"config section [controller] must be a table, got {file_ctrl!r}")
-    chosen = preset or file_ctrl.get("preset") or "paper"
-    ctrl = load_preset(chosen)
-    if preset is None:
-        ctrl.update(file_ctrl)
+    if preset is not None:
+        # --controller names the whole controller: the config file's [controller] does not apply
+        ctrl = load_preset(preset)
     else:
-        ctrl.update({k: v for k, v in file_ctrl.items() if k != "preset"})
-        ctrl["preset"] = Path(preset).stem
+        chosen = file_ctrl.get("preset") or "paper"
+        complete = set(_CONTROLLER_FIELDS) - {"preset"} <= set(file_ctrl)
+        try:
+            ctrl = load_preset(chosen)
+        except ConfigError:
+            if not complete:
+                raise
+            ctrl = {}  # a run directory's config.toml lists every field: the preset file is not needed
+        ctrl.update(file_ctrl)
     data = dict(data)
     data["controller"] = ctrl
     if base is not None:

@@ -7,7 +7,6 @@ Conventions (paper Sec. II): ``a_ij = 1`` means follower *i* receives informatio
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -142,13 +141,10 @@ def random_tree(n: int, rng: np.random.Generator) -> FloatArray:
 
 def load_file(path: str | Path) -> tuple[FloatArray, FloatArray]:
     """Adjacency and pinning from a TOML file with keys ``adjacency`` (list of rows) and ``pinning``."""
+    from .config import _read_toml
+
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"graph file not found: {p}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"graph file {p} is not valid TOML: {exc}") from None
+    data = _read_toml(p, "graph file")  # missing, directory, not TOML, not UTF-8: one-line ConfigError
     missing = [k for k in ("adjacency", "pinning") if k not in data]
     if missing:
         raise ConfigError(f"graph file {p} lacks key {missing[0]!r}")

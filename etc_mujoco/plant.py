@@ -525,6 +525,8 @@ class Plant:
         P, F, T, X = self._scratch
         wstat = dta.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         warn_before = int(wstat.number)
+        cstat = dta.warning[mujoco.mjtWarning.mjWARN_BADCTRL]  # |ctrl| > 1e10 or NaN: MuJoCo zeroes it
+        ctrl_before = int(cstat.number)
         mj_step = mujoco.mj_step
         for k in range(n_sub):
             y = yv if yv is not None else dta.qpos[idx.qpos_adr]
@@ -564,6 +566,10 @@ class Plant:
             if wstat.number > warn_before:
                 raise DivergenceError(float(ts[k]), self._worst(), "MuJoCo warning BADQACC (bad acceleration)",
                                       "non-finite")
+            if cstat.number > ctrl_before:
+                bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
+                raise DivergenceError(float(ts[k]), bad, "MuJoCo warning BADCTRL (actuator control)",
+                                      "non-finite or > 1e10")
         self.check_finite()
         mean = np.add.reduce(terms, axis=0)  # Σ_k over the period, in step order
         mean /= n_sub

@@ -494,7 +494,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
                    extra=plant.drawing_extra())
     parent = Path(out) if out is not None else ROOT / "logs"
     with deferred_interrupts():  # from here a signal stops the loop; it never cuts a file short
-        run_dir = new_run_dir(parent, name or f"{cfg.controller.preset}-s{cfg.sim.seed}")
+        run_dir = new_run_dir(parent, name or f"{Path(cfg.controller.preset).stem}-s{cfg.sim.seed}")
         # The directory exists: every way out of here leaves summary.json saying how the run ended.
         recorders = None
         result: RunResult | None = None

@@ -120,3 +120,32 @@ def test_docs_config_md_is_in_sync():
 def test_every_field_documents_its_meaning():
     for key, _default, _unit, _symbol, doc in C.field_docs():
         assert doc, f"{key} has no documentation"
+
+
+@pytest.mark.parametrize("duration", [0.025, 0.004, 1.0001])
+def test_duration_must_be_whole_control_periods(duration):
+    with pytest.raises(ConfigError, match=r"sim\.duration = .* is not a whole number \(>= 1\) of control periods"):
+        C.RunConfig().with_overrides({"sim.duration": duration})
+
+
+def test_preset_label_cannot_be_overridden_alone():
+    with pytest.raises(ConfigError, match="choose a preset with --controller"):
+        C.RunConfig().with_overrides({"controller.preset": "tuned"})
+
+
+def test_controller_flag_replaces_the_files_controller_table(tmp_path):
+    path = tmp_path / "run.toml"
+    path.write_text(C.load(preset="paper").to_toml())  # a complete table, like a run's config.toml
+    cfg = C.load(path, preset="tuned")
+    assert cfg.controller == C.load(preset="tuned").controller
+
+
+def test_run_config_with_a_preset_file_reloads_even_without_the_file(tmp_path):
+    preset = tmp_path / "mine.toml"
+    preset.write_text('[controller]\nzeta = [7.0]\n')
+    cfg = C.load(preset=str(preset))
+    assert cfg.controller.preset == str(preset.resolve()) and cfg.controller.zeta == (7.0,)
+    saved = tmp_path / "config.toml"
+    saved.write_text(cfg.to_toml())
+    preset.unlink()  # a run directory's config.toml lists every field: it needs no preset file
+    assert C.load(saved) == cfg

@@ -199,6 +199,20 @@ def test_inertia_input_gain_scales_torque():
         np.testing.assert_allclose(o.torque, 10.5 * o.u, rtol=0)
 
 
+def test_known_feedforward_is_in_the_units_of_u():
+    """u* with input_gain = torque (u is N·m) must be 𝓘_nom times u* with input_gain = inertia (u is
+    rad/s²) when ζ_2 is scaled the same way: the fed-forward acceleration is multiplied by 𝓘_nom."""
+    obs = scripted_observations(1)
+    I_nom = 10.5
+    common = dict(feedforward="known", w_actor0=0.0, w_critic0=0.0, w_identifier0=0.0, nominal_inertia=I_nom)
+    _, acc = run(dataclasses.replace(ControllerConfig(), input_gain="inertia", zeta=(2.0, 3.0), **common), obs)
+    _, tor = run(dataclasses.replace(ControllerConfig(), input_gain="torque", zeta=(2.0, 3.0 * I_nom), **common), obs)
+    # First period: identifier and actor terms are zero, so u* = −ζ_2 z_2 + (gain) · feed-forward,
+    # whose feed-forward v̇ − ζ_1(ẏ − v) is non-zero (ÿ_r, and ẏ ≠ v).
+    np.testing.assert_allclose(tor[0].u_star, I_nom * acc[0].u_star, rtol=1e-12)
+    assert np.all(np.abs(acc[0].u_star) > 0)
+
+
 def test_lowpass_output_follows_held_u():
     obs = scripted_observations(300)
     _, outs = run(ControllerConfig(), obs)

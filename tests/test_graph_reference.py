@@ -86,3 +86,14 @@ def test_paper_reference_values():
     t = 1.3
     expect = 0.8 * np.cos(2 * t) * np.sin(t + 0.5 * t * t) + 0.2 * np.sin(t) ** 2 + 0.1
     assert Reference(LeaderConfig())(t)[0] == pytest.approx(expect, abs=1e-15)
+
+
+def test_graph_file_errors_are_one_line(tmp_path):
+    with pytest.raises(ConfigError, match="graph file is a directory"):
+        G.load_file(tmp_path)
+    with pytest.raises(ConfigError, match="graph file not found"):
+        G.load_file(tmp_path / "none.toml")
+    good = tmp_path / "g.toml"
+    good.write_text("adjacency = [[0, 0], [1, 0]]\npinning = [1, 0]\n")
+    a, b = G.load_file(good)
+    assert G.build("file", 2, file=str(good)).eta.tolist() == [1.0, 1.0] and a.shape == (2, 2)

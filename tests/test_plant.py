@@ -126,10 +126,17 @@ def test_wiener_increment_variance_scales_with_step():
 
 
 def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
+    """A control MuJoCo refuses (|ctrl| > 1e10) makes MuJoCo warn; the warning must not become a
+    MUJOCO_LOG.TXT in the working directory, and the run must stop instead of going on unactuated."""
+    from etc_mujoco.errors import DivergenceError
     monkeypatch.chdir(tmp_path)
-    cfg = RunConfig(sim=SimConfig(duration=0.2))
-    from tests.conftest import ScriptedTorque
-    simulate(cfg, controller=ScriptedTorque(lambda t: 1e12))  # provoke a huge torque
+    plant = Plant(RunConfig(), np.random.default_rng(0))
+    plant.reset([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    plant.command(np.full(3, 2e10))
+    with pytest.raises(DivergenceError, match="BADCTRL"):
+        plant.step_period(0.0)
+    import mujoco
+    assert plant.data.warning[mujoco.mjtWarning.mjWARN_BADCTRL].number > 0  # MuJoCo did warn
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
