@@ -162,8 +162,10 @@ class BacksteppingController:
             v_dot = (nb.sum(y_ddot) + b * obs.y_r_ddot) / eta
             # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
             # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
-            accel_to_u = c.nominal_inertia if c.input_gain == "torque" else 1.0
-            u_star = u_star + accel_to_u * (v_dot - self.zeta[0] * (y_dot - v))
+            if c.input_gain == "torque":
+                u_star = u_star + c.nominal_inertia * (v_dot - self.zeta[0] * (y_dot - v))
+            else:
+                u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
         z = np.empty((self.order, self.n_followers))  # z[k] = z_{i,k+1}; the output is its transpose
         z[0], z[1] = z1, z2
         return {"z": z, "z1": z1, "z2": z2, "Q_J1": Q_J1, "Q_h1": Q_h1, "Q_J2": Q_J2, "Q_h2": Q_h2,
