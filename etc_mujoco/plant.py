@@ -385,10 +385,7 @@ class Plant:
         self.paper_terms = bool(self.paper_mask.any())
         self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
-        self._noise_on = d.noise and (d.f_mode in ("wiener", "diffusion") or
-                                      (d.f_mode == "deterministic" and d.wiener_intensity > 0))
         self._ctrl = np.zeros(n)
-        self._tau_act = np.zeros(n)
         self.geom_ids, self.geoms = self._visible_geoms()
         self._prepare_period_loop()
 

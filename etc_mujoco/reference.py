@@ -71,7 +71,7 @@ class Reference:
     def __call__(self, t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
         c = self.cfg
         tau = c.time_scale
-        s = t / tau if not isinstance(t, np.ndarray) else t / tau
+        s = t / tau
         if c.shape == "paper":
             y, yd, ydd = paper(s)
         elif c.shape == "constant":

@@ -278,14 +278,13 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | N
     Divergence and Ctrl-C stop the loop; the partial trajectory and a summary with
     ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
     """
-    rng = np.random.default_rng(cfg.sim.seed)
     graph = make_graph(cfg, base) if controller is None else None  # a given controller has its own graph
     warns = condition_warnings(cfg) if controller is None and cfg.controller.kind != "pd" else []
     if warns and strict:
         raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
     for w in warns:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
-    plant = plant if plant is not None else Plant(cfg, rng, base)
+    plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base)
     ctrl = controller if controller is not None else make_controller_for(cfg, graph)  # type: ignore[arg-type]
     ref = Reference(cfg.leader)
     n = plant.n
