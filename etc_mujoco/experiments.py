@@ -31,10 +31,8 @@ import argparse
 import csv
 import itertools
 import json
-import multiprocessing
 import os
 import shlex
-import signal
 import sys
 import warnings
 from dataclasses import dataclass
@@ -47,6 +45,7 @@ from . import config as config_mod
 from . import metrics
 from .config import ROOT, RunConfig
 from .errors import ConfigError, EtcError
+from .parallel import default_workers, pool_map
 
 # --------------------------------------------------------------------------------------------
 # The paper's published numbers (PAPER_NOTES "published results")
@@ -130,47 +129,8 @@ def variant_config(base: RunConfig, variant: Variant) -> RunConfig:
 
 
 # --------------------------------------------------------------------------------------------
-# Running many configs: a process pool with a progress bar on stderr
+# Running many configs: etc_mujoco.parallel (one pool, Ctrl-C to the parent, progress bar)
 # --------------------------------------------------------------------------------------------
-
-
-def _pool_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int, label: str,
-              progress: bool = True) -> list[Any]:
-    """``[fn(j) for j in jobs]`` in ``workers`` processes (in-process when 1), in job order."""
-    from tqdm import tqdm
-
-    results: list[Any] = [None] * len(jobs)
-    indexed = list(enumerate(jobs))
-    with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr, disable=not progress,
-              dynamic_ncols=True) as bar:
-        if workers <= 1 or len(jobs) <= 1:
-            for i, job in indexed:
-                results[i] = fn(job)
-                bar.update()
-            return results
-        pool = multiprocessing.get_context().Pool(processes=min(workers, len(jobs)), initializer=_worker_init)
-        try:
-            for i, res in pool.imap_unordered(_indexed_call, [(fn, i, j) for i, j in indexed]):
-                results[i] = res
-                bar.update()
-            pool.close()
-        except BaseException:
-            pool.terminate()  # Ctrl-C / SIGTERM / a worker's error: stop the others at once
-            raise
-        finally:
-            pool.join()
-    return results
-
-
-def _worker_init() -> None:
-    """Workers die quietly on the pool's SIGTERM and leave Ctrl-C to the parent."""
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _indexed_call(item: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
-    fn, i, job = item
-    return i, fn(job)
 
 
 def _run_job(job: tuple[RunConfig, Path, str]):
@@ -181,11 +141,10 @@ def _run_job(job: tuple[RunConfig, Path, str]):
     cfg, parent, name = job
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ParameterConditionWarning)
-        return sim.run(cfg, out=parent, name=name)
-
-
-def default_workers() -> int:
-    return os.cpu_count() or 1
+        result = sim.run(cfg, out=parent, name=name)
+    if result.status == "interrupted":  # Ctrl-C in this process: stop the whole experiment set
+        raise KeyboardInterrupt
+    return result
 
 
 # --------------------------------------------------------------------------------------------
@@ -715,7 +674,7 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     runs_dir = out_dir / "runs"
     runs_dir.mkdir()
     job_args = [(cfg, runs_dir, f"{p}-{name}") for cfg, (p, name) in zip(jobs, keys)]
-    results = _pool_map(_run_job, job_args, workers or default_workers(), "reproduce", progress)
+    results = pool_map(_run_job, job_args, workers or default_workers(), "reproduce", progress=progress)
     runs: dict[str, dict[str, Any]] = {p: {} for p in configs}
     for (p, name), res in zip(keys, results):
         runs[p][name] = res
@@ -856,7 +815,6 @@ def grid_points(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
 def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any]:
     """Worker: simulate one grid point in memory; a bad point gives status 'failed', not a crash."""
     from . import sim
-    from .errors import ParameterConditionWarning
 
     idx, cfg, point, kind = job
     row: dict[str, Any] = {"index": idx, "kind": kind, **point}
@@ -866,7 +824,8 @@ def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any
             res = sim.simulate(cfg)
     except (EtcError, ConfigError) as exc:
         return {**row, "status": "failed", "error": str(exc)}
-    _ = ParameterConditionWarning
+    if res.status == "interrupted":  # Ctrl-C in this process: stop the sweep, report nothing half-done
+        raise KeyboardInterrupt
     f = res.summary["followers"]
     row.update({
         "status": res.summary["status"], "error": res.summary.get("error", ""),
@@ -904,7 +863,7 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
     out_dir = sim.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
     (out_dir / "base_config.toml").write_text(base.to_toml())
     (out_dir / "grid.json").write_text(json.dumps(grid, indent=2) + "\n")
-    rows = _pool_map(_sweep_job, jobs, workers or default_workers(), "sweep", progress)
+    rows = pool_map(_sweep_job, jobs, workers or default_workers(), "sweep", progress=progress)
     grid_rows = [r for r in rows if r["kind"] == "grid"]
     on = metrics.pareto_front([r.get("rms_mean", np.nan) for r in grid_rows],
                               [r.get("rate_mean", np.nan) for r in grid_rows])

@@ -39,18 +39,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
-import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from .config import ROOT, RunConfig
 from .errors import ParameterConditionWarning
+from .parallel import default_workers, pool_map
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -202,6 +201,8 @@ def run_batch(job: tuple[RunConfig, list[int], Path | None]) -> BatchStats:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ParameterConditionWarning)
         result = simulate_batch(cfg, replicas, base)
+        if result.status == "interrupted":  # Ctrl-C in this process: no statistics from a cut batch
+            raise KeyboardInterrupt
         if result.status == "diverged" and len(replicas) > 1:
             return BatchStats.concat([run_batch((cfg, [r], base)) for r in replicas])
     return batch_stats(cfg, replicas, result)
@@ -226,39 +227,9 @@ def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, ba
     if batch <= 0:
         batch = max(1, min(math.ceil(m / workers), MAX_BATCH_FOLLOWERS // n))
     jobs = [(cfg, reps, base) for reps in split(m, batch)]
-    bar = _progress_bar(m, progress)
-    parts: list[BatchStats] = []
-    try:
-        if workers == 1 or len(jobs) == 1:
-            for job in jobs:
-                parts.append(run_batch(job))
-                bar(len(job[1]))
-        else:
-            import multiprocessing as mp
-
-            with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-                for part in pool.imap_unordered(run_batch, jobs):
-                    parts.append(part)
-                    bar(len(part.replicas))
-    finally:
-        bar(0, close=True)
+    parts: list[BatchStats] = pool_map(run_batch, jobs, workers, "monte carlo", progress=progress,
+                                       weights=[len(j[1]) for j in jobs])
     return BatchStats.concat(parts)
-
-
-def _progress_bar(total: int, enabled: bool) -> Callable[..., None]:
-    if not enabled:
-        return lambda k, close=False: None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, unit="run", desc="monte carlo", file=sys.stderr, dynamic_ncols=True)
-
-    def update(k: int, close: bool = False) -> None:
-        if k:
-            bar.update(k)
-        if close:
-            bar.close()
-
-    return update
 
 
 # --------------------------------------------------------------------------------------------
@@ -478,7 +449,7 @@ def add_commands(subparsers, register, add_scenario_args) -> None:
     p = subparsers.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
     add_scenario_args(p)
     p.add_argument("--seeds", type=int, default=100, help="number of realisations M (seeds base … base+M−1)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
     p.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
     p.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
     p.add_argument("--out", type=Path, help="parent folder of the result directory (default: logs/)")

@@ -215,6 +215,14 @@ class StopRequest:
 
 
 _ACTIVE_STOP: StopRequest | None = None
+_POOL_WORKER = False
+
+
+def mark_pool_worker() -> None:
+    """This process is a pool worker (etc_mujoco.parallel): its parent owns Ctrl-C and SIGTERM
+    must end it at once, so :func:`deferred_interrupts` installs nothing here."""
+    global _POOL_WORKER
+    _POOL_WORKER = True
 
 
 @contextmanager
@@ -233,7 +241,7 @@ def deferred_interrupts() -> Iterator[StopRequest]:
         yield _ACTIVE_STOP
         return
     stop = StopRequest()
-    if threading.current_thread() is not threading.main_thread():
+    if _POOL_WORKER or threading.current_thread() is not threading.main_thread():
         yield stop
         return
 

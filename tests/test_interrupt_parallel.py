@@ -1,0 +1,54 @@
+"""Ctrl-C on the commands that run many simulations: they stop at once, exit 130, leave no workers."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.parametrize("argv,workers", [
+    (["montecarlo", "--seeds", "8", "--batch", "2", "--workers", "2"], 2),
+    (["montecarlo", "--seeds", "4", "--batch", "2", "--workers", "1"], 0),
+    (["reproduce", "--presets", "paper", "--workers", "2"], 2),
+    (["reproduce", "--presets", "paper", "--workers", "1"], 0),
+])
+def test_ctrl_c_stops_parallel_commands(tmp_path, argv, workers):
+    """SIGINT to the whole process group (what a terminal's Ctrl-C does) while runs are going."""
+    proc = subprocess.Popen([sys.executable, "-m", "etc_mujoco", *argv, "--duration", "120", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    kids: list[int] = []
+    while time.monotonic() < deadline:  # wait until the work has really started
+        kids = _children(proc.pid)
+        if len(kids) >= workers and time.monotonic() > deadline - 54:
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=45)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("the command did not stop within 45 s of Ctrl-C")
+    assert proc.returncode == 130, err
+    time.sleep(0.5)
+    assert not [k for k in kids if _alive(k)], "worker processes left behind"
+    assert "Traceback" not in err, err
