@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import resource
 import statistics
 import tempfile
@@ -196,7 +195,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
     out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
     if args.json:
-        args.json.write_text(json.dumps(out, indent=2) + "\n")
+        from .sim import write_json_atomic
+
+        write_json_atomic(args.json, out)
     return 0
 
 

@@ -862,7 +862,7 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
     parent = Path(parent) if parent is not None else ROOT / "logs"
     out_dir = sim.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
     (out_dir / "base_config.toml").write_text(base.to_toml())
-    (out_dir / "grid.json").write_text(json.dumps(grid, indent=2) + "\n")
+    sim.write_json_atomic(out_dir / "grid.json", grid)
     rows = pool_map(_sweep_job, jobs, workers or default_workers(), "sweep", progress=progress)
     grid_rows = [r for r in rows if r["kind"] == "grid"]
     on = metrics.pareto_front([r.get("rms_mean", np.nan) for r in grid_rows],
@@ -871,8 +871,10 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
         r["pareto"] = bool(flag)
     for r in rows:
         r.setdefault("pareto", False)
-        r["paper_values"] = all(np.isclose(float(r.get(k, np.nan)) if not isinstance(r.get(k), list)
-                                           else float(r[k][0]), v) for k, v in PAPER_POINT.items() if k in grid)
+        # every published value in force: the grid's where it varies them, the base preset's elsewhere
+        r["paper_values"] = r["kind"] == "grid" and all(
+            np.allclose(np.asarray(r[k] if k in r else _config_value(base, k), float), v)
+            for k, v in PAPER_POINT.items())
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]

@@ -49,7 +49,7 @@ from mcap.writer import CompressionType, Writer
 
 from .control.base import MODE_NAMES
 from .errors import EtcError
-from .records import RunMeta, StepRecord
+from .records import RunMeta, StepRecord, jsonable
 
 #: Uncompressed bytes after which the mcap writer closes a chunk (~40 periods of 3 followers).
 CHUNK_SIZE = 128 * 1024
@@ -811,7 +811,7 @@ class McapRecorder:
         error: BaseException | None = None
         try:
             if summary is not None:
-                summary_json = json.dumps(summary, default=_json_default)
+                summary_json = json.dumps(jsonable(summary), allow_nan=False)
         except BaseException as e:  # noqa: BLE001 - finish the file first, raise below
             error = e
         try:
@@ -895,17 +895,6 @@ def _child_main() -> int:
     if enc is not None:
         enc.close(None)
     return 0
-
-
-def _json_default(o: Any) -> Any:
-    """``json.dumps`` fallback for numpy values in summary dicts."""
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"summary value of type {type(o).__name__} is not JSON serializable: {o!r}")
 
 
 def read_mcap_recovering(path: Path) -> Iterator[tuple[str, int, dict[str, Any]]]:

@@ -37,7 +37,7 @@ import numpy.typing as npt
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .records import GeomInfo, RunMeta, StepRecord
+from .records import GeomInfo, RunMeta, StepRecord, jsonable
 
 APPLICATION_ID = "etc-mujoco"
 TIMELINE = "sim_time"
@@ -356,7 +356,7 @@ class RerunRecorder:
             self._send_block()
             if summary is not None:
                 rec.log("/summary", rr.TextDocument(
-                    "```json\n" + json.dumps(summary, indent=2, default=_json_default) + "\n```",
+                    "```json\n" + json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n```",
                     media_type="text/markdown"), static=True)
         finally:
             rec.flush()
@@ -394,14 +394,6 @@ def mat_to_quat_xyzw(mat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     pivot = np.argmax(np.stack([r00 + r11 + r22, r00, r11, r22], axis=-1), axis=-1)
     q = np.take_along_axis(cand, pivot[..., None, None], axis=-2)[..., 0, :]
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    return str(o)
 
 
 def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

@@ -37,7 +37,7 @@ from .control.base import Controller, ControlOutput, Observation
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning
 from .graph import Graph, build as build_graph
 from .plant import Plant
-from .records import RunMeta, StepRecord
+from .records import RunMeta, StepRecord, jsonable
 from .reference import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -445,7 +445,7 @@ def new_run_dir(parent: Path, name: str) -> Path:
 def write_json_atomic(path: Path, data: dict) -> None:
     """Write JSON to ``path`` via a temporary file and a rename: never a half-written file."""
     tmp = path.with_name(path.name + ".tmp")
-    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"  # fails before any file is touched
+    text = json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"  # fails before any file is touched
     try:
         with open(tmp, "w") as fh:
             fh.write(text)
@@ -455,23 +455,6 @@ def write_json_atomic(path: Path, data: dict) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if np.isfinite(f) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,

@@ -71,3 +71,21 @@ def test_rerun_leader_target_matches_the_arm_kinematics(tmp_path):
     # Independent kinematics: a 1.5 m arm hanging along −z, rotated by y_r about +y.
     expect = np.array([-1.5 * np.sin(y_r), 0.0, -1.5 * np.cos(y_r)])
     np.testing.assert_allclose(vectors, np.tile(expect, (3, 1)), atol=1e-6)  # rerun stores float32
+
+
+def test_summaries_in_the_recordings_are_strict_json(tmp_path):
+    """A short run has NaN metrics (nothing after the 2 s transient): summary.json, the MCAP
+    `summary` metadata and the rerun /summary must still be strict JSON (no bare NaN)."""
+    import math
+
+    from mcap.reader import make_reader
+
+    def strict(text):
+        return json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+
+    res = sim.run(config.load(overrides={"sim.duration": 0.5}), out=tmp_path)
+    assert math.isnan(res.summary["followers"][0]["rms_error_after"])  # the case that used to leak NaN
+    strict((res.run_dir / "summary.json").read_text())
+    with open(res.run_dir / "run.mcap", "rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    assert strict(meta["summary"]["json"])["status"] == "ok"

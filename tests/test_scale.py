@@ -99,7 +99,8 @@ def test_batch_replica_equals_single_run_bit_for_bit(preset):
 
 
 def test_montecarlo_statistics_identical_for_one_and_two_workers(tmp_path):
-    cfg = _cfg(n=3, graph="paper", duration=0.6, **{"sim.seed": 20})
+    # settle_after inside the run, so the RMS/max-error statistics are real numbers, not NaN = NaN
+    cfg = _cfg(n=3, graph="paper", duration=0.6, **{"sim.seed": 20, "metrics.settle_after": 0.2})
     one = run_replicas(cfg, 4, workers=1)  # one batch of 4
     two = run_replicas(cfg, 4, workers=2)  # two processes, batches of 2
     odd = run_replicas(cfg, 4, workers=1, batch=3)  # batches of 3 and 1
@@ -110,7 +111,8 @@ def test_montecarlo_statistics_identical_for_one_and_two_workers(tmp_path):
     for key in ("e2", "z2"):
         for q in s1[key]:
             np.testing.assert_array_equal(s1[key][q], s2[key][q])
-    assert repr(s1["verdict"]) == repr(s2["verdict"])  # NaN-safe: the run is shorter than the transient
+    assert np.all(np.isfinite(one.rms)) and np.all(one.max_e > 0)
+    assert repr(s1["verdict"]) == repr(s2["verdict"])
 
 
 def test_montecarlo_command_writes_its_directory(tmp_path):
