@@ -597,10 +597,13 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
     meth = runs["method"]
     tr = meth.trajectory
     cfg = meth.config
-    u_unit = "rad/s² (u = torque / I_nominal)" if cfg.controller.input_gain == "inertia" else "N·m"
+    jt = str(meth.summary.get("joint_type", "hinge"))  # units follow the joint: rad and N·m, or m and N
+    y_unit = {"hinge": "rad", "slide": "m"}.get(jt, "rad or m")
+    force = {"hinge": "N·m", "slide": "N"}.get(jt, "N·m or N")
+    u_unit = (f"{y_unit}/s² (u = force / nominal inertia)" if cfg.controller.input_gain == "inertia" else force)
     tag = f"preset '{p}', seed {cfg.sim.seed}"
     out = {
-        "fig2": figures.tracking(tr, fig_dir / f"fig2_tracking_{p}.png",
+        "fig2": figures.tracking(tr, fig_dir / f"fig2_tracking_{p}.png", unit=y_unit,
                                  title=f"Fig. 2: leader tracking, optimal + hybrid ETC ({tag})"),
         "fig3": figures.weights(tr, fig_dir / f"fig3_weights_{p}.png",
                                 title=f"Fig. 3: NN weight norms, optimal + hybrid ETC ({tag})"),
@@ -623,9 +626,10 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
         no = runs["non-optimal"].trajectory
         labels = ("optimal (actor–critic) + ETC", "non-optimal + ETC")
         out["fig7"] = figures.compare_tracking(tr, no, fig_dir / f"fig7_tracking_opt_vs_nonopt_{p}.png",
-                                               labels=labels, title=f"Fig. 7: tracking, optimal vs non-optimal ({tag})")
+                                               labels=labels, unit=y_unit,
+                                               title=f"Fig. 7: tracking, optimal vs non-optimal ({tag})")
         out["fig8"] = figures.compare_errors(tr.t, tr.error(cfg.metrics.error), no.t, no.error(cfg.metrics.error),
-                                             fig_dir / f"fig8_errors_opt_vs_nonopt_{p}.png", labels=labels,
+                                             fig_dir / f"fig8_errors_opt_vs_nonopt_{p}.png", labels=labels, unit=y_unit,
                                              title=f"Fig. 8: tracking errors, optimal vs non-optimal ({tag})")
     return out
 
@@ -709,9 +713,13 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)
 
 
-def _command_line(args: argparse.Namespace, presets: Sequence[str]) -> str:
-    parts = ["etc-mujoco", "reproduce", "--seed", str(args.seed if args.seed is not None else 0),
-             "--presets", ",".join(presets)]
+def _command_line(args: argparse.Namespace, presets: Sequence[str], seed: int | None = None) -> str:
+    """The command that regenerates the report: the one typed, when this process is that command
+    (every scenario flag kept); else rebuilt from ``args`` with the seed that was really used."""
+    if sys.argv[1:2] == ["reproduce"]:
+        return shlex.join(["etc-mujoco", *sys.argv[1:]])
+    used = args.seed if args.seed is not None else seed if seed is not None else 0
+    parts = ["etc-mujoco", "reproduce", "--seed", str(used), "--presets", ",".join(presets)]
     if args.duration is not None:
         parts += ["--duration", f"{args.duration:g}"]
     if args.no_noise:
@@ -740,7 +748,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if not args.record:
             cfg = cfg.with_overrides({"record.mcap": False, "record.rerun": False})
         configs[cfg.controller.preset] = cfg
-    res = reproduce(configs, parent=args.out, workers=args.workers, command=_command_line(args, presets),
+    res = reproduce(configs, parent=args.out, workers=args.workers, command=_command_line(args, presets, seed=cfg.sim.seed),
                     progress=not args.quiet)
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")

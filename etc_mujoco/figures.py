@@ -57,7 +57,7 @@ def tracking(traj, path: Path, *, title: str, unit: str = "rad") -> Path:
     for i in range(traj.y.shape[1]):
         ax.plot(traj.t, traj.y[:, i], color=_colour(i), lw=1.0, label=f"follower {i + 1} $y_{i + 1}$")
         ax_e.plot(traj.t, traj.y[:, i] - traj.y_r, color=_colour(i), lw=1.0, label=f"$e_{i + 1}$")
-    ax.set_ylabel(f"joint angle [{unit}]")
+    ax.set_ylabel(f"joint position $y$ [{unit}]")
     ax.set_title(title)
     ax.legend(loc="upper left", fontsize=8, ncol=2)
     ax.grid(alpha=0.3)
