@@ -183,7 +183,7 @@ class RerunRecorder:
         self._rec = rec
         n = meta.n_followers
         self._last_event = np.full(n, np.nan)
-        unit = "rad" if meta.joint_type == "hinge" else "m"
+        types = _joint_types(meta)  # per follower: a mixed scene has hinges and slides
 
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log(
@@ -207,6 +207,7 @@ class RerunRecorder:
 
         for i in range(1, n + 1):
             o = f"/followers/{i}"
+            unit = "rad" if types[i - 1] == "hinge" else "m"
             rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[_Y_COLOR]), static=True)
             rec.log(f"{o}/y_ref", rr.SeriesLines(names=f"y_r [{unit}]", colors=[_REF_COLOR]), static=True)
             rec.log(f"{o}/error", rr.SeriesLines(names=f"e_{i} = y_{i} - y_r [{unit}]"), static=True)
@@ -217,7 +218,7 @@ class RerunRecorder:
             rec.log(f"{o}/inter_event", rr.SeriesPoints(names="inter-event interval [s]", markers="diamond",
                                                         marker_sizes=2.0), static=True)
             rec.log(f"{o}/K_u", rr.SeriesLines(names=f"K_u,{i}"), static=True)
-            force = "N·m" if meta.joint_type == "hinge" else "N"
+            force = "N·m" if types[i - 1] == "hinge" else "N"
             rec.log(f"{o}/applied", rr.SeriesLines(names=f"applied [{force}]"), static=True)
             rec.log(f"{o}/saturated", rr.SeriesLines(names="saturated (1 = clipped)"), static=True)
             for name in meta.weight_names:
@@ -314,7 +315,7 @@ class RerunRecorder:
                 )
         if self._target is not None:
             pivots, axis, rest = self._target  # (N, 3) each
-            vectors = _target_vectors(y_r, pivots, axis, rest, meta.joint_type)  # (T, N, 3)
+            vectors = _target_vectors(y_r, pivots, axis, rest, _joint_types(meta))  # (T, N, 3)
             n_t, n = vectors.shape[:2]
             rec.send_columns(
                 "/world/leader_target", indexes=idx,
@@ -411,7 +412,7 @@ def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.n
     try:
         pivots = np.asarray(ex["pivots"], dtype=float).reshape(n, 3)
         length = np.broadcast_to(np.asarray(ex["arm_length"], dtype=float), (n,))
-        default_axis = (0.0, 1.0, 0.0) if meta.joint_type == "hinge" else (1.0, 0.0, 0.0)
+        default_axis = np.array([(0.0, 1.0, 0.0) if jt == "hinge" else (1.0, 0.0, 0.0) for jt in _joint_types(meta)])
         axis_hint = ex.get("joint_axis", ex.get("axes", default_axis))  # plant.drawing_extra() says "axes"
         axis = np.broadcast_to(np.asarray(axis_hint, dtype=float), (n, 3)).copy()
         rest = np.broadcast_to(np.asarray(ex.get("rest_direction", (0.0, 0.0, -1.0)), dtype=float), (n, 3)).copy()
@@ -422,8 +423,16 @@ def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.n
     return pivots, axis, rest * length[:, None]
 
 
+def _joint_types(meta: RunMeta) -> list[str]:
+    """``"hinge"``/``"slide"`` per follower (``meta.extra["joint_types"]`` in a mixed scene)."""
+    types = meta.extra.get("joint_types")
+    if isinstance(types, (list, tuple)) and len(types) == meta.n_followers:
+        return [str(t) for t in types]
+    return [meta.joint_type] * meta.n_followers
+
+
 def _target_vectors(y_r: np.ndarray, pivots: np.ndarray, axis: np.ndarray, rest: np.ndarray,
-                    joint_type: str) -> np.ndarray:
+                    joint_type: str | list[str]) -> np.ndarray:
     """Arrow vectors ``(T, N, 3)`` from each pivot to the tip position commanded by y_r.
 
     Hinge: Rodrigues' rotation of the rest vector r about the unit axis a by θ = y_r,
@@ -433,8 +442,10 @@ def _target_vectors(y_r: np.ndarray, pivots: np.ndarray, axis: np.ndarray, rest:
     Slide: the rest vector displaced along the axis, v = r + y_r a.
     """
     th = np.asarray(y_r, dtype=float)[:, None, None]  # (T, 1, 1)
-    if joint_type != "hinge":
-        return rest[None] + th * axis[None]
+    n = rest.shape[0]
+    types = [joint_type] * n if isinstance(joint_type, str) else list(joint_type)
+    slide = np.array([t != "hinge" for t in types])[None, :, None]  # (1, N, 1)
     cross = np.cross(axis, rest)[None]
     dot = np.sum(axis * rest, axis=1)[None, :, None]
-    return rest[None] * np.cos(th) + cross * np.sin(th) + axis[None] * dot * (1 - np.cos(th))
+    hinge_v = rest[None] * np.cos(th) + cross * np.sin(th) + axis[None] * dot * (1 - np.cos(th))
+    return np.where(slide, rest[None] + th * axis[None], hinge_v)
