@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
-from typing import Callable, Iterator, Protocol
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 import numpy.typing as npt
@@ -42,15 +42,11 @@ from .reference import Reference
 
 FloatArray = npt.NDArray[np.float64]
 
+if TYPE_CHECKING:  # the recorders pull in mcap and rerun: imported only where a run writes files
+    from .recording import Recorder
+
 #: |u| above which a controller output counts as exploding [controller units].
 U_EXPLODE = 1e9
-
-
-class Recorder(Protocol):
-    def open(self, run_dir: Path, meta: RunMeta) -> None: ...
-    def record(self, rec: StepRecord) -> None: ...
-    def flush(self) -> None: ...
-    def close(self, summary: dict | None = None) -> None: ...
 
 
 @dataclass
@@ -268,7 +264,7 @@ def deferred_interrupts() -> Iterator[StopRequest]:
 # --------------------------------------------------------------------------------------------
 
 
-def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: Recorder | None = None,
+def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | None" = None,
              controller: Controller | None = None, strict: bool = False,
              progress: Callable[[float, float], None] | None = None,
              plant: Plant | None = None) -> RunResult:
