@@ -230,3 +230,29 @@ def test_fast_step_period_equals_per_step_disturbance(over, models):
         for name in want:
             np.testing.assert_allclose(got[name], want[name], rtol=1e-12, atol=1e-12, err_msg=name)
         np.testing.assert_allclose(fast.observe(), ref.observe(), rtol=1e-12, atol=1e-12)
+
+
+def test_wiener_velocity_variance_matches_ou_theory_at_two_steps():
+    """Noise only (no f, no fault, zero torque): I dθ̇ = −Q θ̇ dt − MgK sinθ dt + σ dW. For small θ
+    over a short horizon θ̇ is an Ornstein–Uhlenbeck process, Var θ̇(t) = σ²/(2IQ)·(1 − e^{−2Qt/I}).
+    The MuJoCo step integrates it consistently: the variance does not depend on the physics step.
+    1200 samples per step (300 arms × 4 seeds): standard error ≈ 4 %; tolerance 15 %.
+    Measured: 1.075e-3 at 2 ms, 1.090e-3 at 0.5 ms, theory 1.073e-3 (rad/s)²."""
+    from etc_mujoco.noise import NormalSource
+    from tests.conftest import ScriptedTorque
+
+    t_end, sigma = 0.2, 1.0
+    theory = sigma**2 / (2 * I * Q) * (1 - np.exp(-2 * Q * t_end / I))  # ≈ 1.07e-3 (rad/s)²
+    for dt in (0.002, 0.0005):
+        cfg = RunConfig(sim=SimConfig(duration=t_end, physics_dt=dt),
+                        scene=SceneConfig(n_followers=300, theta0=(0.0,), spacing=0.0),
+                        disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=sigma))
+        plant = Plant(cfg, np.random.default_rng(0))
+        finals = []
+        for seed in range(4):
+            plant.noise = NormalSource([np.random.default_rng(100 + seed)], [300])
+            simulate(cfg, plant=plant, controller=ScriptedTorque(lambda t: 0.0))
+            finals.append(plant.observe()[1])
+        var = np.var(np.concatenate(finals))
+        print(f"dt={dt}: Var θ̇ = {var:.3e}, theory {theory:.3e}")
+        assert abs(var / theory - 1) < 0.15, f"dt={dt}: Var θ̇ = {var:.3e}, theory {theory:.3e}"
