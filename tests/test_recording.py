@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pytest
@@ -262,6 +262,27 @@ def test_mcap_non_finite_values_are_null(tmp_path: Path) -> None:
     assert msgs["/follower/2/state"][0][1]["y_ref"] == rec.obs.y_r
 
 
+def _write_fake(path: Path, meta: RunMeta, *, chunk_size: int = 5000,
+                after_open: Callable[[McapRecorder], None] | None = None, **kw: Any) -> McapRecorder:
+    """A fake run through a McapRecorder: NaN/inf values at two periods, a flush every 37 periods."""
+    run = FakeRun(meta)
+    rec = McapRecorder(path, chunk_size=chunk_size, **kw)
+    rec.open(path.parent, meta)
+    if after_open is not None:
+        after_open(rec)
+    for k in range(STEPS):
+        r = run.record(k)
+        if k in (7, 60):
+            r.obs.y[1] = np.nan
+            r.out.kappa[0] = -np.inf
+        rec.record(r)
+        if (k + 1) % 37 == 0:
+            rec.flush()
+    rec.close({"ok": 1, "a": np.arange(3)})
+    rec.close()
+    return rec
+
+
 @pytest.mark.parametrize("chunk_size", [1000, 5000, 128 * 1024])
 def test_mcap_period_writer_writes_the_same_bytes_as_add_message(tmp_path: Path, chunk_size: int) -> None:
     """The one-call-per-period fast path equals mcap's own Writer.add_message, byte for byte
@@ -269,21 +290,12 @@ def test_mcap_period_writer_writes_the_same_bytes_as_add_message(tmp_path: Path,
     meta = make_meta()
     files = []
     for fast in (True, False):
-        run = FakeRun(meta)
+        def choose_path(rec: McapRecorder, fast: bool = fast) -> None:
+            assert rec._writer is not None and rec._writer._fast  # mcap is pinned: the fast path is taken
+            rec._writer._fast = fast
+
         path = tmp_path / f"run-{fast}.mcap"
-        rec = McapRecorder(path, chunk_size=chunk_size, background=False)
-        rec.open(tmp_path, meta)
-        assert rec._writer is not None and rec._writer._fast  # mcap is pinned: the fast path is taken
-        rec._writer._fast = fast
-        for k in range(STEPS):
-            r = run.record(k)
-            if k in (7, 60):
-                r.obs.y[1] = np.nan
-                r.out.kappa[0] = -np.inf
-            rec.record(r)
-            if (k + 1) % 37 == 0:
-                rec.flush()
-        rec.close({"ok": 1})
+        _write_fake(path, meta, chunk_size=chunk_size, background=False, after_open=choose_path)
         files.append(path.read_bytes())
     assert files[0] == files[1]
     read_all(tmp_path / "run-True.mcap")  # and it is a valid file
@@ -587,23 +599,6 @@ def test_loop_flushes_at_flush_points_only_after_flush_wall() -> None:
 
 
 # -- MCAP writer process (background=True) ---------------------------------------------------------
-def _write_fake(path: Path, meta: RunMeta, **kw: Any) -> McapRecorder:
-    run = FakeRun(meta)
-    rec = McapRecorder(path, chunk_size=5000, **kw)
-    rec.open(path.parent, meta)
-    for k in range(STEPS):
-        r = run.record(k)
-        if k in (7, 60):
-            r.obs.y[1] = np.nan
-            r.out.kappa[0] = -np.inf
-        rec.record(r)
-        if (k + 1) % 37 == 0:
-            rec.flush()
-    rec.close({"ok": 1, "a": np.arange(3)})
-    rec.close()
-    return rec
-
-
 def test_mcap_background_writes_the_same_bytes_as_in_process(tmp_path: Path) -> None:
     meta = make_meta()
     assert _write_fake(tmp_path / "bg.mcap", meta).background
