@@ -261,6 +261,7 @@ SWITCH_READINGS = ("equations", "prose")
 INPUT_GAINS = ("torque", "inertia")
 FEEDFORWARD = ("none", "known")
 DYNAMIC_LAWS = ("literal", "signed")
+RBF_INPUTS = ("raw", "scaled")
 
 
 @dataclass(frozen=True)
@@ -292,6 +293,11 @@ class ControllerConfig:
     rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
     rbf_width: float = _f(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
     rbf_span: float = _f(2.0, "", "c_l", "centres c_l = c̄_l (1,…,1), c̄_l uniform on [-span, span]")
+    rbf_inputs: str = _f("raw", "", "χ", "raw: every network is fed its signals as they are (the paper's literal "
+                         "reading) | scaled: each input times span/range, its range from the leader (max|y_r|, "
+                         "max|ẏ_r|, max|ÿ_r|) and the nominal inertia (docs/paper-map.md#rbf-inputs)")
+    identifier: bool = _f(True, "", "Ŵ_h", "false: the identifier laws (eq. 14) are switched off and Ŵ_h stays at "
+                          "w_identifier0 (the learning ablation)")
     w_actor0: float = _f(0.6, "", "Ŵ_u(0)", "initial actor weights (every entry); non-zero, else the "
                          "actor stays 0 forever (its law has no error term)")
     w_critic0: float = _f(0.5, "", "Ŵ_c(0)", "initial critic weights (every entry); ≠ w_actor0 so the gap's decay shows")
@@ -306,6 +312,7 @@ class ControllerConfig:
         _one_of("controller", "input_gain", self.input_gain, INPUT_GAINS)
         _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
         _one_of("controller", "dynamic_law", self.dynamic_law, DYNAMIC_LAWS)
+        _one_of("controller", "rbf_inputs", self.rbf_inputs, RBF_INPUTS)
         for name in ("nominal_inertia", "upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta"):
             _positive("controller", name, getattr(self, name))
         for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "kp", "kd"):

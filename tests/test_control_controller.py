@@ -11,7 +11,7 @@ import pytest
 
 from etc_mujoco.config import CONTROLLERS_DIR, ControllerConfig, from_dict
 from etc_mujoco.control import make_controller
-from etc_mujoco.control.backstepping import WEIGHT_NAMES
+from etc_mujoco.control.backstepping import DIAGNOSTIC_NAMES, WEIGHT_NAMES
 from etc_mujoco.control.base import Observation
 from etc_mujoco.errors import ConfigError
 
@@ -172,9 +172,9 @@ def test_outputs_shapes_names_and_summary():
     obs = scripted_observations(100)
     ctl, outs = run(ControllerConfig(), obs)
     assert ctl.order == 2
-    assert tuple(ctl.weight_names) == WEIGHT_NAMES
+    assert tuple(ctl.weight_names) == WEIGHT_NAMES + DIAGNOSTIC_NAMES
     o = outs[-1]
-    assert set(o.weights) == set(WEIGHT_NAMES)
+    assert set(o.weights) == set(WEIGHT_NAMES + DIAGNOSTIC_NAMES)
     for arr in (o.u, o.torque, o.u_star, o.kappa, o.u_f, o.triggered, o.mode):
         assert arr.shape == (3,)
     assert o.z.shape == (3, 2)

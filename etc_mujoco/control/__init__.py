@@ -5,7 +5,8 @@ Plain numpy — this package never imports mujoco, rerun or mcap. The loop build
 
 Modules: :mod:`.base` (interface), :mod:`.rbf` (Gaussian RBF bases Q_J, Q_h), :mod:`.laws` (pure
 formulas and exact flows), :mod:`.trigger` (hybrid ETC, eqs. 17–19), :mod:`.backstepping`
-(optimal and non-optimal controllers), :mod:`.pd` (PD stand-in, not the paper's law),
+(optimal and non-optimal controllers), :mod:`.scaling` (how the networks' inputs are scaled),
+:mod:`.pd` (PD stand-in, not the paper's law),
 :mod:`.conditions` (the paper's parameter conditions).
 
 Symbol table (paper → identifier):
@@ -51,10 +52,11 @@ from .backstepping import BacksteppingController
 from .base import Controller, ControlOutput, Observation
 from .conditions import check_conditions
 from .pd import PDController
+from .scaling import InputRanges
 
 
 def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.ndarray,
-                    control_dt: float) -> Controller:
+                    control_dt: float, *, ranges: InputRanges | None = None) -> Controller:
     """Build the controller ``cfg.kind`` names for the graph (𝒜, b) and control period Δt.
 
     Args:
@@ -62,6 +64,8 @@ def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.nd
         adjacency: 𝒜, ``(N, N)``, a_ij = 1 when follower i hears follower j (zero diagonal).
         pinning: b, ``(N,)``, b_i > 0 when the leader talks to follower i.
         control_dt: control period Δt [s].
+        ranges: ranges of the network inputs (:class:`~.scaling.InputRanges`), needed when
+            ``cfg.rbf_inputs = "scaled"`` (ignored otherwise).
 
     Raises:
         ConfigError: bad shapes, a self-loop, negative entries, or a follower that hears nobody
@@ -85,8 +89,8 @@ def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.nd
         raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
     if cfg.kind == "pd":
         return PDController(cfg, A, b, control_dt)
-    return BacksteppingController(cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"))
+    return BacksteppingController(cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"), ranges=ranges)
 
 
-__all__ = ["make_controller", "check_conditions", "BacksteppingController", "PDController", "Controller",
+__all__ = ["make_controller", "check_conditions", "InputRanges", "BacksteppingController", "PDController", "Controller",
            "ControlOutput", "Observation"]

@@ -42,9 +42,15 @@ from . import laws
 from .base import ControlOutput, FloatArray, Observation
 from .conditions import check_conditions
 from .rbf import RBFBasis
+from .scaling import InputRanges
 from .trigger import HybridTrigger, TriggerParams
 
 WEIGHT_NAMES = ("W_u_1", "W_c_1", "W_h_1", "gap_1", "W_u_2", "W_c_2", "W_h_2", "gap_2")
+#: Per-period diagnostics reported beside the weight norms (in ``ControlOutput.weights``): the
+#: identifier outputs ĥ_k = Ŵ_h,kᵀQ_h,k of both steps (what the identifier thinks h*_k is,
+#: docs/paper-map.md#identifier-target) and the largest entry of each basis, max_l Q_l, of Q_J,1,
+#: Q_h,1, Q_J,2, Q_h,2 (≈ 0: that network is blind at this period, docs/paper-map.md#rbf-inputs).
+DIAGNOSTIC_NAMES = ("h_hat_1", "h_hat_2", "S_max_J_1", "S_max_J_2", "S_max_h_1", "S_max_h_2")
 
 
 def per_step(values: tuple[float, ...], n: int, name: str) -> tuple[float, ...]:
@@ -71,10 +77,10 @@ class BacksteppingController:
     """
 
     order = 2
-    weight_names = WEIGHT_NAMES
+    weight_names: tuple[str, ...] = WEIGHT_NAMES + DIAGNOSTIC_NAMES
 
     def __init__(self, cfg: ControllerConfig, adjacency: FloatArray, pinning: FloatArray,
-                 control_dt: float, *, optimal: bool = True) -> None:
+                 control_dt: float, *, optimal: bool = True, ranges: InputRanges | None = None) -> None:
         self.cfg = cfg
         self.A = np.asarray(adjacency, float)
         self.b = np.asarray(pinning, float)
@@ -90,6 +96,14 @@ class BacksteppingController:
         self._fused_bases = (self.basis_J.width == self.basis_h.width
                              and np.array_equal(self.basis_J.centres, self.basis_h.centres))
         self.gain = 1.0 if cfg.input_gain == "torque" else cfg.nominal_inertia
+        # rbf_inputs = "scaled": χ_k's rows times span/range (scaling.py); "raw": untouched (the same bits)
+        self.ranges = ranges
+        self._scale: tuple[FloatArray, FloatArray] | None = None
+        if cfg.rbf_inputs == "scaled":
+            if ranges is None:
+                raise ConfigError("controller.rbf_inputs = 'scaled' needs the input ranges of the run "
+                                  "(InputRanges.from_leader; the simulation builds them)")
+            self._scale = ranges.factors(cfg.rbf_span)
         self.trigger = HybridTrigger(TriggerParams(
             mode=cfg.trigger, switch=cfg.switch, dynamic_law=cfg.dynamic_law, H_g=cfg.H_g, lam=cfg.lam,
             lam_bar=cfg.lam_bar, lam_star=cfg.lam_star, rho=cfg.rho, rho_bar=cfg.rho_bar,
@@ -145,6 +159,8 @@ class BacksteppingController:
         v = laws.neighbourhood_velocity(y_dot, obs.y_r_dot, nb, b, eta)  # (Σa_ij ẏ_j + b_i ẏ_r)/η_i
         chi1 = self._chi1
         chi1[0], chi1[1], chi1[2] = z1, y, v
+        if self._scale is not None:
+            chi1 *= self._scale[0]
         Q_J1, Q_h1 = self._bases(chi1, 0)
         u1 = laws.virtual_control(z1, eta, self.zeta[0], self.W_h[0], Q_h1, self.W_u[0] if actor else None, Q_J1)
         known = c.feedforward == "known"
@@ -154,6 +170,8 @@ class BacksteppingController:
         z2 = y_dot - u1  # z_{i,2} = x_{i,2} − û*_{i,1}
         chi2 = self._chi2
         chi2[0], chi2[1], chi2[2], chi2[3] = z2, y, y_dot, self.u_f
+        if self._scale is not None:
+            chi2 *= self._scale[1]
         Q_J2, Q_h2 = self._bases(chi2, 1)
         u_star = laws.optimal_control(z2, self.zeta[1], self.W_h[1], Q_h2, self.W_u[1] if actor else None, Q_J2)
         if known:
@@ -181,7 +199,8 @@ class BacksteppingController:
         Q_J, Q_h = self._Q[0].swapaxes(-1, -2), self._Q[1].swapaxes(-1, -2)  # (n, N, p)
         if self.optimal:
             self.W_u[...], self.W_c[...] = laws.actor_critic_flow(self.W_u, self.W_c, Q_J, c.phi_u, c.phi_c, dt)
-        self.W_h[...] = laws.identifier_flow(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt)
+        if c.identifier:
+            self.W_h[...] = laws.identifier_flow(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt)
         self.u_f = laws.lowpass_flow(self.u_f, u, c.lowpass_omega, dt)  # u held over [t, t+Δt)
 
     def _weight_norms(self) -> dict[str, FloatArray]:
@@ -191,7 +210,12 @@ class BacksteppingController:
         norms = np.add.reduce(np.multiply(W, W, self._W2), -2)  # Σ_l Ŵ_l², (n, 4, N)
         np.sqrt(norms, norms)
         norms = norms.reshape(len(WEIGHT_NAMES), self.n_followers)
-        return dict(zip(WEIGHT_NAMES, norms))
+        out = dict(zip(WEIGHT_NAMES, norms))
+        # ĥ_k = Ŵ_h,kᵀQ_h,k (node-major: a sum over axis 1 of (n, p, N)) and max_l of every basis
+        h_hat = np.add.reduce(W[:, 2] * self._Q[1], 1)  # (n, N)
+        peaks = np.max(self._Q, axis=2).reshape(2 * self.order, self.n_followers)  # [J_1, J_2, h_1, h_2]
+        out.update(zip(DIAGNOSTIC_NAMES, (*h_hat, *peaks)))
+        return out
 
     def step(self, obs: Observation) -> ControlOutput:
         """Errors → u* → κ and event test → held u → torque; then the weights advance over Δt."""

@@ -1,0 +1,90 @@
+"""Does the learning have something to work with? RBF input scaling, the identifier's target h*.
+
+The numbers behind docs/paper-map.md#rbf-inputs: under ``tuned`` the step-2 identifier, fed u_f
+in controller units (≈ 200 rad/s²), has a basis ≈ 0 at every period with the paper's raw inputs;
+with ``rbf_inputs = "scaled"`` every network responds over the run.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from etc_mujoco import config as C
+from etc_mujoco.control import InputRanges, make_controller
+from etc_mujoco.control.scaling import run_input_ranges
+from etc_mujoco.errors import ConfigError
+from etc_mujoco.sim import make_graph, simulate
+
+BASES = ("S_max_J_1", "S_max_J_2", "S_max_h_1", "S_max_h_2")
+
+
+def _run(preset: str, **over):
+    cfg = C.load(preset=preset, overrides={"sim.duration": 3.0, **over})
+    g = make_graph(cfg)
+    ctrl = make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt, ranges=run_input_ranges(cfg))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate(cfg, controller=ctrl)
+
+
+@pytest.fixture(scope="module")
+def tuned_runs():
+    return {mode: _run("tuned", **{"controller.rbf_inputs": mode}) for mode in ("raw", "scaled")}
+
+
+def test_scaled_inputs_make_every_basis_respond(tuned_runs):
+    """max_l S_l > 0.1 for every network and follower at most periods after the first second."""
+    tr = tuned_runs["scaled"].trajectory
+    after = tr.t >= 1.0
+    for name in BASES:
+        active = (tr.weights[name][after] > 0.1).mean(axis=0)
+        assert np.all(active > 0.5), (name, active)
+
+
+def test_raw_inputs_leave_the_step2_identifier_blind_under_tuned(tuned_runs):
+    """Raw u_f (tens of rad/s² by 3 s, ≈ 200 by 15 s) against centres in [−2, 2]: Q_h,2 ≈ 0 at most periods (median max S < 0.01),
+    while the scaled reading keeps it near its centres (median > 0.3)."""
+    raw = tuned_runs["raw"].trajectory
+    after = raw.t >= 1.0
+    assert np.abs(raw.u_f[after]).max() > 10.0  # what makes it blind: u_f in controller units (rad/s²)
+    assert np.all(np.median(raw.weights["S_max_h_2"][after], axis=0) < 0.01)
+    scaled = tuned_runs["scaled"].trajectory
+    assert np.all(np.median(scaled.weights["S_max_h_2"][after], axis=0) > 0.3)
+
+
+def test_raw_is_the_default_and_unchanged():
+    """rbf_inputs = "raw" is the default, and passing ranges to a raw controller changes no bit."""
+    assert C.ControllerConfig().rbf_inputs == "raw"
+    cfg = C.load(preset="tuned", overrides={"sim.duration": 1.0})
+    g = make_graph(cfg)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plain = simulate(cfg)
+        given = simulate(cfg, controller=make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt,
+                                                         ranges=run_input_ranges(cfg)))
+    assert np.array_equal(plain.trajectory.u, given.trajectory.u)
+    assert np.array_equal(plain.trajectory.y, given.trajectory.y)
+
+
+def test_ranges_from_the_leader():
+    """R_y = max|y_r|, R_v = max(max|ẏ_r|, ζ_1 R_y), R_u = 𝓤 max(max|ÿ_r|, ζ_2 R_v) (paper-map#rbf-inputs)."""
+    t = np.linspace(0.0, 2 * np.pi, 2001)
+    c = C.ControllerConfig(zeta=(2.0,), input_gain="torque", nominal_inertia=4.0)
+    r = InputRanges.from_leader(3 * np.sin(t), 3 * np.cos(t), -3 * np.sin(t), c)
+    assert r.y == pytest.approx(3.0, rel=1e-6)
+    assert r.v == pytest.approx(2.0 * 3.0, rel=1e-6)  # ζ_1 R_y = 6 > max|ẏ_r| = 3
+    assert r.u == pytest.approx(4.0 * 2.0 * 6.0, rel=1e-6)  # 𝓤 ζ_2 R_v = 48 > 𝓤 max|ÿ_r| = 12
+    f1, f2 = r.factors(2.0)
+    assert f1.ravel().tolist() == pytest.approx([2 / 3, 2 / 3, 2 / 6])
+    assert f2.ravel().tolist() == pytest.approx([2 / 6, 2 / 3, 2 / 6, 2 / 48])
+    rest = InputRanges.from_leader(np.zeros(5), np.zeros(5), np.zeros(5), C.ControllerConfig(input_gain="inertia"))
+    assert rest.y == 0.1 and rest.v == pytest.approx(0.12) and rest.u == pytest.approx(1.2 * 0.12)
+
+
+def test_scaled_without_ranges_is_a_config_error():
+    cfg = C.ControllerConfig(rbf_inputs="scaled")
+    with pytest.raises(ConfigError, match="rbf_inputs"):
+        make_controller(cfg, np.zeros((1, 1)), np.ones(1), 0.01)
