@@ -19,6 +19,7 @@ import dataclasses
 import hashlib
 import math
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -256,7 +257,16 @@ class DisturbanceConfig:
 
 
 CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
-TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative")
+#: [controller] constants that may be a per-follower list (every ETC constant).
+PER_FOLLOWER_CONTROLLER = ("H_g", "rho", "rho_bar", "upsilon", "lam", "lam_bar", "lam_star", "dyn_beta", "dyn_theta",
+                           "dyn_eta0", "self_tau_min", "self_tau_max", "self_gain")
+
+
+def _each(v: float | tuple[float, ...]) -> tuple[float, ...]:
+    """A number or a tuple of numbers as a tuple."""
+    return tuple(v) if isinstance(v, tuple) else (v,)
+TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative", "dynamic", "self")
+HOLDS = ("zero", "first-order")
 SWITCH_READINGS = ("equations", "prose")
 INPUT_GAINS = ("torque", "inertia")
 FEEDFORWARD = ("none", "known")
@@ -270,7 +280,10 @@ class ControllerConfig:
 
     preset: str = _f("paper", "", "", "name of the preset in controllers/ this config started from")
     kind: str = _f("optimal", "", "", "optimal (eqs. 12–16) | non-optimal (no actor–critic) | pd (stand-in)")
-    trigger: str = _f("hybrid", "", "", "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only)")
+    trigger: str = _f("hybrid", "", "", "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only) | "
+                      "dynamic (Girard's rule on eq. 17's thresholds) | self (self-triggered); docs/paper-map.md#variants")
+    hold: str = _f("zero", "", "", "what the actuator applies between events: zero (the paper: κ at the last event) | "
+                   "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants")
     switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
     input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
     nominal_inertia: float = _f(10.5, "kg·m²", "𝓘", "nominal inertia used when input_gain = inertia")
@@ -282,13 +295,23 @@ class ControllerConfig:
     phi_c: float = _f(15.0, "", "φ_c", "critic gain")
     delta: float = _f(1.5, "", "δ", "identifier adaptation gain")
     sigma: float = _f(1.5, "", "σ", "identifier leakage")
-    H_g: float = _f(6.0, "controller units of u", "𝓗_g", "hybrid gate")
-    rho: float = _f(0.28, "", "ϱ", "relative threshold coefficient")
-    rho_bar: float = _f(3.0, "", "ϱ̄", "eq. (19) robustifying gain")
-    upsilon: float = _f(0.3, "", "Υ", "tanh smoothing width")
-    lam: float = _f(5.2, "controller units of u", "λ", "fixed threshold")
-    lam_bar: float = _f(3.0, "", "λ̄", "eq. (18) robustifying gain")
-    lam_star: float = _f(3.2, "controller units of u", "λ*", "offset of the relative threshold")
+    H_g: float | tuple[float, ...] = _f(6.0, "controller units of u", "𝓗_g", "hybrid gate; per-follower: a number or a list of 1 or N")
+    rho: float | tuple[float, ...] = _f(0.28, "", "ϱ", "relative threshold coefficient; per-follower: a number or a list of 1 or N")
+    rho_bar: float | tuple[float, ...] = _f(3.0, "", "ϱ̄", "eq. (19) robustifying gain; per-follower: a number or a list of 1 or N")
+    upsilon: float | tuple[float, ...] = _f(0.3, "", "Υ", "tanh smoothing width; per-follower: a number or a list of 1 or N")
+    lam: float | tuple[float, ...] = _f(5.2, "controller units of u", "λ", "fixed threshold; per-follower: a number or a list of 1 or N")
+    lam_bar: float | tuple[float, ...] = _f(3.0, "", "λ̄", "eq. (18) robustifying gain; per-follower: a number or a list of 1 or N")
+    lam_star: float | tuple[float, ...] = _f(3.2, "controller units of u", "λ*", "offset of the relative threshold; per-follower: a number or a list of 1 or N")
+    dyn_beta: float | tuple[float, ...] = _f(5.0, "1/s", "β", "trigger = dynamic: decay rate of Girard's η, "
+                                             "η_{k+1} = e^{−βh}η_k + h·m_k; per-follower: a number or a list of 1 or N")
+    dyn_theta: float | tuple[float, ...] = _f(1.0, "", "θ", "trigger = dynamic: event when η + θ·m ≤ 0 (m = threshold − |π|); "
+                                              "θ → ∞ is the static rule; needs θ·e^{−βh} ≥ h; per-follower: a number or a list of 1 or N")
+    dyn_eta0: float | tuple[float, ...] = _f(0.0, "s·(units of u)", "η(0)", "trigger = dynamic: initial η ≥ 0; per-follower: a number or a list of 1 or N")
+    self_tau_min: float | tuple[float, ...] = _f(0.01, "s", "τ_min", "trigger = self: minimum inter-event time "
+                                                 "(rounded up to whole periods, at least one); per-follower: a number or a list of 1 or N")
+    self_tau_max: float | tuple[float, ...] = _f(0.5, "s", "τ_max", "trigger = self: longest inter-event time; per-follower: a number or a list of 1 or N")
+    self_gain: float | tuple[float, ...] = _f(1.0, "", "g", "trigger = self: next event when the predicted |π| reaches "
+                                              "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order); per-follower: a number or a list of 1 or N")
     lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
     rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
     rbf_width: float = _f(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
@@ -313,10 +336,30 @@ class ControllerConfig:
         _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
         _one_of("controller", "dynamic_law", self.dynamic_law, DYNAMIC_LAWS)
         _one_of("controller", "rbf_inputs", self.rbf_inputs, RBF_INPUTS)
-        for name in ("nominal_inertia", "upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta"):
-            _positive("controller", name, getattr(self, name))
-        for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "kp", "kd"):
-            _positive("controller", name, getattr(self, name), strict=False)
+        _one_of("controller", "hold", self.hold, HOLDS)
+        for name in ("nominal_inertia", "upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta", "dyn_beta",
+                     "dyn_theta", "self_tau_min", "self_tau_max", "self_gain"):
+            for v in _each(getattr(self, name)):
+                _positive("controller", name, v)
+        for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "kp", "kd",
+                     "dyn_eta0"):
+            for v in _each(getattr(self, name)):
+                _positive("controller", name, v, strict=False)
+        for name in PER_FOLLOWER_CONTROLLER:
+            if isinstance(getattr(self, name), tuple) and not getattr(self, name):
+                raise ConfigError(f"controller.{name} must hold at least one value, got []")
+        lo, hi = _each(self.self_tau_min), _each(self.self_tau_max)
+        if any(lo[i % len(lo)] > hi[i % len(hi)] for i in range(max(len(lo), len(hi)))):
+            raise ConfigError(f"controller.self_tau_min = {self.self_tau_min!r} must be <= "
+                              f"controller.self_tau_max = {self.self_tau_max!r}")
+
+    def per_follower(self, name: str, n: int) -> tuple[float, ...]:
+        """An ETC constant (a number or a per-follower list) as n values (a list of 1 or n entries,
+        or one whose length divides n, repeated cyclically)."""
+        v = _each(getattr(self, name))
+        if n % len(v):
+            raise ConfigError(f"controller.{name} has {len(v)} values for {n} followers (give 1 or {n})")
+        return v * (n // len(v))
         for v in self.zeta:
             _positive("controller", "zeta", v)
         if not self.zeta:
@@ -436,6 +479,11 @@ _SECTION_TYPES = {
 def _coerce(where: str, tp: Any, value: Any) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert lists to tuples."""
     origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):  # float | tuple[float, ...]: a number or a list of numbers
+        args = typing.get_args(tp)
+        scalar = next(a for a in args if typing.get_origin(a) is not tuple)
+        many = next(a for a in args if typing.get_origin(a) is tuple)
+        return _coerce(where, many if isinstance(value, (list, tuple)) else scalar, value)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} must be true or false, got {value!r}")

@@ -108,7 +108,11 @@ def test_validator_never_accepts_garbage(section_key, value):
         return
     section, key = section_key.split(".")
     got = getattr(getattr(cfg, section), key)
-    assert isinstance(got, float) and math.isfinite(got) and got >= 0
+    if isinstance(got, tuple):  # ETC constants may be per-follower lists: then every entry is a finite number
+        assert key in C.PER_FOLLOWER_CONTROLLER and got and isinstance(value, list) and len(got) == len(value)
+        assert all(isinstance(x, float) and math.isfinite(x) and x >= 0 for x in got)
+    else:
+        assert isinstance(got, float) and math.isfinite(got) and got >= 0
 
 
 def test_docs_config_md_is_in_sync():

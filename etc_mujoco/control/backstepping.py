@@ -43,7 +43,7 @@ from .base import ControlOutput, FloatArray, Observation
 from .conditions import check_conditions
 from .rbf import RBFBasis
 from .scaling import InputRanges
-from .trigger import HybridTrigger, TriggerParams
+from .trigger import make_trigger
 
 WEIGHT_NAMES = ("W_u_1", "W_c_1", "W_h_1", "gap_1", "W_u_2", "W_c_2", "W_h_2", "gap_2")
 #: Per-period diagnostics reported beside the weight norms (in ``ControlOutput.weights``): the
@@ -104,10 +104,7 @@ class BacksteppingController:
                 raise ConfigError("controller.rbf_inputs = 'scaled' needs the input ranges of the run "
                                   "(InputRanges.from_leader; the simulation builds them)")
             self._scale = ranges.factors(cfg.rbf_span)
-        self.trigger = HybridTrigger(TriggerParams(
-            mode=cfg.trigger, switch=cfg.switch, dynamic_law=cfg.dynamic_law, H_g=cfg.H_g, lam=cfg.lam,
-            lam_bar=cfg.lam_bar, lam_star=cfg.lam_star, rho=cfg.rho, rho_bar=cfg.rho_bar,
-            upsilon=cfg.upsilon), self.n_followers)
+        self.trigger = make_trigger(cfg, self.n_followers, self.dt)
         self.conditions = check_conditions(cfg)
         N, p = self.n_followers, cfg.rbf_nodes
         # Ŵ of every step, [step k][Ŵ_u, Ŵ_c, Ŵ_h, Ŵ_u − Ŵ_c] (flattened: WEIGHT_NAMES' order), stored
