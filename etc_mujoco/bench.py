@@ -19,7 +19,6 @@ the measured numbers.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import resource
 import statistics
@@ -176,29 +175,6 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
         echo(f"(5) peak memory, N = {n_big}, {d_big:g} s: numpy/Python {r5['tracemalloc_peak_mib']:.0f} MiB "
              f"(tracemalloc), process peak RSS {r5['process_peak_rss_mib']:.0f} MiB")
     return out
-
-
-def add_commands(subparsers, register, add_scenario_args) -> None:
-    p = subparsers.add_parser("bench", help="time the loop against its physics-only floor (ratios)")
-    p.add_argument("--quick", action="store_true", help="few repeats, short runs, small N (for the tests)")
-    p.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
-    register("bench", cmd_bench)
-
-
-def cmd_bench(args: argparse.Namespace) -> int:
-    import os
-    import platform
-
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
-    print(f"machine: {os.cpu_count()} cores, {cpu}; medians of repeated runs", flush=True)
-    out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
-    out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
-    if args.json:
-        from .sim import write_json_atomic
-
-        write_json_atomic(args.json, out)
-    return 0
 
 
 __all__ = ["bench", "loop_vs_floor", "physics_floor", "recorders_vs_none", "batched_vs_sequential"]

@@ -9,16 +9,26 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import signal
 import sys
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import numpy as np  # noqa: E402
+
 from . import config as config_mod  # noqa: E402
+from .bench import bench  # noqa: E402
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning  # noqa: E402
+from .experiments import (DEFAULT_GRID, DEFAULT_PRESETS, PAPER_MEAN_RATE, parse_grid, reproduce,  # noqa: E402
+                          sweep, table_one, verdicts)
+from .experiments.formatting import fmt  # noqa: E402
+from .montecarlo import montecarlo  # noqa: E402
+from .parallel import default_workers  # noqa: E402
+from .scenario import config_from_args  # noqa: E402
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
 
@@ -70,68 +80,44 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("view", help="open a run's recording in the rerun viewer")
     v.add_argument("run_dir", nargs="?", type=Path, help="run directory (default: the latest under logs/)")
+
+    r = sub.add_parser("reproduce", help="run the paper's experiment set and write report.md")
+    _add_scenario_args(r)
+    r.add_argument("--presets", help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
+                                     "--controller X alone means just X)")
+    r.add_argument("--out", type=Path, help="parent folder of the reproduction directory (default: logs/)")
+    r.add_argument("--workers", type=int, default=default_workers(), help="parallel runs (default: all cores)")
+    r.add_argument("--record", action="store_true", help="also write run.mcap and run.rrd for every run")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    s = sub.add_parser("sweep", help="grid over ETC parameters and gains; Pareto front of savings vs error")
+    _add_scenario_args(s)
+    s.set_defaults(controller="tuned")
+    s.add_argument("--grid", action="append", default=[], metavar="KEY=[V1,V2,...]",
+                   help="sweep axis (replaces the default axis of that key; KEY without a section is "
+                        "controller.KEY), repeatable. Default: " + "; ".join(
+                            f"{k.split('.')[-1]}={v}" for k, v in DEFAULT_GRID.items()))
+    s.add_argument("--replace-grid", action="store_true", help="sweep only the --grid axes")
+    s.add_argument("--max-runs", type=int, default=1000, help="refuse grids larger than this (default 1000)")
+    s.add_argument("--out", type=Path, help="parent folder of the sweep directory (default: logs/)")
+    s.add_argument("--workers", type=int, default=default_workers(), help="parallel runs (default: all cores)")
+    s.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    s.add_argument("--no-reference", action="store_true", help="skip the extra run of the paper preset as published")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    m = sub.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
+    _add_scenario_args(m)
+    m.add_argument("--seeds", type=int, default=100, help="number of realisations M (seeds base … base+M−1)")
+    m.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
+    m.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
+    m.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
+    m.add_argument("--out", type=Path, help="parent folder of the result directory (default: logs/)")
+    m.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+    b = sub.add_parser("bench", help="time the loop against its physics-only floor (ratios)")
+    b.add_argument("--quick", action="store_true", help="few repeats, short runs, small N (for the tests)")
+    b.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
     return p
-
-
-def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
-    """defaults ← preset ← --config ← named flags ← --set."""
-    overrides: dict[str, Any] = {}
-    if args.model:
-        overrides["scene.model"] = str(Path(args.model).expanduser().resolve()) if Path(args.model).exists() \
-            else args.model
-    if args.joint:
-        overrides["scene.joint"] = args.joint
-    if args.actuator:
-        overrides["scene.actuator"] = args.actuator
-    if getattr(args, "reference", None):
-        overrides.update({f"leader.{k}": v for k, v in config_mod.LeaderConfig.preset_table(args.reference).items()})
-    if args.followers is not None:
-        overrides["scene.n_followers"] = args.followers
-    if args.graph:
-        kind, _, path = args.graph.partition(":")
-        overrides["graph.kind"] = kind
-        if path:
-            overrides["graph.file"] = str(Path(path).expanduser().resolve())
-    if args.seed is not None:
-        overrides["sim.seed"] = args.seed
-    if args.duration is not None:
-        overrides["sim.duration"] = args.duration
-    if args.physics_dt is not None:
-        overrides["sim.physics_dt"] = args.physics_dt
-    if args.no_noise:
-        overrides["disturbance.noise"] = False
-    overrides.update(config_mod.parse_overrides(args.set))
-    if args.followers is not None:
-        overrides = _tile_per_follower(args, overrides, args.followers)
-    cfg = config_mod.load(args.config, preset=args.controller, overrides=overrides or None)
-    if cfg.sim.duration > config_mod.MAX_DURATION_WITHOUT_FORCE and not args.force:
-        raise ConfigError(f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "
-                          "pass --force to run it anyway")
-    return cfg
-
-
-#: Per-follower settings that ``--followers N`` repeats cyclically when they were given for another N.
-PER_FOLLOWER = ("scene.theta0", "scene.theta_dot0", "disturbance.fault_mu", "disturbance.fault_t0")
-
-
-def _tile_per_follower(args: argparse.Namespace, overrides: dict[str, Any], n: int) -> dict[str, Any]:
-    """``--followers N`` with per-follower values written for another count (the paper's
-    θ(0) = (0, −0.1, 0.2) for 3 arms): repeat them cyclically to N entries, unless ``--set`` gave
-    them explicitly (then a wrong length stays an error naming the key)."""
-    base = {k: v for k, v in overrides.items() if k != "scene.n_followers"}
-    try:
-        base_cfg = config_mod.load(args.config, preset=args.controller, overrides=base or None)
-    except ConfigError:
-        return overrides  # the same error will surface, with its own message, in the real load
-    out = dict(overrides)
-    for key in PER_FOLLOWER:
-        if key in base:
-            continue
-        section, name = key.split(".")
-        value = tuple(getattr(getattr(base_cfg, section), name))
-        if len(value) not in (1, n):
-            out[key] = [value[i % len(value)] for i in range(n)]
-    return out
 
 
 #: Followers listed one per line by ``run``; beyond this the table ends with their mean.
@@ -243,11 +229,130 @@ def cmd_view(args: argparse.Namespace) -> int:
     return view(Path(run_dir))
 
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {"run": cmd_run, "config": cmd_config, "view": cmd_view}
+def _command_line(args: argparse.Namespace, presets: Sequence[str], seed: int | None = None) -> str:
+    """The command that regenerates the report: the one typed, when this process is that command
+    (every scenario flag kept); else rebuilt from ``args`` with the seed that was really used."""
+    if sys.argv[1:2] == ["reproduce"]:
+        return shlex.join(["etc-mujoco", *sys.argv[1:]])
+    used = args.seed if args.seed is not None else seed if seed is not None else 0
+    parts = ["etc-mujoco", "reproduce", "--seed", str(used), "--presets", ",".join(presets)]
+    if args.duration is not None:
+        parts += ["--duration", f"{args.duration:g}"]
+    if args.no_noise:
+        parts.append("--no-noise")
+    if args.config:
+        parts += ["--config", str(args.config)]
+    if args.physics_dt is not None:
+        parts += ["--physics-dt", f"{args.physics_dt:g}"]
+    for s in args.set:
+        parts += ["--set", s]
+    return " ".join(shlex.quote(p) for p in parts)
 
 
-def register(name: str, fn: Callable[[argparse.Namespace], int]) -> None:
-    COMMANDS[name] = fn
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    if args.presets:
+        presets = [p.strip() for p in args.presets.split(",") if p.strip()]
+    elif args.controller:
+        presets = [args.controller]
+    else:
+        presets = list(DEFAULT_PRESETS)
+    configs = {}
+    for p in presets:
+        cfg = config_from_args(argparse.Namespace(**{**vars(args), "controller": p}))
+        if not args.record:
+            cfg = cfg.with_overrides({"record.mcap": False, "record.rerun": False})
+        configs[cfg.controller.preset] = cfg
+    res = reproduce(configs, parent=args.out, workers=args.workers, command=_command_line(args, presets, seed=cfg.sim.seed),
+                    progress=not args.quiet)
+    print(f"reproduction directory: {res.out_dir}")
+    print(f"report: {res.report}")
+    for p, fam in res.families.items():
+        print(f"\nTable I, preset {p!r} (ours | paper):")
+        print(f"{'follower':>8} {'static':>7} {'dynamic':>8} {'hybrid':>7} {'cont.':>6} {'rate %':>7} | "
+              f"{'static':>6} {'dyn.':>5} {'hybrid':>6} {'rate %':>7}")
+        for r in table_one(fam):
+            pr = "" if r["paper_rate"] is None else (f"{r['paper_static']:>6} {r['paper_dynamic']:>5} "
+                                                     f"{r['paper_hybrid']:>6} {100 * r['paper_rate']:7.2f}")
+            print(f"{r['follower']:>8} {r['static']:>7} {r['dynamic']:>8} {r['hybrid']:>7} {r['continuous']:>6} "
+                  f"{100 * r['rate']:7.2f} | {pr}")
+        km = fam["variants"]["method"].get("K_mean")
+        if km:
+            print(f"K_u (t = T, average): {km['K_u']:.3f}  (K_trigger {km['K_trigger']:.3f}, "
+                  f"K_track {km['K_track']:.3f}, K_control {km['K_control']:.3f})")
+        for v in verdicts(fam, configs[p].metrics.band):
+            print(f"  [{v['verdict']}] {v['claim']}")
+    bad = [(p, n) for p, fam in res.families.items() for n, v in fam["variants"].items() if v["status"] != "ok"]
+    for p, n in bad:
+        print(f"warning: run {p}:{n} ended with status {res.families[p]['variants'][n]['status']}: "
+              f"{res.families[p]['variants'][n]['error']}", file=sys.stderr)
+    return 0
+
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    base = config_from_args(args)
+    grid = parse_grid(args.grid, replace=args.replace_grid)
+    n = int(np.prod([len(v) for v in grid.values()]))
+    if n > args.max_runs:
+        raise ConfigError(f"the grid has {n} points, more than --max-runs {args.max_runs}; shrink it or raise the limit")
+    reference = None if args.no_reference else config_mod.load(
+        preset="paper", overrides={"sim.seed": base.sim.seed, "sim.duration": base.sim.duration,
+                                   "disturbance.noise": base.disturbance.noise})
+    out_dir, rows = sweep(base, grid, parent=args.out, workers=args.workers, progress=not args.quiet,
+                          plot=not args.no_plot, reference=reference)
+    keys = list(grid)
+    front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["rms_mean"])
+    print(f"sweep directory: {out_dir}  ({len(rows)} runs; {sum(r['status'] != 'ok' for r in rows)} not ok)")
+    print(f"Pareto front (max savings, min RMS e after {base.metrics.settle_after:g} s), {len(front)} runs:")
+    head = " ".join(f"{k.split('.')[-1]:>9}" for k in keys)
+    print(f"{head} {'savings %':>10} {'RMS e':>8} {'events':>7}")
+    for r in front:
+        cells = " ".join(f"{fmt(r[k][0] if isinstance(r[k], list) else r[k], 2):>9}" for k in keys)
+        print(f"{cells} {100 * r['rate_mean']:10.2f} {r['rms_mean']:8.4f} {r['events_mean']:7.1f}")
+    for r in rows:
+        if r["kind"] == "paper-preset" and r["status"] == "ok":
+            print(f"paper preset as published: savings {100 * r['rate_mean']:.2f} %, RMS e {r['rms_mean']:.4f}"
+                  f" (paper: mean savings {100 * PAPER_MEAN_RATE:.2f} %, no RMS published)")
+    return 0
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    cfg = config_from_args(args)
+    for name in ("seeds", "workers"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)!r}")
+    if not args.bound > 0:
+        raise ConfigError(f"--bound must be > 0, got {args.bound!r}")
+    base = args.config.resolve().parent if args.config else None
+    run_dir, stats = montecarlo(cfg, args.seeds, workers=args.workers, batch=args.batch, bound=args.bound,
+                                base=base, out=args.out, progress=not args.no_progress)
+    v = stats["verdict"]
+    print(f"monte carlo directory: {run_dir}")
+    print(f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
+          f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {100 * v['within_bound']:.1f} %")
+    print(v["verdict"])
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    import os
+    import platform
+
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    print(f"machine: {os.cpu_count()} cores, {cpu}; medians of repeated runs", flush=True)
+    out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
+    out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
+    if args.json:
+        from .rundir import write_json_atomic
+
+        write_json_atomic(args.json, out)
+    return 0
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "run": cmd_run, "config": cmd_config, "view": cmd_view, "reproduce": cmd_reproduce, "sweep": cmd_sweep,
+    "montecarlo": cmd_montecarlo, "bench": cmd_bench}
 
 
 def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, summary says so
@@ -256,7 +361,6 @@ def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, su
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    _extend_parser(parser)
     args = parser.parse_args(argv)
     try:
         signal.signal(signal.SIGTERM, _sigterm)
@@ -279,20 +383,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.exit_code if isinstance(exc, EtcError) else EXIT_USAGE
     except BrokenPipeError:
         return EXIT_OK
-
-
-def _extend_parser(parser: argparse.ArgumentParser) -> None:
-    """Sub-commands that live in other modules add themselves here (reproduce, sweep, bench, ...)."""
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    for module_name in ("experiments", "montecarlo", "bench"):
-        try:
-            module = __import__(f"etc_mujoco.{module_name}", fromlist=["add_commands"])
-        except ModuleNotFoundError as exc:
-            if exc.name == f"etc_mujoco.{module_name}":
-                continue
-            raise
-        if hasattr(module, "add_commands"):
-            module.add_commands(sub, register, _add_scenario_args)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -36,7 +36,6 @@ so the diverged ones are identified and the others complete.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import warnings
@@ -49,7 +48,7 @@ import numpy.typing as npt
 
 from .config import ROOT, RunConfig
 from .errors import ParameterConditionWarning
-from .parallel import default_workers, pool_map
+from .parallel import pool_map
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -326,7 +325,7 @@ def verdict(v: dict[str, Any]) -> str:
 def write_outputs(run_dir: Path, cfg: RunConfig, st: BatchStats, stats: dict[str, Any], *, workers: int,
                   batch: int, wall: float) -> None:
     """montecarlo.csv, followers.csv, montecarlo.png, summary.md, summary.json, config.toml."""
-    from .sim import versions, write_json_atomic
+    from .rundir import versions, write_json_atomic
 
     (run_dir / "config.toml").write_text(cfg.to_toml())
     t = stats["t"]
@@ -338,7 +337,9 @@ def write_outputs(run_dir: Path, cfg: RunConfig, st: BatchStats, stats: dict[str
             for k, r in enumerate(st.replicas) for i in range(n)]
     np.savetxt(run_dir / "followers.csv", np.array(rows, float), delimiter=",", comments="", fmt="%.10g",
                header="replica,seed,follower,rate,rms_error_after,max_abs_e_after_replica,diverged")
-    _figure(run_dir / "montecarlo.png", cfg, st, stats)
+    from . import figures
+
+    figures.montecarlo(run_dir / "montecarlo.png", cfg, st, stats)
     v = stats["verdict"]
     summary = {"kind": "montecarlo", "preset": cfg.controller.preset, "n_followers": n,
                "base_seed": cfg.sim.seed, "seeds": f"{cfg.sim.seed} … {cfg.sim.seed + len(st.replicas) - 1}",
@@ -385,47 +386,12 @@ def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, b
     return "\n".join(lines) + "\n"
 
 
-def _figure(path: Path, cfg: RunConfig, st: BatchStats, stats: dict[str, Any]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = stats["t"]
-    m, n = len(st.replicas), st.rate.shape[1]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
-    for ax, key, label in ((axes[0, 0], "e2", "Ê[e²] [rad²]"), (axes[0, 1], "z2", "Ê[‖z‖²]")):
-        s = stats[key]
-        ax.fill_between(t, s["q05"], s["q95"], alpha=0.25, label="5–95 % of realisations")
-        ax.plot(t, s["q50"], lw=0.8, ls="--", label="median")
-        ax.plot(t, s["mean"], lw=1.2, label="mean over realisations")
-        ax.axvline(cfg.metrics.settle_after, color="grey", lw=0.8, ls=":", label="end of transient")
-        ax.set_yscale("log")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(label)
-        ax.legend(fontsize=8)
-        ax.set_title(f"{label.split(' ')[0]}(t), follower mean")
-    ok = ~st.diverged
-    axes[1, 0].hist(100 * st.rate[ok].ravel(), bins=30)
-    axes[1, 0].set_xlabel("trigger rate (periods without an event) [%]")
-    axes[1, 0].set_ylabel("followers × realisations")
-    axes[1, 0].set_title("per-follower trigger rate")
-    axes[1, 1].hist(st.rms[ok].ravel()[np.isfinite(st.rms[ok].ravel())], bins=30)
-    axes[1, 1].set_xlabel(f"RMS error after {cfg.metrics.settle_after:g} s [rad]")
-    axes[1, 1].set_ylabel("followers × realisations")
-    axes[1, 1].set_title("per-follower RMS tracking error")
-    fig.suptitle(f"Monte Carlo: {cfg.controller.preset}, N = {n}, M = {m}, seeds {cfg.sim.seed}…"
-                 f"{cfg.sim.seed + m - 1}, {st.diverged.sum()} diverged")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def montecarlo(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, bound: float = 0.5,
                base: Path | None = None, out: Path | None = None, progress: bool = False) -> tuple[Path, dict]:
     """Run, reduce and write a Monte Carlo study; (run directory, statistics)."""
     import time
 
-    from .sim import new_run_dir
+    from .rundir import new_run_dir
 
     n = cfg.scene.n_followers
     if batch <= 0:
@@ -438,44 +404,6 @@ def montecarlo(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, boun
                           f"mc-{cfg.controller.preset}-s{cfg.sim.seed}-M{m}")
     write_outputs(run_dir, cfg, st, stats, workers=workers, batch=batch, wall=wall)
     return run_dir, stats
-
-
-# --------------------------------------------------------------------------------------------
-# CLI
-# --------------------------------------------------------------------------------------------
-
-
-def add_commands(subparsers, register, add_scenario_args) -> None:
-    p = subparsers.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
-    add_scenario_args(p)
-    p.add_argument("--seeds", type=int, default=100, help="number of realisations M (seeds base … base+M−1)")
-    p.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
-    p.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
-    p.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
-    p.add_argument("--out", type=Path, help="parent folder of the result directory (default: logs/)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    register("montecarlo", cmd_montecarlo)
-
-
-def cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .cli import config_from_args
-    from .errors import ConfigError
-
-    cfg = config_from_args(args)
-    for name in ("seeds", "workers"):
-        if getattr(args, name) < 1:
-            raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)!r}")
-    if not args.bound > 0:
-        raise ConfigError(f"--bound must be > 0, got {args.bound!r}")
-    base = args.config.resolve().parent if args.config else None
-    run_dir, stats = montecarlo(cfg, args.seeds, workers=args.workers, batch=args.batch, bound=args.bound,
-                                base=base, out=args.out, progress=not args.no_progress)
-    v = stats["verdict"]
-    print(f"monte carlo directory: {run_dir}")
-    print(f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
-          f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {100 * v['within_bound']:.1f} %")
-    print(v["verdict"])
-    return 0
 
 
 __all__ = ["simulate_batch", "run_replicas", "statistics", "montecarlo", "batched_config", "block_graph"]

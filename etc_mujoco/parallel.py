@@ -1,7 +1,7 @@
 """One process pool for every command that runs many simulations (reproduce, sweep, montecarlo).
 
 Ctrl-C belongs to the parent: pool workers ignore SIGINT, run without the loop's deferred
-interrupts (:func:`etc_mujoco.sim.deferred_interrupts` is a no-op in a worker), and die on the
+interrupts (:func:`etc_mujoco.interrupts.deferred_interrupts` is a no-op in a worker), and die on the
 pool's SIGTERM, so an interrupted command stops at once instead of waiting on workers that
 politely finish their period and then block writing a large result into a full pipe. In the
 parent (and with one worker) an interrupted simulation raises ``KeyboardInterrupt`` from the job
@@ -23,11 +23,11 @@ def default_workers() -> int:
 
 
 def _worker_init() -> None:
-    from . import sim
+    from . import interrupts
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the terminal's Ctrl-C reaches the parent only
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # pool.terminate() ends a worker at once
-    sim.mark_pool_worker()
+    interrupts.mark_pool_worker()
 
 
 def _indexed_call(item: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:

@@ -2,8 +2,8 @@
 
 :func:`simulate` runs a configured scene in memory and returns a :class:`RunResult` (trajectory
 arrays and the summary); :func:`run` does the same inside a new run directory with
-``config.toml``, ``summary.json`` and the recordings. Only this module and :mod:`etc_mujoco.plant`
-touch MuJoCo.
+``config.toml``, ``summary.json`` and the recordings (directories: :mod:`etc_mujoco.rundir`;
+deferred Ctrl-C: :mod:`etc_mujoco.interrupts`).
 
 Timing: the controller runs at ``t_k = k · control_dt``, k = 0 … K−1 (K = duration / control_dt,
 the paper's 1500 "continuous counts"); its torque is held (zero-order hold) for the
@@ -13,20 +13,12 @@ controller saw at ``t_k`` and what it decided.
 
 from __future__ import annotations
 
-import json
-import os
-import platform
-import signal
-import subprocess
-import threading
 import time
 import warnings
-from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Iterator
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -36,9 +28,11 @@ from .config import ROOT, RunConfig
 from .control.base import Controller, ControlOutput, Observation
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning
 from .graph import Graph, build as build_graph
+from .interrupts import deferred_interrupts
 from .plant import Plant
-from .records import RunMeta, StepRecord, jsonable
+from .records import RunMeta, StepRecord
 from .reference import Reference
+from .rundir import finish_failed, new_run_dir, versions, write_json_atomic
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -133,29 +127,6 @@ class RunResult:
 # --------------------------------------------------------------------------------------------
 
 
-def versions() -> dict[str, str]:
-    """Versions of the packages a result depends on, and the git commit of this checkout."""
-    out = {"python": platform.python_version(), "etc-mujoco": _pkg_version("etc-mujoco")}
-    for pkg in ("mujoco", "dm-control", "numpy", "rerun-sdk", "mcap"):
-        out[pkg] = _pkg_version(pkg)
-    try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        out["git"] = (commit + ("+dirty" if dirty else "")) if commit else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        out["git"] = "unknown"
-    return out
-
-
-def _pkg_version(name: str) -> str:
-    try:
-        return metadata.version(name)
-    except metadata.PackageNotFoundError:
-        return "unknown"
-
-
 def make_graph(cfg: RunConfig, base: Path | None = None) -> Graph:
     g = cfg.graph
     file = g.file
@@ -188,75 +159,6 @@ def condition_warnings(cfg: RunConfig) -> list[str]:
     from .control import check_conditions
 
     return list(check_conditions(cfg.controller))
-
-
-# --------------------------------------------------------------------------------------------
-# Interruption
-# --------------------------------------------------------------------------------------------
-
-
-class StopRequest:
-    """Set by SIGINT/SIGTERM while :func:`deferred_interrupts` is active; read between periods.
-
-    Attributes:
-        signal: name of the first signal received (``"SIGINT"``, ``"SIGTERM"``), ``""`` if none.
-    """
-
-    def __init__(self) -> None:
-        self.signal = ""
-
-    @property
-    def requested(self) -> bool:
-        return bool(self.signal)
-
-
-_ACTIVE_STOP: StopRequest | None = None
-_POOL_WORKER = False
-
-
-def mark_pool_worker() -> None:
-    """This process is a pool worker (etc_mujoco.parallel): its parent owns Ctrl-C and SIGTERM
-    must end it at once, so :func:`deferred_interrupts` installs nothing here."""
-    global _POOL_WORKER
-    _POOL_WORKER = True
-
-
-@contextmanager
-def deferred_interrupts() -> Iterator[StopRequest]:
-    """Turn SIGINT and SIGTERM into a request the loop acts on at the next control period.
-
-    A ``KeyboardInterrupt`` raised at an arbitrary bytecode could land inside a recorder while it
-    writes a chunk and leave a corrupt file; inside this context the first signal only sets
-    :attr:`StopRequest.signal`, the loop stops cleanly at the next period boundary and every file
-    is closed normally. A *second* signal raises ``KeyboardInterrupt`` at once (the escape hatch
-    when something hangs). Re-entrant (an inner use shares the outer request); outside the main
-    thread, or for a signal the process was started with ignored (``SIG_IGN``), it changes nothing.
-    """
-    global _ACTIVE_STOP
-    if _ACTIVE_STOP is not None:
-        yield _ACTIVE_STOP
-        return
-    stop = StopRequest()
-    if _POOL_WORKER or threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-
-    def handler(signum: int, frame: object) -> None:
-        if stop.requested:
-            raise KeyboardInterrupt
-        stop.signal = signal.Signals(signum).name
-
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        if signal.getsignal(sig) is not signal.SIG_IGN:
-            previous[sig] = signal.signal(sig, handler)
-    _ACTIVE_STOP = stop
-    try:
-        yield stop
-    finally:
-        _ACTIVE_STOP = None
-        for sig, old in previous.items():
-            signal.signal(sig, old if old is not None else signal.SIG_DFL)
 
 
 # --------------------------------------------------------------------------------------------
@@ -407,52 +309,6 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
     }
 
 
-# --------------------------------------------------------------------------------------------
-# Run directories
-# --------------------------------------------------------------------------------------------
-
-
-def new_run_dir(parent: Path, name: str) -> Path:
-    """Create and return a new directory ``parent/<timestamp>-<name>`` (a suffix keeps it new).
-
-    Never reuses an existing directory (``mkdir`` without ``exist_ok`` is the atomic test); a
-    parent that cannot be created or written raises :class:`ConfigError` naming it.
-    """
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {parent}: cannot create the folder for run directories: "
-                          f"{exc.strerror or exc}") from None
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    # the name comes from the config (controller.preset): one safe path component, never "../x"
-    name = "".join(c if c.isalnum() or c in "._-" else "_" for c in name).replace("..", "_") or "run"
-    for k in range(1000):
-        d = parent / (f"{stamp}-{name}" + (f"-{k}" if k else ""))
-        try:
-            d.mkdir()
-            return d
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise ConfigError(f"--out {parent}: cannot create run directory {d.name}: {exc.strerror or exc}") from None
-    raise ConfigError(f"cannot create a new run directory under {parent}")
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write JSON to ``path`` via a temporary file and a rename: never a half-written file."""
-    tmp = path.with_name(path.name + ".tmp")
-    text = json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"  # fails before any file is touched
-    try:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
         name: str | None = None, progress: Callable[[float, float], None] | None = None) -> RunResult:
     """Run ``cfg`` into a new run directory under ``out`` (default ``logs/``).
@@ -501,7 +357,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
             else:
                 status = "failed"
                 error = str(exc) if isinstance(exc, EtcError) else f"{type(exc).__name__}: {exc}"
-            _finish_failed(run_dir, recorders, {
+            finish_failed(run_dir, recorders, {
                 "status": status, "error": error, "t_reached": result.summary["t_reached"] if result else 0.0,
                 "duration": cfg.sim.duration, "seed": cfg.sim.seed, "config_hash": meta.config_hash,
                 "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")})
@@ -512,18 +368,4 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
     return result
 
 
-def _finish_failed(run_dir: Path, recorders, summary: dict) -> None:
-    """Close whatever recorders exist (each finishes its file) and write ``summary`` atomically.
-
-    A recorder that fails to close does not stop summary.json from being written; its error is
-    appended to ``summary["error"]``.
-    """
-    if recorders is not None:
-        try:
-            recorders.close(summary)
-        except BaseException as exc:  # noqa: BLE001 - the summary must still be written
-            summary["error"] += f"; closing the recordings failed: {type(exc).__name__}: {exc}"
-    write_json_atomic(run_dir / "summary.json", summary)
-
-
-__all__ = ["simulate", "run", "RunResult", "Trajectory", "versions", "new_run_dir", "write_json_atomic"]
+__all__ = ["simulate", "run", "RunResult", "Trajectory"]

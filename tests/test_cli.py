@@ -6,14 +6,13 @@ import sys
 
 import pytest
 
-from etc_mujoco import cli
+from etc_mujoco import cli, scenario
 from etc_mujoco.errors import ConfigError
 
 
 def _cfg(*argv):
     parser = cli.build_parser()
-    cli._extend_parser(parser)
-    return cli.config_from_args(parser.parse_args(["config", *argv]))
+    return scenario.config_from_args(parser.parse_args(["config", *argv]))
 
 
 def test_followers_repeat_the_paper_initial_angles_cyclically():

@@ -93,7 +93,8 @@ def test_reference_presets_exist_for_every_shipped_model():
 
 
 def test_reference_flag_sets_the_leader():
-    from etc_mujoco.cli import build_parser, config_from_args
+    from etc_mujoco.cli import build_parser
+    from etc_mujoco.scenario import config_from_args
     args = build_parser().parse_args(["config", "--model", "models/cart.xml", "--reference", "cart"])
     cfg = config_from_args(args)
     assert (cfg.leader.shape, cfg.leader.amplitude, cfg.leader.offset, cfg.leader.frequency) == ("sine", 0.3, 0.1, 2.0)

@@ -23,7 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 from mcap.reader import make_reader
 
-from etc_mujoco import config as C, graph as G, sim
+from etc_mujoco import config as C, graph as G, interrupts, rundir, sim
 from etc_mujoco.errors import ConfigError, DivergenceError
 from etc_mujoco.plant import Plant
 
@@ -346,7 +346,7 @@ def test_first_signal_is_deferred_second_one_raises():
     a second one raises at once; the previous handlers come back afterwards."""
     before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(KeyboardInterrupt):
-        with sim.deferred_interrupts() as stop:
+        with interrupts.deferred_interrupts() as stop:
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(0.01)
             assert stop.signal == "SIGTERM"
@@ -367,23 +367,23 @@ class _FixedNow(datetime):
 
 
 def test_run_directory_is_never_reused_and_name_stays_inside(tmp_path, monkeypatch):
-    monkeypatch.setattr(sim, "datetime", _FixedNow)
+    monkeypatch.setattr(rundir, "datetime", _FixedNow)
     taken = tmp_path / "20240102-030405-paper-s0"
     taken.mkdir()
     (taken / "summary.json").write_text("precious")
-    fresh = sim.new_run_dir(tmp_path, "paper-s0")
+    fresh = rundir.new_run_dir(tmp_path, "paper-s0")
     assert fresh != taken and fresh.name == "20240102-030405-paper-s0-1"
     assert (taken / "summary.json").read_text() == "precious"
-    evil = sim.new_run_dir(tmp_path, "../../escape/x")
+    evil = rundir.new_run_dir(tmp_path, "../../escape/x")
     assert evil.parent == tmp_path and ".." not in evil.name and "/" not in evil.name
 
 
 def test_summary_json_is_atomic(tmp_path):
     path = tmp_path / "summary.json"
-    sim.write_json_atomic(path, {"status": "ok", "x": np.float64(np.nan)})
+    rundir.write_json_atomic(path, {"status": "ok", "x": np.float64(np.nan)})
     assert json.loads(path.read_text()) == {"status": "ok", "x": None}
     with pytest.raises(TypeError):
-        sim.write_json_atomic(path, {"status": "broken", "bad": object()})
+        rundir.write_json_atomic(path, {"status": "broken", "bad": object()})
     assert json.loads(path.read_text())["status"] == "ok"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
 

@@ -1,0 +1,138 @@
+"""Every metric of one preset's experiment set, from the runs' summaries and trajectories."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .. import metrics
+from ..config import RunConfig
+from .claims import PAPER_KU_AFTER, PAPER_KU_BAND, PAPER_TABLE_I
+
+
+def _f(x: Any) -> float:
+    """A float, NaN for None."""
+    return float("nan") if x is None else float(x)
+
+
+def _weight_claims(traj, settle_after: float) -> dict[str, Any]:
+    """Measured numbers behind the Fig. 3 claims, per weight array ``(K, N)`` of the method run."""
+    out: dict[str, Any] = {}
+    t = traj.t
+    k = len(t)
+    if k < 3 or not traj.weights:
+        return out
+    for step in ("1", "2"):
+        wh, wu, wc, gap = (traj.weights.get(f"{n}_{step}") for n in ("W_h", "W_u", "W_c", "gap"))
+        if wh is None:
+            continue
+        cut = (2 * k) // 3
+        out[f"step{step}"] = {
+            "W_h_initial": wh[0].tolist(), "W_h_max": wh.max(axis=0).tolist(), "W_h_final": wh[-1].tolist(),
+            "W_h_rises": bool(np.all(wh.max(axis=0) > wh[0] + 1e-9)),
+            "W_h_late_over_early_max": (wh[cut:].max(axis=0) / np.maximum(wh[:cut].max(axis=0), 1e-300)).tolist(),
+            "W_u_initial": wu[0].tolist(), "W_u_final": wu[-1].tolist(),
+            "W_c_initial": wc[0].tolist(), "W_c_final": wc[-1].tolist(),
+            "W_u_increase_fraction": (np.diff(wu, axis=0) > 1e-12).mean(axis=0).tolist(),
+            "W_c_increase_fraction": (np.diff(wc, axis=0) > 1e-12).mean(axis=0).tolist(),
+            "gap_initial": gap[0].tolist(),
+            "gap_max_after": (gap[t >= settle_after].max(axis=0) if np.any(t >= settle_after) else gap[-1]).tolist(),
+        }
+    return out
+
+
+def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
+    """Every metric of one preset's experiment set. ``runs`` maps variant name → RunResult.
+
+    Counts, rates, ∫e², ∫u², RMS after ``settle_after`` come from the runs' summaries (so the
+    tables equal summary.json); settling, inter-event statistics and K_u(t) from the
+    trajectories. K terms of each ETC variant are against the ``continuous`` run.
+    """
+    method = runs["method"]
+    cfg: RunConfig = method.config
+    m, dt = cfg.metrics, cfg.sim.control_dt
+    cont = runs.get("continuous")
+    out: dict[str, Any] = {"preset": cfg.controller.preset, "variants": {}}
+    for name, res in runs.items():
+        s, tr = res.summary, res.trajectory
+        e = tr.error(m.error)
+        settled = metrics.errors_after_settling(tr.t, e, m.band)
+        in_band = metrics.fraction_in_band(tr.t, e, -m.band, m.band, m.settle_after)
+        sel0 = tr.t < m.settle_after - 1e-12
+        transient = np.sqrt(np.mean(e[sel0] ** 2, axis=0)) if np.any(sel0) else np.full(e.shape[1], np.nan)
+        rows = []
+        for i, f in enumerate(s["followers"]):
+            ie = metrics.inter_event_stats(f.get("event_times", []))
+            rows.append({
+                "follower": f["follower"], "static": int(f["static_events"]), "dynamic": int(f["dynamic_events"]),
+                "hybrid": int(f["events"]), "continuous": int(f["continuous_count"]), "rate": _f(f["rate"]),
+                "rms_error_after": _f(f["rms_error_after"]), "max_error_after": _f(f["max_error_after"]),
+                "rms_transient": float(transient[i]), "int_e2": _f(f["int_e2"]), "int_u2": _f(f["int_u2"]),
+                "settling_time": float(settled["settling_time"][i]), "in_band_after": float(in_band[i]),
+                "rms_after_settling": float(settled["rms_after_settling"][i]),
+                "max_after_settling": float(settled["max_after_settling"][i]),
+                "max_abs_torque": _f(f.get("max_abs_torque")),
+                "inter_event_min": ie["min"], "inter_event_median": ie["median"], "inter_event_mean": ie["mean"],
+                "min_inter_event_summary": _f(f.get("min_inter_event")),
+            })
+        v: dict[str, Any] = {"status": s["status"], "error": s.get("error", ""), "t_reached": s["t_reached"],
+                             "run_dir": str(res.run_dir) if res.run_dir else None, "followers": rows,
+                             "warnings": s.get("warnings", []), "summary_mean": s.get("mean", {})}
+        if cont is not None and name != "continuous":
+            cs = cont.summary["followers"]
+            k = metrics.k_terms(events=[r["hybrid"] for r in rows], continuous=[r["continuous"] for r in rows],
+                                int_e2=[r["int_e2"] for r in rows], int_e2_continuous=[_f(c["int_e2"]) for c in cs],
+                                int_u2=[r["int_u2"] for r in rows], int_u2_continuous=[_f(c["int_u2"]) for c in cs],
+                                alpha=m.alpha, beta=m.beta, gamma=m.gamma)
+            v["K"] = {key: val.tolist() for key, val in k.items()}
+            v["K_mean"] = {key: float(np.nanmean(val)) for key, val in k.items()}
+            n = min(tr.length, cont.trajectory.length)
+            ct = cont.trajectory
+            series = metrics.k_u_series(triggered=tr.triggered[:n], e=e[:n], u=tr.u[:n],
+                                        e_continuous=ct.error(m.error)[:n], u_continuous=ct.u[:n], dt=dt,
+                                        alpha=m.alpha, beta=m.beta, gamma=m.gamma)
+            ku = series["K_u"]
+            avg = np.nanmean(ku, axis=1) if ku.size else np.zeros(0)
+            t = tr.t[:n]
+            late = t >= PAPER_KU_AFTER - 1e-12
+            v["K_u_series"] = {"t": t, "K_u": ku, "average": avg, **{k2: series[k2] for k2 in
+                                                                     ("K_trigger", "K_track", "K_control")}}
+            v["K_u_band_fraction"] = metrics.fraction_in_band(t, ku, *PAPER_KU_BAND, PAPER_KU_AFTER).tolist()
+            v["K_u_band_fraction_average"] = float(metrics.fraction_in_band(t, avg, *PAPER_KU_BAND,
+                                                                            PAPER_KU_AFTER)[0])
+            v["K_u_late_mean"] = (np.nanmean(ku[late], axis=0).tolist() if np.any(late)
+                                  else [float("nan")] * ku.shape[1])
+            v["K_u_late_mean_average"] = float(np.nanmean(avg[late])) if np.any(late) else float("nan")
+        if name in ("method", "non-optimal"):
+            v["weights"] = _weight_claims(tr, m.settle_after)
+        out["variants"][name] = v
+    return out
+
+
+
+def table_one(fam: dict[str, Any]) -> list[dict[str, Any]]:
+    """Table I rows of the method run beside the paper's, one per follower."""
+    rows = []
+    cont = fam["variants"].get("continuous")
+    for i, r in enumerate(fam["variants"]["method"]["followers"]):
+        p = PAPER_TABLE_I[i] if i < len(PAPER_TABLE_I) else None
+        rows.append({"follower": r["follower"], "static": r["static"], "dynamic": r["dynamic"], "hybrid": r["hybrid"],
+                     "continuous": r["continuous"],
+                     "continuous_run_events": cont["followers"][i]["hybrid"] if cont else None,
+                     "rate": r["rate"], "paper_static": p and p["static"], "paper_dynamic": p and p["dynamic"],
+                     "paper_hybrid": p and p["hybrid"], "paper_continuous": p and p["continuous"],
+                     "paper_rate": p and p["rate"]})
+    return rows
+
+
+
+def tradeoff_points(families: dict[str, dict]) -> list[dict[str, Any]]:
+    pts = []
+    for p, fam in families.items():
+        for name, v in fam["variants"].items():
+            pts.append({"group": f"preset {p}", "label": f"{p}:{name}",
+                        "rms": float(np.mean([r["rms_error_after"] for r in v["followers"]])),
+                        "rate": float(np.mean([r["rate"] for r in v["followers"]]))})
+    return pts
+

@@ -1,0 +1,157 @@
+"""``reproduce``: run the experiment set of every preset, analyse it, draw the figures, write the report."""
+
+from __future__ import annotations
+
+import csv
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ROOT, RunConfig
+from ..errors import ConfigError
+from ..parallel import default_workers, pool_map
+from .analysis import analyse_family, table_one, tradeoff_points
+from .claims import CRITERIA, PAPER_KU_AFTER, PAPER_KU_AVERAGE, PAPER_KU_BAND, PAPER_MEAN_RATE, PAPER_TABLE_I
+from .report import write_report
+from .variants import VARIANTS, variant_config
+from .verdicts import verdicts
+
+
+def _run_job(job: tuple[RunConfig, Path, str]):
+    """Worker: one run into a run directory (condition warnings go to the summary, not stderr)."""
+    from .. import sim
+    from ..errors import ParameterConditionWarning
+
+    cfg, parent, name = job
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ParameterConditionWarning)
+        result = sim.run(cfg, out=parent, name=name)
+    if result.status == "interrupted":  # Ctrl-C in this process: stop the whole experiment set
+        raise KeyboardInterrupt
+    return result
+
+
+def _jsonable_family(fam: dict[str, Any]) -> dict[str, Any]:
+    """The family results without the K_u(t) arrays (results.json stays small)."""
+    out = {"preset": fam["preset"], "variants": {}}
+    for name, v in fam["variants"].items():
+        out["variants"][name] = {k: val for k, val in v.items() if k != "K_u_series"}
+    return out
+
+
+def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dict[str, Path]:
+    """The paper's Figs. 2–8 (and the inter-event histogram) for one preset."""
+    from .. import figures
+
+    p = fam["preset"]
+    meth = runs["method"]
+    tr = meth.trajectory
+    cfg = meth.config
+    jt = str(meth.summary.get("joint_type", "hinge"))  # units follow the joint: rad and N·m, or m and N
+    y_unit = {"hinge": "rad", "slide": "m"}.get(jt, "rad or m")
+    force = {"hinge": "N·m", "slide": "N"}.get(jt, "N·m or N")
+    u_unit = (f"{y_unit}/s² (u = force / nominal inertia)" if cfg.controller.input_gain == "inertia" else force)
+    tag = f"preset '{p}', seed {cfg.sim.seed}"
+    out = {
+        "fig2": figures.tracking(tr, fig_dir / f"fig2_tracking_{p}.png", unit=y_unit,
+                                 title=f"Fig. 2: leader tracking, optimal + hybrid ETC ({tag})"),
+        "fig3": figures.weights(tr, fig_dir / f"fig3_weights_{p}.png",
+                                title=f"Fig. 3: NN weight norms, optimal + hybrid ETC ({tag})"),
+        "fig4": figures.control_signals(tr, fig_dir / f"fig4_control_{p}.png", unit=u_unit,
+                                        title=f"Fig. 4: control signals under hybrid ETC ({tag})"),
+        "fig5": figures.inter_event_intervals(tr, fig_dir / f"fig5_intervals_{p}.png",
+                                              title=f"Fig. 5: inter-event intervals by regime ({tag})"),
+        "fig5b": figures.inter_event_histogram([f.get("event_times", []) for f in meth.summary["followers"]],
+                                               fig_dir / f"fig5b_interval_hist_{p}.png",
+                                               title=f"Inter-event times, optimal + hybrid ETC ({tag})",
+                                               control_dt=cfg.sim.control_dt),
+    }
+    v = fam["variants"]["method"]
+    if "K_u_series" in v:
+        s = v["K_u_series"]
+        out["fig6"] = figures.k_u(s["t"], s["K_u"], fig_dir / f"fig6_ku_{p}.png",
+                                  title=f"Fig. 6: time-varying $K_u$ vs continuous benchmark ({tag})",
+                                  band=PAPER_KU_BAND, band_after=PAPER_KU_AFTER, paper_average=PAPER_KU_AVERAGE)
+    if "non-optimal" in runs:
+        no = runs["non-optimal"].trajectory
+        labels = ("optimal (actor–critic) + ETC", "non-optimal + ETC")
+        out["fig7"] = figures.compare_tracking(tr, no, fig_dir / f"fig7_tracking_opt_vs_nonopt_{p}.png",
+                                               labels=labels, unit=y_unit,
+                                               title=f"Fig. 7: tracking, optimal vs non-optimal ({tag})")
+        out["fig8"] = figures.compare_errors(tr.t, tr.error(cfg.metrics.error), no.t, no.error(cfg.metrics.error),
+                                             fig_dir / f"fig8_errors_opt_vs_nonopt_{p}.png", labels=labels, unit=y_unit,
+                                             title=f"Fig. 8: tracking errors, optimal vs non-optimal ({tag})")
+    return out
+
+
+
+@dataclass
+class ReproduceResult:
+    out_dir: Path
+    report: Path
+    families: dict[str, dict]
+    runs: dict[str, dict[str, Any]]
+    figures: dict[str, dict[str, Path]]
+
+
+def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, workers: int | None = None,
+              command: str = "etc-mujoco reproduce", progress: bool = True) -> ReproduceResult:
+    """Run the experiment set for every preset in ``configs`` (preset name → base config).
+
+    Writes ``<parent>/<stamp>-reproduce-s<seed>/`` with ``runs/``, ``figures/``, ``results.json``,
+    ``table1.csv`` and ``report.md``; returns the paths and the analysed numbers.
+    """
+    from .. import figures, rundir
+
+    if not configs:
+        raise ConfigError("reproduce needs at least one preset")
+    seeds = {c.sim.seed for c in configs.values()}
+    if len(seeds) != 1:
+        raise ConfigError(f"all presets must share one seed, got {sorted(seeds)}")
+    seed = seeds.pop()
+    jobs, keys = [], []
+    for p, base in configs.items():
+        for v in VARIANTS:
+            jobs.append(variant_config(base, v))
+            keys.append((p, v.name))
+    parent = Path(parent) if parent is not None else ROOT / "logs"
+    out_dir = rundir.new_run_dir(parent, f"reproduce-s{seed}")
+    runs_dir = out_dir / "runs"
+    runs_dir.mkdir()
+    job_args = [(cfg, runs_dir, f"{p}-{name}") for cfg, (p, name) in zip(jobs, keys)]
+    results = pool_map(_run_job, job_args, workers or default_workers(), "reproduce", progress=progress)
+    runs: dict[str, dict[str, Any]] = {p: {} for p in configs}
+    for (p, name), res in zip(keys, results):
+        runs[p][name] = res
+    families = {p: analyse_family(runs[p]) for p in configs}
+    fig_dir = out_dir / "figures"
+    figs = {p: draw_family(families[p], runs[p], fig_dir) for p in configs}
+    trade = figures.tradeoff(tradeoff_points(families), fig_dir / "fig9_tradeoff.png",
+                             title=f"Event savings vs RMS tracking error after 2 s, experiment set (seed {seed})",
+                             paper_rate=PAPER_MEAN_RATE)
+    versions = rundir.versions()
+    rundir.write_json_atomic(out_dir / "results.json", {
+        "seed": seed, "command": command, "versions": versions, "criteria": CRITERIA,
+        "paper_table_i": list(PAPER_TABLE_I),
+        "families": {p: _jsonable_family(f) for p, f in families.items()},
+        "table_i": {p: table_one(f) for p, f in families.items()},
+        "verdicts": {p: verdicts(f, configs[p].metrics.band) for p, f in families.items()},
+    })
+    with open(out_dir / "table1.csv", "w", newline="") as fh:
+        rows = [{"preset": p, **r} for p, f in families.items() for r in table_one(f)]
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    for p, fam in families.items():  # K_u(t) as CSV, one per preset
+        s = fam["variants"]["method"].get("K_u_series")
+        if s is not None:
+            n = s["K_u"].shape[1]
+            cols = np.column_stack([s["t"], s["K_u"], s["average"], s["K_trigger"], s["K_track"], s["K_control"]])
+            header = ",".join(["t"] + [f"K_u_{i + 1}" for i in range(n)] + ["K_u_average"]
+                              + [f"{k}_{i + 1}" for k in ("K_trigger", "K_track", "K_control") for i in range(n)])
+            np.savetxt(out_dir / f"ku_series_{p}.csv", cols, delimiter=",", header=header, comments="", fmt="%.6g")
+    report = write_report(out_dir, families, configs, figs, command, versions, trade)
+    return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)

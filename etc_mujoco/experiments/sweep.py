@@ -1,0 +1,159 @@
+"""``sweep``: a grid of ETC parameters and gains in a process pool, and its Pareto front."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import warnings
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .. import config as config_mod
+from .. import metrics
+from ..config import ROOT, RunConfig
+from ..errors import ConfigError, EtcError
+from ..parallel import default_workers, pool_map
+from .analysis import _f
+from .claims import PAPER_MEAN_RATE
+
+#: Default grid (3·3·2·3·3 = 162 runs). zeta = one gain for both backstepping steps.
+DEFAULT_GRID: dict[str, list[Any]] = {
+    "controller.lam": [5.2, 15.0, 40.0],
+    "controller.rho": [0.1, 0.28, 0.6],
+    "controller.lam_star": [3.2, 10.0],
+    "controller.H_g": [6.0, 30.0, 100.0],
+    "controller.zeta": [1.2, 5.0, 15.0],
+}
+#: The paper's published values of the swept parameters.
+PAPER_POINT = {"controller.lam": 5.2, "controller.rho": 0.28, "controller.lam_star": 3.2, "controller.H_g": 6.0,
+               "controller.zeta": 1.2}
+
+
+def parse_grid(items: Sequence[str], *, replace: bool = False) -> dict[str, list[Any]]:
+    """``["lam=[1,2]", "controller.zeta=[5.0]"]`` → the grid; a key without a section is ``controller.``.
+
+    Each value is a TOML list (a scalar is a one-value axis). Axes given replace the default ones;
+    with ``replace`` only the given axes are swept.
+    """
+    grid: dict[str, list[Any]] = {} if replace else {k: list(v) for k, v in DEFAULT_GRID.items()}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"--grid expects KEY=[v1, v2, ...], got {item!r}")
+        if "." not in key:
+            key = f"controller.{key}"
+        value = config_mod.parse_value(text.strip())
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            raise ConfigError(f"--grid {key} needs at least one value, got {text!r}")
+        grid[key] = values
+    if not grid:
+        raise ConfigError("the sweep grid is empty")
+    return grid
+
+
+def grid_points(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    keys = list(grid)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
+
+
+def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any]:
+    """Worker: simulate one grid point in memory; a bad point gives status 'failed', not a crash."""
+    from .. import sim
+
+    idx, cfg, point, kind = job
+    row: dict[str, Any] = {"index": idx, "kind": kind, **point}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = sim.simulate(cfg)
+    except (EtcError, ConfigError) as exc:
+        return {**row, "status": "failed", "error": str(exc)}
+    if res.status == "interrupted":  # Ctrl-C in this process: stop the sweep, report nothing half-done
+        raise KeyboardInterrupt
+    f = res.summary["followers"]
+    row.update({
+        "status": res.summary["status"], "error": res.summary.get("error", ""),
+        "rate_mean": float(np.mean([x["rate"] for x in f])),
+        "rms_mean": float(np.mean([_f(x["rms_error_after"]) for x in f])),
+        "events_mean": float(np.mean([x["events"] for x in f])),
+        "max_abs_torque_mean": float(np.mean([_f(x.get("max_abs_torque")) for x in f])),
+    })
+    for i, x in enumerate(f):
+        row[f"events_{i + 1}"] = x["events"]
+        row[f"rate_{i + 1}"] = x["rate"]
+        row[f"rms_{i + 1}"] = _f(x["rms_error_after"])
+    if row["status"] != "ok":  # a diverged run has no comparable RMS
+        row["rms_mean"] = float("nan")
+    return row
+
+
+def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = None, workers: int | None = None,
+          progress: bool = True, plot: bool = True, reference: RunConfig | None = None) -> tuple[Path, list[dict]]:
+    """Run every grid point on ``base`` (and ``reference``, the paper preset as published); write
+    ``sweep.csv`` and ``pareto.png`` into a new directory. Returns (directory, rows)."""
+    from .. import rundir
+
+    points = grid_points(grid)
+    jobs = []
+    for i, pt in enumerate(points):
+        try:
+            cfg = base.with_overrides(pt)
+        except ConfigError as exc:
+            raise ConfigError(f"grid point {pt}: {exc}") from None
+        jobs.append((i, cfg, pt, "grid"))
+    if reference is not None:
+        jobs.append((len(points), reference, {k: _config_value(reference, k) for k in grid}, "paper-preset"))
+    parent = Path(parent) if parent is not None else ROOT / "logs"
+    out_dir = rundir.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
+    (out_dir / "base_config.toml").write_text(base.to_toml())
+    rundir.write_json_atomic(out_dir / "grid.json", grid)
+    rows = pool_map(_sweep_job, jobs, workers or default_workers(), "sweep", progress=progress)
+    grid_rows = [r for r in rows if r["kind"] == "grid"]
+    on = metrics.pareto_front([r.get("rms_mean", np.nan) for r in grid_rows],
+                              [r.get("rate_mean", np.nan) for r in grid_rows])
+    for r, flag in zip(grid_rows, on):
+        r["pareto"] = bool(flag)
+    for r in rows:
+        r.setdefault("pareto", False)
+        # every published value in force: the grid's where it varies them, the base preset's elsewhere
+        r["paper_values"] = r["kind"] == "grid" and all(
+            np.allclose(np.asarray(r[k] if k in r else _config_value(base, k), float), v)
+            for k, v in PAPER_POINT.items())
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    with open(out_dir / "sweep.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()})
+    if plot:
+        from .. import figures
+
+        pts = [{"rms": r["rms_mean"], "rate": r["rate_mean"], "group": "grid run", "label": ""}
+               for r in grid_rows if r["status"] == "ok"]
+        front = [{"rms": r["rms_mean"], "rate": r["rate_mean"]} for r in grid_rows if r["pareto"]]
+        hl = []
+        for r in rows:
+            if r["status"] != "ok":
+                continue
+            if r["kind"] == "paper-preset":
+                hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"], "label": "paper preset, as published"})
+            elif r["paper_values"]:
+                hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"],
+                           "label": f"published λ, ϱ, λ*, H_g, ζ on '{base.controller.preset}'"})
+        figures.tradeoff(pts, out_dir / "pareto.png", front=front, highlight=hl, paper_rate=PAPER_MEAN_RATE,
+                         title=f"Sweep on preset '{base.controller.preset}': savings vs RMS error after "
+                               f"{base.metrics.settle_after:g} s ({len(grid_rows)} runs, seed {base.sim.seed})")
+    return out_dir, rows
+
+
+def _config_value(cfg: RunConfig, key: str) -> Any:
+    section, _, name = key.partition(".")
+    v = getattr(getattr(cfg, section), name)
+    return list(v) if isinstance(v, tuple) else v

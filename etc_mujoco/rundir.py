@@ -1,0 +1,100 @@
+"""Run directories and what goes into them: a new directory per run, atomic JSON, provenance.
+
+:func:`new_run_dir` never reuses a directory; :func:`write_json_atomic` never leaves a half-written
+file; :func:`versions` records the packages and the git commit a result came from.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+from datetime import datetime
+from importlib import metadata
+from pathlib import Path
+
+from .config import ROOT
+from .errors import ConfigError
+from .records import jsonable
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages a result depends on, and the git commit of this checkout."""
+    out = {"python": platform.python_version(), "etc-mujoco": _pkg_version("etc-mujoco")}
+    for pkg in ("mujoco", "dm-control", "numpy", "rerun-sdk", "mcap"):
+        out[pkg] = _pkg_version(pkg)
+    try:
+        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        out["git"] = (commit + ("+dirty" if dirty else "")) if commit else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        out["git"] = "unknown"
+    return out
+
+
+def _pkg_version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def new_run_dir(parent: Path, name: str) -> Path:
+    """Create and return a new directory ``parent/<timestamp>-<name>`` (a suffix keeps it new).
+
+    Never reuses an existing directory (``mkdir`` without ``exist_ok`` is the atomic test); a
+    parent that cannot be created or written raises :class:`ConfigError` naming it.
+    """
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {parent}: cannot create the folder for run directories: "
+                          f"{exc.strerror or exc}") from None
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    # the name comes from the config (controller.preset): one safe path component, never "../x"
+    name = "".join(c if c.isalnum() or c in "._-" else "_" for c in name).replace("..", "_") or "run"
+    for k in range(1000):
+        d = parent / (f"{stamp}-{name}" + (f"-{k}" if k else ""))
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise ConfigError(f"--out {parent}: cannot create run directory {d.name}: {exc.strerror or exc}") from None
+    raise ConfigError(f"cannot create a new run directory under {parent}")
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to ``path`` via a temporary file and a rename: never a half-written file."""
+    tmp = path.with_name(path.name + ".tmp")
+    text = json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"  # fails before any file is touched
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def finish_failed(run_dir: Path, recorders, summary: dict) -> None:
+    """Close whatever recorders exist (each finishes its file) and write ``summary`` atomically.
+
+    A recorder that fails to close does not stop summary.json from being written; its error is
+    appended to ``summary["error"]``.
+    """
+    if recorders is not None:
+        try:
+            recorders.close(summary)
+        except BaseException as exc:  # noqa: BLE001 - the summary must still be written
+            summary["error"] += f"; closing the recordings failed: {type(exc).__name__}: {exc}"
+    write_json_atomic(run_dir / "summary.json", summary)
+
+
+__all__ = ["new_run_dir", "write_json_atomic", "versions", "finish_failed"]
