@@ -88,3 +88,50 @@ def test_scaled_without_ranges_is_a_config_error():
     cfg = C.ControllerConfig(rbf_inputs="scaled")
     with pytest.raises(ConfigError, match="rbf_inputs"):
         make_controller(cfg, np.zeros((1, 1)), np.ones(1), 0.01)
+
+
+# ----------------------------------------------------------------------------- the identifier's target h*
+def _target_run(**over):
+    from etc_mujoco.identifier_target import ArmTerms, IdentifierTarget
+
+    cfg = C.load(preset="tuned", overrides={"sim.duration": 2.0, "disturbance.noise": False,
+                                            "controller.kind": "non-optimal", **over})
+    g = make_graph(cfg)
+    ctrl = make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt, ranges=run_input_ranges(cfg))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return cfg, simulate(cfg, controller=IdentifierTarget(ctrl, ArmTerms.paper(cfg))).trajectory
+
+
+@pytest.mark.parametrize("feedforward", ["none", "known"])
+def test_h_true_closes_the_error_dynamics(feedforward):
+    """Independent oracle: MuJoCo's own trajectory (noise off, the fault from 0.5 s so its term counts).
+
+    * the plant part of h*_2: (ẏ[k+1] − ẏ[k])/Δt = θ̈_drift(t_k, y_k, ẏ_k, τ_k) (I, Q, M g K, f, c ξ);
+    * step 1: ż_1 = η z_2 − ζ_1 z_1 − ĥ_1 + h*_1 (non-optimal: no actor term);
+    * under ``none``, h*_2 + u − θ̈_drift = −d/dt û*_1, against the recorded û*_1 = ẏ − z_2.
+
+    Differences over one period are compared with the mean of both ends (trapezoidal rule) where
+    the terms are smooth; the torque is held, so the plant part uses the period's start."""
+    from etc_mujoco.identifier_target import ArmTerms
+
+    cfg, tr = _target_run(**{"controller.feedforward": feedforward, "disturbance.fault_t0": [0.5]})
+    dt, zeta = cfg.sim.control_dt, cfg.controller.zeta[0]
+    eta = np.array([1.0, 1.0, 1.0])  # the paper's graph: η_i = 1 for every follower
+    z1, z2 = tr.z[:, :, 0], tr.z[:, :, 1]
+    w = tr.weights
+    s = slice(20, -1)  # after the first 0.2 s (the backward difference starts from 0)
+    rms = lambda a: np.sqrt(np.mean(a**2, axis=0))
+    trap = lambda a: 0.5 * (a[:-1] + a[1:])
+    diff = lambda a: np.diff(a, axis=0) / dt
+    arm = ArmTerms.paper(cfg)
+    acc = np.array([arm.acceleration(t, y, yd, tq) for t, y, yd, tq in zip(tr.t, tr.y, tr.y_dot, tr.torque)])
+    assert np.all(rms(diff(tr.y_dot)[s] - acc[:-1][s]) < 0.03 * rms(acc[s]))
+    rhs1 = eta * z2 - zeta * z1 - w["h_hat_1"] + w["h_true_1"]
+    assert np.all(rms(diff(z1)[s] - trap(rhs1)[s]) < 0.1 * rms(diff(z1)[s]))
+    if feedforward == "known":
+        assert np.all(w["h_true_1"] == 0.0)  # v_i fed forward: nothing left for the step-1 identifier
+    else:
+        assert np.all(rms(w["h_true_1"][s]) > 0.1)
+        u1_dot = acc - tr.u - w["h_true_2"]
+        assert np.all(rms(diff(tr.y_dot - z2)[s] - trap(u1_dot)[s]) < 0.05 * rms(u1_dot[s]))

@@ -74,6 +74,9 @@ class BacksteppingController:
         neighbours: the adjacency as an edge list (:class:`~.laws.Neighbours`), built once.
         eta: η_i = Σ_j a_ij + b_i, ``(N,)``, computed once (the graph does not change).
         u_f: low-pass-filtered held control, ``(N,)``.
+        u1, ff: the last period's virtual control û*_{i,1} and the known feed-forward added to u*_i
+            (0 under ``feedforward = "none"``), ``(N,)`` each — what
+            :mod:`etc_mujoco.identifier_target` needs to compute the identifier's target h*.
     """
 
     order = 2
@@ -125,6 +128,8 @@ class BacksteppingController:
         self.W_c[...] = c.w_critic0 if self.optimal else 0.0
         self.W_h[...] = c.w_identifier0
         self.u_f = np.zeros(self.n_followers)
+        self.u1 = np.zeros(self.n_followers)
+        self.ff = np.zeros(self.n_followers)
         self._y_dot_prev: FloatArray | None = None
         self.trigger.reset()
 
@@ -178,9 +183,13 @@ class BacksteppingController:
             # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
             # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
             if c.input_gain == "torque":
-                u_star = u_star + c.nominal_inertia * (v_dot - self.zeta[0] * (y_dot - v))
+                ff = c.nominal_inertia * (v_dot - self.zeta[0] * (y_dot - v))
             else:
-                u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
+                ff = v_dot - self.zeta[0] * (y_dot - v)
+            u_star = u_star + ff
+        else:
+            ff = np.zeros_like(u_star)
+        self.u1, self.ff = u1, ff  # public: what this period's û*_1 and known feed-forward in u* were
         z = np.empty((self.order, self.n_followers))  # z[k] = z_{i,k+1}; the output is its transpose
         z[0], z[1] = z1, z2
         return {"z": z, "z1": z1, "z2": z2, "Q_J1": Q_J1, "Q_h1": Q_h1, "Q_J2": Q_J2, "Q_h2": Q_h2,
