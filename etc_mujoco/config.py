@@ -381,6 +381,9 @@ class RecordConfig:
                            "flush at the first flush point at least this long after the previous flush "
                            "(0: at every flush point); close always flushes. A SIGKILL loses at most "
                            "the data since the last flush")
+    identifier_target: bool = _f(False, "", "h*_{i,k}", "also log the true h*_1, h*_2 of the paper's arm beside the "
+                                 "identifier's ĥ_k (weights h_true_1/2; every follower must be models/arm.xml; "
+                                 "docs/paper-map.md#identifier-target)")
 
     def __post_init__(self) -> None:
         _positive("record", "flush_every", self.flush_every)

@@ -46,8 +46,9 @@ import numpy.typing as npt
 
 from .config import RunConfig
 from .control.backstepping import BacksteppingController
-from .control.base import ControlOutput, Observation
+from .control.base import Controller, ControlOutput, Observation
 from .control.laws import neighbourhood_velocity
+from .errors import ConfigError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -132,6 +133,23 @@ class IdentifierTarget:
 
     def summary(self) -> dict[str, object]:
         return self.inner.summary()
+
+
+def wrap_for_target(cfg: RunConfig, ctrl: Controller, plant: object | None) -> Controller:
+    """``ctrl`` wrapped in :class:`IdentifierTarget` when ``cfg.record.identifier_target`` asks for it.
+
+    Raises ConfigError when asked for a controller without identifier or a scene in which some
+    follower is not the paper's arm with its f and fault (``plant.paper_mask``)."""
+    if not cfg.record.identifier_target:
+        return ctrl
+    if not isinstance(ctrl, BacksteppingController):
+        raise ConfigError(f"record.identifier_target needs the paper's controller (kind optimal or non-optimal), "
+                          f"got controller.kind = {cfg.controller.kind!r}")
+    mask = getattr(plant, "paper_mask", None)
+    if mask is None or not np.all(mask):
+        raise ConfigError("record.identifier_target = true needs every follower to be the paper's arm "
+                          "(models/arm.xml with disturbance.paper_terms auto or on)")
+    return IdentifierTarget(ctrl, ArmTerms.paper(cfg, mask))
 
 
 def approximation_error(weights: dict[str, FloatArray], t: FloatArray, windows: tuple[tuple[float, float], ...]

@@ -111,6 +111,8 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
     Followers ``r·N … r·N + N − 1`` of the result are replica ``replicas[r]``.
     """
     from .control import make_controller
+    from .control.scaling import run_input_ranges
+    from .identifier_target import wrap_for_target
     from .noise import NormalSource
     from .plant import Plant
     from .sim import make_graph, simulate
@@ -124,7 +126,8 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
     if _can_collide(plant.model):  # overlapping replicas would touch: space them as configured
         bcfg = batched_config(cfg, replicas, spacing=cfg.scene.spacing)
         plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise)
-    ctrl = make_controller(cfg.controller, A, b, cfg.sim.control_dt)
+    ranges = run_input_ranges(cfg) if cfg.controller.rbf_inputs == "scaled" else None
+    ctrl = wrap_for_target(bcfg, make_controller(cfg.controller, A, b, cfg.sim.control_dt, ranges=ranges), plant)
     return simulate(bcfg, base=base, controller=ctrl, plant=plant)
 
 

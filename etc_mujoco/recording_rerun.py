@@ -107,19 +107,33 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
     events), weight norms, and inter-event intervals with K_u.
     """
     tabs = []
+    # the weights the controller reports: norms, the identifier's ĥ beside the true h* (when logged),
+    # and how active each RBF basis is (max_l S_l) — each group in its own view
+    groups = {"norms": [w for w in meta.weight_names if w.startswith(("W_", "gap_"))],
+              "identifier": [w for w in meta.weight_names if w.startswith(("h_hat_", "h_true_"))],
+              "basis": [w for w in meta.weight_names if w.startswith("S_max_")]}
     for i in range(1, meta.n_followers + 1):
         o = f"/followers/{i}"
+        extra = []
+        if groups["identifier"]:
+            extra.append(rrb.TimeSeriesView(name=f"{i}: identifier ĥ_k vs true h*_k", origin=f"{o}/weights",
+                                            contents=[f"$origin/{w}" for w in groups["identifier"]]))
+        if groups["basis"]:
+            extra.append(rrb.TimeSeriesView(name=f"{i}: RBF basis activation max S", origin=f"{o}/weights",
+                                            contents=[f"$origin/{w}" for w in groups["basis"]]))
         tabs.append(
             rrb.Grid(
                 rrb.TimeSeriesView(name=f"{i}: tracking", origin=o,
                                    contents=["$origin/y", "$origin/y_ref", "$origin/error"]),
                 rrb.TimeSeriesView(name=f"{i}: control & events", origin=o,
                                    contents=["$origin/u", "$origin/kappa", "$origin/events"]),
-                rrb.TimeSeriesView(name=f"{i}: weights", origin=f"{o}/weights"),
+                rrb.TimeSeriesView(name=f"{i}: weights", origin=f"{o}/weights",
+                                   contents=[f"$origin/{w}" for w in groups["norms"]] or None),
                 rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o,
                                    contents=["$origin/inter_event", "$origin/K_u"]),
                 rrb.TimeSeriesView(name=f"{i}: applied torque, saturation", origin=o,
                                    contents=["$origin/applied", "$origin/saturated"]),
+                *extra,
                 grid_columns=2,
                 name=f"follower {i}",
             )

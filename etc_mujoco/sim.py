@@ -148,10 +148,17 @@ def initial_positions(cfg: RunConfig) -> FloatArray:
     return y0
 
 
-def make_controller_for(cfg: RunConfig, graph: Graph) -> Controller:
+def make_controller_for(cfg: RunConfig, graph: Graph, plant: Plant | None = None) -> Controller:
+    """The controller ``cfg.controller`` describes, for ``graph``; with ``rbf_inputs = "scaled"`` its
+    input ranges come from the run's leader, and ``record.identifier_target`` wraps it so that it
+    also reports the true h* (:mod:`etc_mujoco.identifier_target`; needs ``plant``)."""
     from .control import make_controller
+    from .control.scaling import run_input_ranges
+    from .identifier_target import wrap_for_target
 
-    return make_controller(cfg.controller, graph.adjacency, graph.pinning, cfg.sim.control_dt)
+    ranges = run_input_ranges(cfg) if cfg.controller.rbf_inputs == "scaled" else None
+    ctrl = make_controller(cfg.controller, graph.adjacency, graph.pinning, cfg.sim.control_dt, ranges=ranges)
+    return wrap_for_target(cfg, ctrl, plant)
 
 
 def condition_warnings(cfg: RunConfig) -> list[str]:
@@ -191,7 +198,7 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
     for w in warns:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
     plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base)
-    ctrl = controller if controller is not None else make_controller_for(cfg, graph)  # type: ignore[arg-type]
+    ctrl = controller if controller is not None else make_controller_for(cfg, graph, plant)  # type: ignore[arg-type]
     ref = Reference(cfg.leader)
     n = plant.n
     y0 = initial_positions(cfg)
@@ -327,7 +334,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
         warns = condition_warnings(cfg) if cfg.controller.kind != "pd" else []
         if warns:
             raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
-    ctrl = make_controller_for(cfg, graph)  # validates the controller config; this instance runs
+    ctrl = make_controller_for(cfg, graph, plant)  # validates the controller config; this instance runs
     toml = cfg.to_toml()
     meta = RunMeta(config_toml=toml, config_hash=cfg.digest(), versions=versions(),
                    n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),

@@ -135,3 +135,30 @@ def test_h_true_closes_the_error_dynamics(feedforward):
         assert np.all(rms(w["h_true_1"][s]) > 0.1)
         u1_dot = acc - tr.u - w["h_true_2"]
         assert np.all(rms(diff(tr.y_dot - z2)[s] - trap(u1_dot)[s]) < 0.05 * rms(u1_dot[s]))
+
+
+def test_run_logs_h_hat_beside_h_true_in_the_mcap(tmp_path):
+    """record.identifier_target through the ordinary run path: the MCAP weights carry ĥ_k and h*_k,
+    and rbf_inputs = "scaled" is wired (the ranges come from the run's leader)."""
+    import json
+
+    from mcap.reader import make_reader
+
+    from etc_mujoco import sim
+
+    cfg = C.load(preset="tuned", overrides={"sim.duration": 0.5, "record.identifier_target": True,
+                                            "record.rerun": False, "controller.rbf_inputs": "scaled"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = sim.run(cfg, out=tmp_path)
+    with open(res.run_dir / "run.mcap", "rb") as fh:
+        msgs = [json.loads(m.data) for _, _, m in make_reader(fh).iter_messages(topics=["/follower/2/weights"])]
+    assert len(msgs) == 50
+    w = res.trajectory.weights
+    assert [m["h_true_2"] for m in msgs] == pytest.approx(w["h_true_2"][:, 1].tolist())
+    assert [m["h_hat_2"] for m in msgs] == pytest.approx(w["h_hat_2"][:, 1].tolist())
+    raw = sim.simulate(cfg.with_overrides({"controller.rbf_inputs": "raw"}))
+    assert not np.array_equal(raw.trajectory.weights["S_max_h_2"], w["S_max_h_2"])  # the scaling took effect
+    pd = C.load(preset="pd", overrides={"sim.duration": 0.5, "record.identifier_target": True})
+    with pytest.raises(ConfigError, match="identifier_target"):
+        sim.simulate(pd)
