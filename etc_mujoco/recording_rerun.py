@@ -170,6 +170,7 @@ class RerunRecorder:
         self._moving_sel: slice | npt.NDArray[np.intp] = self._moving
         self._scene_logged = False
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._every = 1
         self.n_records = 0
 
     def _reset_buffers(self) -> None:
@@ -180,6 +181,8 @@ class RerunRecorder:
         self._rows: list[np.ndarray] = []
         self._xpos: list[np.ndarray] = []
         self._xmat: list[np.ndarray] = []
+        # events of every period (also the ones decimation skips): time, follower indices, kappa
+        self._ev: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     # -- lifecycle ---------------------------------------------------------------------------
     def open(self, run_dir: Path, meta: RunMeta) -> None:
@@ -188,6 +191,7 @@ class RerunRecorder:
             raise RuntimeError(f"RerunRecorder for {self.path} is already open")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._meta = meta
+        self._every = max(1, int(meta.record_every))
         # no wall-clock anywhere: no start-time property, no log_time/log_tick timelines
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id, send_properties=False)
         rec.save(self.path, default_blueprint=default_blueprint(meta))
@@ -245,6 +249,14 @@ class RerunRecorder:
         if self._rec is None or meta is None or self._closed:
             raise RuntimeError(f"RerunRecorder.record() on a recorder that is not open ({self.path})")
         obs, out = rec.obs, rec.out
+        write = self.n_records % self._every == 0
+        self.n_records += 1
+        trig = np.asarray(out.triggered, dtype=bool)
+        if trig.any():
+            idx = np.flatnonzero(trig)
+            self._ev.append((float(rec.t), idx, np.asarray(out.kappa, dtype=float)[idx]))
+        if not write:
+            return
         self._t.append(float(rec.t))
         self._y_r.append(float(obs.y_r))
         parts = (obs.y, out.u, out.kappa, rec.applied, rec.saturated, out.triggered,
@@ -259,7 +271,6 @@ class RerunRecorder:
             sel = self._moving_sel
             self._xpos.append(np.array(rec.geom_xpos[sel], dtype=float))
             self._xmat.append(np.array(rec.geom_xmat[sel], dtype=float))
-        self.n_records += 1
 
     def _log_scene_poses(self, t: float, xpos: np.ndarray, xmat: np.ndarray) -> None:
         """Scene geometry does not move: its world pose is logged once, at the first period."""
@@ -279,7 +290,34 @@ class RerunRecorder:
         self._send_block()
         self._rec.flush()
 
+    def _send_events(self) -> None:
+        """Every buffered event (decimation never drops one): ``events`` and ``inter_event``."""
+        rec = self._rec
+        assert rec is not None
+        if not self._ev:
+            return
+
+        def series(entity: str, values: np.ndarray, index: list[rr.TimeColumn]) -> None:
+            rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
+
+        ev_t = np.concatenate([np.full(len(ix), te) for te, ix, _ in self._ev])
+        ev_i = np.concatenate([ix for _, ix, _ in self._ev])
+        ev_k = np.concatenate([kv for _, _, kv in self._ev])
+        for i in np.unique(ev_i).tolist():
+            o = f"/followers/{i + 1}"
+            mask = ev_i == i
+            te = ev_t[mask]
+            series(f"{o}/events", ev_k[mask], [rr.TimeColumn(TIMELINE, duration=te)])
+            prev = np.concatenate(([self._last_event[i]], te[:-1]))
+            gap = te - prev  # inter-event interval; the first event of the run has none
+            ok = np.isfinite(gap)
+            if ok.any():
+                series(f"{o}/inter_event", gap[ok], [rr.TimeColumn(TIMELINE, duration=te[ok])])
+            self._last_event[i] = te[-1]
+        self._ev = []
+
     def _send_block(self) -> None:
+        self._send_events()
         if not self._t:
             return
         rec, meta = self._rec, self._meta
@@ -288,7 +326,6 @@ class RerunRecorder:
         y_r = np.asarray(self._y_r)  # (T,)
         block = np.stack(self._rows).reshape(len(self._t), -1, meta.n_followers)  # (T, 6 + n_weights, N)
         y, u, kappa, applied, sat = (block[:, j] for j in range(5))  # (T, N) each
-        trig = block[:, 5] != 0
         w = block[:, 6:] if meta.weight_names else None  # (T, n_weights, N)
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
 
@@ -307,18 +344,6 @@ class RerunRecorder:
             if w is not None:
                 for k, name in enumerate(meta.weight_names):
                     series(f"{o}/weights/{name}", w[:, k, i])
-            mask = trig[:, i]
-            if mask.any():
-                te = t[mask]
-                ev_idx = [rr.TimeColumn(TIMELINE, duration=te)]
-                series(f"{o}/events", kappa[mask, i], ev_idx)
-                prev = np.concatenate(([self._last_event[i]], te[:-1]))
-                gap = te - prev  # inter-event interval; the first event of the run has none
-                ok = np.isfinite(gap)
-                if ok.any():
-                    series(f"{o}/inter_event", gap[ok], [rr.TimeColumn(TIMELINE, duration=te[ok])])
-                self._last_event[i] = te[-1]
-
         if self._xpos and len(self._moving):
             xpos = np.stack(self._xpos)  # (T, G', 3)
             quat = mat_to_quat_xyzw(np.stack(self._xmat).reshape(len(self._t), -1, 3, 3))  # (T, G', 4)

@@ -55,6 +55,9 @@ class RunMeta:
         joint_type: ``"hinge"`` or ``"slide"`` — the unit of y is rad or m.
         geoms: visible geometry, in the order of :attr:`StepRecord.geom_xpos` rows.
         adjacency: (N, N) adjacency matrix; pinning: (N,) leader gains.
+        extra: drawing hints (``Plant.drawing_extra``: pivots, axes, arm lengths, joint types).
+        record_every: K (``record.every``): recorders write every K-th control period (periods
+            0, K, 2K, …) and every event of every period.
     """
 
     config_toml: str
@@ -70,6 +73,7 @@ class RunMeta:
     adjacency: FloatArray
     pinning: FloatArray
     extra: dict[str, object] = field(default_factory=dict)
+    record_every: int = 1
 
 
 @dataclass

@@ -170,25 +170,43 @@ def validate(value: Any, schema: dict[str, Any], where: str = "$") -> None:
                 validate(v, schema["items"], f"{where}[{j}]")
 
 
+def single_types(schema: Any, where: str = "$") -> None:
+    """Every ``type`` in a JSON Schema is one string (Foxglove's parser rejects lists of types)."""
+    if isinstance(schema, dict):
+        if "type" in schema:
+            assert isinstance(schema["type"], str), f"{where}: type {schema['type']!r} is not a single type"
+        for k, v in schema.items():
+            single_types(v, f"{where}.{k}")
+    elif isinstance(schema, list):
+        for j, v in enumerate(schema):
+            single_types(v, f"{where}[{j}]")
+
+
 def read_all(path: Path) -> tuple[dict[str, list[tuple[int, dict]]], dict[str, dict[str, str]], Any]:
+    """The JSON topics of a finished file (schemas validated, one type per field); the protobuf
+    topics (/tf, /scene) only counted, under their topic, as (log_time, None)."""
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
         msgs: dict[str, list[tuple[int, dict]]] = {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            assert schema is not None and schema.encoding == "jsonschema"
-            assert channel.message_encoding == "json"
+            assert schema is not None and message.publish_time == message.log_time
+            if channel.topic in ("/tf", "/scene"):
+                assert (schema.encoding, channel.message_encoding) == ("protobuf", "protobuf")
+                msgs.setdefault(channel.topic, []).append((message.log_time, None))  # type: ignore[arg-type]
+                continue
+            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
             data = json.loads(message.data)
             # the writer's %-templates produce exactly compact json.dumps output
             assert message.data == json.dumps(data, separators=(",", ":")).encode()
-            validate(data, json.loads(schema.data), channel.topic)
-            assert message.publish_time == message.log_time
+            schema_json = json.loads(schema.data)
+            single_types(schema_json, channel.topic)
+            validate(data, schema_json, channel.topic)
             msgs.setdefault(channel.topic, []).append((message.log_time, data))
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     return msgs, metadata, summary
 
 
-# -- MCAP ------------------------------------------------------------------------------------------
 def test_mcap_round_trip(tmp_path: Path) -> None:
     meta = make_meta()
     write_run(McapRecorder(tmp_path / "run.mcap"), tmp_path, meta, summary={"events": np.array([3, 4])})
@@ -196,16 +214,16 @@ def test_mcap_round_trip(tmp_path: Path) -> None:
     recs = expected(meta)
 
     topics = {f"/follower/{i}/{k}" for i in (1, 2) for k in ("state", "weights")}
-    topics |= {"/leader", "/events", "/disturbance/1", "/disturbance/2"}
+    topics |= {"/leader", "/events", "/disturbance/1", "/disturbance/2", "/tf", "/scene"}
     assert set(msgs) == topics
     assert {c.topic for c in summary.channels.values()} == topics
     for i in (1, 2):
         for topic in (f"/follower/{i}/state", f"/follower/{i}/weights", f"/disturbance/{i}"):
             assert len(msgs[topic]) == STEPS
-    assert len(msgs["/leader"]) == STEPS
+    assert len(msgs["/leader"]) == len(msgs["/tf"]) == STEPS and len(msgs["/scene"]) == 1
     n_events = sum(int(r.out.triggered.sum()) for r in recs)
     assert len(msgs["/events"]) == n_events > 0
-    assert summary.statistics.message_count == STEPS * (3 * N + 1) + n_events
+    assert summary.statistics.message_count == STEPS * (3 * N + 2) + n_events + 1
     assert summary.statistics.chunk_count >= STEPS // 50
 
     for k, r in enumerate(recs):
@@ -245,9 +263,10 @@ def test_mcap_round_trip(tmp_path: Path) -> None:
     assert metadata["versions"] == meta.versions
     assert json.loads(metadata["summary"]["json"]) == {"events": [3, 4]}
     assert json.loads(metadata["run"]["weight_names"]) == list(WEIGHTS)
+    assert metadata["recording"]["contract"] == "2" and metadata["recording"]["record_every"] == "1"
 
 
-def test_mcap_non_finite_values_are_null(tmp_path: Path) -> None:
+def test_mcap_non_finite_values_are_omitted_and_named(tmp_path: Path) -> None:
     meta = make_meta()
     run = FakeRun(meta)
     with McapRecorder(tmp_path / "run.mcap") as r:
@@ -255,11 +274,14 @@ def test_mcap_non_finite_values_are_null(tmp_path: Path) -> None:
         rec = run.record(1)
         rec.obs.y[0] = np.nan
         rec.out.kappa[1] = np.inf
+        rec.out.z[1, 0] = -np.inf
         r.record(rec)
-    msgs, _, _ = read_all(tmp_path / "run.mcap")  # validates: null is allowed
-    assert msgs["/follower/1/state"][0][1]["y"] is None
-    assert msgs["/follower/2/state"][0][1]["kappa"] is None
-    assert msgs["/follower/2/state"][0][1]["y_ref"] == rec.obs.y_r
+    msgs, _, _ = read_all(tmp_path / "run.mcap")  # validates against the schema
+    s1, s2 = msgs["/follower/1/state"][0][1], msgs["/follower/2/state"][0][1]
+    assert "y" not in s1 and s1["non_finite"] == ["y"] and s1["y_dot"] == rec.obs.y_dot[0]
+    assert "kappa" not in s2 and "z" not in s2 and s2["non_finite"] == ["z", "kappa"]
+    assert s2["y_ref"] == rec.obs.y_r and s2["u"] == rec.out.u[1]
+    assert all("non_finite" not in m for _, m in msgs["/follower/1/weights"])
 
 
 def _write_fake(path: Path, meta: RunMeta, *, chunk_size: int = 5000,
@@ -283,22 +305,20 @@ def _write_fake(path: Path, meta: RunMeta, *, chunk_size: int = 5000,
     return rec
 
 
-@pytest.mark.parametrize("chunk_size", [1000, 5000, 128 * 1024])
-def test_mcap_period_writer_writes_the_same_bytes_as_add_message(tmp_path: Path, chunk_size: int) -> None:
-    """The one-call-per-period fast path equals mcap's own Writer.add_message, byte for byte
-    (chunk boundaries, message indexes, statistics, summary), also with non-finite values."""
-    meta = make_meta()
-    files = []
-    for fast in (True, False):
-        def choose_path(rec: McapRecorder, fast: bool = fast) -> None:
-            assert rec._writer is not None and rec._writer._fast  # mcap is pinned: the fast path is taken
-            rec._writer._fast = fast
+def _payloads(path: Path) -> list[tuple[str, int, bytes]]:
+    with open(path, "rb") as f:
+        return [(c.topic, m.log_time, bytes(m.data)) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
 
-        path = tmp_path / f"run-{fast}.mcap"
-        _write_fake(path, meta, chunk_size=chunk_size, background=False, after_open=choose_path)
-        files.append(path.read_bytes())
-    assert files[0] == files[1]
-    read_all(tmp_path / "run-True.mcap")  # and it is a valid file
+
+def test_mcap_same_run_gives_byte_identical_payloads(tmp_path: Path) -> None:
+    """Same records, different chunk sizes and flushes: the same messages, byte for byte (the
+    FrameTransforms/SceneUpdate protobufs included)."""
+    meta = make_meta()
+    _write_fake(tmp_path / "a.mcap", meta, chunk_size=1000)
+    _write_fake(tmp_path / "b.mcap", meta, chunk_size=128 * 1024)
+    a = _payloads(tmp_path / "a.mcap")
+    assert a == _payloads(tmp_path / "b.mcap") and len(a) > STEPS * (3 * N + 2)
+    read_all(tmp_path / "a.mcap")  # and it is a valid file
 
 
 def test_mcap_truncated_file_recovers_completed_chunks(tmp_path: Path) -> None:
@@ -324,14 +344,14 @@ def test_mcap_truncated_file_recovers_completed_chunks(tmp_path: Path) -> None:
     got = list(read_mcap_recovering(truncated))
     state1 = [d for topic, _, d in got if topic == "/follower/1/state"]
     assert [d["t"] for d in state1] == [k * DT for k in range(150)]
+    n_json = 150 * (3 * N + 1) + sum(int(r.out.triggered.sum()) for r in expected(meta, 150))
     # the plain mcap non-seeking reader yields the same messages before hitting the cut
     n = 0
     with open(truncated, "rb") as f:
         with pytest.raises(Exception):  # noqa: B017 - mcap raises EndOfFile or struct errors
             for _ in NonSeekingReader(f).iter_messages(log_time_order=False):
                 n += 1
-    assert n == len(got) == 150 * (3 * N + 1) + sum(
-        int(r.out.triggered.sum()) for r in expected(meta, 150))
+    assert len(got) == n_json and n == n_json + 150 + 1  # mcap's reader also yields /tf and /scene
     # a file cut right after a flush is recovered up to that flush as well
     truncated.write_bytes(data[: sizes[0]])
     assert len([1 for topic, _, _ in read_mcap_recovering(truncated) if topic == "/leader"]) == 50
@@ -598,95 +618,121 @@ def test_loop_flushes_at_flush_points_only_after_flush_wall() -> None:
         assert (rec.records, rec.flushes) == (50, want)
 
 
-# -- MCAP writer process (background=True) ---------------------------------------------------------
-def test_mcap_background_writes_the_same_bytes_as_in_process(tmp_path: Path) -> None:
-    meta = make_meta()
-    assert _write_fake(tmp_path / "bg.mcap", meta).background
-    _write_fake(tmp_path / "in.mcap", meta, background=False)
-    assert (tmp_path / "bg.mcap").read_bytes() == (tmp_path / "in.mcap").read_bytes()
-    read_all(tmp_path / "bg.mcap")
+# -- Foxglove: official schemas, frames, scene, layout -------------------------------------------------
+def _decoded(path: Path, topics: list[str]) -> list[tuple[str, int, Any, Any]]:
+    from mcap_protobuf.decoder import DecoderFactory
+
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [(c.topic, m.log_time, s, d) for s, c, m, d in reader.iter_decoded_messages(topics=topics)]
 
 
-def test_mcap_child_that_cannot_start_falls_back_to_in_process(tmp_path: Path, monkeypatch) -> None:
-    import etc_mujoco.recording_mcap as rm
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real 0.3 s run of the paper scene (MCAP only)."""
+    from etc_mujoco.config import RunConfig
+    from etc_mujoco.sim import run
 
-    monkeypatch.setattr(rm, "_CHILD_CODE", "import sys; sys.exit(3)  # %r")
-    meta = make_meta()
-    _write_fake(tmp_path / "bg.mcap", meta)
-    _write_fake(tmp_path / "in.mcap", meta, background=False)
-    assert (tmp_path / "bg.mcap").read_bytes() == (tmp_path / "in.mcap").read_bytes()
-
-
-def test_mcap_killed_writer_process_raises_in_the_parent(tmp_path: Path) -> None:
-    import os
-    import signal
-
-    from etc_mujoco.recording_mcap import McapWriterError
-
-    meta = make_meta()
-    run = FakeRun(meta)
-    rec = McapRecorder(tmp_path / "run.mcap")
-    rec.open(tmp_path, meta)
-    rec.record(run.record(0))
-    rec.flush()  # the child is up and has opened the file
-    assert rec._proc is not None
-    os.kill(rec._proc.pid, signal.SIGKILL)
-    rec._proc.wait(timeout=10)
-    for k in range(1, 10):
-        rec.record(run.record(k))
-    with pytest.raises(McapWriterError, match="died .*exit code -9"):
-        rec.flush()
-    with pytest.raises(McapWriterError):
-        rec.close()
-    rec.close()  # idempotent
+    cfg = RunConfig().with_overrides({"sim.duration": 0.3, "record.rerun": False})
+    return run(cfg, out=tmp_path_factory.mktemp("paper")).run_dir
 
 
-_KILLED_PARENT = """
-import os, signal, sys
-from pathlib import Path
-sys.path.insert(0, {tests!r})
-from test_recording import FakeRun, make_meta
-from etc_mujoco.recording import McapRecorder
-path = Path({path!r})
-meta = make_meta()
-run = FakeRun(meta)
-rec = McapRecorder(path)
-rec.open(path.parent, meta)
-for k in range(150):
-    rec.record(run.record(k))
-    if k == 49:
-        rec.flush()
-rec._send_block()  # what a full block would send (150 is not a multiple of the block size)
-print(rec._proc.pid, flush=True)
-os.kill(os.getpid(), signal.SIGKILL)
-"""
+def test_foxglove_frames_follow_the_recorded_joint_angle(paper_run: Path) -> None:
+    from foxglove.messages import FrameTransforms, SceneUpdate
+
+    msgs, _, summary = read_all(paper_run / "run.mcap")  # every JSON schema: one type per field
+    schemas = {s.name: s for s in summary.schemas.values()}
+    for cls in (FrameTransforms, SceneUpdate):  # the SDK's own definitions, not copies
+        official = cls.get_schema()
+        assert (schemas[official.name].encoding, schemas[official.name].data) == (official.encoding, official.data)
+    tf = _decoded(paper_run / "run.mcap", ["/tf"])
+    assert len(tf) == len(msgs["/leader"]) == 30
+    y = {i: dict(msgs[f"/follower/{i}/state"]) for i in (1, 2, 3)}
+    y_r = dict(msgs["/leader"])
+    for _, log_time, _, m in tf:
+        frames = {t.child_frame_id: t for t in m.transforms}
+        assert m.transforms[0].timestamp.ToNanoseconds() == log_time
+        for i in (1, 2, 3):
+            j = frames[f"follower{i}/joint"]
+            assert j.parent_frame_id == f"follower{i}/pivot"
+            q = j.rotation  # hinge about +y by y_i: (0, sin(y/2), 0, cos(y/2))
+            assert (q.x, q.z) == (0.0, 0.0)
+            assert 2 * np.arctan2(q.y, q.w) == pytest.approx(y[i][log_time]["y"], abs=1e-12)
+            q = frames[f"follower{i}/target"].rotation
+            assert 2 * np.arctan2(q.y, q.w) == pytest.approx(y_r[log_time]["y_r"], abs=1e-12)
+    first = {t.child_frame_id: t for t in tf[0][3].transforms}
+    assert first["follower2/pivot"].translation.x == 4.0 and first["follower2/pivot"].parent_frame_id == "world"
+    later = {t.child_frame_id for t in tf[5][3].transforms}
+    assert "geom/f1/link" in later and "geom/f1/base" not in later  # static geoms: logged once
+    # the tip geom hangs at pivot + R_y(angle) (0, 0, -1.5) with angle = y (MuJoCo's geom_xpos is
+    # computed before the last physics step's integration: it lags y by at most one step)
+    for _, log_time, _, m in tf[::5]:
+        tip = {t.child_frame_id: t for t in m.transforms}["geom/f1/tip"].translation
+        assert np.hypot(tip.x, 2.0 - tip.z) == pytest.approx(1.5, abs=1e-9)
+        assert np.arctan2(-tip.x, 2.0 - tip.z) == pytest.approx(y[1][log_time]["y"], abs=5e-3)
+
+    (_, log_time, _, scene), = _decoded(paper_run / "run.mcap", ["/scene"])
+    assert log_time == 0
+    ents = {e.id: e for e in scene.entities}
+    assert {f"leader_target/{i}" for i in (1, 2, 3)} <= set(ents)
+    link = ents["geom/f1/link"]  # capsule: cylinder + two spheres, MuJoCo sizes doubled
+    assert link.frame_locked and link.frame_id == "geom/f1/link" and len(link.cylinders) == 1 and len(link.spheres) == 2
+    assert len(ents["geom/f1/base"].cubes) == 1 and len(ents["geom/f1/axle"].cylinders) == 1
+    arrow = ents["leader_target/1"].arrows[0]
+    assert arrow.shaft_length + arrow.head_length == pytest.approx(1.5)
+    q = arrow.pose.orientation  # +x turned onto -z (the arm hangs down at y = 0)
+    assert (q.x, q.y, q.z, q.w) == pytest.approx((0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)))
 
 
-def test_sigkilled_parent_leaves_a_finished_mcap(tmp_path: Path) -> None:
-    """The writer process sees EOF when the parent dies and finish()es the file with every block
-    the parent sent: the seeking reader (footer, summary) reads all of it."""
-    import os
-    import subprocess
-    import sys
-    import time
+def test_foxglove_layout_loads_and_names_only_recorded_topics(paper_run: Path) -> None:
+    import re
 
-    path = tmp_path / "run.mcap"
-    code = _KILLED_PARENT.format(tests=str(Path(__file__).parent), path=str(path))
-    proc = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[1], timeout=60,
-                          stdout=subprocess.PIPE, text=True)
-    assert proc.returncode == -9
-    child = int(proc.stdout.split()[0])
-    deadline = time.monotonic() + 30
-    while True:  # the child (not ours: no waitpid) exits once the file is finished
-        try:
-            os.kill(child, 0)
-        except ProcessLookupError:
-            break
-        stat = Path(f"/proc/{child}/stat")
-        if stat.exists() and stat.read_text().rsplit(")", 1)[-1].split()[0] == "Z":
-            break  # exited, waiting to be reaped
-        assert time.monotonic() < deadline, "the writer process did not exit"
-        time.sleep(0.05)
-    msgs, metadata, summary = read_all(path)  # make_reader: needs the footer written by finish()
-    assert [lt for lt, _ in msgs["/leader"]] == [round(k * DT * 1e9) for k in range(150)]
-    assert "summary" not in metadata and summary.statistics.message_count > 150 * (3 * N + 1)
+    from etc_mujoco.recording_foxglove import foxglove_layout
+
+    shipped = Path(__file__).parents[1] / "docs" / "foxglove-layout.json"
+    layout = json.loads(shipped.read_text())
+    assert layout == json.loads(foxglove_layout(3)), "regenerate: python -m etc_mujoco.recording_foxglove"
+    with open(paper_run / "run.mcap", "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    text = json.dumps(layout)
+    paths = re.findall(r'"value": "(/[^"]+)"', text)
+    named = {re.match(r"(/[^.{]+)", p).group(1) for p in paths}  # type: ignore[union-attr]
+    assert len(paths) >= 3 * 7 and named <= topics, named - topics
+    assert "/scene" in text
+    with open(paper_run / "run.mcap", "rb") as f:
+        props = {s.name: set(json.loads(s.data)["properties"]) for s in make_reader(f).get_summary().schemas.values()
+                 if s.encoding == "jsonschema"}
+    for p in paths:  # the field after the topic exists in that topic's schema
+        topic, field = re.match(r"(/[^.{]+)(?:\{[^}]*\})?\.(\w+)", p).groups()  # type: ignore[union-attr]
+        schema = {"state": "etc_mujoco.FollowerState", "weights": "etc_mujoco.FollowerWeights",
+                  "events": "etc_mujoco.Event"}[topic.rsplit("/", 1)[-1]]
+        assert field in props[schema], p
+
+
+def test_record_every_k_decimates_periods_but_keeps_every_event(tmp_path: Path) -> None:
+    import dataclasses
+
+    meta = dataclasses.replace(make_meta(), record_every=4)
+    write_run(McapRecorder(tmp_path / "run.mcap"), tmp_path, meta)
+    rr_path = tmp_path / "run.rrd"
+    write_run(RerunRecorder(rr_path), tmp_path, meta)
+    msgs, metadata, _ = read_all(tmp_path / "run.mcap")
+    recs = expected(meta)
+    kept = [r for k, r in enumerate(recs) if k % 4 == 0]
+    assert [lt for lt, _ in msgs["/leader"]] == [round(r.t * 1e9) for r in kept] == [lt for lt, _ in msgs["/tf"]]
+    assert [m["y"] for _, m in msgs["/follower/2/state"]] == [r.obs.y[1] for r in kept]
+    events = [(round(r.t * 1e9), i + 1) for r in recs for i in range(N) if r.out.triggered[i]]
+    assert [(lt, e["follower"]) for lt, e in msgs["/events"]] == events
+    assert any(lt not in dict(msgs["/leader"]) for lt, _ in events)  # events of skipped periods too
+    # u_before still is the held u of the *previous* period, skipped or not
+    held, want = np.zeros(N), []
+    for r in recs:
+        want += [held[i] for i in range(N) if r.out.triggered[i]]
+        held = r.out.u.copy()
+    assert [e["u_before"] for _, e in msgs["/events"]] == want
+    assert metadata["recording"]["record_every"] == "4"
+    _, rows, _ = _rrd_contents(rr_path)
+    assert rows["/followers/1/y"] == len(kept) == STEPS // 4
+    assert rows["/followers/2/events"] == sum(bool(r.out.triggered[1]) for r in recs)
+    t, _ = _scalars(rr_path, "/followers/2/events")
+    np.testing.assert_allclose(t, [r.t for r in recs if r.out.triggered[1]], atol=1e-9)

@@ -402,14 +402,14 @@ def test_failed_run_leaves_a_complete_directory_marked_failed(tmp_path, monkeypa
             super().record(rec)
 
     monkeypatch.setattr(recording, "make_recorders",
-                        lambda run_dir, mcap, rerun: Breaking(real(run_dir, mcap, rerun).recorders))
+                        lambda run_dir, mcap, rerun, **kw: Breaking(real(run_dir, mcap, rerun, **kw).recorders))
     cfg = C.load(overrides={"sim.duration": 0.5, "record.rerun": False})
     with pytest.raises(RuntimeError, match="disk on fire"):
         sim.run(cfg, out=tmp_path)
     run_dir = only_run_dir(tmp_path)
     s = json.loads((run_dir / "summary.json").read_text())
     assert s["status"] == "failed" and "RuntimeError: disk on fire" in s["error"] and s["config_hash"] == cfg.digest()
-    periodic = [m for m in mcap_messages(run_dir / "run.mcap") if m[0] != "/events"]
+    periodic = [m for m in mcap_messages(run_dir / "run.mcap") if m[0] not in ("/events", "/tf", "/scene")]
     assert len(periodic) == 5 * 10  # 5 periods × (3 state + 3 weights + 3 disturbance + leader)
     assert (run_dir / "config.toml").read_text() == cfg.to_toml()
 
@@ -436,7 +436,7 @@ def test_same_seed_gives_identical_bytes_and_config_toml_reproduces(tmp_path):
     runs.append(Path(r.stdout.strip()))
     msgs = [mcap_messages(d / "run.mcap") for d in runs]
     summaries = [json.loads((d / "summary.json").read_text()) for d in runs]
-    assert sum(topic != "/events" for topic, _, _ in msgs[0]) == 100 * 10
+    assert sum(topic not in ("/events", "/tf", "/scene") for topic, _, _ in msgs[0]) == 100 * 10
     assert msgs[1] == msgs[0], "same config and seed must give byte-identical MCAP payloads"
     assert msgs[2] == msgs[0], "config.toml fed back with --config must reproduce the run"
     assert _numbers(summaries[1]) == _numbers(summaries[0]) == _numbers(summaries[2])
