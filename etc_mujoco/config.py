@@ -384,8 +384,13 @@ class RecordConfig:
     identifier_target: bool = _f(False, "", "h*_{i,k}", "also log the true h*_1, h*_2 of the paper's arm beside the "
                                  "identifier's ĥ_k (weights h_true_1/2; every follower must be models/arm.xml; "
                                  "docs/paper-map.md#identifier-target)")
+    every: int = _f(1, "control periods", "K",
+                    "write every K-th control period (0, K, 2K, ...) to run.mcap, run.rrd and --live; "
+                    "events are always all written")
 
     def __post_init__(self) -> None:
+        if isinstance(self.every, bool) or not isinstance(self.every, int) or self.every < 1:
+            raise ConfigError(f"record.every must be an integer >= 1, got {self.every!r}")
         _positive("record", "flush_every", self.flush_every)
         _positive("record", "flush_wall", self.flush_wall, strict=False)
 

@@ -364,8 +364,22 @@ class Plant:
             ids.append(g)
             infos.append(GeomInfo(name=name, follower=follower, type=_GEOM_TYPES.get(int(m.geom_type[g]), "?"),
                                   size=tuple(float(x) for x in m.geom_size[g]),  # type: ignore[arg-type]
-                                  rgba=tuple(float(x) for x in m.geom_rgba[g])))  # type: ignore[arg-type]
+                                  rgba=tuple(float(x) for x in m.geom_rgba[g]),  # type: ignore[arg-type]
+                                  attach=self._geom_attach(int(m.geom_bodyid[g]), follower)))
         return np.asarray(ids, dtype=np.int64), tuple(infos)
+
+    def _geom_attach(self, body: int, follower: int) -> str:
+        """GeomInfo.attach: walk up from ``body``; "joint" if the follower's joint body is reached
+        before any other joint, "world" if the world is, else "free" (recordings only)."""
+        m = self.model
+        joint_body = int(m.jnt_bodyid[self.index.joint_id[follower - 1]]) if follower > 0 else -1
+        while body != 0:
+            if body == joint_body:
+                return "joint"
+            if m.body_jntnum[body] > 0:
+                return "free"
+            body = int(m.body_parentid[body])
+        return "world"
 
     def geom_poses(self) -> tuple[FloatArray, FloatArray]:
         """World positions ``(G, 3)`` and row-major rotation matrices ``(G, 9)`` of the visible geoms."""

@@ -11,10 +11,12 @@ Frames (``i`` 1-based; see docs/recordings.md, "Foxglove 3D")::
     │   ├── follower<i>/joint    per recorded period: rotation by y_i about the joint axis
     │   │                        (hinge), or translation y_i along it (slide)
     │   └── follower<i>/target   per recorded period: the same with the leader's y_r
-    └── geom/<name>              world pose of every visible geom (logged when it moved)
+    └── geom/<name>              world pose of a geom that is neither fixed to the world nor to its
+                                 follower's joint body (GeomInfo.attach == "free"), when it moved
 
 The :class:`~foxglove.messages.SceneUpdate` on ``/scene`` (once, at the first period) draws every
-geom in its ``geom/<name>`` frame (capsule = cylinder + two spheres, cylinder, box, sphere,
+geom — in ``world``, in its follower's ``joint`` frame, or in its own frame (see
+:class:`Scene3D`) — (capsule = cylinder + two spheres, cylinder, box, sphere,
 ellipsoid; a plane as a thin box; meshes are not drawn, as in the rerun view) and one arrow per
 follower in ``follower<i>/target``, from the pivot to where y_r puts the tip — the rerun view's
 ``/world/leader_target``.
@@ -62,10 +64,6 @@ def target_frame(i: int) -> str:
     return f"follower{i}/target"
 
 
-def geom_frame(g: GeomInfo, index: int) -> str:
-    return f"geom/{g.name or f'geom_{index}'}"
-
-
 def timestamp(ns: int) -> Timestamp:
     """Simulation time [ns] as a Foxglove ``Timestamp``."""
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
@@ -99,39 +97,51 @@ def _x_to(d: np.ndarray) -> tuple[float, float, float, float]:
     return (float(axis[0] * s), float(axis[1] * s), float(axis[2] * s), w)
 
 
-def geom_primitives(g: GeomInfo) -> dict[str, list[Any]] | None:
-    """The primitives drawing ``g`` in its own frame (MuJoCo geom frame), or ``None`` if not drawn.
+def geom_primitives(g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any = None) -> dict[str, list[Any]] | None:
+    """The primitives drawing ``g`` whose geom frame has pose (``position``, 3×3 ``rotation``) in the
+    entity's frame, or ``None`` if not drawn.
 
     MuJoCo sizes: capsule/cylinder ``(radius, half-length, -)`` with the axis along local z — the
     axis of Foxglove's cylinder too; box: half-extents; sphere: radius; ellipsoid: radii.
     """
+    from .recording_rerun import mat_to_quat_xyzw
+
     r, h, s3 = (float(v) for v in g.size)
     color = _color(g.rgba)
-    ident = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+    p0 = np.asarray(position, dtype=float)
+    rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float).reshape(3, 3)
+    quat = _quat(mat_to_quat_xyzw(rot))
 
-    def at(x: float, y: float, z: float) -> Pose:
-        return Pose(position=Vector3(x=x, y=y, z=z), orientation=ident)
+    def at(z: float = 0.0) -> Pose:  # an offset along the geom's own z axis
+        return Pose(position=_vec(p0 + rot[:, 2] * z), orientation=quat)
 
-    if g.type == "capsule":
-        return {"cylinders": [CylinderPrimitive(pose=at(0, 0, 0), size=Vector3(x=2 * r, y=2 * r, z=2 * h),
-                                                bottom_scale=1.0, top_scale=1.0, color=color)],
-                "spheres": [SpherePrimitive(pose=at(0, 0, z), size=Vector3(x=2 * r, y=2 * r, z=2 * r), color=color)
-                            for z in (-h, h)]}
-    if g.type == "cylinder":
-        return {"cylinders": [CylinderPrimitive(pose=at(0, 0, 0), size=Vector3(x=2 * r, y=2 * r, z=2 * h),
-                                                bottom_scale=1.0, top_scale=1.0, color=color)]}
+    def size(x: float, y: float, z: float) -> Vector3:
+        return Vector3(x=x, y=y, z=z)
+
+    if g.type in ("capsule", "cylinder"):
+        prims: dict[str, list[Any]] = {"cylinders": [CylinderPrimitive(
+            pose=at(), size=size(2 * r, 2 * r, 2 * h), bottom_scale=1.0, top_scale=1.0, color=color)]}
+        if g.type == "capsule":
+            prims["spheres"] = [SpherePrimitive(pose=at(z), size=size(2 * r, 2 * r, 2 * r), color=color)
+                                for z in (-h, h)]
+        return prims
     if g.type == "box":
-        return {"cubes": [CubePrimitive(pose=at(0, 0, 0), size=Vector3(x=2 * r, y=2 * h, z=2 * s3), color=color)]}
+        return {"cubes": [CubePrimitive(pose=at(), size=size(2 * r, 2 * h, 2 * s3), color=color)]}
     if g.type == "sphere":
-        return {"spheres": [SpherePrimitive(pose=at(0, 0, 0), size=Vector3(x=2 * r, y=2 * r, z=2 * r), color=color)]}
+        return {"spheres": [SpherePrimitive(pose=at(), size=size(2 * r, 2 * r, 2 * r), color=color)]}
     if g.type == "ellipsoid":
-        return {"spheres": [SpherePrimitive(pose=at(0, 0, 0), size=Vector3(x=2 * r, y=2 * h, z=2 * s3),
-                                            color=color)]}
+        return {"spheres": [SpherePrimitive(pose=at(), size=size(2 * r, 2 * h, 2 * s3), color=color)]}
     if g.type == "plane":  # (x half-extent, y half-extent, spacing); 0 = infinite: draw 2 m × 2 m
         hx, hy = (r if r > 0 else 1.0), (h if h > 0 else 1.0)
-        return {"cubes": [CubePrimitive(pose=at(0, 0, -1e-3), size=Vector3(x=2 * hx, y=2 * hy, z=2e-3),
-                                        color=color)]}
+        return {"cubes": [CubePrimitive(pose=at(-1e-3), size=size(2 * hx, 2 * hy, 2e-3), color=color)]}
     return None
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix of ``angle`` about the unit ``axis`` (Rodrigues)."""
+    x, y, z = axis
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
 
 class Scene3D:
@@ -139,7 +149,10 @@ class Scene3D:
 
     Joint frames need ``meta.extra["pivots"]`` and ``["axes"]`` (what ``Plant.drawing_extra``
     gives; default axis +y for a hinge, +x for a slide); the target arrows also ``"arm_length"``.
-    Without pivots only the geom frames and the geometry are written.
+    A geom with ``attach == "joint"`` is drawn in its follower's ``joint`` frame, one with
+    ``"world"`` in ``world`` (both with the pose of the first recorded period, so per period only
+    the 2 N joint and target frames are written); any other geom (or every geom, without pivots)
+    gets its own ``geom/<name>`` frame, written whenever its world pose changed.
     """
 
     def __init__(self, meta: RunMeta) -> None:
@@ -148,10 +161,7 @@ class Scene3D:
         self.meta = meta
         self.n = meta.n_followers
         self.types = _joint_types(meta)
-        self.slide = np.array([t != "hinge" for t in self.types])
-        self.geom_frames = [geom_frame(g, k) for k, g in enumerate(meta.geoms)]
-        self._last_pos: np.ndarray | None = None
-        self._last_mat: np.ndarray | None = None
+        self.slide = np.array([t != "hinge" for t in self.types], dtype=bool)
         ex = meta.extra
         self.pivots: np.ndarray | None = None
         self.axes: np.ndarray | None = None
@@ -159,75 +169,106 @@ class Scene3D:
         try:
             if "pivots" in ex:
                 self.pivots = np.asarray(ex["pivots"], dtype=float).reshape(self.n, 3)
-                default = np.array([(0.0, 1.0, 0.0) if not s else (1.0, 0.0, 0.0) for s in self.slide])
+                default = np.array([(0.0, 1.0, 0.0) if not s else (1.0, 0.0, 0.0) for s in self.slide]).reshape(-1, 3)
                 axes = np.broadcast_to(np.asarray(ex.get("joint_axis", ex.get("axes", default)), dtype=float),
                                        (self.n, 3)).copy()
                 self.axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
         except (TypeError, ValueError):
             self.pivots = self.axes = None  # malformed drawing hints: geometry only
+        joints = self.axes is not None
+        self.mode = [("world" if g.attach == "world" else "joint" if (g.attach == "joint" and joints and g.follower > 0)
+                      else "free") for g in meta.geoms]
+        self.free = np.array([k for k, m in enumerate(self.mode) if m == "free"], dtype=np.intp)
+        self.free_frames = [f"geom/{meta.geoms[k].name or f'geom_{k}'}" for k in self.free.tolist()]
+        self._free_last: np.ndarray | None = None
+        self._first: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # y, xpos, xmat at the first period
+        self._ident = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+        self._zero = Vector3(x=0.0, y=0.0, z=0.0)
+        self._jt: tuple[np.ndarray, list[bool], list[str], list[str]] | None = None
 
     # -- per period ---------------------------------------------------------------------------
-    def joint_transforms(self, ts: Timestamp, values: np.ndarray, frame: Any) -> list[FrameTransform]:
-        """``follower<i>/pivot → frame(i)``: rotation by ``values[i]`` about the axis (hinge) or
-        translation along it (slide)."""
-        assert self.axes is not None
-        a = self.axes
-        half = 0.5 * np.asarray(values, dtype=float)
-        s, c = np.sin(half), np.cos(half)
-        out = []
-        for i in range(self.n):
-            if self.slide[i]:
-                tr, q = a[i] * float(values[i]), (0.0, 0.0, 0.0, 1.0)
-            else:
-                tr, q = (0.0, 0.0, 0.0), (a[i, 0] * s[i], a[i, 1] * s[i], a[i, 2] * s[i], c[i])
-            out.append(FrameTransform(timestamp=ts, parent_frame_id=pivot_frame(i + 1), child_frame_id=frame(i + 1),
-                                      translation=_vec(tr), rotation=_quat(q)))
-        return out
+    def _joint_transforms(self, ts: Timestamp, y: np.ndarray, y_r: float) -> list[FrameTransform]:
+        """``follower<i>/pivot → follower<i>/joint`` (by ``y[i]``) and ``→ follower<i>/target`` (by
+        ``y_r``): a rotation about the joint axis (hinge) or a translation along it (slide). One
+        numpy pass for all 2 N frames (this runs every recorded period)."""
+        if self._jt is None:
+            assert self.axes is not None
+            n = self.n
+            self._jt = (np.concatenate([self.axes, self.axes]), np.concatenate([self.slide, self.slide]).tolist(),
+                        [pivot_frame(i + 1) for i in range(n)] * 2,
+                        [joint_frame(i + 1) for i in range(n)] + [target_frame(i + 1) for i in range(n)])
+        a, slide, parents, children = self._jt
+        values = np.concatenate([y, np.full(self.n, y_r)])
+        half = 0.5 * values
+        q = np.concatenate([a * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1).tolist()
+        ident, zero = self._ident, self._zero
+        if not any(slide):
+            return [FrameTransform(timestamp=ts, parent_frame_id=par, child_frame_id=ch, translation=zero,
+                                   rotation=Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]))
+                    for par, ch, qj in zip(parents, children, q)]
+        tr = (a * values[:, None]).tolist()
+        return [FrameTransform(timestamp=ts, parent_frame_id=par, child_frame_id=ch,
+                               translation=Vector3(x=tj[0], y=tj[1], z=tj[2]) if sl else zero,
+                               rotation=ident if sl else Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]))
+                for par, ch, qj, tj, sl in zip(parents, children, q, tr, slide)]
 
     def transforms(self, ns: int, y: np.ndarray, y_r: float, xpos: np.ndarray, xmat: np.ndarray) -> FrameTransforms:
-        """One period's frames: joints and targets, and the geoms whose world pose changed since the
-        last call (all of them the first time)."""
+        """One period's frames: joints and targets (and the pivots the first time), and the free
+        geoms whose world pose changed since the last call."""
         from .recording_rerun import mat_to_quat_xyzw
 
         ts = timestamp(ns)
+        y = np.asarray(y, dtype=float).reshape(self.n)
         out: list[FrameTransform] = []
-        first = self._last_pos is None
-        if first and self.pivots is not None:
-            out += [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=pivot_frame(i + 1),
-                                   translation=_vec(self.pivots[i]), rotation=Quaternion(x=0, y=0, z=0, w=1))
-                    for i in range(self.n)]
+        if self._first is None:
+            self._first = (y.copy(), np.array(xpos, dtype=float), np.array(xmat, dtype=float).reshape(-1, 9))
+            if self.pivots is not None and self.axes is not None:
+                out += [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=pivot_frame(i + 1),
+                                       translation=_vec(self.pivots[i]), rotation=self._ident) for i in range(self.n)]
         if self.axes is not None:
-            out += self.joint_transforms(ts, y, joint_frame)
-            out += self.joint_transforms(ts, np.full(self.n, float(y_r)), target_frame)
-        if len(self.geom_frames):
-            xpos = np.asarray(xpos, dtype=float)
-            xmat = np.asarray(xmat, dtype=float).reshape(-1, 9)
-            if first:
-                moved = np.ones(len(xpos), dtype=bool)
-            else:
-                assert self._last_mat is not None
-                moved = np.any(xpos != self._last_pos, axis=1) | np.any(xmat != self._last_mat, axis=1)
+            out += self._joint_transforms(ts, y, float(y_r))
+        if len(self.free):
+            fp = np.asarray(xpos, dtype=float)[self.free]
+            fm = np.asarray(xmat, dtype=float).reshape(-1, 9)[self.free]
+            now = np.concatenate([fp, fm], axis=1)
+            moved = np.ones(len(now), dtype=bool) if self._free_last is None else np.any(now != self._free_last, axis=1)
             if moved.any():
                 idx = np.flatnonzero(moved)
-                quats = mat_to_quat_xyzw(xmat[idx].reshape(-1, 3, 3))
+                quats = mat_to_quat_xyzw(fm[idx].reshape(-1, 3, 3))
                 for j, k in enumerate(idx.tolist()):
-                    out.append(FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=self.geom_frames[k],
-                                              translation=_vec(xpos[k]), rotation=_quat(quats[j])))
-            self._last_pos, self._last_mat = xpos.copy(), xmat.copy()
-        else:
-            self._last_pos = self._last_mat = np.zeros((0, 3))
+                    out.append(FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=self.free_frames[k],
+                                              translation=_vec(fp[k]), rotation=_quat(quats[j])))
+            self._free_last = now
         return FrameTransforms(transforms=out)
 
     # -- once -----------------------------------------------------------------------------------
     def scene(self, ns: int) -> SceneUpdate:
-        """The arm geometry and the target arrows (frame-locked: they follow their frames)."""
+        """The arm geometry and the target arrows (frame-locked: they follow their frames); call
+        after the first :meth:`transforms` (the pose of the first period places the geoms)."""
+        assert self._first is not None, "Scene3D.scene() before the first transforms()"
+        y0, xpos, xmat = self._first
         ts = timestamp(ns)
         entities = []
+        free_index = {k: j for j, k in enumerate(self.free.tolist())}
         for k, g in enumerate(self.meta.geoms):
-            prims = geom_primitives(g)
+            p, rot = xpos[k], xmat[k].reshape(3, 3)
+            mode = self.mode[k]
+            if mode == "world":
+                frame = WORLD
+            elif mode == "joint":
+                assert self.pivots is not None and self.axes is not None
+                i = g.follower - 1
+                if self.slide[i]:
+                    p, frame = p - self.pivots[i] - self.axes[i] * y0[i], joint_frame(g.follower)
+                else:
+                    r0 = _axis_angle(self.axes[i], float(y0[i]))
+                    p, rot, frame = r0.T @ (p - self.pivots[i]), r0.T @ rot, joint_frame(g.follower)
+            else:
+                frame, p, rot = self.free_frames[free_index[k]], np.zeros(3), np.eye(3)
+            prims = geom_primitives(g, p, rot)
             if prims is None:
                 continue
-            entities.append(SceneEntity(timestamp=ts, frame_id=self.geom_frames[k], id=self.geom_frames[k],
+            entities.append(SceneEntity(timestamp=ts, frame_id=frame, id=f"geom/{g.name or f'geom_{k}'}",
                                         frame_locked=True, **prims))
         if self.target is not None and self.axes is not None:
             _, _, rest = self.target  # (N, 3): rest direction times the arm length

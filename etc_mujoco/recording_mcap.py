@@ -228,9 +228,8 @@ def _finite_only(obj: dict[str, Any]) -> bytes:
     out: dict[str, Any] = {}
     dropped: list[str] = []
     for k, v in obj.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            dropped.append(k)
-        elif isinstance(v, list) and not all(math.isfinite(x) for x in v):
+        if (isinstance(v, float) and not math.isfinite(v)) or (
+                isinstance(v, list) and not all(math.isfinite(x) for x in v)):
             dropped.append(k)
         else:
             out[k] = v
@@ -450,10 +449,10 @@ class McapRecorder:
         if True in triggered:
             self._events(rec, triggered_arr)
         scene = self._scene
-        if self.n_written == 0:
-            self._ch_scene.log(scene.scene(ns), log_time=ns)
         self._ch_tf.log(scene.transforms(ns, np.asarray(obs.y, dtype=float), y_r, rec.geom_xpos, rec.geom_xmat),
                         log_time=ns)
+        if self.n_written == 0:
+            self._ch_scene.log(scene.scene(ns), log_time=ns)
         self.n_written += 1
 
     def flush(self) -> None:

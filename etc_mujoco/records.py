@@ -30,6 +30,9 @@ class GeomInfo:
         size: MuJoCo ``geom_size`` (3,) — capsule/cylinder: (radius, half-length, -);
             box: half-extents; sphere: (radius, -, -).
         rgba: colour (4,), 0..1.
+        attach: what the geom moves with: ``"joint"`` — rigidly attached to the body of its
+            follower's actuated joint (it moves with y_i only); ``"world"`` — no joint between it
+            and the world (it never moves); ``"free"`` — anything else (e.g. behind a passive joint).
     """
 
     name: str
@@ -37,6 +40,7 @@ class GeomInfo:
     type: str
     size: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
+    attach: str = "free"
 
 
 @dataclass(frozen=True)

@@ -340,7 +340,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
                    n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),
                    control_dt=cfg.sim.control_dt, duration=cfg.sim.duration, joint_type=plant.index.joint_type,
                    geoms=plant.geoms, adjacency=graph.adjacency, pinning=graph.pinning,
-                   extra=plant.drawing_extra())
+                   extra=plant.drawing_extra(), record_every=cfg.record.every)
     parent = Path(out) if out is not None else ROOT / "logs"
     with deferred_interrupts():  # from here a signal stops the loop; it never cuts a file short
         run_dir = new_run_dir(parent, name or f"{Path(cfg.controller.preset).stem}-s{cfg.sim.seed}")

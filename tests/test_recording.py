@@ -662,22 +662,23 @@ def test_foxglove_frames_follow_the_recorded_joint_angle(paper_run: Path) -> Non
             assert 2 * np.arctan2(q.y, q.w) == pytest.approx(y_r[log_time]["y_r"], abs=1e-12)
     first = {t.child_frame_id: t for t in tf[0][3].transforms}
     assert first["follower2/pivot"].translation.x == 4.0 and first["follower2/pivot"].parent_frame_id == "world"
-    later = {t.child_frame_id for t in tf[5][3].transforms}
-    assert "geom/f1/link" in later and "geom/f1/base" not in later  # static geoms: logged once
-    # the tip geom hangs at pivot + R_y(angle) (0, 0, -1.5) with angle = y (MuJoCo's geom_xpos is
-    # computed before the last physics step's integration: it lags y by at most one step)
-    for _, log_time, _, m in tf[::5]:
-        tip = {t.child_frame_id: t for t in m.transforms}["geom/f1/tip"].translation
-        assert np.hypot(tip.x, 2.0 - tip.z) == pytest.approx(1.5, abs=1e-9)
-        assert np.arctan2(-tip.x, 2.0 - tip.z) == pytest.approx(y[1][log_time]["y"], abs=5e-3)
+    assert set(first) == {f"follower{i}/{f}" for i in (1, 2, 3) for f in ("pivot", "joint", "target")}
+    assert len(tf[5][3].transforms) == 6  # later periods: joints and targets only
 
     (_, log_time, _, scene), = _decoded(paper_run / "run.mcap", ["/scene"])
     assert log_time == 0
     ents = {e.id: e for e in scene.entities}
     assert {f"leader_target/{i}" for i in (1, 2, 3)} <= set(ents)
     link = ents["geom/f1/link"]  # capsule: cylinder + two spheres, MuJoCo sizes doubled
-    assert link.frame_locked and link.frame_id == "geom/f1/link" and len(link.cylinders) == 1 and len(link.spheres) == 2
-    assert len(ents["geom/f1/base"].cubes) == 1 and len(ents["geom/f1/axle"].cylinders) == 1
+    assert link.frame_locked and link.frame_id == "follower1/joint" and len(link.cylinders) == 1
+    assert len(link.spheres) == 2
+    # in the joint frame the arm hangs straight down from the pivot: the tip 1.5 m below it
+    tip = ents["geom/f1/tip"].spheres[0].pose.position
+    assert (tip.x, tip.y, tip.z) == pytest.approx((0.0, 0.0, -1.5), abs=1e-9)
+    base = ents["geom/f1/base"]  # fixed to the world: drawn at its world pose
+    assert base.frame_id == "world" and len(base.cubes) == 1 and len(ents["geom/f1/axle"].cylinders) == 1
+    assert base.cubes[0].pose.position.x == pytest.approx(0.0, abs=1e-9)
+    assert ents["geom/f2/base"].cubes[0].pose.position.x == pytest.approx(4.0, abs=1e-9)
     arrow = ents["leader_target/1"].arrows[0]
     assert arrow.shaft_length + arrow.head_length == pytest.approx(1.5)
     q = arrow.pose.orientation  # +x turned onto -z (the arm hangs down at y = 0)
