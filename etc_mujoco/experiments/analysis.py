@@ -7,12 +7,12 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
-from ..config import RunConfig
+from ..config import MetricsConfig, RunConfig
 from .claims import PAPER_KU_AFTER, PAPER_KU_BAND, PAPER_TABLE_I
 
 
-def _f(x: Any) -> float:
-    """A float, NaN for None."""
+def nan_if_none(x: Any) -> float:
+    """A float, NaN for None (summary.json writes NaN as null)."""
     return float("nan") if x is None else float(x)
 
 
@@ -42,6 +42,63 @@ def _weight_claims(traj, settle_after: float) -> dict[str, Any]:
     return out
 
 
+def _follower_rows(res: Any, m: MetricsConfig) -> list[dict[str, Any]]:
+    """One row per follower of a run: the summary's counts and integrals, the trajectory's settling."""
+    s, tr = res.summary, res.trajectory
+    e = tr.error(m.error)
+    settled = metrics.errors_after_settling(tr.t, e, m.band)
+    in_band = metrics.fraction_in_band(tr.t, e, -m.band, m.band, m.settle_after)
+    sel0 = tr.t < m.settle_after - 1e-12
+    transient = np.sqrt(np.mean(e[sel0] ** 2, axis=0)) if np.any(sel0) else np.full(e.shape[1], np.nan)
+    rows = []
+    for i, f in enumerate(s["followers"]):
+        ie = metrics.inter_event_stats(f.get("event_times", []))
+        rows.append({
+            "follower": f["follower"], "static": int(f["static_events"]), "dynamic": int(f["dynamic_events"]),
+            "hybrid": int(f["events"]), "continuous": int(f["continuous_count"]), "rate": nan_if_none(f["rate"]),
+            "rms_error_after": nan_if_none(f["rms_error_after"]), "max_error_after": nan_if_none(f["max_error_after"]),
+            "rms_transient": float(transient[i]), "int_e2": nan_if_none(f["int_e2"]),
+            "int_u2": nan_if_none(f["int_u2"]),
+            "settling_time": float(settled["settling_time"][i]), "in_band_after": float(in_band[i]),
+            "rms_after_settling": float(settled["rms_after_settling"][i]),
+            "max_after_settling": float(settled["max_after_settling"][i]),
+            "max_abs_torque": nan_if_none(f.get("max_abs_torque")),
+            "inter_event_min": ie["min"], "inter_event_median": ie["median"], "inter_event_mean": ie["mean"],
+            "min_inter_event_summary": nan_if_none(f.get("min_inter_event")),
+        })
+    return rows
+
+
+def _k_against_continuous(res: Any, cont: Any, rows: list[dict[str, Any]], m: MetricsConfig,
+                          dt: float) -> dict[str, Any]:
+    """K terms at t = T and K_u(t) of one ETC run against the preset's continuous run."""
+    tr = res.trajectory
+    e = tr.error(m.error)
+    cs = cont.summary["followers"]
+    k = metrics.k_terms(events=[r["hybrid"] for r in rows], continuous=[r["continuous"] for r in rows],
+                        int_e2=[r["int_e2"] for r in rows], int_e2_continuous=[nan_if_none(c["int_e2"]) for c in cs],
+                        int_u2=[r["int_u2"] for r in rows], int_u2_continuous=[nan_if_none(c["int_u2"]) for c in cs],
+                        alpha=m.alpha, beta=m.beta, gamma=m.gamma)
+    v: dict[str, Any] = {"K": {key: val.tolist() for key, val in k.items()},
+                         "K_mean": {key: float(np.nanmean(val)) for key, val in k.items()}}
+    n = min(tr.length, cont.trajectory.length)
+    ct = cont.trajectory
+    series = metrics.k_u_series(triggered=tr.triggered[:n], e=e[:n], u=tr.u[:n],
+                                e_continuous=ct.error(m.error)[:n], u_continuous=ct.u[:n], dt=dt,
+                                alpha=m.alpha, beta=m.beta, gamma=m.gamma)
+    ku = series["K_u"]
+    avg = np.nanmean(ku, axis=1) if ku.size else np.zeros(0)
+    t = tr.t[:n]
+    late = t >= PAPER_KU_AFTER - 1e-12
+    v["K_u_series"] = {"t": t, "K_u": ku, "average": avg,
+                       **{name: series[name] for name in ("K_trigger", "K_track", "K_control")}}
+    v["K_u_band_fraction"] = metrics.fraction_in_band(t, ku, *PAPER_KU_BAND, PAPER_KU_AFTER).tolist()
+    v["K_u_band_fraction_average"] = float(metrics.fraction_in_band(t, avg, *PAPER_KU_BAND, PAPER_KU_AFTER)[0])
+    v["K_u_late_mean"] = (np.nanmean(ku[late], axis=0).tolist() if np.any(late) else [float("nan")] * ku.shape[1])
+    v["K_u_late_mean_average"] = float(np.nanmean(avg[late])) if np.any(late) else float("nan")
+    return v
+
+
 def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
     """Every metric of one preset's experiment set. ``runs`` maps variant name → RunResult.
 
@@ -49,73 +106,29 @@ def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
     tables equal summary.json); settling, inter-event statistics and K_u(t) from the
     trajectories. K terms of each ETC variant are against the ``continuous`` run.
     """
-    method = runs["method"]
-    cfg: RunConfig = method.config
+    cfg: RunConfig = runs["method"].config
     m, dt = cfg.metrics, cfg.sim.control_dt
     cont = runs.get("continuous")
     out: dict[str, Any] = {"preset": cfg.controller.preset, "variants": {}}
     for name, res in runs.items():
-        s, tr = res.summary, res.trajectory
-        e = tr.error(m.error)
-        settled = metrics.errors_after_settling(tr.t, e, m.band)
-        in_band = metrics.fraction_in_band(tr.t, e, -m.band, m.band, m.settle_after)
-        sel0 = tr.t < m.settle_after - 1e-12
-        transient = np.sqrt(np.mean(e[sel0] ** 2, axis=0)) if np.any(sel0) else np.full(e.shape[1], np.nan)
-        rows = []
-        for i, f in enumerate(s["followers"]):
-            ie = metrics.inter_event_stats(f.get("event_times", []))
-            rows.append({
-                "follower": f["follower"], "static": int(f["static_events"]), "dynamic": int(f["dynamic_events"]),
-                "hybrid": int(f["events"]), "continuous": int(f["continuous_count"]), "rate": _f(f["rate"]),
-                "rms_error_after": _f(f["rms_error_after"]), "max_error_after": _f(f["max_error_after"]),
-                "rms_transient": float(transient[i]), "int_e2": _f(f["int_e2"]), "int_u2": _f(f["int_u2"]),
-                "settling_time": float(settled["settling_time"][i]), "in_band_after": float(in_band[i]),
-                "rms_after_settling": float(settled["rms_after_settling"][i]),
-                "max_after_settling": float(settled["max_after_settling"][i]),
-                "max_abs_torque": _f(f.get("max_abs_torque")),
-                "inter_event_min": ie["min"], "inter_event_median": ie["median"], "inter_event_mean": ie["mean"],
-                "min_inter_event_summary": _f(f.get("min_inter_event")),
-            })
+        s = res.summary
+        rows = _follower_rows(res, m)
         v: dict[str, Any] = {"status": s["status"], "error": s.get("error", ""), "t_reached": s["t_reached"],
                              "run_dir": str(res.run_dir) if res.run_dir else None, "followers": rows,
                              "warnings": s.get("warnings", []), "summary_mean": s.get("mean", {})}
         if cont is not None and name != "continuous":
-            cs = cont.summary["followers"]
-            k = metrics.k_terms(events=[r["hybrid"] for r in rows], continuous=[r["continuous"] for r in rows],
-                                int_e2=[r["int_e2"] for r in rows], int_e2_continuous=[_f(c["int_e2"]) for c in cs],
-                                int_u2=[r["int_u2"] for r in rows], int_u2_continuous=[_f(c["int_u2"]) for c in cs],
-                                alpha=m.alpha, beta=m.beta, gamma=m.gamma)
-            v["K"] = {key: val.tolist() for key, val in k.items()}
-            v["K_mean"] = {key: float(np.nanmean(val)) for key, val in k.items()}
-            n = min(tr.length, cont.trajectory.length)
-            ct = cont.trajectory
-            series = metrics.k_u_series(triggered=tr.triggered[:n], e=e[:n], u=tr.u[:n],
-                                        e_continuous=ct.error(m.error)[:n], u_continuous=ct.u[:n], dt=dt,
-                                        alpha=m.alpha, beta=m.beta, gamma=m.gamma)
-            ku = series["K_u"]
-            avg = np.nanmean(ku, axis=1) if ku.size else np.zeros(0)
-            t = tr.t[:n]
-            late = t >= PAPER_KU_AFTER - 1e-12
-            v["K_u_series"] = {"t": t, "K_u": ku, "average": avg, **{k2: series[k2] for k2 in
-                                                                     ("K_trigger", "K_track", "K_control")}}
-            v["K_u_band_fraction"] = metrics.fraction_in_band(t, ku, *PAPER_KU_BAND, PAPER_KU_AFTER).tolist()
-            v["K_u_band_fraction_average"] = float(metrics.fraction_in_band(t, avg, *PAPER_KU_BAND,
-                                                                            PAPER_KU_AFTER)[0])
-            v["K_u_late_mean"] = (np.nanmean(ku[late], axis=0).tolist() if np.any(late)
-                                  else [float("nan")] * ku.shape[1])
-            v["K_u_late_mean_average"] = float(np.nanmean(avg[late])) if np.any(late) else float("nan")
+            v.update(_k_against_continuous(res, cont, rows, m, dt))
         if name in ("method", "non-optimal"):
-            v["weights"] = _weight_claims(tr, m.settle_after)
+            v["weights"] = _weight_claims(res.trajectory, m.settle_after)
         out["variants"][name] = v
     return out
 
 
-
-def table_one(fam: dict[str, Any]) -> list[dict[str, Any]]:
+def table_one(family: dict[str, Any]) -> list[dict[str, Any]]:
     """Table I rows of the method run beside the paper's, one per follower."""
     rows = []
-    cont = fam["variants"].get("continuous")
-    for i, r in enumerate(fam["variants"]["method"]["followers"]):
+    cont = family["variants"].get("continuous")
+    for i, r in enumerate(family["variants"]["method"]["followers"]):
         p = PAPER_TABLE_I[i] if i < len(PAPER_TABLE_I) else None
         rows.append({"follower": r["follower"], "static": r["static"], "dynamic": r["dynamic"], "hybrid": r["hybrid"],
                      "continuous": r["continuous"],
@@ -129,8 +142,8 @@ def table_one(fam: dict[str, Any]) -> list[dict[str, Any]]:
 
 def tradeoff_points(families: dict[str, dict]) -> list[dict[str, Any]]:
     pts = []
-    for p, fam in families.items():
-        for name, v in fam["variants"].items():
+    for p, family in families.items():
+        for name, v in family["variants"].items():
             pts.append({"group": f"preset {p}", "label": f"{p}:{name}",
                         "rms": float(np.mean([r["rms_error_after"] for r in v["followers"]])),
                         "rate": float(np.mean([r["rate"] for r in v["followers"]]))})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -38,12 +39,13 @@ def _md_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
 
 
 
-def _table_one_md(fam: dict[str, Any]) -> str:
+def _table_one_md(family: dict[str, Any]) -> str:
     rows = [(f"Follower {r['follower']}", r["static"], r["dynamic"], r["hybrid"], r["continuous"], pct(r["rate"]),
-             "/".join(str(r[k]) if r[k] is not None else "–" for k in ("paper_static", "paper_dynamic", "paper_hybrid")),
+             "/".join(str(r[k]) if r[k] is not None else "–"
+                      for k in ("paper_static", "paper_dynamic", "paper_hybrid")),
              pct(r["paper_rate"]) if r["paper_rate"] is not None else "–",
              f"{100 * (r['rate'] - r['paper_rate']):+.2f} pp" if r["paper_rate"] is not None else "–")
-            for r in table_one(fam)]
+            for r in table_one(family)]
     return _md_table(("No.", "Static", "Dynamic", "Hybrid", "Continuous", "Rate", "paper S/D/H", "paper rate",
                       "ours − paper"), rows)
 
@@ -58,104 +60,169 @@ def _interpretation_md(families: dict[str, dict], configs: dict[str, RunConfig])
     return _md_table(("setting", *names), rows)
 
 
-def write_report(out_dir: Path, families: dict[str, dict], configs: dict[str, RunConfig], figures: dict[str, dict],
-                 command: str, versions: dict[str, str], tradeoff_png: Path | None) -> Path:
-    """``report.md``: every table and figure, each claim with measured value and verdict."""
-    first = next(iter(configs.values()))
+@dataclass(frozen=True)
+class _Report:
+    """What every section of ``report.md`` is drawn from."""
+
+    out_dir: Path
+    families: dict[str, dict]
+    configs: dict[str, RunConfig]
+    figures: dict[str, dict]
+    command: str
+    versions: dict[str, str]
+    tradeoff_png: Path | None
+
+    @property
+    def first(self) -> RunConfig:
+        return next(iter(self.configs.values()))
+
+    def rel(self, path: Path | str) -> str:
+        return os.path.relpath(path, self.out_dir)
+
+
+def _header_section(r: _Report) -> list[str]:
+    """Title, seed, the command that regenerates the report, the shared conditions."""
+    first, configs, command = r.first, r.configs, r.command
     seed = first.sim.seed
-    rel = lambda p: os.path.relpath(p, out_dir)  # noqa: E731
-    L: list[str] = []
-    L.append("# Reproduction of the paper's Section IV on MuJoCo arms\n")
-    L.append(f"Seed **{seed}**, duration {first.sim.duration:g} s, control period {first.sim.control_dt:g} s "
+    lines: list[str] = []
+    lines.append("# Reproduction of the paper's Section IV on MuJoCo arms\n")
+    lines.append(f"Seed **{seed}**, duration {first.sim.duration:g} s, control period {first.sim.control_dt:g} s "
              f"({first.sim.n_steps} periods = the \"continuous counts\"), presets: {', '.join(configs)}.\n")
-    L.append("Regenerate with:\n\n```bash\n" + command + "\n```\n")
-    L.append("The same seed, initial state, stochastic disturbances and faults are used for every run "
+    lines.append("Regenerate with:\n\n```bash\n" + command + "\n```\n")
+    lines.append("The same seed, initial state, stochastic disturbances and faults are used for every run "
              "(one Generator from the seed, identical draws per run). Errors e_i are "
              f"`metrics.error = {first.metrics.error!r}` (y: e = y_i − y_r). The tracking band for "
              f"'enter and stay' is ±{first.metrics.band:g} rad (`metrics.band`, the default). K terms: "
              f"α, β, γ = {first.metrics.alpha:g}, {first.metrics.beta:g}, {first.metrics.gamma:g}.\n")
+    return lines
 
-    L.append("## Verdicts at a glance\n")
+
+def _verdicts_section(r: _Report) -> list[str]:
+    """Every claim of every preset with the measured value and verdict, and the rules."""
+    families = r.families
+    configs = r.configs
+    lines: list[str] = []
+    lines.append("## Verdicts at a glance\n")
     vrows = []
-    for p, fam in families.items():
-        for v in verdicts(fam, configs[p].metrics.band):
+    for p, family in families.items():
+        for v in verdicts(family, configs[p].metrics.band):
             vrows.append((p, v["claim"], v["measured"], f"**{v['verdict']}**"))
-    L.append(_md_table(("preset", "paper's claim", "ours (measured)", "verdict"), vrows) + "\n")
-    L.append("Verdict rules (`CRITERIA` in etc_mujoco/experiments/claims.py; the same for every preset):\n")
-    L += [f"- *{k}*: {v}" for k, v in CRITERIA.items()]
-    L.append("")
+    lines.append(_md_table(("preset", "paper's claim", "ours (measured)", "verdict"), vrows) + "\n")
+    lines.append("Verdict rules (`CRITERIA` in etc_mujoco/experiments/claims.py; the same for every preset):\n")
+    lines += [f"- *{k}*: {v}" for k, v in CRITERIA.items()]
+    lines.append("")
+    return lines
 
-    L.append("## Table I: triggering counts (method = optimal + hybrid ETC)\n")
-    for p, fam in families.items():
-        L.append(f"### preset `{p}`\n")
-        L.append(_table_one_md(fam) + "\n")
-        cont = fam["variants"].get("continuous")
+
+def _table_one_section(r: _Report) -> list[str]:
+    """Table I beside the paper's, per preset."""
+    families = r.families
+    lines: list[str] = []
+    lines.append("## Table I: triggering counts (method = optimal + hybrid ETC)\n")
+    for p, family in families.items():
+        lines.append(f"### preset `{p}`\n")
+        lines.append(_table_one_md(family) + "\n")
+        cont = family["variants"].get("continuous")
         if cont:
-            L.append("The continuous benchmark run updated " + ", ".join(str(r["hybrid"]) for r in cont["followers"])
-                     + " times (one per period).\n")
+            lines.append("The continuous benchmark run updated "
+                         + ", ".join(str(r["hybrid"]) for r in cont["followers"]) + " times (one per period).\n")
+    return lines
 
-    L.append("## K_u: benchmark-normalised index (against the continuous run of the same preset)\n")
-    for p, fam in families.items():
-        L.append(f"### preset `{p}`\n")
+
+def _k_u_section(r: _Report) -> list[str]:
+    """K_u and its three terms per variant against the preset's continuous run."""
+    families = r.families
+    lines: list[str] = []
+    lines.append("## K_u: benchmark-normalised index (against the continuous run of the same preset)\n")
+    for p, family in families.items():
+        lines.append(f"### preset `{p}`\n")
         rows = []
-        for name, v in fam["variants"].items():
+        for name, v in family["variants"].items():
             if "K" not in v:
                 continue
             for i, r in enumerate(v["followers"]):
                 rows.append((name, f"F{r['follower']}", fmt(v["K"]["K_trigger"][i]), fmt(v["K"]["K_track"][i]),
                              fmt(v["K"]["K_control"][i]), f"**{fmt(v['K']['K_u'][i])}**",
                              fmt(v["K_u_late_mean"][i]), pct(v["K_u_band_fraction"][i], 0)))
-            km = v["K_mean"]
-            rows.append((name, "average", fmt(km["K_trigger"]), fmt(km["K_track"]), fmt(km["K_control"]),
-                         f"**{fmt(km['K_u'])}**", fmt(v["K_u_late_mean_average"]),
+            k_mean = v["K_mean"]
+            rows.append((name, "average", fmt(k_mean["K_trigger"]), fmt(k_mean["K_track"]), fmt(k_mean["K_control"]),
+                         f"**{fmt(k_mean['K_u'])}**", fmt(v["K_u_late_mean_average"]),
                          pct(v["K_u_band_fraction_average"], 0)))
-        L.append(_md_table(("variant", "follower", "K_trigger", "K_track", "K_control", "K_u (t = T)",
+        lines.append(_md_table(("variant", "follower", "K_trigger", "K_track", "K_control", "K_u (t = T)",
                             "mean K_u(t), t ≥ 5 s", "time in [0.9, 1.1], t ≥ 5 s"), rows) + "\n")
-        L.append("For the `non-optimal` variant the benchmark is still the *optimal* continuous run, so its "
+        lines.append("For the `non-optimal` variant the benchmark is still the *optimal* continuous run, so its "
                  "K_track also carries the optimal-vs-non-optimal difference.\n")
+    return lines
 
-    L.append("## Tracking (enter-and-stay band, RMS / max error), optimal vs non-optimal and ablations\n")
-    for p, fam in families.items():
-        L.append(f"### preset `{p}`\n")
+
+def _tracking_section(r: _Report) -> list[str]:
+    """Settling, in-band time, RMS and max errors per variant and follower."""
+    families = r.families
+    configs = r.configs
+    lines: list[str] = []
+    lines.append("## Tracking (enter-and-stay band, RMS / max error), optimal vs non-optimal and ablations\n")
+    for p, family in families.items():
+        lines.append(f"### preset `{p}`\n")
         rows = []
-        for name, v in fam["variants"].items():
+        for name, v in family["variants"].items():
             for r in v["followers"]:
                 rows.append((name, f"F{r['follower']}", secs(r["settling_time"]).removesuffix(" s"),
                              pct(r["in_band_after"], 0),
                              fmt(r["rms_after_settling"]),
                              fmt(r["max_after_settling"]), fmt(r["rms_transient"]), fmt(r["rms_error_after"]),
                              fmt(r["max_error_after"]), fmt(r["max_abs_torque"], 1)))
-        L.append(_md_table(("variant", "follower", f"t in ±{configs[p].metrics.band:g} rad [s]",
+        lines.append(_md_table(("variant", "follower", f"t in ±{configs[p].metrics.band:g} rad [s]",
                             "time in band after 2 s", "RMS e after it",
                             "max |e| after it", "RMS e, 0–2 s", "RMS e after 2 s", "max |e| after 2 s",
                             "max |torque| [N·m]"), rows) + "\n")
+    return lines
 
-    L.append("## Inter-event times and ETC savings\n")
-    for p, fam in families.items():
-        L.append(f"### preset `{p}`\n")
+
+def _inter_event_section(r: _Report) -> list[str]:
+    """Event counts, savings and inter-event times per variant and follower."""
+    families = r.families
+    lines: list[str] = []
+    lines.append("## Inter-event times and ETC savings\n")
+    for p, family in families.items():
+        lines.append(f"### preset `{p}`\n")
         rows = []
-        for name, v in fam["variants"].items():
+        for name, v in family["variants"].items():
             for r in v["followers"]:
                 rows.append((name, f"F{r['follower']}", r["static"], r["dynamic"], r["hybrid"], pct(r["rate"]),
                              fmt(r["inter_event_min"]), fmt(r["inter_event_median"]), fmt(r["inter_event_mean"])))
-        L.append(_md_table(("variant", "follower", "static", "dynamic", "events", "savings (rate)",
+        lines.append(_md_table(("variant", "follower", "static", "dynamic", "events", "savings (rate)",
                             "min Δt [s]", "median Δt [s]", "mean Δt [s]"), rows) + "\n")
-        L.append("A minimum inter-event time of one control period (0.01 s) is the smallest the sampled "
+        lines.append("A minimum inter-event time of one control period (0.01 s) is the smallest the sampled "
                  "implementation can show; it is not evidence of Zeno behaviour either way.\n")
+    return lines
 
-    L.append("## Experiment set summary\n")
+
+def _set_summary_section(r: _Report) -> list[str]:
+    """One row per run of the experiment set."""
+    families = r.families
+    rel = r.rel
+    lines: list[str] = []
+    lines.append("## Experiment set summary\n")
     rows = []
-    for p, fam in families.items():
-        for name, v in fam["variants"].items():
-            km = v.get("K_mean", {})
+    for p, family in families.items():
+        for name, v in family["variants"].items():
+            k_mean = v.get("K_mean", {})
             rows.append((p, name, next(x.label for x in VARIANTS if x.name == name), v["status"],
                          pct(float(np.mean([r["rate"] for r in v["followers"]]))),
                          fmt(float(np.mean([r["rms_error_after"] for r in v["followers"]]))),
-                         fmt(km.get("K_u")), f"`{rel(v['run_dir'])}`" if v["run_dir"] else "–"))
-    L.append(_md_table(("preset", "variant", "what", "status", "mean savings", "mean RMS e after 2 s [rad]",
+                         fmt(k_mean.get("K_u")), f"`{rel(v['run_dir'])}`" if v["run_dir"] else "–"))
+    lines.append(_md_table(("preset", "variant", "what", "status", "mean savings", "mean RMS e after 2 s [rad]",
                         "mean K_u (t = T)", "run directory"), rows) + "\n")
+    return lines
 
-    L.append("## Figures\n")
+
+def _figures_section(r: _Report) -> list[str]:
+    """Every figure with its caption."""
+    figures = r.figures
+    tradeoff_png = r.tradeoff_png
+    rel = r.rel
+    lines: list[str] = []
+    lines.append("## Figures\n")
     captions = {
         "fig2": "Fig. 2 — tracking of the leader by the three followers (method)",
         "fig3": "Fig. 3 — actor, critic, identifier weight norms and the actor–critic gap (method)",
@@ -167,45 +234,79 @@ def write_report(out_dir: Path, families: dict[str, dict], configs: dict[str, Ru
         "fig8": "Fig. 8 — tracking errors: optimal vs non-optimal",
     }
     for p, figs in figures.items():
-        L.append(f"### preset `{p}`\n")
+        lines.append(f"### preset `{p}`\n")
         for key, path in figs.items():
-            L.append(f"**{captions.get(key, key)}**\n\n![{key} {p}]({rel(path)})\n")
+            lines.append(f"**{captions.get(key, key)}**\n\n![{key} {p}]({rel(path)})\n")
     if tradeoff_png is not None:
-        L.append("### Trade-off across the experiment set and presets\n")
-        L.append(f"![trade-off]({rel(tradeoff_png)})\n")
+        lines.append("### Trade-off across the experiment set and presets\n")
+        lines.append(f"![trade-off]({rel(tradeoff_png)})\n")
+    return lines
 
-    L.append("## Interpretation choices in force\n")
-    L.append("Everything the paper leaves open (PAPER_NOTES) and the values each preset runs with:\n")
-    L.append(_interpretation_md(families, configs) + "\n")
-    for p, fam in families.items():
-        w = fam["variants"]["method"].get("warnings", [])
+
+def _interpretation_section(r: _Report) -> list[str]:
+    """The interpretation choices each preset runs with, and its condition warnings."""
+    families = r.families
+    configs = r.configs
+    lines: list[str] = []
+    lines.append("## Interpretation choices in force\n")
+    lines.append("Everything the paper leaves open (PAPER_NOTES) and the values each preset runs with:\n")
+    lines.append(_interpretation_md(families, configs) + "\n")
+    for p, family in families.items():
+        w = family["variants"]["method"].get("warnings", [])
         if w:
-            L.append(f"Warnings of preset `{p}`:\n")
-            L += [f"- {x}" for x in w]
-            L.append("")
+            lines.append(f"Warnings of preset `{p}`:\n")
+            lines += [f"- {x}" for x in w]
+            lines.append("")
+    return lines
 
-    L.append("## Notes on the paper\n")
-    L.append("- The published parameters break the paper's own conditions: φ_c = 15 > φ_u = 13 (needs "
+
+def _notes_section(r: _Report) -> list[str]:
+    """What the paper's own numbers imply (generated from the published values)."""
+    lines: list[str] = []
+    lines.append("## Notes on the paper\n")
+    lines.append("- The published parameters break the paper's own conditions: φ_c = 15 > φ_u = 13 (needs "
              "φ_u > φ_c > φ_u/2) and ϱ̄ = 3 < λ*/(1 − ϱ) ≈ 4.44. The `paper` preset runs them as published "
              "(warnings above).")
     ku_needed = (PAPER_KU_AVERAGE - 0.3 * PAPER_MEAN_RATE)
-    L.append(f"- Table I's mean saving is {100 * PAPER_MEAN_RATE:.2f} %, i.e. K_trigger ≈ {PAPER_MEAN_RATE:.3f}. "
+    lines.append(f"- Table I's mean saving is {100 * PAPER_MEAN_RATE:.2f} %, i.e. K_trigger ≈ {PAPER_MEAN_RATE:.3f}. "
              f"With K_track = K_control = 1 (ETC as good as continuous), K_u = 0.3·{PAPER_MEAN_RATE:.3f} + 0.7 = "
              f"{0.3 * PAPER_MEAN_RATE + 0.7:.3f}, not 1.05; an average of 1.05 needs 0.6 K_track + 0.1 K_control "
              f"≈ {ku_needed:.3f}, e.g. K_track = K_control ≈ {ku_needed / 0.7:.2f} — ETC ~{100 * (ku_needed / 0.7 - 1):.0f} % "
              "*worse* than continuous in ∫e² and ∫u². The text also says K_trigger 'converges close to 1', "
              "which Table I's rates (≈ 0.8) contradict.")
-    L.append("- 'K_u ≈ 1 means good' mixes a quantity that is better when high (K_trigger) with two that "
+    lines.append("- 'K_u ≈ 1 means good' mixes a quantity that is better when high (K_trigger) with two that "
              "are better when low (K_track, K_control): an ETC that saves nothing but tracks 50 % better "
              "(K = 0, 0.5, 0.5) scores 0.35, one that saves everything and tracks 2× worse (1, 2, 1) scores 1.6.")
-    L.append("- The actor and critic laws (eqs. 12–13) contain no error term, so their decay is open-loop "
+    lines.append("- The actor and critic laws (eqs. 12–13) contain no error term, so their decay is open-loop "
              "(a linear ODE in the weights driven only by ‖Q_J‖²), and zero initial weights stay zero: the "
              "paper's decaying-weights figure implies non-zero initial weights it does not state.")
-    L.append("- The chirp leader needs up to ~190 rad/s² (≈ 2,000 N·m on a 10.5 kg·m² arm) by 15 s; with the "
+    lines.append("- The chirp leader needs up to ~190 rad/s² (≈ 2,000 N·m on a 10.5 kg·m² arm) by 15 s; with the "
              "published ζ = 1.2 on torque any reading tracks poorly (PAPER_NOTES feasibility).\n")
+    return lines
 
-    L.append("## Versions\n")
-    L.append(_md_table(("package", "version"), sorted(versions.items())) + "\n")
+
+def _versions_section(r: _Report) -> list[str]:
+    """The package versions the report came from."""
+    versions = r.versions
+    lines: list[str] = []
+    lines.append("## Versions\n")
+    lines.append(_md_table(("package", "version"), sorted(versions.items())) + "\n")
+    return lines
+
+
+#: The sections of report.md, in order.
+_SECTIONS = (_header_section, _verdicts_section, _table_one_section, _k_u_section, _tracking_section,
+             _inter_event_section, _set_summary_section, _figures_section, _interpretation_section, _notes_section,
+             _versions_section)
+
+
+def write_report(out_dir: Path, families: dict[str, dict], configs: dict[str, RunConfig], figures: dict[str, dict],
+                 command: str, versions: dict[str, str], tradeoff_png: Path | None) -> Path:
+    """``report.md``: every table and figure, each claim with measured value and verdict."""
+    r = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png)
+    lines: list[str] = []
+    for section in _SECTIONS:
+        lines += section(r)
     path = out_dir / "report.md"
-    path.write_text("\n".join(L) + "\n")
+    path.write_text("\n".join(lines) + "\n")
     return path

@@ -16,7 +16,7 @@ from .. import metrics
 from ..config import ROOT, RunConfig
 from ..errors import ConfigError, EtcError
 from ..parallel import default_workers, pool_map
-from .analysis import _f
+from .analysis import nan_if_none
 from .claims import PAPER_MEAN_RATE
 
 #: Default grid (3·3·2·3·3 = 162 runs). zeta = one gain for both backstepping steps.
@@ -79,14 +79,14 @@ def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any
     row.update({
         "status": res.summary["status"], "error": res.summary.get("error", ""),
         "rate_mean": float(np.mean([x["rate"] for x in f])),
-        "rms_mean": float(np.mean([_f(x["rms_error_after"]) for x in f])),
+        "rms_mean": float(np.mean([nan_if_none(x["rms_error_after"]) for x in f])),
         "events_mean": float(np.mean([x["events"] for x in f])),
-        "max_abs_torque_mean": float(np.mean([_f(x.get("max_abs_torque")) for x in f])),
+        "max_abs_torque_mean": float(np.mean([nan_if_none(x.get("max_abs_torque")) for x in f])),
     })
     for i, x in enumerate(f):
         row[f"events_{i + 1}"] = x["events"]
         row[f"rate_{i + 1}"] = x["rate"]
-        row[f"rms_{i + 1}"] = _f(x["rms_error_after"])
+        row[f"rms_{i + 1}"] = nan_if_none(x["rms_error_after"])
     if row["status"] != "ok":  # a diverged run has no comparable RMS
         row["rms_mean"] = float("nan")
     return row
