@@ -162,3 +162,12 @@ def test_run_logs_h_hat_beside_h_true_in_the_mcap(tmp_path):
     pd = C.load(preset="pd", overrides={"sim.duration": 0.5, "record.identifier_target": True})
     with pytest.raises(ConfigError, match="identifier_target"):
         sim.simulate(pd)
+
+
+def test_the_presets_give_the_documented_numbers():
+    """docs/paper-map.md's measured table (seed 0, 15 s): the options added here left `paper` and
+    `tuned` bit for bit where they were (a changed rounding order alone moves tuned's event counts)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = {p: [f["events"] for f in simulate(C.load(preset=p)).summary["followers"]] for p in ("paper", "tuned")}
+    assert got == {"paper": [3, 2, 2], "tuned": [313, 419, 415]}

@@ -184,9 +184,10 @@ class BacksteppingController:
             # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
             if c.input_gain == "torque":
                 ff = c.nominal_inertia * (v_dot - self.zeta[0] * (y_dot - v))
-            else:
+                u_star = u_star + ff
+            else:  # summed as (u* + v̇) − ζ_1(ẏ − v): the order these bits have always had
                 ff = v_dot - self.zeta[0] * (y_dot - v)
-            u_star = u_star + ff
+                u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
         else:
             ff = np.zeros_like(u_star)
         self.u1, self.ff = u1, ff  # public: what this period's û*_1 and known feed-forward in u* were
