@@ -148,7 +148,7 @@ def initial_positions(cfg: RunConfig) -> FloatArray:
     return y0
 
 
-def make_controller_for(cfg: RunConfig, graph: Graph, plant: Plant | None = None) -> Controller:
+def build_controller(cfg: RunConfig, graph: Graph, plant: Plant | None = None) -> Controller:
     """The controller ``cfg.controller`` describes, for ``graph``; with ``rbf_inputs = "scaled"`` its
     input ranges come from the run's leader, and ``record.identifier_target`` wraps it so that it
     also reports the true h* (:mod:`etc_mujoco.identifier_target`; needs ``plant``)."""
@@ -162,10 +162,45 @@ def make_controller_for(cfg: RunConfig, graph: Graph, plant: Plant | None = None
 
 
 def condition_warnings(cfg: RunConfig) -> list[str]:
-    """The paper's parameter conditions that ``cfg.controller`` breaks (PAPER_NOTES item 10)."""
+    """The paper's parameter conditions that ``cfg.controller`` breaks (PAPER_NOTES item 10); none for PD."""
     from .control import check_conditions
 
-    return list(check_conditions(cfg.controller))
+    return list(check_conditions(cfg.controller)) if cfg.controller.kind != "pd" else []
+
+
+def saturated(applied: FloatArray, torque: FloatArray) -> npt.NDArray[np.bool_]:
+    """Where the joint force MuJoCo applied differs from the commanded one (actuator/joint limits)."""
+    return np.abs(applied - torque) > 1e-9 * np.maximum(1.0, np.abs(torque))
+
+
+@dataclass
+class RunParts:
+    """What one run is made of, built and checked by :func:`build_run` before anything runs.
+
+    ``graph`` is ``None`` when the caller supplied the controller (it brings its own graph);
+    ``warnings`` are the paper's parameter conditions the controller breaks, computed once.
+    """
+
+    plant: Plant
+    controller: Controller
+    graph: Graph | None
+    warnings: list[str]
+
+
+def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
+              controller: Controller | None = None, plant: Plant | None = None) -> RunParts:
+    """Plant, graph and controller of ``cfg``, every input checked (model, graph, controller).
+
+    With ``strict`` a broken parameter condition raises :class:`ConfigError`. A given
+    ``controller`` or ``plant`` is used as is (no condition check for a given controller).
+    """
+    plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base)
+    graph = make_graph(cfg, base) if controller is None else None
+    warns = condition_warnings(cfg) if controller is None else []
+    if warns and strict:
+        raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
+    ctrl = controller if controller is not None else build_controller(cfg, graph, plant)  # type: ignore[arg-type]
+    return RunParts(plant=plant, controller=ctrl, graph=graph, warnings=warns)
 
 
 # --------------------------------------------------------------------------------------------
@@ -182,46 +217,70 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
     Args:
         cfg: the run configuration.
         base: folder relative paths in ``cfg`` resolve against (the config file's).
-        recorder: receives :class:`RunMeta` (via ``open``, done by :func:`run`) and one
-            :class:`StepRecord` per period; it is *not* opened or closed here.
+        recorder: receives one :class:`StepRecord` per period; it is *not* opened or closed here
+            (:func:`run` does that, with the :class:`RunMeta`).
         controller: overrides the one ``cfg.controller`` describes (tests, stand-ins).
         strict: parameter-condition violations raise :class:`ConfigError` instead of warning.
         progress: called as ``progress(t, duration)`` about every simulated second.
+        plant: a plant built for ``cfg`` already (its Generator seeded with ``sim.seed``).
 
     Divergence and Ctrl-C stop the loop; the partial trajectory and a summary with
     ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
     """
-    graph = make_graph(cfg, base) if controller is None else None  # a given controller has its own graph
-    warns = condition_warnings(cfg) if controller is None and cfg.controller.kind != "pd" else []
-    if warns and strict:
-        raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
-    for w in warns:
+    parts = build_run(cfg, base=base, strict=strict, controller=controller, plant=plant)
+    for w in parts.warnings:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
-    plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base)
-    ctrl = controller if controller is not None else make_controller_for(cfg, graph, plant)  # type: ignore[arg-type]
-    ref = Reference(cfg.leader)
-    n = plant.n
-    y0 = initial_positions(cfg)
-    yd0 = np.asarray(cfg.per_follower("scene", "theta_dot0"))
-    plant.reset(y0, yd0)
+    return run_loop(cfg, parts, recorder=recorder, progress=progress)
 
+
+def _leader(cfg: RunConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """y_r, ẏ_r, ÿ_r at every t_k = k·Δt, ``(K,)`` each, in one numpy call (the same bits as the
+    scalar ``k * dt``: elementwise ufuncs give an array the same values as a scalar)."""
     steps = cfg.sim.n_steps
-    dt = cfg.sim.control_dt
-    # The leader for every period at once (one numpy call, not one per period); t_k = k·Δt exactly
-    # as the scalar k * dt (elementwise ufuncs give the same bits for an array as for a scalar).
-    yr_all, yrd_all, yrdd_all = (np.broadcast_to(np.asarray(a, float), (steps,))
-                                 for a in ref(np.arange(steps) * dt))
-    traj = Trajectory.empty(steps, n, ctrl.order, tuple(ctrl.weight_names))
-    # flush points every record.flush_every simulated seconds; a flush happens at one only when
-    # record.flush_wall wall seconds have passed since the last (rerun's send_columns cost is per
-    # call, so a fast run flushes a few large blocks; a slow one still flushes every flush_every)
-    flush_every = max(1, int(round(cfg.record.flush_every / dt)))
-    flush_wall = cfg.record.flush_wall
+    values = Reference(cfg.leader)(np.arange(steps) * cfg.sim.control_dt)
+    yr, yrd, yrdd = (np.broadcast_to(np.asarray(a, float), (steps,)) for a in values)
+    return yr, yrd, yrdd
+
+
+def _check_torque(t: float, torque: FloatArray, abs_torque: FloatArray) -> None:
+    """:class:`DivergenceError` naming the first follower whose torque is non-finite or above U_EXPLODE."""
+    if not abs_torque.max() <= U_EXPLODE:  # one reduction; NaN compares False
+        bad = ~np.isfinite(torque) | (abs_torque > U_EXPLODE)
+        i = int(np.flatnonzero(bad)[0])
+        raise DivergenceError(t, i + 1, "control torque", float(torque[i]))
+
+
+class _FlushClock:
+    """Flush points every ``record.flush_every`` simulated seconds; a flush happens at one only when
+    ``record.flush_wall`` wall seconds have passed since the last (rerun's send_columns cost is per
+    call, so a fast run flushes a few large blocks; a slow one still flushes every flush_every)."""
+
+    def __init__(self, cfg: RunConfig) -> None:
+        self.every = max(1, int(round(cfg.record.flush_every / cfg.sim.control_dt)))
+        self.wall = cfg.record.flush_wall
+        self.last = time.perf_counter()
+
+    def due(self, k: int) -> bool:
+        """Whether to flush after period ``k``."""
+        return (k + 1) % self.every == 0 and time.perf_counter() - self.last >= self.wall
+
+    def flushed(self) -> None:
+        self.last = time.perf_counter()
+
+
+def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = None,
+             progress: Callable[[float, float], None] | None = None) -> RunResult:
+    """The loop of :func:`simulate` and :func:`run`: observe → control → actuate → step → record."""
+    plant, ctrl = parts.plant, parts.controller
+    plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
+    steps, dt = cfg.sim.n_steps, cfg.sim.control_dt
+    yr_all, yrd_all, yrdd_all = _leader(cfg)
+    traj = Trajectory.empty(steps, plant.n, ctrl.order, tuple(ctrl.weight_names))
     progress_every = max(1, int(round(1.0 / dt)))
     status, error = "ok", ""
     divergence: dict | None = None
     wall0 = time.perf_counter()
-    last_flush = wall0
+    flush = _FlushClock(cfg)
     t = 0.0
     stop_guard = deferred_interrupts()  # SIGINT/SIGTERM stop the loop between periods, files intact
     stop = stop_guard.__enter__()
@@ -235,24 +294,20 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
             if k == 0:
                 ctrl.reset(obs)
             out = ctrl.step(obs)
-            abs_torque = np.abs(out.torque)
-            if not abs_torque.max() <= U_EXPLODE:  # one reduction; NaN compares False
-                bad = ~np.isfinite(out.torque) | (abs_torque > U_EXPLODE)
-                i = int(np.flatnonzero(bad)[0])
-                raise DivergenceError(t, i + 1, "control torque", float(out.torque[i]))
+            _check_torque(t, out.torque, np.abs(out.torque))
             plant.command(out.torque)
-            if recorder is not None:
+            if recorder is None:  # saturation is computed for all periods at once after the loop
+                traj.store(k, obs, out, plant.step_period(t), None)
+            else:
                 gpos, gmat = plant.geom_poses()
-            dist = plant.step_period(t)
-            if recorder is not None:  # else computed for all periods at once after the loop
-                saturated = np.abs(dist["applied"] - out.torque) > 1e-9 * np.maximum(1.0, abs_torque)
-            traj.store(k, obs, out, dist, None if recorder is None else saturated)
-            if recorder is not None:
+                dist = plant.step_period(t)
+                sat = saturated(dist["applied"], out.torque)
+                traj.store(k, obs, out, dist, sat)
                 recorder.record(StepRecord(t=t, obs=obs, out=out, disturbance=dist, applied=dist["applied"],
-                                           saturated=saturated, geom_xpos=gpos, geom_xmat=gmat))
-                if (k + 1) % flush_every == 0 and time.perf_counter() - last_flush >= flush_wall:
+                                           saturated=sat, geom_xpos=gpos, geom_xmat=gmat))
+                if flush.due(k):
                     recorder.flush()
-                    last_flush = time.perf_counter()
+                    flush.flushed()
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:
@@ -264,9 +319,9 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
         stop_guard.__exit__(None, None, None)
     wall = time.perf_counter() - wall0
     traj = traj.trimmed()
-    if recorder is None:  # saturated, in one vectorized pass (the same formula as in the loop)
-        traj.saturated[:] = np.abs(traj.applied - traj.torque) > 1e-9 * np.maximum(1.0, np.abs(traj.torque))
-    summary = summarize(cfg, traj, ctrl, plant, status=status, error=error, warnings=warns, wall=wall)
+    if recorder is None:
+        traj.saturated[:] = saturated(traj.applied, traj.torque)
+    summary = summarize(cfg, traj, ctrl, plant, status=status, error=error, warnings=parts.warnings, wall=wall)
     if divergence is not None:
         summary["divergence"] = divergence  # t [s], 1-based follower, quantity, value
     return RunResult(config=cfg, trajectory=traj, summary=summary, status=status, error=error)
@@ -327,14 +382,9 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
     """
     from .recording import make_recorders
 
-    rng = np.random.default_rng(cfg.sim.seed)
-    plant = Plant(cfg, rng, base)  # validates the model before any file is written
-    graph = make_graph(cfg, base)
-    if strict:
-        warns = condition_warnings(cfg) if cfg.controller.kind != "pd" else []
-        if warns:
-            raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
-    ctrl = make_controller_for(cfg, graph, plant)  # validates the controller config; this instance runs
+    parts = build_run(cfg, base=base, strict=strict)  # validates model, graph, controller before any file
+    plant, ctrl, graph = parts.plant, parts.controller, parts.graph
+    assert graph is not None
     toml = cfg.to_toml()
     meta = RunMeta(config_toml=toml, config_hash=cfg.digest(), versions=versions(),
                    n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),
@@ -351,11 +401,8 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
             (run_dir / "config.toml").write_text(toml)
             recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun)
             recorders.open(run_dir, meta)
-            # The plant holds a Generator seeded like simulate()'s own, so the run equals simulate(cfg).
-            result = simulate(cfg, base=base, recorder=recorders, controller=ctrl, strict=strict,
-                              progress=progress, plant=plant)
-            if cfg.controller.kind != "pd":
-                result.summary["warnings"] = condition_warnings(cfg) + result.summary["warnings"]
+            # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
+            result = run_loop(cfg, parts, recorder=recorders, progress=progress)
             recorders.close(result.summary)
         except BaseException as exc:
             if isinstance(exc, KeyboardInterrupt):
@@ -375,4 +422,4 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
     return result
 
 
-__all__ = ["simulate", "run", "RunResult", "Trajectory"]
+__all__ = ["simulate", "run", "build_run", "run_loop", "RunParts", "RunResult", "Trajectory"]
