@@ -5,8 +5,9 @@ shared, timings are noisy). Cases:
 
 1. the paper scene (3 followers, 15 s, full controller, no recorders) against a *physics-only*
    loop that calls ``mj_step`` on the same compiled model the same number of times (the floor);
-2. the same run with both recorders (MCAP + rerun) against without (both through ``sim.run``,
-   which also builds the plant and writes the run directory);
+2. the same loop with both recorders (MCAP + rerun, opened and closed inside the timing) against
+   without (``simulate`` on one plant built outside the timing), and the file sizes; 2b. the same at
+   N = 300 (chain, 15 s) with ``record.every = RECORD_EVERY_LARGE``;
 3. N = 300 and N = 3000 followers (chain graph) against their physics-only floors;
 4. a 100-seed Monte Carlo batched into one model against 100 sequential single runs (both end to
    end: building the plant(s) included);
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import resource
+import shutil
 import statistics
 import tempfile
 import time
@@ -47,12 +49,16 @@ class BenchPlan:
     mc_seeds: int  # case 4
     mc_duration: float  # [s]
     mc_sequential_repeats: int
+    recorders_n: tuple[int, float] = (300, 15.0)  # case 2b: followers, duration [s]
 
 
 FULL = BenchPlan(repeats=5, paper_duration=15.0, large_n=(300, 3000), large_duration=(15.0, 3.0),
                  mc_seeds=100, mc_duration=15.0, mc_sequential_repeats=1)
 QUICK = BenchPlan(repeats=2, paper_duration=2.0, large_n=(30, 300), large_duration=(1.0, 0.5),
-                  mc_seeds=10, mc_duration=1.0, mc_sequential_repeats=1)
+                  mc_seeds=10, mc_duration=1.0, mc_sequential_repeats=1, recorders_n=(30, 1.0))
+#: record.every of case 2b (N = 300): what the large-N recording needs to stay within its goals
+#: (docs/recordings.md "Cost" has the measurements behind it).
+RECORD_EVERY_LARGE = 10
 
 
 _PLANTS: dict[str, object] = {}
@@ -108,16 +114,49 @@ def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
             "floor_s": floor, "ratio": run / floor}
 
 
-def recorders_vs_none(cfg: RunConfig, repeats: int) -> dict[str, float]:
-    """Median time of ``sim.run`` with MCAP + rerun against ``sim.run`` without recorders."""
-    from .sim import run
+def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) -> dict[str, float]:
+    """The loop with both recorders (MCAP + rerun: open, every period, close) against the loop
+    without them — ``simulate`` on one plant built outside the timing (so a large scene's build
+    does not dilute the ratio), runs interleaved, medians — and the sizes of the two files.
 
+    ``every``: ``record.every`` of the recording run (default: the config's).
+    """
+    from .plant import Plant
+    from .recording import make_recorders
+    from .sim import make_controller_for, make_graph, run_meta, simulate
+
+    k = cfg.record.every if every is None else every
+    cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k))
+    plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
+    graph = make_graph(cfg)
+    t_on, t_off, sizes = [], [], {}
     with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
-        on = dataclasses.replace(cfg.record, mcap=True, rerun=True)
-        off = dataclasses.replace(cfg.record, mcap=False, rerun=False)
-        t_on = _median_time(lambda: run(cfg.replace(record=on), out=Path(tmp)), repeats)
-        t_off = _median_time(lambda: run(cfg.replace(record=off), out=Path(tmp)), repeats)
-    return {"with_s": t_on, "without_s": t_off, "ratio": t_on / t_off}
+        for rep in range(repeats):
+            run_dir = Path(tmp) / f"r{rep}"
+            run_dir.mkdir()
+            ctrl = make_controller_for(cfg, graph, plant)
+            meta = run_meta(cfg, plant, graph, ctrl)
+            t0 = time.perf_counter()
+            with make_recorders(run_dir, mcap=True, rerun=True) as rec:
+                rec.open(run_dir, meta)
+                res = simulate(cfg, recorder=rec, controller=ctrl, plant=plant)
+                rec.close(res.summary)
+            t_on.append(time.perf_counter() - t0)
+            sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
+            shutil.rmtree(run_dir)
+            ctrl = make_controller_for(cfg, graph, plant)
+            t0 = time.perf_counter()
+            simulate(cfg, controller=ctrl, plant=plant)
+            t_off.append(time.perf_counter() - t0)
+    a, b = statistics.median(t_on), statistics.median(t_off)
+    return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "every": k, "with_s": a, "without_s": b,
+            "ratio": a / b, "mcap_mb": sizes.get("run.mcap", 0) / 1e6, "rrd_mb": sizes.get("run.rrd", 0) / 1e6}
+
+
+def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
+    return (f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}: MCAP + rerun "
+            f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x); "
+            f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)")
 
 
 def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats: int) -> dict[str, float]:
@@ -156,8 +195,11 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
              f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)")
         r2 = recorders_vs_none(_cfg(3, plan.paper_duration), plan.repeats)
         out["recorders"] = r2
-        echo(f"(2) with MCAP + rerun vs without (sim.run): {r2['with_s']:.3f} s / {r2['without_s']:.3f} s "
-             f"= {r2['ratio']:.2f}x   (goal <= 1.5x)")
+        echo(_recorders_line("2", r2, 1.3))
+        n_rec, d_rec = plan.recorders_n
+        r2b = recorders_vs_none(_cfg(n_rec, d_rec, graph="chain"), max(1, plan.repeats - 2), every=RECORD_EVERY_LARGE)
+        out["recorders_large"] = r2b
+        echo(_recorders_line("2b", r2b, 1.5))
         large = []
         for n, dur in zip(plan.large_n, plan.large_duration):
             r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), max(1, plan.repeats - 2) if n >= 1000 else plan.repeats)

@@ -100,12 +100,43 @@ def _eye(meta: RunMeta) -> rrb.EyeControls3D | None:
                              eye_up=[0.0, 0.0, 1.0])
 
 
+#: Above this many followers the recorder writes the *packed* entity tree: one entity per series
+#: whose N instances are the followers, one per geom kind with N instance poses (docs/recordings.md).
+PACK_ABOVE = 12
+
+
+def packed(meta: RunMeta) -> bool:
+    return meta.n_followers > PACK_ABOVE
+
+
+def _packed_blueprint(meta: RunMeta) -> rrb.Blueprint:
+    """Many followers: the arms beside one view per quantity, each showing all N series."""
+    views = [
+        rrb.TimeSeriesView(name="y_i and y_r", origin="/followers", contents=["$origin/y", "$origin/y_ref"]),
+        rrb.TimeSeriesView(name="e_i = y_i - y_r", origin="/followers", contents=["$origin/error"]),
+        rrb.TimeSeriesView(name="held u_i", origin="/followers", contents=["$origin/u"]),
+        rrb.TimeSeriesView(name="weight norms", origin="/followers/weights"),
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="arms", origin="/world", eye_controls=_eye(meta)),
+            rrb.Grid(*views, grid_columns=2, name="all followers"),
+            column_shares=[2, 3],
+        ),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=True,
+    )
+
+
 def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
     """The layout ``rerun run.rrd`` opens on: the arms in 3D beside one tab per follower.
 
     Each follower tab is a grid of time series: tracking (y, y_ref, error), control (u, κ,
-    events), weight norms, and inter-event intervals with K_u.
+    events), weight norms, and inter-event intervals with K_u. Above :data:`PACK_ABOVE` followers,
+    one view per quantity with every follower in it.
     """
+    if packed(meta):
+        return _packed_blueprint(meta)
     tabs = []
     # the weights the controller reports: norms, the identifier's ĥ beside the true h* (when logged),
     # and how active each RBF basis is (max_l S_l) — each group in its own view
@@ -171,6 +202,8 @@ class RerunRecorder:
         self._scene_logged = False
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._every = 1
+        self._packed = False
+        self._kinds: list[tuple[str, np.ndarray]] = []
         self.n_records = 0
 
     def _reset_buffers(self) -> None:
@@ -213,18 +246,40 @@ class RerunRecorder:
             ),
             static=True,
         )
+        self._packed = packed(meta)
         self._geom_entities = [geom_entity(g, k) for k, g in enumerate(meta.geoms)]
-        for g, ent in zip(meta.geoms, self._geom_entities, strict=True):
+        self._kinds = []  # packed: (entity, positions among the moving geoms) per geom kind
+        kinds: dict[tuple, list[int]] = {}
+        for k, (g, ent) in enumerate(zip(meta.geoms, self._geom_entities, strict=True)):
+            if self._packed and g.follower > 0:  # one entity per geom kind, drawn at N instance poses
+                kinds.setdefault((g.name.split("/", 1)[-1], g.type, g.size, g.rgba), []).append(k)
+                continue
             shape = geom_shape(g)
             if shape is not None:
                 rec.log(ent, shape, static=True)
         self._moving = np.array([k for k, g in enumerate(meta.geoms) if g.follower > 0], dtype=np.intp)
+        where = {int(k): j for j, k in enumerate(self._moving.tolist())}
+        for j, ((name, *_), ks) in enumerate(kinds.items()):
+            shape = geom_shape(meta.geoms[ks[0]])
+            if shape is None:
+                continue
+            ent = f"/world/arms/{rr.escape_entity_path_part(name)}"
+            if any(ent == e for e, _ in self._kinds):  # same name, other size or colour
+                ent += f"_{j}"
+            rec.log(ent, shape, static=True)
+            self._kinds.append((ent, np.array([where[k] for k in ks], dtype=np.intp)))
         m = self._moving  # usually one contiguous run of geoms: copy a slice, not a fancy index
         contiguous = len(m) > 0 and bool(np.all(np.diff(m) == 1))
         self._moving_sel = slice(int(m[0]), int(m[-1]) + 1) if contiguous else m
 
+        if self._packed:
+            self._log_packed_styles(types)
         for i in range(1, n + 1):
             o = f"/followers/{i}"
+            if self._packed:  # only the event series stay per follower (their instants differ)
+                rec.log(f"{o}/events", rr.SeriesPoints(names=f"event {i}", colors=[_EVENT_COLOR], markers="circle",
+                                                       marker_sizes=3.0), static=True)
+                continue
             unit = "rad" if types[i - 1] == "hinge" else "m"
             rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[_Y_COLOR]), static=True)
             rec.log(f"{o}/y_ref", rr.SeriesLines(names=f"y_r [{unit}]", colors=[_REF_COLOR]), static=True)
@@ -242,6 +297,22 @@ class RerunRecorder:
             for name in meta.weight_names:
                 rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
         self._target = _leader_target_geometry(meta)
+
+    def _log_packed_styles(self, types: list[str]) -> None:
+        """Static series styles of the packed tree: one name per follower instance."""
+        rec, meta = self._rec, self._meta
+        assert rec is not None and meta is not None
+        n = meta.n_followers
+        unit = [("rad" if t == "hinge" else "m") for t in types]
+        rec.log("/followers/y", rr.SeriesLines(names=[f"y_{i + 1} [{unit[i]}]" for i in range(n)]), static=True)
+        rec.log("/followers/y_ref", rr.SeriesLines(names=f"y_r [{unit[0]}]", colors=[_REF_COLOR], widths=2.0),
+                static=True)
+        for key, label in (("error", "e_{}"), ("u", "u_{}"), ("kappa", "kappa_{}"), ("applied", "applied_{}"),
+                           ("saturated", "saturated_{}")):
+            rec.log(f"/followers/{key}", rr.SeriesLines(names=[label.format(i + 1) for i in range(n)]), static=True)
+        for name in meta.weight_names:
+            rec.log(f"/followers/weights/{name}", rr.SeriesLines(names=[f"{name} ({i + 1})" for i in range(n)]),
+                    static=True)
 
     def record(self, rec: StepRecord) -> None:
         """Buffer one control period (copies every array it keeps)."""
@@ -308,6 +379,8 @@ class RerunRecorder:
             mask = ev_i == i
             te = ev_t[mask]
             series(f"{o}/events", ev_k[mask], [rr.TimeColumn(TIMELINE, duration=te)])
+            if self._packed:
+                continue
             prev = np.concatenate(([self._last_event[i]], te[:-1]))
             gap = te - prev  # inter-event interval; the first event of the run has none
             ok = np.isfinite(gap)
@@ -332,7 +405,21 @@ class RerunRecorder:
         def series(entity: str, values: np.ndarray, index: list[rr.TimeColumn] = idx) -> None:
             rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
 
-        for i in range(meta.n_followers):
+        if self._packed:  # one call per quantity: T rows of N instances
+            n = meta.n_followers
+
+            def multi(entity: str, values: np.ndarray) -> None:
+                rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(
+                    scalars=np.ascontiguousarray(values).reshape(-1)).partition([n] * len(t)))
+
+            series("/followers/y_ref", y_r)
+            for key, values in (("y", y), ("error", y - y_r[:, None]), ("u", u), ("kappa", kappa),
+                                ("applied", applied), ("saturated", sat)):
+                multi(f"/followers/{key}", values)
+            if w is not None:
+                for k, name in enumerate(meta.weight_names):
+                    multi(f"/followers/weights/{name}", w[:, k, :])
+        for i in range(0 if self._packed else meta.n_followers):
             o = f"/followers/{i + 1}"
             series(f"{o}/y", y[:, i])
             series(f"{o}/y_ref", y_r)
@@ -347,7 +434,11 @@ class RerunRecorder:
         if self._xpos and len(self._moving):
             xpos = np.stack(self._xpos)  # (T, G', 3)
             quat = mat_to_quat_xyzw(np.stack(self._xmat).reshape(len(self._t), -1, 3, 3))  # (T, G', 4)
-            for j, k in enumerate(self._moving):
+            for ent, cols in self._kinds:  # packed: N instance poses per row and geom kind
+                rec.send_columns(ent, indexes=idx, columns=rr.InstancePoses3D.columns(
+                    translations=xpos[:, cols].reshape(-1, 3), quaternions=quat[:, cols].reshape(-1, 4),
+                ).partition([len(cols)] * len(t)))
+            for j, k in enumerate([] if self._packed else self._moving):
                 rec.send_columns(
                     self._geom_entities[k], indexes=idx,
                     columns=rr.Transform3D.columns(translation=xpos[:, j], quaternion=quat[:, j]),

@@ -371,6 +371,15 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
     }
 
 
+def run_meta(cfg: RunConfig, plant: Plant, graph: Graph, ctrl: Controller) -> RunMeta:
+    """What the recorders are told about a run before its first period."""
+    return RunMeta(config_toml=cfg.to_toml(), config_hash=cfg.digest(), versions=versions(),
+                   n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),
+                   control_dt=cfg.sim.control_dt, duration=cfg.sim.duration, joint_type=plant.index.joint_type,
+                   geoms=plant.geoms, adjacency=graph.adjacency, pinning=graph.pinning,
+                   extra=plant.drawing_extra(), record_every=cfg.record.every)
+
+
 def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
         name: str | None = None, progress: Callable[[float, float], None] | None = None) -> RunResult:
     """Run ``cfg`` into a new run directory under ``out`` (default ``logs/``).
@@ -386,11 +395,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
     plant, ctrl, graph = parts.plant, parts.controller, parts.graph
     assert graph is not None
     toml = cfg.to_toml()
-    meta = RunMeta(config_toml=toml, config_hash=cfg.digest(), versions=versions(),
-                   n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),
-                   control_dt=cfg.sim.control_dt, duration=cfg.sim.duration, joint_type=plant.index.joint_type,
-                   geoms=plant.geoms, adjacency=graph.adjacency, pinning=graph.pinning,
-                   extra=plant.drawing_extra(), record_every=cfg.record.every)
+    meta = run_meta(cfg, plant, graph, ctrl)
     parent = Path(out) if out is not None else ROOT / "logs"
     with deferred_interrupts():  # from here a signal stops the loop; it never cuts a file short
         run_dir = new_run_dir(parent, name or f"{Path(cfg.controller.preset).stem}-s{cfg.sim.seed}")

@@ -737,3 +737,27 @@ def test_record_every_k_decimates_periods_but_keeps_every_event(tmp_path: Path) 
     assert rows["/followers/2/events"] == sum(bool(r.out.triggered[1]) for r in recs)
     t, _ = _scalars(rr_path, "/followers/2/events")
     np.testing.assert_allclose(t, [r.t for r in recs if r.out.triggered[1]], atol=1e-9)
+
+
+def test_rerun_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
+    """N > PACK_ABOVE: one entity per quantity with N instances, one per geom kind with N poses."""
+    import rerun as rr
+
+    from etc_mujoco.recording_rerun import PACK_ABOVE
+
+    n = PACK_ABOVE + 1
+    meta = make_meta(n)
+    path = tmp_path / "run.rrd"
+    write_run(RerunRecorder(path), tmp_path, meta, steps=40, flush_every=25)
+    components, rows, _ = _rrd_contents(path)
+    recs = expected(meta, 40)
+    assert rows["/followers/y"] == rows["/followers/weights/W_c_1"] == rows["/world/arms/arm\\/link"] == 40
+    assert not any(e.startswith("/followers/1/") and not e.endswith("/events") for e in rows)
+    assert rows["/followers/2/events"] == sum(bool(r.out.triggered[1]) for r in recs)
+    assert any("InstancePoses3D" in c for c in components["/world/arms/arm\\/link"])
+    values = []
+    for chunk in rr.chunk.RrdReader(path).stream():
+        if chunk.entity_path == "/followers/y" and not chunk.is_static:
+            values += chunk.to_record_batch().column("Scalars:scalars").to_pylist()
+    assert len(values) == 40 and all(len(v) == n for v in values)
+    np.testing.assert_array_equal(np.array(values), [r.obs.y for r in recs])  # instance i-1 = follower i

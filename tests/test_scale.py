@@ -128,5 +128,5 @@ def test_montecarlo_command_writes_its_directory(tmp_path):
 def test_bench_quick_runs(capsys):
     assert cli.main(["bench", "--quick"]) == 0
     text = capsys.readouterr().out
-    for case in ("(1)", "(2)", "(3)", "(4)", "(5)"):
+    for case in ("(1)", "(2)", "(2b)", "(3)", "(4)", "(5)"):
         assert case in text
