@@ -71,6 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, help="parent folder of the run directory (default: logs/)")
     r.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     r.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
+    r.add_argument("--record-every", type=int, metavar="K",
+                   help="record every K-th control period (record.every; events are always all recorded)")
+    r.add_argument("--live", action="append", nargs="?", const="rerun", metavar="TARGET",
+                   help="stream the run while it goes: rerun (spawn the viewer, the default), "
+                        "rerun+grpc://HOST:PORT (a running viewer), foxglove[:PORT] (a WebSocket server on "
+                        "127.0.0.1, default port 8765); repeatable. The files written do not change")
     r.add_argument("--quiet", action="store_true", help="print only the run directory")
 
     c = sub.add_parser("config", help="print the resolved config as TOML (or the field table with --doc)")
@@ -170,11 +176,16 @@ def _print_summary(result, stream=sys.stdout) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from . import sim
 
+    from .recording_live import open_live, parse_live
+
     cfg = config_from_args(args)
     if args.no_mcap or args.no_rerun:
         rec = cfg.record
         cfg = cfg.with_overrides({"record.mcap": rec.mcap and not args.no_mcap,
                                   "record.rerun": rec.rerun and not args.no_rerun})
+    if args.record_every is not None:
+        cfg = cfg.with_overrides({"record.every": args.record_every})
+    targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
     base = args.config.resolve().parent if args.config else None
 
     def progress(t: float, total: float) -> None:
@@ -183,7 +194,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("ignore", ParameterConditionWarning)
-        result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress)
+        with open_live(targets) as live:  # viewers reached before the run directory exists
+            result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress,
+                             live=live if args.live else None)
     if not args.quiet and sys.stderr.isatty():
         print("\r" + " " * 40 + "\r", end="", file=sys.stderr)
     result.summary.setdefault("settle_after", cfg.metrics.settle_after)

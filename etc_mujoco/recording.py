@@ -26,6 +26,7 @@ from types import TracebackType
 from typing import Protocol, runtime_checkable
 
 from .errors import ConfigError, EtcError
+from .recording_live import Live
 from .recording_mcap import McapRecorder, read_mcap_recovering
 from .recording_rerun import RerunRecorder
 from .records import RunMeta, StepRecord
@@ -120,14 +121,19 @@ class MultiRecorder:
         return len(self.recorders)
 
 
-def make_recorders(run_dir: Path, mcap: bool, rerun: bool) -> MultiRecorder:
-    """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``."""
+def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None) -> MultiRecorder:
+    """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``, plus the
+    live streams of ``live`` (:func:`etc_mujoco.recording_live.open_live`), which ride on the same
+    recorders (a Foxglove server on the MCAP recorder's channels, a gRPC sink on the rerun stream)."""
     run_dir = Path(run_dir)
     recorders: list[Recorder] = []
-    if mcap:
-        recorders.append(McapRecorder(run_dir / MCAP_FILE))
-    if rerun:
-        recorders.append(RerunRecorder(run_dir / RRD_FILE))
+    fox = live is not None and live.context is not None
+    rerun_url = live.rerun_url if live is not None else None
+    if mcap or fox:
+        recorders.append(McapRecorder(run_dir / MCAP_FILE if mcap else None,
+                                      context=live.context if live is not None and fox else None))
+    if rerun or rerun_url:
+        recorders.append(RerunRecorder(run_dir / RRD_FILE if rerun else None, live_url=rerun_url))
     return MultiRecorder(recorders)
 
 

@@ -181,15 +181,20 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
 
 
 class RerunRecorder:
-    """Writes ``run.rrd`` headless (a file sink, no viewer is spawned).
+    """Writes ``run.rrd`` headless (a file sink, no viewer is spawned), and/or streams to a viewer.
 
     Args:
-        path: output file, typically ``run_dir / "run.rrd"``.
+        path: output file, typically ``run_dir / "run.rrd"``; ``None``: no file (``live_url`` only).
         recording_id: rerun recording id; a fresh UUID when omitted.
+        live_url: also stream to this rerun gRPC server (``rerun+http://HOST:PORT/proxy``; ``--live``):
+            the same recording stream with a second sink, so the viewer sees what the file gets.
     """
 
-    def __init__(self, path: Path, recording_id: str | None = None) -> None:
-        self.path = Path(path)
+    def __init__(self, path: Path | None, recording_id: str | None = None, live_url: str | None = None) -> None:
+        if path is None and live_url is None:
+            raise ValueError("RerunRecorder needs a path, a live_url or both")
+        self.path = Path(path) if path is not None else None
+        self.live_url = live_url
         self.recording_id = recording_id or str(uuid.uuid4())
         self._rec: rr.RecordingStream | None = None
         self._meta: RunMeta | None = None
@@ -222,15 +227,21 @@ class RerunRecorder:
         """Start the file sink with the default blueprint and log the static metadata once."""
         if self._rec is not None:
             raise RuntimeError(f"RerunRecorder for {self.path} is already open")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
         self._meta = meta
         self._every = max(1, int(meta.record_every))
         # no wall-clock anywhere: no start-time property, no log_time/log_tick timelines
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id, send_properties=False)
-        rec.save(self.path, default_blueprint=default_blueprint(meta))
+        sinks: list[Any] = []
+        if self.path is not None:
+            sinks.append(rr.FileSink(self.path))
+        if self.live_url is not None:
+            sinks.append(rr.GrpcSink(self.live_url))
+        rec.set_sinks(*sinks, default_blueprint=default_blueprint(meta))
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
-        rec.send_recording_name(Path(run_dir).name or self.path.stem)
+        rec.send_recording_name(Path(run_dir).name or (self.path.stem if self.path is not None else APPLICATION_ID))
         self._rec = rec
         n = meta.n_followers
         self._last_event = np.full(n, np.nan)

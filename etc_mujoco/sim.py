@@ -38,6 +38,7 @@ FloatArray = npt.NDArray[np.float64]
 
 if TYPE_CHECKING:  # the recorders pull in mcap and rerun: imported only where a run writes files
     from .recording import Recorder
+    from .recording_live import Live
 
 #: |u| above which a controller output counts as exploding [controller units].
 U_EXPLODE = 1e9
@@ -381,13 +382,15 @@ def run_meta(cfg: RunConfig, plant: Plant, graph: Graph, ctrl: Controller) -> Ru
 
 
 def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
-        name: str | None = None, progress: Callable[[float, float], None] | None = None) -> RunResult:
+        name: str | None = None, progress: Callable[[float, float], None] | None = None,
+        live: Live | None = None) -> RunResult:
     """Run ``cfg`` into a new run directory under ``out`` (default ``logs/``).
 
     Everything that can be checked is checked before the directory exists (config, graph, model,
     controller), so a bad input leaves nothing behind. The directory then receives
     ``config.toml`` at once, the recordings while running, and ``summary.json`` (atomically) at
-    the end — also after a divergence or Ctrl-C, with the status in it.
+    the end — also after a divergence or Ctrl-C, with the status in it. ``live``: the live streams
+    of ``--live`` (:func:`etc_mujoco.recording_live.open_live`), fed by the same recorders.
     """
     from .recording import make_recorders
 
@@ -404,7 +407,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
         result: RunResult | None = None
         try:
             (run_dir / "config.toml").write_text(toml)
-            recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun)
+            recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live)
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
             result = run_loop(cfg, parts, recorder=recorders, progress=progress)
