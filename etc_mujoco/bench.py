@@ -123,7 +123,7 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
     """
     from .plant import Plant
     from .recording import make_recorders
-    from .sim import make_controller_for, make_graph, run_meta, simulate
+    from .sim import build_controller, make_graph, run_meta, simulate
 
     k = cfg.record.every if every is None else every
     cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k))
@@ -134,7 +134,7 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
         for rep in range(repeats):
             run_dir = Path(tmp) / f"r{rep}"
             run_dir.mkdir()
-            ctrl = make_controller_for(cfg, graph, plant)
+            ctrl = build_controller(cfg, graph, plant)
             meta = run_meta(cfg, plant, graph, ctrl)
             t0 = time.perf_counter()
             with make_recorders(run_dir, mcap=True, rerun=True) as rec:
@@ -144,7 +144,7 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
             t_on.append(time.perf_counter() - t0)
             sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
             shutil.rmtree(run_dir)
-            ctrl = make_controller_for(cfg, graph, plant)
+            ctrl = build_controller(cfg, graph, plant)
             t0 = time.perf_counter()
             simulate(cfg, controller=ctrl, plant=plant)
             t_off.append(time.perf_counter() - t0)
