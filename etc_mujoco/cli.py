@@ -27,7 +27,7 @@ from .experiments import (DEFAULT_GRID, DEFAULT_PRESETS, PAPER_MEAN_RATE, parse_
                           sweep, table_one, verdicts)
 from .experiments.formatting import fmt  # noqa: E402
 from .montecarlo import montecarlo  # noqa: E402
-from .parallel import default_workers  # noqa: E402
+from .executor import add_executor_args, executor_from_args  # noqa: E402
 from .scenario import config_from_args  # noqa: E402
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--presets", help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
                                      "--controller X alone means just X)")
     r.add_argument("--out", type=Path, help="parent folder of the reproduction directory (default: logs/)")
-    r.add_argument("--workers", type=int, default=default_workers(), help="parallel runs (default: all cores)")
+    add_executor_args(r)
     r.add_argument("--record", action="store_true", help="also write run.mcap and run.rrd for every run")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -106,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--replace-grid", action="store_true", help="sweep only the --grid axes")
     s.add_argument("--max-runs", type=int, default=1000, help="refuse grids larger than this (default 1000)")
     s.add_argument("--out", type=Path, help="parent folder of the sweep directory (default: logs/)")
-    s.add_argument("--workers", type=int, default=default_workers(), help="parallel runs (default: all cores)")
+    add_executor_args(s)
     s.add_argument("--no-plot", action="store_true", help="write the CSV only")
     s.add_argument("--no-reference", action="store_true", help="skip the extra run of the paper preset as published")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -114,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
     _add_scenario_args(m)
     m.add_argument("--seeds", type=int, default=100, help="number of realisations M (seeds base … base+M−1)")
-    m.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
+    add_executor_args(m)
     m.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
     m.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
     m.add_argument("--out", type=Path, help="parent folder of the result directory (default: logs/)")
@@ -275,8 +275,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if not args.record:
             cfg = cfg.with_overrides({"record.mcap": False, "record.rerun": False})
         configs[cfg.controller.preset] = cfg
-    res = reproduce(configs, parent=args.out, workers=args.workers, command=_command_line(args, presets, seed=cfg.sim.seed),
-                    progress=not args.quiet)
+    with executor_from_args(args) as ex:
+        res = reproduce(configs, parent=args.out, command=_command_line(args, presets, seed=cfg.sim.seed),
+                        progress=not args.quiet, executor=ex)
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")
     for p, fam in res.families.items():
@@ -311,8 +312,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     reference = None if args.no_reference else config_mod.load(
         preset="paper", overrides={"sim.seed": base.sim.seed, "sim.duration": base.sim.duration,
                                    "disturbance.noise": base.disturbance.noise})
-    out_dir, rows = sweep(base, grid, parent=args.out, workers=args.workers, progress=not args.quiet,
-                          plot=not args.no_plot, reference=reference)
+    with executor_from_args(args) as ex:
+        out_dir, rows = sweep(base, grid, parent=args.out, progress=not args.quiet, plot=not args.no_plot,
+                              reference=reference, executor=ex)
     keys = list(grid)
     front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["rms_mean"])
     print(f"sweep directory: {out_dir}  ({len(rows)} runs; {sum(r['status'] != 'ok' for r in rows)} not ok)")
@@ -332,13 +334,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     for name in ("seeds", "workers"):
-        if getattr(args, name) < 1:
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)!r}")
     if not args.bound > 0:
         raise ConfigError(f"--bound must be > 0, got {args.bound!r}")
     base = args.config.resolve().parent if args.config else None
-    run_dir, stats = montecarlo(cfg, args.seeds, workers=args.workers, batch=args.batch, bound=args.bound,
-                                base=base, out=args.out, progress=not args.no_progress)
+    with executor_from_args(args) as ex:
+        run_dir, stats = montecarlo(cfg, args.seeds, batch=args.batch, bound=args.bound, base=base, out=args.out,
+                                    progress=not args.no_progress, executor=ex)
     v = stats["verdict"]
     print(f"monte carlo directory: {run_dir}")
     print(f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "

@@ -48,7 +48,7 @@ import numpy.typing as npt
 
 from .config import ROOT, RunConfig
 from .errors import ParameterConditionWarning
-from .parallel import pool_map
+from .executor import Executor, LocalExecutor
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -215,22 +215,26 @@ def split(m: int, batch: int) -> list[list[int]]:
     return [list(range(s, min(m, s + batch))) for s in range(0, m, batch)]
 
 
-def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, base: Path | None = None,
-                 progress: bool = False) -> BatchStats:
-    """Run replicas 0 … m−1 of ``cfg`` (seeds base+r) on ``workers`` processes; stats in replica order.
+def auto_batch(cfg: RunConfig, m: int, workers: int) -> int:
+    """Replicas per batched model: ⌈m / workers⌉, at most MAX_BATCH_FOLLOWERS / N."""
+    return max(1, min(math.ceil(m / workers), MAX_BATCH_FOLLOWERS // cfg.scene.n_followers))
 
-    ``batch`` = replicas per batched model (0: ⌈m / workers⌉, at most MAX_BATCH_FOLLOWERS / N).
+
+def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, base: Path | None = None,
+                 progress: bool = False, executor: Executor | None = None) -> BatchStats:
+    """Run replicas 0 … m−1 of ``cfg`` (seeds base+r) through ``executor`` (default: the local pool
+    with ``workers`` processes); stats in replica order.
+
+    ``batch`` = replicas per batched model (0: :func:`auto_batch` for the executor's workers).
     """
     if m < 1:
         raise ValueError(f"--seeds must be >= 1, got {m!r}")
-    if workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {workers!r}")
-    n = cfg.scene.n_followers
+    ex = executor if executor is not None else LocalExecutor(workers)
     if batch <= 0:
-        batch = max(1, min(math.ceil(m / workers), MAX_BATCH_FOLLOWERS // n))
+        batch = auto_batch(cfg, m, ex.workers)
     jobs = [(cfg, reps, base) for reps in split(m, batch)]
-    parts: list[BatchStats] = pool_map(run_batch, jobs, workers, "monte carlo", progress=progress,
-                                       weights=[len(j[1]) for j in jobs])
+    parts: list[BatchStats] = ex.map(run_batch, jobs, "monte carlo", progress=progress,
+                                     weights=[len(j[1]) for j in jobs], unit="seed")
     return BatchStats.concat(parts)
 
 
@@ -390,17 +394,19 @@ def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, b
 
 
 def montecarlo(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, bound: float = 0.5,
-               base: Path | None = None, out: Path | None = None, progress: bool = False) -> tuple[Path, dict]:
+               base: Path | None = None, out: Path | None = None, progress: bool = False,
+               executor: Executor | None = None) -> tuple[Path, dict]:
     """Run, reduce and write a Monte Carlo study; (run directory, statistics)."""
     import time
 
     from .rundir import new_run_dir
 
-    n = cfg.scene.n_followers
+    ex = executor if executor is not None else LocalExecutor(workers)
+    workers = ex.workers
     if batch <= 0:
-        batch = max(1, min(math.ceil(m / workers), MAX_BATCH_FOLLOWERS // n))
+        batch = auto_batch(cfg, m, workers)
     wall0 = time.perf_counter()
-    st = run_replicas(cfg, m, workers=workers, batch=batch, base=base, progress=progress)
+    st = run_replicas(cfg, m, batch=batch, base=base, progress=progress, executor=ex)
     wall = time.perf_counter() - wall0
     stats = statistics(cfg, st, bound)
     run_dir = new_run_dir(Path(out) if out is not None else ROOT / "logs",

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..config import ROOT, RunConfig
 from ..errors import ConfigError
-from ..parallel import default_workers, pool_map
+from ..executor import Executor, LocalExecutor
 from .analysis import analyse_family, table_one, tradeoff_points
 from .claims import CRITERIA, PAPER_KU_AFTER, PAPER_KU_AVERAGE, PAPER_KU_BAND, PAPER_MEAN_RATE, PAPER_TABLE_I
 from .report import write_report
@@ -98,8 +98,13 @@ class ReproduceResult:
 
 
 def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, workers: int | None = None,
-              command: str = "etc-mujoco reproduce", progress: bool = True) -> ReproduceResult:
+              command: str = "etc-mujoco reproduce", progress: bool = True,
+              executor: Executor | None = None) -> ReproduceResult:
     """Run the experiment set for every preset in ``configs`` (preset name → base config).
+
+    The runs go through ``executor`` (default: the local pool with ``workers`` processes); each
+    writes its run directory under ``runs/``, so on a Ray cluster ``parent`` must be on a file
+    system every node shares.
 
     Writes ``<parent>/<stamp>-reproduce-s<seed>/`` with ``runs/``, ``figures/``, ``results.json``,
     ``table1.csv`` and ``report.md``; returns the paths and the analysed numbers.
@@ -122,7 +127,8 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     runs_dir = out_dir / "runs"
     runs_dir.mkdir()
     job_args = [(cfg, runs_dir, f"{p}-{name}") for cfg, (p, name) in zip(jobs, keys)]
-    results = pool_map(_run_job, job_args, workers or default_workers(), "reproduce", progress=progress)
+    ex = executor if executor is not None else LocalExecutor(workers)
+    results = ex.map(_run_job, job_args, "reproduce", progress=progress)
     runs: dict[str, dict[str, Any]] = {p: {} for p in configs}
     for (p, name), res in zip(keys, results):
         runs[p][name] = res

@@ -15,7 +15,7 @@ from .. import config as config_mod
 from .. import metrics
 from ..config import ROOT, RunConfig
 from ..errors import ConfigError, EtcError
-from ..parallel import default_workers, pool_map
+from ..executor import Executor, LocalExecutor
 from .analysis import nan_if_none
 from .claims import PAPER_MEAN_RATE
 
@@ -93,9 +93,13 @@ def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any
 
 
 def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = None, workers: int | None = None,
-          progress: bool = True, plot: bool = True, reference: RunConfig | None = None) -> tuple[Path, list[dict]]:
+          progress: bool = True, plot: bool = True, reference: RunConfig | None = None,
+          executor: Executor | None = None) -> tuple[Path, list[dict]]:
     """Run every grid point on ``base`` (and ``reference``, the paper preset as published); write
-    ``sweep.csv`` and ``pareto.png`` into a new directory. Returns (directory, rows)."""
+    ``sweep.csv`` and ``pareto.png`` into a new directory. Returns (directory, rows).
+
+    The points go through ``executor`` (default: the local pool with ``workers`` processes); each
+    returns its row, nothing is written by the workers."""
     from .. import rundir
 
     points = grid_points(grid)
@@ -112,7 +116,8 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
     out_dir = rundir.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
     (out_dir / "base_config.toml").write_text(base.to_toml())
     rundir.write_json_atomic(out_dir / "grid.json", grid)
-    rows = pool_map(_sweep_job, jobs, workers or default_workers(), "sweep", progress=progress)
+    ex = executor if executor is not None else LocalExecutor(workers)
+    rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
     grid_rows = [r for r in rows if r["kind"] == "grid"]
     on = metrics.pareto_front([r.get("rms_mean", np.nan) for r in grid_rows],
                               [r.get("rate_mean", np.nan) for r in grid_rows])
