@@ -31,7 +31,8 @@ import os
 import signal
 import sys
 from abc import ABC, abstractmethod
-from typing import Any, Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Self
 
 from .errors import ConfigError, EtcError
 
@@ -81,7 +82,7 @@ class Executor(ABC):
     def close(self) -> None:
         """Release what the executor started (a local Ray instance)."""
 
-    def __enter__(self) -> "Executor":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -332,5 +333,14 @@ def pool_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int, label:
     return LocalExecutor(workers).map(fn, jobs, label, progress=progress, weights=weights, unit=unit)
 
 
-__all__ = ["Executor", "LocalExecutor", "RayExecutor", "ExecutorError", "add_executor_args", "executor_from_args",
-           "default_workers", "pool_map", "RAY_RETRIES"]
+__all__ = [
+    "RAY_RETRIES",
+    "Executor",
+    "ExecutorError",
+    "LocalExecutor",
+    "RayExecutor",
+    "add_executor_args",
+    "default_workers",
+    "executor_from_args",
+    "pool_map",
+]
