@@ -174,8 +174,9 @@ def _print_summary(result, stream=sys.stdout) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from . import sim
+    from tqdm import tqdm
 
+    from . import sim
     from .recording_live import open_live, parse_live
 
     cfg = config_from_args(args)
@@ -187,18 +188,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         cfg = cfg.with_overrides({"record.every": args.record_every})
     targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
     base = args.config.resolve().parent if args.config else None
+    show = not args.quiet and sys.stderr.isatty()
+    with tqdm(total=cfg.sim.duration, desc="simulating", unit="s", file=sys.stderr, disable=not show,
+              dynamic_ncols=True, leave=False, bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}") as bar:
 
-    def progress(t: float, total: float) -> None:
-        if not args.quiet and sys.stderr.isatty():
-            print(f"\r  simulating {t:6.1f} / {total:.1f} s", end="", file=sys.stderr, flush=True)
+        def progress(t: float, total: float) -> None:
+            bar.update(t - bar.n)
 
-    with warnings.catch_warnings(record=True):
-        warnings.simplefilter("ignore", ParameterConditionWarning)
-        with open_live(targets) as live:  # viewers reached before the run directory exists
-            result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress,
-                             live=live if args.live else None)
-    if not args.quiet and sys.stderr.isatty():
-        print("\r" + " " * 40 + "\r", end="", file=sys.stderr)
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("ignore", ParameterConditionWarning)
+            with open_live(targets) as live:  # viewers reached before the run directory exists
+                result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress,
+                                 live=live if args.live else None)
     result.summary.setdefault("settle_after", cfg.metrics.settle_after)
     if args.quiet:
         print(result.run_dir)

@@ -201,7 +201,7 @@ class LeaderConfig:
         if not path.exists():
             known = sorted(p.name.removesuffix(".reference.toml") for p in MODELS_DIR.glob("*.reference.toml"))
             raise ConfigError(f"unknown reference preset {name!r} (known: {', '.join(known) or 'none'})")
-        data = _read_toml(path, "reference preset")
+        data = read_toml(path, "reference preset")
         table = data.get("leader")
         if not isinstance(table, dict):
             raise ConfigError(f"reference preset {path} must have a [leader] table")
@@ -599,7 +599,8 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def _read_toml(path: Path, what: str) -> dict[str, Any]:
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML table in ``path``; any failure is one ConfigError naming ``what`` and the file."""
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
@@ -632,7 +633,7 @@ def load_preset(name: str) -> dict[str, Any]:
     if not path.exists():
         known = sorted(p.stem for p in CONTROLLERS_DIR.glob("*.toml"))
         raise ConfigError(f"unknown controller preset {name!r} (known: {', '.join(known)})")
-    data = _read_toml(path, "controller preset")
+    data = read_toml(path, "controller preset")
     table = data.get("controller", data)
     table = dict(table)
     # a preset given as a file keeps its full path, so a run's config.toml can load it again
@@ -659,7 +660,7 @@ def load(path: str | Path | None = None, *, preset: str | None = None,
     if path is not None:
         path = Path(path)
         base = path.resolve().parent
-        data = _read_toml(path, "config file")
+        data = read_toml(path, "config file")
         if not isinstance(data, dict):  # pragma: no cover - tomllib always returns a dict
             raise ConfigError(f"config file {path} must be a TOML table")
     file_ctrl = dict(data.get("controller", {})) if isinstance(data.get("controller", {}), dict) else data["controller"]

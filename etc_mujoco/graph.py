@@ -141,10 +141,10 @@ def random_tree(n: int, rng: np.random.Generator) -> FloatArray:
 
 def load_file(path: str | Path) -> tuple[FloatArray, FloatArray]:
     """Adjacency and pinning from a TOML file with keys ``adjacency`` (list of rows) and ``pinning``."""
-    from .config import _read_toml
+    from .config import read_toml
 
     p = Path(path)
-    data = _read_toml(p, "graph file")  # missing, directory, not TOML, not UTF-8: one-line ConfigError
+    data = read_toml(p, "graph file")  # missing, directory, not TOML, not UTF-8: one-line ConfigError
     missing = [k for k in ("adjacency", "pinning") if k not in data]
     if missing:
         raise ConfigError(f"graph file {p} lacks key {missing[0]!r}")

@@ -53,19 +53,6 @@ def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
     return field[int(adr[0]):int(adr[-1]) + 1:step]
 
 
-def _clip_spec(limited: npt.ArrayLike, ranges: FloatArray) -> tuple[npt.NDArray[np.bool_], FloatArray, FloatArray]:
-    """(which entries are limited, lower, upper) of a MuJoCo range pair, ``(N,)`` each."""
-    return np.asarray(limited).astype(bool), ranges[:, 0].copy(), ranges[:, 1].copy()
-
-
-def _clip(x: FloatArray, spec: tuple[npt.NDArray[np.bool_], FloatArray, FloatArray] | None) -> FloatArray:
-    """``x`` clipped to [lower, upper] where limited (``spec`` from :func:`_clip_spec`; ``None``: no clip)."""
-    if spec is None:
-        return x
-    lim, lo, hi = spec
-    return np.where(lim, np.clip(x, lo, hi), x)
-
-
 # --------------------------------------------------------------------------------------------
 # Plant
 # --------------------------------------------------------------------------------------------
@@ -191,13 +178,13 @@ class Plant:
         return det, fault, noise
 
     def _prepare_period_loop(self) -> None:
-        """Everything :meth:`step_period` can decide once: which terms are on, views, buffers, clipping.
+        """Everything :meth:`step_period` can decide once: which terms are on, views, buffers.
 
         The follower joints' ``qpos``/``qvel``/``qfrc_applied`` entries are held as numpy *views*
         into MjData when their addresses are evenly spaced (one joint per follower: always), so
         the physics-step loop reads and writes them without gathering.
         """
-        m, dta, idx, d = self.model, self.data, self.index, self.cfg.disturbance
+        dta, idx, d = self.data, self.index, self.cfg.disturbance
         n, n_sub = self.n, self.n_substeps
         mask = self.paper_mask
         #: which disturbance terms :meth:`disturbance` computes (the same conditions, decided once)
@@ -217,17 +204,6 @@ class Plant:
         self._y_view = _view(dta.qpos, idx.qpos_adr)
         self._yd_view = _view(dta.qvel, idx.dof_adr)
         self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
-        # the actuator's clipping chain (see _applied_force), read from the compiled model once
-        aid, jid = idx.actuator_id, idx.joint_id
-        flags = int(m.opt.disableflags)
-        self._actuation_off = bool(flags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION))
-        clip_ctrl = np.any(m.actuator_ctrllimited[aid]) and not flags & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
-        self._clip_ctrl = _clip_spec(m.actuator_ctrllimited[aid], m.actuator_ctrlrange[aid]) if clip_ctrl else None
-        self._clip_force = (_clip_spec(m.actuator_forcelimited[aid], m.actuator_forcerange[aid])
-                            if np.any(m.actuator_forcelimited[aid]) else None)
-        self._clip_joint = (_clip_spec(m.jnt_actfrclimited[jid], m.jnt_actfrcrange[jid])
-                            if np.any(m.jnt_actfrclimited[jid]) else None)
-        self._gainprm = m.actuator_gainprm[aid, 0].copy()
 
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
@@ -317,23 +293,16 @@ class Plant:
         return {"deterministic": mean[0], "fault": mean[1], "noise": mean[2], "applied": applied}
 
     def _applied_force(self) -> FloatArray:
-        """Joint force the actuator applies for the held ctrl, clipped exactly as MuJoCo clips it.
+        """Joint force the actuators apply for the held ctrl, ``(N,)``: MuJoCo's own ``qfrc_actuator``.
 
-        MuJoCo's order (``mj_fwdActuation``), for a plain motor on a hinge/slide joint:
-
-        .. math::
-            c = \\operatorname{clip}(\\text{ctrl}, \\text{ctrlrange}) \\;(\\text{unless clampctrl is disabled}),\\quad
-            F = \\operatorname{clip}(\\text{gain}\\, c, \\text{forcerange}),\\quad
-            τ = \\operatorname{clip}(\\text{gear}\\, F, \\text{joint actuatorfrcrange})
-
-        each clip only when that range is limited; ``<flag actuation="disable"/>`` gives τ = 0.
-        (Which ranges are limited is read from the compiled model once, in the constructor.)
+        ``mj_fwdActuation`` clips as MuJoCo does in ``mj_step`` (ctrlrange unless clampctrl is
+        disabled, forcerange, gear, the joint's actuatorfrcrange; zero with actuation disabled);
+        for a hinge/slide transmission the moment is the constant gear, so computing it before the
+        period's steps gives the force every one of them applies. tests/test_models.py keeps the
+        clipping chain written out by hand as its oracle.
         """
-        if self._actuation_off:
-            return np.zeros(self.n)
-        ctrl = _clip(self._ctrl, self._clip_ctrl)
-        force = _clip(self._gainprm * ctrl, self._clip_force)
-        return _clip(force * self.index.gear, self._clip_joint)
+        mujoco.mj_fwdActuation(self.model, self.data)
+        return self.data.qfrc_actuator[self.index.dof_adr]
 
     def check_finite(self) -> None:
         """Raise :class:`DivergenceError` if any follower's position or velocity is non-finite or huge."""

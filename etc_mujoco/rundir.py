@@ -6,6 +6,7 @@ file; :func:`versions` records the packages and the git commit a result came fro
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -20,7 +21,16 @@ from .records import jsonable
 
 
 def versions() -> dict[str, str]:
-    """Versions of the packages a result depends on, and the git commit of this checkout."""
+    """Versions of the packages a result depends on, and the git commit of this checkout.
+
+    Computed once per process (two git processes and six metadata lookups, not one set per run
+    or sweep point); a checkout edited while a process runs keeps the state it started with.
+    """
+    return dict(_versions_once())
+
+
+@functools.cache
+def _versions_once() -> dict[str, str]:
     out = {"python": platform.python_version(), "etc-mujoco": _pkg_version("etc-mujoco")}
     for pkg in ("mujoco", "dm-control", "numpy", "rerun-sdk", "mcap"):
         out[pkg] = _pkg_version(pkg)

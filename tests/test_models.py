@@ -251,7 +251,8 @@ LIMITED = ('<motor name="m" joint="x" gear="2" ctrlrange="-3 3" forcelimited="tr
 
 
 def test_applied_force_mirrors_mujoco_clipping(tmp_path):
-    """Plant's applied force equals MuJoCo's qfrc_actuator: ctrl clip, force clip, gear, joint clip."""
+    """The applied force (MuJoCo's qfrc_actuator, read before the period) equals the force MuJoCo applied
+    during the period and the clipping chain written out by hand: ctrl clip, force clip, gear, joint clip."""
     body = SLIDER.replace('damping="1"', 'damping="1" actuatorfrcrange="-4.5 7"')
     path = write(tmp_path / "lim.xml", mjcf(body, LIMITED))
     plant = Plant(scene(path, 2, theta0=(0.0,)), np.random.default_rng(0))
