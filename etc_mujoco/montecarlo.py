@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .config import ROOT, RunConfig
+from .config import ROOT, ControllerConfig, RunConfig
 from .errors import ParameterConditionWarning
 from .executor import Executor, LocalExecutor
 
@@ -105,10 +105,14 @@ def block_graph(adjacency: FloatArray, pinning: FloatArray, m: int) -> tuple[Flo
     return np.kron(np.eye(m), adjacency), np.tile(pinning, m)
 
 
-def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None):
+def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None, *,
+                   controller: ControllerConfig | None = None):
     """Run the replicas ``replicas`` of ``cfg`` as one batched MuJoCo model; a :class:`~etc_mujoco.sim.RunResult`.
 
-    Followers ``r·N … r·N + N − 1`` of the result are replica ``replicas[r]``.
+    Followers ``r·N … r·N + N − 1`` of the result are replica ``replicas[r]``. A replica index may
+    repeat (a batched sweep runs every point with the same seed). ``controller`` (per-follower
+    ETC constants for all N·M_b followers) replaces ``cfg.controller`` in the batch: each replica
+    block then runs with its own parameters.
     """
     from .control import make_controller
     from .control.scaling import run_input_ranges
@@ -127,7 +131,9 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
         bcfg = batched_config(cfg, replicas, spacing=cfg.scene.spacing)
         plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise)
     ranges = run_input_ranges(cfg) if cfg.controller.rbf_inputs == "scaled" else None
-    ctrl = wrap_for_target(bcfg, make_controller(cfg.controller, A, b, cfg.sim.control_dt, ranges=ranges), plant)
+    ccfg = cfg.controller if controller is None else controller
+    bcfg = bcfg.replace(controller=ccfg)
+    ctrl = wrap_for_target(bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges), plant)
     return simulate(bcfg, base=base, controller=ctrl, plant=plant)
 
 

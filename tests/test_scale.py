@@ -130,3 +130,20 @@ def test_bench_quick_runs(capsys):
     text = capsys.readouterr().out
     for case in ("(1)", "(2)", "(2b)", "(3)", "(4)", "(5)"):
         assert case in text
+
+
+def test_batched_sweep_rows_equal_single_runs_bit_for_bit(tmp_path):
+    """A batched sweep (points as replica blocks, each with its own λ, ϱ, λ*, H_g) gives the rows of
+    the single runs, and the grouping really batched them (one model per ζ)."""
+    from etc_mujoco.experiments.sweep import batch_jobs, sweep
+
+    base = _cfg(n=3, graph="paper", duration=1.0, preset="tuned", **{"sim.seed": 7})
+    grid = {"controller.lam": [5.2, 40.0], "controller.rho": [0.1, 0.6], "controller.H_g": [6.0, 100.0],
+            "controller.zeta": [1.2, 15.0]}
+    _, single = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=False)
+    _, batched = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=True)
+    assert repr(single) == repr(batched)
+    assert len({(r["events_mean"], r["rms_mean"]) for r in single}) > 8  # the points really differ
+    jobs = [(i, base.with_overrides(pt), pt, "grid") for i, pt in enumerate(
+        [dict(zip(grid, c)) for c in __import__("itertools").product(*grid.values())])]
+    assert sorted(len(b) for b in batch_jobs(jobs, 1)) == [8, 8]

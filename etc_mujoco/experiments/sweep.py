@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any, Sequence
@@ -75,9 +77,13 @@ def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any
         return {**row, "status": "failed", "error": str(exc)}
     if res.status == "interrupted":  # Ctrl-C in this process: stop the sweep, report nothing half-done
         raise KeyboardInterrupt
-    f = res.summary["followers"]
+    return _row(row, res.summary["status"], res.summary.get("error", ""), res.summary["followers"])
+
+
+def _row(row: dict[str, Any], status: str, error: str, f: list[dict[str, Any]]) -> dict[str, Any]:
+    """A sweep row from one point's status and per-follower summary rows."""
     row.update({
-        "status": res.summary["status"], "error": res.summary.get("error", ""),
+        "status": status, "error": error,
         "rate_mean": float(np.mean([x["rate"] for x in f])),
         "rms_mean": float(np.mean([nan_if_none(x["rms_error_after"]) for x in f])),
         "events_mean": float(np.mean([x["events"] for x in f])),
@@ -92,14 +98,73 @@ def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any
     return row
 
 
+#: Followers per batched sweep model (as Monte Carlo's MAX_BATCH_FOLLOWERS).
+MAX_BATCH_FOLLOWERS = 512
+
+
+def _batch_key(cfg: RunConfig) -> str:
+    """Points whose configs differ only in per-follower ETC constants can share one batched model."""
+    c = dataclasses.replace(cfg.controller, **{k: 1.0 for k in config_mod.PER_FOLLOWER_CONTROLLER})
+    return cfg.replace(controller=c).digest()
+
+
+def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> list[dict[str, Any]]:
+    """Worker: the points ``jobs`` as replica blocks of one batched model, each block with its own
+    ETC constants (per-follower arrays) and the common seed; point p is followers p·N … p·N + N − 1.
+
+    Each row equals :func:`_sweep_job` of that point alone (tests/test_scale.py). A batch that does
+    not finish ok (one point diverged or failed) is rerun point by point, so each point gets its
+    own status.
+    """
+    from ..montecarlo import simulate_batch
+
+    if len(jobs) == 1:
+        return [_sweep_job(jobs[0])]
+    cfg0 = jobs[0][1]
+    n, m = cfg0.scene.n_followers, len(jobs)
+    try:
+        ctrl = dataclasses.replace(cfg0.controller, **{
+            k: tuple(v for _, c, _, _ in jobs for v in c.controller.per_follower(k, n))
+            for k in config_mod.PER_FOLLOWER_CONTROLLER})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = simulate_batch(cfg0, [0] * m, controller=ctrl)
+    except (EtcError, ConfigError):
+        return [_sweep_job(j) for j in jobs]
+    if res.status == "interrupted":
+        raise KeyboardInterrupt
+    if res.status != "ok":
+        return [_sweep_job(j) for j in jobs]
+    f = res.summary["followers"]
+    return [_row({"index": idx, "kind": kind, **pt}, "ok", res.summary.get("error", ""), f[p * n:(p + 1) * n])
+            for p, (idx, _, pt, kind) in enumerate(jobs)]
+
+
+def batch_jobs(jobs: list[tuple[int, RunConfig, dict[str, Any], str]], workers: int) -> list[list[tuple]]:
+    """Group points that can share a batched model; split each group into at least ``workers``
+    batches (both cores busy) of at most MAX_BATCH_FOLLOWERS followers."""
+    groups: dict[str, list[tuple]] = {}
+    for j in jobs:
+        groups.setdefault(_batch_key(j[1]), []).append(j)
+    out: list[list[tuple]] = []
+    per = max(1, MAX_BATCH_FOLLOWERS // jobs[0][1].scene.n_followers) if jobs else 1
+    chunks = max(1, math.ceil(workers / max(1, len(groups))))  # batches per group
+    for g in groups.values():
+        size = min(per, max(1, math.ceil(len(g) / chunks)))
+        out += [g[s:s + size] for s in range(0, len(g), size)]
+    return out
+
+
 def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = None, workers: int | None = None,
           progress: bool = True, plot: bool = True, reference: RunConfig | None = None,
-          executor: Executor | None = None) -> tuple[Path, list[dict]]:
+          executor: Executor | None = None, batched: bool = True) -> tuple[Path, list[dict]]:
     """Run every grid point on ``base`` (and ``reference``, the paper preset as published); write
     ``sweep.csv`` and ``pareto.png`` into a new directory. Returns (directory, rows).
 
     The points go through ``executor`` (default: the local pool with ``workers`` processes); each
-    returns its row, nothing is written by the workers."""
+    returns its row, nothing is written by the workers. With ``batched`` (default), points that
+    differ only in per-follower ETC constants (λ, ϱ, λ*, H_g, …) run as replica blocks of one
+    batched model (:func:`_sweep_batch_job`), bit for bit the rows of the single runs."""
     from .. import rundir
 
     points = grid_points(grid)
@@ -117,7 +182,12 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
     (out_dir / "base_config.toml").write_text(base.to_toml())
     rundir.write_json_atomic(out_dir / "grid.json", grid)
     ex = executor if executor is not None else LocalExecutor(workers)
-    rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
+    if batched:
+        batches = batch_jobs(jobs, ex.workers)
+        parts = ex.map(_sweep_batch_job, batches, "sweep", progress=progress, weights=[len(b) for b in batches])
+        rows = sorted((r for p in parts for r in p), key=lambda r: r["index"])
+    else:
+        rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
     grid_rows = [r for r in rows if r["kind"] == "grid"]
     on = metrics.pareto_front([r.get("rms_mean", np.nan) for r in grid_rows],
                               [r.get("rate_mean", np.nan) for r in grid_rows])
