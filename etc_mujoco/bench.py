@@ -50,12 +50,16 @@ class BenchPlan:
     mc_duration: float  # [s]
     mc_sequential_repeats: int
     recorders_n: tuple[int, float] = (300, 15.0)  # case 2b: followers, duration [s]
+    sweep_grid: dict[str, list[float]] | None = None  # case 6: None = the default sweep grid
+    sweep_duration: float = 15.0  # case 6 [s]
 
 
 FULL = BenchPlan(repeats=5, paper_duration=15.0, large_n=(300, 3000), large_duration=(15.0, 3.0),
                  mc_seeds=100, mc_duration=15.0, mc_sequential_repeats=1)
 QUICK = BenchPlan(repeats=2, paper_duration=2.0, large_n=(30, 300), large_duration=(1.0, 0.5),
-                  mc_seeds=10, mc_duration=1.0, mc_sequential_repeats=1, recorders_n=(30, 1.0))
+                  mc_seeds=10, mc_duration=1.0, mc_sequential_repeats=1, recorders_n=(30, 1.0),
+                  sweep_grid={"controller.lam": [5.2, 40.0], "controller.rho": [0.1, 0.6],
+                              "controller.zeta": [1.2, 15.0]}, sweep_duration=1.0)
 #: record.every of case 2b (N = 300): what the large-N recording needs to stay within its goals
 #: (docs/recordings.md "Cost" has the measurements behind it).
 RECORD_EVERY_LARGE = 10
@@ -169,6 +173,25 @@ def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats:
     return {"seeds": seeds, "batched_s": batched, "sequential_s": seq, "speedup": seq / batched}
 
 
+def batched_sweep_vs_per_point(grid: dict[str, list[float]] | None, duration: float) -> dict[str, float]:
+    """``sweep`` end to end (no plot, no reference run, one process): each grid point its own run
+    against the points batched as replica blocks of one model per group (experiments/sweep.py)."""
+    from .config import load
+    from .experiments.sweep import DEFAULT_GRID, sweep
+
+    g = DEFAULT_GRID if grid is None else grid
+    base = load(preset="tuned", overrides={"sim.duration": duration, "record.mcap": False, "record.rerun": False})
+    with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
+        t0 = time.perf_counter()
+        _, rows_b = sweep(base, g, parent=Path(tmp), workers=1, progress=False, plot=False, batched=True)
+        t_b = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        _, rows_s = sweep(base, g, parent=Path(tmp), workers=1, progress=False, plot=False, batched=False)
+        t_s = time.perf_counter() - t0
+    return {"points": len(rows_s), "duration": duration, "per_point_s": t_s, "batched_s": t_b,
+            "speedup": t_s / t_b, "identical": repr(rows_s) == repr(rows_b)}
+
+
 def peak_memory(cfg: RunConfig) -> dict[str, float]:
     """Peak numpy/Python allocation (tracemalloc) of one run of ``cfg``, and the process peak RSS."""
     from .sim import simulate
@@ -210,12 +233,21 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
         r4 = batched_vs_sequential(_cfg(3, plan.mc_duration), plan.mc_seeds, plan.repeats, plan.mc_sequential_repeats)
         out["montecarlo"] = r4
         echo(f"(4) {r4['seeds']}-seed Monte Carlo, {plan.mc_duration:g} s: sequential {r4['sequential_s']:.2f} s / "
-             f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 10x)")
+             f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 20x)")
         n_big, d_big = plan.large_n[-1], plan.large_duration[-1]
         r5 = peak_memory(_cfg(n_big, d_big, graph="chain"))
         out["memory"] = r5
         echo(f"(5) peak memory, N = {n_big}, {d_big:g} s: numpy/Python {r5['tracemalloc_peak_mib']:.0f} MiB "
-             f"(tracemalloc), process peak RSS {r5['process_peak_rss_mib']:.0f} MiB")
+             f"(tracemalloc), process peak RSS {r5['process_peak_rss_mib']:.0f} MiB   (goal <= 1024 MiB)")
+        r6 = batched_sweep_vs_per_point(plan.sweep_grid, plan.sweep_duration)
+        out["sweep"] = r6
+        echo(f"(6) sweep, {r6['points']} points, {r6['duration']:g} s, one process: per point {r6['per_point_s']:.2f} s / "
+             f"batched {r6['batched_s']:.2f} s = {r6['speedup']:.1f}x faster, rows "
+             f"{'bit-identical' if r6['identical'] else 'DIFFERENT'}   (goal >= 10x)")
+        big = large[-1]
+        out["scene_build"] = {"n": big["n"], "build_s": big["build_s"]}
+        echo(f"(7) building the N = {big['n']} scene (compose + compile + plant): {big['build_s']:.1f} s"
+             f"   (goal <= 5 s at N = 3000)")
     return out
 
 

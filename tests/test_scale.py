@@ -128,14 +128,14 @@ def test_montecarlo_command_writes_its_directory(tmp_path):
 def test_bench_quick_runs(capsys):
     assert cli.main(["bench", "--quick"]) == 0
     text = capsys.readouterr().out
-    for case in ("(1)", "(2)", "(2b)", "(3)", "(4)", "(5)"):
+    for case in ("(1)", "(2)", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"):
         assert case in text
 
 
 def test_batched_sweep_rows_equal_single_runs_bit_for_bit(tmp_path):
     """A batched sweep (points as replica blocks, each with its own λ, ϱ, λ*, H_g) gives the rows of
     the single runs, and the grouping really batched them (one model per ζ)."""
-    from etc_mujoco.experiments.sweep import batch_jobs, sweep
+    from etc_mujoco.experiments.sweep import batch_jobs, grid_points, sweep
 
     base = _cfg(n=3, graph="paper", duration=1.0, preset="tuned", **{"sim.seed": 7})
     grid = {"controller.lam": [5.2, 40.0], "controller.rho": [0.1, 0.6], "controller.H_g": [6.0, 100.0],
@@ -144,6 +144,5 @@ def test_batched_sweep_rows_equal_single_runs_bit_for_bit(tmp_path):
     _, batched = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=True)
     assert repr(single) == repr(batched)
     assert len({(r["events_mean"], r["rms_mean"]) for r in single}) > 8  # the points really differ
-    jobs = [(i, base.with_overrides(pt), pt, "grid") for i, pt in enumerate(
-        [dict(zip(grid, c)) for c in __import__("itertools").product(*grid.values())])]
+    jobs = [(i, base.with_overrides(pt), pt, "grid") for i, pt in enumerate(grid_points(grid))]
     assert sorted(len(b) for b in batch_jobs(jobs, 1)) == [8, 8]
