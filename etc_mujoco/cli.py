@@ -26,6 +26,7 @@ from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWa
 from .experiments import (DEFAULT_GRID, DEFAULT_PRESETS, PAPER_MEAN_RATE, parse_grid, reproduce,  # noqa: E402
                           sweep, table_one, verdicts)
 from .experiments.formatting import fmt  # noqa: E402
+from .experiments.tune import ALL_VARIANTS as TUNE_VARIANTS  # noqa: E402
 from .montecarlo import montecarlo  # noqa: E402
 from .executor import add_executor_args, executor_from_args  # noqa: E402
 from .scenario import config_from_args  # noqa: E402
@@ -119,6 +120,21 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
     m.add_argument("--out", type=Path, help="parent folder of the result directory (default: logs/)")
     m.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+    t = sub.add_parser("tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)")
+    _add_scenario_args(t)
+    t.add_argument("--variants", default=",".join(TUNE_VARIANTS),
+                   help=f"comma-separated trigger/hold variants (default: all: {','.join(TUNE_VARIANTS)})")
+    t.add_argument("--trials", type=int, default=60, help="finished trials per variant (default 60)")
+    t.add_argument("--eval-seeds", type=int, default=1, help="seeds each trial is run on, from --seed (default 1)")
+    t.add_argument("--objectives", default="worst", help="worst (default: the worst follower's savings margin over "
+                                                         "Table I, the worst RMS) | per-follower (each saving, worst RMS)")
+    t.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
+    t.add_argument("--batch", type=int, default=8, help="trials asked per round and run in parallel (default 8)")
+    t.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
+    t.add_argument("--out", type=Path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed")
+    t.add_argument("--no-plot", action="store_true", help="no pareto.png (and no runs of the shipped presets)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
     b = sub.add_parser("bench", help="time the loop against its physics-only floor (ratios)")
     b.add_argument("--quick", action="store_true", help="few repeats, short runs, small N (for the tests)")
@@ -351,6 +367,36 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from .experiments.tune import paper_rates, tune
+
+    if args.controller is None and args.config is None:
+        args.controller = "tuned"  # the base the search varies: u scaled by the inertia, known feed-forward
+    base = config_from_args(args)
+    if args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers!r}")
+    variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
+    out = args.out or config_mod.ROOT / "logs" / f"tune-s{base.sim.seed}"
+    fronts = tune(base, out, variants=variants, trials=args.trials, seed=base.sim.seed, eval_seeds=args.eval_seeds,
+                  objectives=args.objectives, sampler=args.sampler, workers=args.workers, batch=args.batch,
+                  progress=not args.no_progress, plot=not args.no_plot)
+    print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
+    paper = paper_rates()
+    n = base.scene.n_followers
+    print("paper Table I savings: " + " / ".join(f"{p:.2f}" for p in paper) + " %")
+    for v, rows in fronts.items():
+        within = [r for r in rows if r["worst_rms"] <= 0.05]
+        r = max(within, key=lambda r: r["worst_margin"]) if within else (rows[0] if rows else None)
+        if r is None:
+            print(f"{v:>19}: no feasible finished trial")
+            continue
+        print(f"{v:>19}: {len(rows)} front points; best{' with RMS ≤ 0.05 rad' if within else ' (none ≤ 0.05 rad)'}: "
+              f"trial {r['trial']}, savings " + " / ".join(f"{r[f'savings_{i + 1}']:.2f}" for i in range(n))
+              + " %, RMS " + " / ".join(f"{r[f'rms_{i + 1}']:.4f}" for i in range(n)) + " rad"
+              + ("  (dominates Table I)" if r["dominates_table_i"] else ""))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     import os
     import platform
@@ -369,7 +415,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "config": cmd_config, "view": cmd_view, "reproduce": cmd_reproduce, "sweep": cmd_sweep,
-    "montecarlo": cmd_montecarlo, "bench": cmd_bench}
+    "montecarlo": cmd_montecarlo, "tune": cmd_tune, "bench": cmd_bench}
 
 
 def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, summary says so

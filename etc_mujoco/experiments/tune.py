@@ -31,7 +31,6 @@ interruption are marked failed and re-asked).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import hashlib
@@ -45,9 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from .config import CONTROLLERS_DIR, ROOT, RunConfig
-from .errors import ConfigError
-from .parallel import default_workers, pool_map
+from ..config import CONTROLLERS_DIR, RunConfig
+from ..errors import ConfigError
+from ..parallel import default_workers, pool_map
 
 TRIGGERS = ("hybrid", "dynamic", "self")
 HOLD_NAMES = ("zero", "first-order")
@@ -60,7 +59,7 @@ BAD_RMS, BAD_MARGIN = 10.0, -100.0
 
 def paper_rates() -> list[float]:
     """Table I's savings per follower [%] (86.53, 81.20, 79.80)."""
-    from .experiments import PAPER_TABLE_I
+    from .claims import PAPER_TABLE_I
 
     return [100.0 * r["rate"] for r in PAPER_TABLE_I]
 
@@ -73,18 +72,18 @@ def paper_rates() -> list[float]:
 def suggest(trial: Any, variant: str, n: int) -> dict[str, Any]:
     """The trial's ``controller.*`` overrides for ``variant`` and ``n`` followers (Optuna's define-by-run)."""
     trigger, hold = variant.split("/")
-    lam = [trial.suggest_float(f"lam_{i + 1}", 5.0, 200.0, log=True) for i in range(n)]
-    lam_star = [trial.suggest_float(f"lam_star_{i + 1}", 1.0, 100.0, log=True) for i in range(n)]
-    rho = trial.suggest_float("rho", 0.02, 0.8)
+    lam = [trial.suggest_float(f"lam_{i + 1}", 10.0, 200.0, log=True) for i in range(n)]
+    lam_star = [trial.suggest_float(f"lam_star_{i + 1}", 2.0, 80.0, log=True) for i in range(n)]
+    rho = trial.suggest_float("rho", 0.05, 0.7)
     rho_bar_factor = trial.suggest_float("rho_bar_factor", 0.9, 4.0, log=True)
     over: dict[str, Any] = {
         "controller.trigger": trigger, "controller.hold": hold,
-        "controller.zeta": [trial.suggest_float("zeta", 8.0, 35.0)],
+        "controller.zeta": [trial.suggest_float("zeta", 10.0, 32.0)],
         "controller.lam": lam, "controller.lam_star": lam_star, "controller.rho": rho,
         "controller.rho_bar": rho_bar_factor * max(lam_star) / (1.0 - rho),
-        "controller.H_g": trial.suggest_float("H_g", 5.0, 400.0, log=True),
-        "controller.upsilon": trial.suggest_float("upsilon", 0.3, 20.0, log=True),
-        "controller.lam_bar": trial.suggest_float("lam_bar", 0.3, 20.0, log=True),
+        "controller.H_g": trial.suggest_float("H_g", 10.0, 400.0, log=True),
+        "controller.upsilon": trial.suggest_float("upsilon", 0.5, 15.0, log=True),
+        "controller.lam_bar": trial.suggest_float("lam_bar", 0.3, 15.0, log=True),
         "controller.phi_c": trial.suggest_float("phi_c", 4.0, 16.0),
     }
     if trigger == "dynamic":
@@ -102,7 +101,7 @@ def constraint_margins(cfg: RunConfig) -> list[float]:
     [φ_c − φ_u, φ_u/2 − φ_c, 1/2 − φ_u, max_i (λ*_i/(1 − ϱ_i) − ϱ̄_i), max_i (h − θ_i e^{−β_i h}),
     number of other broken conditions]; strict inequalities get a 1e-9 margin.
     """
-    from .control.conditions import check_conditions
+    from ..control.conditions import check_conditions
 
     c = cfg.controller
     n, h = cfg.scene.n_followers, cfg.sim.control_dt
@@ -133,8 +132,8 @@ class TrialJob:
 
 def evaluate(job: TrialJob) -> dict[str, Any]:
     """Run every config of the trial in memory; per-follower savings [%], RMS after [rad], min gap [s]."""
-    from . import sim
-    from .errors import ParameterConditionWarning
+    from .. import sim
+    from ..errors import ParameterConditionWarning
 
     rates, rms, gaps, status = [], [], [], "ok"
     for cfg in job.configs:
@@ -177,19 +176,20 @@ def directions(objectives: str, n: int) -> list[str]:
 # --------------------------------------------------------------------------------------------
 
 
-def _sampler(kind: str, seed: int, variant: str, done: int, constraints: Callable[[Any], list[float]]) -> Any:
+#: Names of :func:`constraint_margins`' entries (Optuna constraint keys).
+CONSTRAINT_NAMES = ("phi_u>phi_c", "phi_c>phi_u/2", "phi_u>1/2", "rho_bar>lam_star/(1-rho)",
+                    "theta*exp(-beta*h)>=h", "other_conditions")
+
+
+def _sampler(kind: str, seed: int, variant: str, done: int) -> Any:
+    """A sampler seeded from (seed, variant, finished trials); constraints come from each trial's set_constraint."""
     import optuna
 
     digest = hashlib.sha256(f"{seed}/{variant}/{done}".encode()).digest()
     s = int.from_bytes(digest[:4], "little")
     if kind == "nsga2":
-        return optuna.samplers.NSGAIISampler(seed=s, population_size=16, constraints_func=constraints)
-    return optuna.samplers.TPESampler(seed=s, n_startup_trials=16, multivariate=True,
-                                      constraints_func=constraints)
-
-
-def _constraints(trial: Any) -> list[float]:
-    return list(trial.user_attrs.get("constraints", [0.0]))
+        return optuna.samplers.NSGAIISampler(seed=s, population_size=16)
+    return optuna.samplers.TPESampler(seed=s, n_startup_trials=16)
 
 
 def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS, trials: int = 60,
@@ -246,7 +246,7 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
         for v in variants:
             while todo[v] > 0:
                 study = optuna.load_study(study_name=studies[v], storage=storage)
-                study.sampler = _sampler(sampler, seed, v, finished(study), _constraints)
+                study.sampler = _sampler(sampler, seed, v, finished(study))
                 asked, jobs = [], []
                 for _ in range(min(batch, todo[v])):
                     trial = study.ask()
@@ -258,6 +258,8 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
                         cfg, margins = None, [1.0] * 6
                         trial.set_user_attr("config_error", str(exc))
                     trial.set_user_attr("constraints", margins)
+                    for cname, value in zip(CONSTRAINT_NAMES, margins):
+                        trial.set_constraint(cname, value)
                     trial.set_user_attr("overrides", over)
                     asked.append((trial, cfg, margins))
                     if cfg is not None and max(margins) <= 0:
@@ -331,9 +333,9 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
     """Every shipped preset in controllers/ on the tune's scenario: per-follower savings and RMS."""
-    from . import sim
-    from .config import from_dict, load_preset
-    from .errors import ParameterConditionWarning
+    from .. import sim
+    from ..config import from_dict, load_preset
+    from ..errors import ParameterConditionWarning
 
     pts = []
     for path in sorted(CONTROLLERS_DIR.glob("*.toml")):
@@ -428,62 +430,6 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
     fig.savefig(path.with_suffix(".png.tmp.png"), dpi=110)
     plt.close(fig)
     path.with_suffix(".png.tmp.png").replace(path)
-
-
-# --------------------------------------------------------------------------------------------
-# CLI
-# --------------------------------------------------------------------------------------------
-
-
-def add_commands(subparsers: Any, register: Callable[[str, Callable[[argparse.Namespace], int]], None],
-                 add_scenario_args: Callable[[argparse.ArgumentParser], None]) -> None:
-    p = subparsers.add_parser("tune", help="multi-objective Optuna search over trigger/hold variants "
-                                           "(Pareto front per variant)")
-    add_scenario_args(p)
-    p.add_argument("--variants", default=",".join(ALL_VARIANTS),
-                   help=f"comma-separated trigger/hold variants (default: all: {','.join(ALL_VARIANTS)})")
-    p.add_argument("--trials", type=int, default=60, help="finished trials per variant (default 60)")
-    p.add_argument("--eval-seeds", type=int, default=1, help="seeds each trial is run on (default 1)")
-    p.add_argument("--objectives", default="worst", help="worst (default: worst margin over Table I, worst RMS) "
-                                                         "| per-follower (each saving, worst RMS)")
-    p.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
-    p.add_argument("--batch", type=int, default=8, help="trials asked per round, evaluated in parallel (default 8)")
-    p.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
-    p.add_argument("--out", type=Path, help="study directory (default logs/tune-s<seed>); an existing "
-                                            "study.db there is resumed")
-    p.add_argument("--no-plot", action="store_true", help="no pareto.png (and no preset runs)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    register("tune", cmd_tune)
-
-
-def cmd_tune(args: argparse.Namespace) -> int:
-    from .cli import config_from_args
-
-    if args.controller is None and args.config is None:
-        args.controller = "tuned"  # the base the search varies: u scaled by the inertia, known feed-forward
-    base = config_from_args(args)
-    if args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers!r}")
-    variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
-    out = args.out or ROOT / "logs" / f"tune-s{base.sim.seed}"
-    fronts = tune(base, out, variants=variants, trials=args.trials, seed=base.sim.seed, eval_seeds=args.eval_seeds,
-                  objectives=args.objectives, sampler=args.sampler, workers=args.workers, batch=args.batch,
-                  progress=not args.no_progress, plot=not args.no_plot)
-    print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
-    paper = paper_rates()
-    print("paper Table I savings: " + " / ".join(f"{p:.2f}" for p in paper) + " %")
-    for v, rows in fronts.items():
-        best = [r for r in rows if r["worst_rms"] <= 0.05]
-        r = max(best, key=lambda r: r["worst_margin"]) if best else (rows[0] if rows else None)
-        if r is None:
-            print(f"{v:>20}: no feasible finished trial")
-            continue
-        n = base.scene.n_followers
-        print(f"{v:>20}: {len(rows)} front points; best with RMS ≤ 0.05 rad: trial {r['trial']}, savings "
-              + " / ".join(f"{r[f'savings_{i + 1}']:.2f}" for i in range(n)) + " %, RMS "
-              + " / ".join(f"{r[f'rms_{i + 1}']:.4f}" for i in range(n)) + " rad"
-              + ("  (dominates Table I)" if r["dominates_table_i"] else ""))
-    return 0
 
 
 __all__ = ["ALL_VARIANTS", "constraint_margins", "evaluate", "front", "paper_rates", "suggest", "tune"]
