@@ -25,7 +25,7 @@ def test_constraint_margins_follow_the_paper_conditions():
 
 def test_front_keeps_only_non_dominated_feasible_rows():
     paper = [86.53, 81.20, 79.80]
-    row = lambda t, s, e, feas=True: {"trial": t, "status": "ok", "feasible": feas,  # noqa: E731
+    row = lambda t, s, e, feas=True: {"trial": t, "status": "ok", "feasible": feas,
                                       **{f"savings_{i + 1}": s[i] for i in range(3)},
                                       **{f"rms_{i + 1}": e[i] for i in range(3)}}
     rows = [row(0, (90, 85, 82), (0.03, 0.04, 0.045)),  # margin +2.2, worst RMS 0.045: dominates Table I

@@ -37,7 +37,6 @@ import hashlib
 import math
 import sys
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
