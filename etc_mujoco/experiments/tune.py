@@ -19,9 +19,9 @@ Constraints: the paper's own conditions (:func:`~etc_mujoco.control.conditions.c
 for the dynamic rule, θ e^{−βh} ≥ h; as margins ≤ 0 when satisfied (Optuna's constrained
 domination). A trial that breaks one is recorded without being simulated.
 
-Search space: ζ (both steps), λ and λ* per follower, ϱ, ϱ̄ (sampled as a factor above λ*/(1 − ϱ),
-so the relative condition is usually met), 𝓗_g, Υ, λ̄, φ_c (against the base's φ_u, so the
-actor–critic condition is a live constraint), and per variant β, θ (dynamic) or g, τ_max (self).
+Search space: ζ (both steps), λ and λ* per follower, ϱ, ϱ̄ (sampled as a factor 0.9–4 times
+λ*/(1 − ϱ), so the relative condition is a live constraint near its boundary), 𝓗_g, Υ, λ̄, and per
+variant β, θ (dynamic) or g, τ_max (self). φ_u, φ_c and the rest come from the base preset.
 
 Reproducibility: the sampler is re-seeded before every batch from (``--seed``, variant, number
 of finished trials), and a batch is evaluated in job order, so the same command gives the same
@@ -83,7 +83,6 @@ def suggest(trial: Any, variant: str, n: int) -> dict[str, Any]:
         "controller.H_g": trial.suggest_float("H_g", 10.0, 400.0, log=True),
         "controller.upsilon": trial.suggest_float("upsilon", 0.5, 15.0, log=True),
         "controller.lam_bar": trial.suggest_float("lam_bar", 0.3, 15.0, log=True),
-        "controller.phi_c": trial.suggest_float("phi_c", 4.0, 16.0),
     }
     if trigger == "dynamic":
         over["controller.dyn_beta"] = trial.suggest_float("dyn_beta", 0.5, 100.0, log=True)
