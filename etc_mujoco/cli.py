@@ -95,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, help="parent folder of the reproduction directory (default: logs/)")
     add_executor_args(r)
     r.add_argument("--record", action="store_true", help="also write run.mcap and run.rrd for every run")
+    r.add_argument("--beyond-seeds", type=int, default=20,
+                   help="Monte Carlo seeds of the 'Beyond the paper' section (dominant preset; default 20, 0: the seed only)")
+    r.add_argument("--no-beyond", action="store_true", help="no 'Beyond the paper' section (variants, dominant preset)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
     s = sub.add_parser("sweep", help="grid over ETC parameters and gains; Pareto front of savings vs error")
@@ -131,8 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "Table I, the worst RMS) | per-follower (each saving, worst RMS)")
     t.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
     t.add_argument("--batch", type=int, default=8, help="trials asked per round and run in parallel (default 8)")
-    t.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: all cores)")
+    add_executor_args(t)
     t.add_argument("--out", type=Path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed")
+    t.add_argument("--around", metavar="PRESET", help="search locally: every constant within ×/÷1.5 of this "
+                                                      "controller preset's values (default: the global ranges)")
     t.add_argument("--no-plot", action="store_true", help="no pareto.png (and no runs of the shipped presets)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
@@ -280,6 +285,8 @@ def _command_line(args: argparse.Namespace, presets: Sequence[str], seed: int | 
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    if args.beyond_seeds < 0:
+        raise ConfigError(f"--beyond-seeds must be >= 0, got {args.beyond_seeds!r}")
     if args.presets:
         presets = [p.strip() for p in args.presets.split(",") if p.strip()]
     elif args.controller:
@@ -294,7 +301,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         configs[cfg.controller.preset] = cfg
     with executor_from_args(args) as ex:
         res = reproduce(configs, parent=args.out, command=_command_line(args, presets, seed=cfg.sim.seed),
-                        progress=not args.quiet, executor=ex)
+                        progress=not args.quiet, executor=ex,
+                        beyond_seeds=None if args.no_beyond else args.beyond_seeds)
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")
     for p, fam in res.families.items():
@@ -373,13 +381,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.controller is None and args.config is None:
         args.controller = "tuned"  # the base the search varies: u scaled by the inertia, known feed-forward
     base = config_from_args(args)
-    if args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers!r}")
     variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
     out = args.out or config_mod.ROOT / "logs" / f"tune-s{base.sim.seed}"
-    fronts = tune(base, out, variants=variants, trials=args.trials, seed=base.sim.seed, eval_seeds=args.eval_seeds,
-                  objectives=args.objectives, sampler=args.sampler, workers=args.workers, batch=args.batch,
-                  progress=not args.no_progress, plot=not args.no_plot)
+    around = None
+    if args.around:
+        around = config_mod.from_dict({"controller": config_mod.load_preset(args.around)}).controller
+    with executor_from_args(args) as ex:
+        fronts = tune(base, out, variants=variants, trials=args.trials, seed=base.sim.seed,
+                      eval_seeds=args.eval_seeds, objectives=args.objectives, sampler=args.sampler, executor=ex,
+                      batch=args.batch, progress=not args.no_progress, plot=not args.no_plot, around=around)
     print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
     paper = paper_rates()
     n = base.scene.n_followers

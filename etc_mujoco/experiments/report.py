@@ -71,6 +71,7 @@ class _Report:
     command: str
     versions: dict[str, str]
     tradeoff_png: Path | None
+    beyond: dict[str, Any] | None = None
 
     @property
     def first(self) -> RunConfig:
@@ -294,16 +295,24 @@ def _versions_section(r: _Report) -> list[str]:
     return lines
 
 
+def _beyond_section(r: _Report) -> list[str]:
+    """Trigger/hold variants beyond the paper and the ``dominant`` preset (:mod:`.beyond`); absent when not run."""
+    from .beyond import section
+
+    return section(r.beyond, r.rel) if r.beyond is not None else []
+
+
 #: The sections of report.md, in order.
 _SECTIONS = (_header_section, _verdicts_section, _table_one_section, _k_u_section, _tracking_section,
-             _inter_event_section, _set_summary_section, _figures_section, _interpretation_section, _notes_section,
+             _inter_event_section, _set_summary_section, _beyond_section, _figures_section, _interpretation_section, _notes_section,
              _versions_section)
 
 
 def write_report(out_dir: Path, families: dict[str, dict], configs: dict[str, RunConfig], figures: dict[str, dict],
-                 command: str, versions: dict[str, str], tradeoff_png: Path | None) -> Path:
+                 command: str, versions: dict[str, str], tradeoff_png: Path | None,
+                 beyond: dict[str, Any] | None = None) -> Path:
     """``report.md``: every table and figure, each claim with measured value and verdict."""
-    r = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png)
+    r = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png, beyond)
     lines: list[str] = []
     for section in _SECTIONS:
         lines += section(r)

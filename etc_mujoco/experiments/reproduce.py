@@ -99,7 +99,7 @@ class ReproduceResult:
 
 def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, workers: int | None = None,
               command: str = "etc-mujoco reproduce", progress: bool = True,
-              executor: Executor | None = None) -> ReproduceResult:
+              executor: Executor | None = None, beyond_seeds: int | None = None) -> ReproduceResult:
     """Run the experiment set for every preset in ``configs`` (preset name → base config).
 
     The runs go through ``executor`` (default: the local pool with ``workers`` processes); each
@@ -107,7 +107,8 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     system every node shares.
 
     Writes ``<parent>/<stamp>-reproduce-s<seed>/`` with ``runs/``, ``figures/``, ``results.json``,
-    ``table1.csv`` and ``report.md``; returns the paths and the analysed numbers.
+    ``table1.csv`` and ``report.md``; returns the paths and the analysed numbers. ``beyond_seeds``:
+    Monte Carlo replicas of the "Beyond the paper" section (:mod:`.beyond`; 0: the seed only, None: no section).
     """
     from .. import figures, rundir
 
@@ -159,5 +160,17 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
             header = ",".join(["t"] + [f"K_u_{i + 1}" for i in range(n)] + ["K_u_average"]
                               + [f"{k}_{i + 1}" for k in ("K_trigger", "K_track", "K_control") for i in range(n)])
             np.savetxt(out_dir / f"ku_series_{p}.csv", cols, delimiter=",", header=header, comments="", fmt="%.6g")
-    report = write_report(out_dir, families, configs, figs, command, versions, trade)
+    beyond_data = None
+    if beyond_seeds is not None:
+        from .beyond import beyond
+
+        beyond_data = beyond(next(iter(configs.values())), fig_dir, seeds=beyond_seeds, executor=ex,
+                             progress=progress)
+        if beyond_data is not None:
+            b = beyond_data
+            rundir.write_json_atomic(out_dir / "beyond.json", {
+                "variants": [{"variant": v["variant"], "trial": v["trial"], "here": v["here"]} for v in b["variants"]],
+                "dominant": b["dominant"], "paper": b["paper"], "seed_ok": b["seed_ok"], "band": b.get("band"),
+                "tune_command": b["tune_command"]})
+    report = write_report(out_dir, families, configs, figs, command, versions, trade, beyond_data)
     return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)

@@ -34,6 +34,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import json
 import math
 import sys
 import warnings
@@ -43,9 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from ..config import CONTROLLERS_DIR, RunConfig
+from ..config import CONTROLLERS_DIR, ControllerConfig, RunConfig
 from ..errors import ConfigError
-from ..parallel import default_workers, pool_map
+from ..executor import Executor, LocalExecutor
 
 TRIGGERS = ("hybrid", "dynamic", "self")
 HOLD_NAMES = ("zero", "first-order")
@@ -68,28 +69,48 @@ def paper_rates() -> list[float]:
 # --------------------------------------------------------------------------------------------
 
 
-def suggest(trial: Any, variant: str, n: int) -> dict[str, Any]:
-    """The trial's ``controller.*`` overrides for ``variant`` and ``n`` followers (Optuna's define-by-run)."""
+#: ``--around``: every constant is searched within [c/AROUND, c·AROUND] of the preset's value c (log scale).
+AROUND = 1.5
+
+
+def suggest(trial: Any, variant: str, n: int, around: ControllerConfig | None = None) -> dict[str, Any]:
+    """The trial's ``controller.*`` overrides for ``variant`` and ``n`` followers (Optuna's define-by-run).
+
+    Global search (``around = None``): the ranges below. Local search: every constant within a factor
+    :data:`AROUND` of ``around``'s value (per follower for the ETC constants; ϱ kept below 0.95).
+    """
     trigger, hold = variant.split("/")
-    lam = [trial.suggest_float(f"lam_{i + 1}", 10.0, 200.0, log=True) for i in range(n)]
-    lam_star = [trial.suggest_float(f"lam_star_{i + 1}", 2.0, 80.0, log=True) for i in range(n)]
-    rho = trial.suggest_float("rho", 0.05, 0.7)
-    rho_bar_factor = trial.suggest_float("rho_bar_factor", 0.9, 4.0, log=True)
+
+    def num(name: str, lo: float, hi: float, i: int | None = None, *, cap: float = math.inf) -> float:
+        key = name if i is None else f"{name}_{i + 1}"
+        if around is None:
+            return trial.suggest_float(key, lo, hi, log=True)
+        v = getattr(around, name)
+        c = float(v[0] if name == "zeta" else around.per_follower(name, n)[i or 0]) if isinstance(v, tuple) \
+            else float(v)
+        return trial.suggest_float(key, c / AROUND, min(c * AROUND, cap), log=True)
+
+    lam = [num("lam", 10.0, 200.0, i) for i in range(n)]
+    lam_star = [num("lam_star", 2.0, 80.0, i) for i in range(n)]
+    rho = num("rho", 0.05, 0.7, cap=0.95)
+    if around is None:
+        rho_bar = trial.suggest_float("rho_bar_factor", 0.9, 4.0, log=True) * max(lam_star) / (1.0 - rho)
+    else:
+        rho_bar = num("rho_bar", 0.0, 0.0)
     over: dict[str, Any] = {
         "controller.trigger": trigger, "controller.hold": hold,
-        "controller.zeta": [trial.suggest_float("zeta", 10.0, 32.0)],
-        "controller.lam": lam, "controller.lam_star": lam_star, "controller.rho": rho,
-        "controller.rho_bar": rho_bar_factor * max(lam_star) / (1.0 - rho),
-        "controller.H_g": trial.suggest_float("H_g", 10.0, 400.0, log=True),
-        "controller.upsilon": trial.suggest_float("upsilon", 0.5, 15.0, log=True),
-        "controller.lam_bar": trial.suggest_float("lam_bar", 0.3, 15.0, log=True),
+        "controller.zeta": [num("zeta", 10.0, 32.0)],
+        "controller.lam": lam, "controller.lam_star": lam_star, "controller.rho": rho, "controller.rho_bar": rho_bar,
+        "controller.H_g": num("H_g", 10.0, 400.0),
+        "controller.upsilon": num("upsilon", 0.5, 15.0),
+        "controller.lam_bar": num("lam_bar", 0.3, 15.0),
     }
     if trigger == "dynamic":
-        over["controller.dyn_beta"] = trial.suggest_float("dyn_beta", 0.5, 100.0, log=True)
-        over["controller.dyn_theta"] = trial.suggest_float("dyn_theta", 0.005, 20.0, log=True)
+        over["controller.dyn_beta"] = [num("dyn_beta", 0.5, 100.0, i) for i in range(n)]
+        over["controller.dyn_theta"] = [num("dyn_theta", 0.02, 20.0, i) for i in range(n)]
     if trigger == "self":
-        over["controller.self_gain"] = trial.suggest_float("self_gain", 0.05, 1.0, log=True)
-        over["controller.self_tau_max"] = trial.suggest_float("self_tau_max", 0.02, 0.3, log=True)
+        over["controller.self_gain"] = num("self_gain", 0.05, 1.0, cap=1.0)
+        over["controller.self_tau_max"] = num("self_tau_max", 0.02, 0.3)
     return over
 
 
@@ -192,10 +213,11 @@ def _sampler(kind: str, seed: int, variant: str, done: int) -> Any:
 
 def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS, trials: int = 60,
          seed: int = 0, eval_seeds: int = 1, objectives: str = "worst", sampler: str = "tpe",
-         workers: int | None = None, batch: int = 8, progress: bool = True, plot: bool = True,
-         mark_presets: bool = True) -> dict[str, list[dict[str, Any]]]:
+         executor: Executor | None = None, batch: int = 8, progress: bool = True, plot: bool = True,
+         mark_presets: bool = True, around: ControllerConfig | None = None) -> dict[str, list[dict[str, Any]]]:
     """Run (or resume) the studies in ``out/study.db`` until each variant has ``trials`` finished trials;
-    write ``trials.csv``, ``front_<variant>.csv`` and ``pareto.png``. Returns the front rows per variant."""
+    write ``trials.csv``, ``front_<variant>.csv`` and ``pareto.png``. Returns the front rows per variant.
+    ``around``: search locally around this controller's constants (:func:`suggest`)."""
     import optuna
     from optuna.trial import TrialState
     from tqdm import tqdm
@@ -218,7 +240,7 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
     if len(paper) != n:
         paper = [paper[i % len(paper)] for i in range(n)]
     dirs = directions(objectives, n)
-    workers = workers or default_workers()
+    ex = executor if executor is not None else LocalExecutor()
     seeds = [seed + j for j in range(eval_seeds)]
 
     def finished(study: Any) -> int:
@@ -233,6 +255,7 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
                               f"{st.user_attrs['objectives']!r}, not {objectives!r}; use another --out")
         st.set_user_attr("objectives", objectives)
         st.set_user_attr("base_config", base.to_toml())
+        st.set_user_attr("around", "" if around is None else around.preset)
         for t in st.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
             st.tell(t.number, state=TrialState.FAIL)  # cut by an interruption: asked again
         studies[v] = name
@@ -248,7 +271,7 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
                 asked, jobs = [], []
                 for _ in range(min(batch, todo[v])):
                     trial = study.ask()
-                    over = suggest(trial, v, n)
+                    over = suggest(trial, v, n, around)
                     try:
                         cfg = base.with_overrides({**over, "record.mcap": False, "record.rerun": False})
                         margins = constraint_margins(cfg)
@@ -263,7 +286,7 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
                     if cfg is not None and max(margins) <= 0:
                         jobs.append(TrialJob((v, trial.number), tuple(
                             cfg.replace(sim=dataclasses.replace(cfg.sim, seed=s)) for s in seeds)))
-                results = {r["key"][1]: r for r in pool_map(evaluate, jobs, workers, f"tune {v}", progress=False)}
+                results = {r["key"][1]: r for r in ex.map(evaluate, jobs, f"tune {v}", progress=False)}
                 for trial, _cfg, _m in asked:
                     res = results.get(trial.number, {"status": "skipped"})
                     for key in ("savings", "rms", "savings_min", "min_inter_event"):
@@ -295,6 +318,7 @@ def trial_rows(study: Any, variant: str) -> list[dict[str, Any]]:
                                "feasible": max(ua.get("constraints", [1.0])) <= 0}
         row.update({f"p_{k}": v for k, v in sorted(t.params.items())})
         row["rho_bar"] = ua.get("overrides", {}).get("controller.rho_bar")
+        row["overrides"] = json.dumps(ua.get("overrides", {}), sort_keys=True)
         for key in ("savings", "rms", "savings_min", "min_inter_event"):
             for i, x in enumerate(ua.get(key, [])):
                 row[f"{key}_{i + 1}"] = x
