@@ -120,3 +120,20 @@ def test_parse_grid():
     assert n <= 200
     with pytest.raises(Exception):
         experiments.parse_grid(["lam"])
+
+
+def test_beyond_the_paper_section(repro):
+    """The report's "Beyond the paper" section: the dominant preset's Table I equals its own run's counts."""
+    report = (repro / "report.md").read_text()
+    path = repro / "beyond.json"
+    if not (Path(experiments.__file__).parent.parent.parent / "controllers" / "dominant.toml").exists():
+        assert "## Beyond the paper" not in report and not path.exists()
+        return
+    assert "## Beyond the paper" in report
+    b = json.loads(path.read_text())
+    d = b["dominant"]
+    assert [s + y for s, y in zip(d["static"], d["dynamic"])] == d["events"]
+    assert all(c == DURATION / 0.01 for c in d["continuous"])
+    for i, (e, c) in enumerate(zip(d["events"], d["continuous"])):
+        assert f"| Follower {i + 1} | {d['static'][i]} | {d['dynamic'][i]} | {e} | {c} | {100 * (c - e) / c:.2f} %" in report
+    assert b["band"] is not None and len(b["band"]["mean"]) == 3
