@@ -24,7 +24,7 @@ Search space: ζ (both steps), λ and λ* per follower, ϱ, ϱ̄ (sampled as a f
 variant β, θ (dynamic) or g, τ_max (self). φ_u, φ_c and the rest come from the base preset.
 
 Reproducibility: the sampler is re-seeded before every batch from (``--seed``, variant, number
-of finished trials), and a batch is evaluated in job order, so the same command gives the same
+of finished trials), and a batch is evaluated in job order (through the executor: local pool or Ray), so the same command gives the same
 trials for any ``--workers``; a resumed study continues from its finished trials (trials cut by an
 interruption are marked failed and re-asked).
 """
