@@ -15,6 +15,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -95,6 +96,172 @@ def _compile_alone(path: Path) -> mujoco.MjModel:
 
 
 def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):
+    """The scene of :func:`attach_scene`, built in linear time when it can be (:func:`replicate_scene`).
+
+    dm_control's ``attach`` is quadratic in the number of attached models (its revision counter
+    recurses into every attached model on each change: 3000 arms took ~45 s to compose). The
+    result is the same MJCF either way: same names, same order, same numbers
+    (tests/test_plant.py compares the compiled models field by field and a run's trajectories).
+    """
+    if len(model_paths) > 1:
+        scene = replicate_scene(model_paths, spacing, physics_dt=physics_dt)
+        if scene is not None:
+            return scene
+    return attach_scene(model_paths, spacing, physics_dt=physics_dt)
+
+
+#: Top-level MJCF sections a replicated scene knows how to build: once for the scene, or one
+#: copy of the template's children per follower. Anything else (keyframes, custom, size …)
+#: makes :func:`replicate_scene` give way to dm_control.
+_ONCE = ("compiler", "option")
+_PER_FOLLOWER = ("default", "asset", "worldbody", "actuator", "sensor", "tendon", "equality", "contact")
+_TEMPLATE_PREFIX = "f1/"
+
+
+#: Followers per MJCF chunk when compiling a replicated scene: MuJoCo's XML reader is
+#: superlinear in the size of one file (1000 arms 1.7 s, 2000 arms 17 s to parse), so the scene
+#: is parsed in chunks of this many followers and the chunks are attached with ``MjSpec.attach``,
+#: which with few large attaches is linear. A later chunk names follower i "<i>/…" and is
+#: attached with the prefix "f", so every name is the same f<i>/… as in the whole MJCF.
+CHUNK_FOLLOWERS = 100
+
+
+class ReplicatedScene:
+    """A composed scene: the whole MJCF (:meth:`to_xml_string`), and per chunk of followers the
+    MJCF :meth:`compile` parses (what :func:`compile_scene` needs of an arena)."""
+
+    def __init__(self, xml: str, assets: dict[str, bytes], chunks: list[str]) -> None:
+        self.xml = xml
+        self.assets = assets
+        self.chunks = chunks
+
+    def to_xml_string(self) -> str:
+        return self.xml
+
+    def get_assets(self) -> dict[str, bytes]:
+        return self.assets
+
+    def compile(self) -> mujoco.MjModel:
+        """Parse the first chunk, attach the others at the world origin, compile."""
+        spec = mujoco.MjSpec.from_string(self.chunks[0], assets=self.assets)
+        for text in self.chunks[1:]:  # names there are "<i>/…": attach's prefix "f" makes them f<i>/…
+            spec.attach(mujoco.MjSpec.from_string(text, assets=self.assets), prefix="f", frame=spec.worldbody.add_frame())
+        return spec.compile()
+
+
+#: Attributes that name a default class: every copy keeps the template's class (one class per
+#: file instead of one per follower; MuJoCo resolves classes while compiling, and looking a class
+#: up among N of them made the compile quadratic: 3000 arms 46 s → see docs/performance.md).
+_CLASS_ATTRS = ("class", "childclass")
+
+
+def _rename(el, prefix: str, class_prefix: str) -> None:
+    """Every name token that starts with the template's ``f1/`` gets ``prefix`` instead, class
+    names ``class_prefix`` (in place)."""
+    for node in el.iter():
+        for key, value in node.attrib.items():
+            if _TEMPLATE_PREFIX in value:
+                new = class_prefix if key in _CLASS_ATTRS else prefix
+                node.attrib[key] = " ".join(new + t[len(_TEMPLATE_PREFIX):] if t.startswith(_TEMPLATE_PREFIX) else t
+                                            for t in value.split(" "))
+
+
+def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0) -> ReplicatedScene | None:
+    """:func:`attach_scene`'s MJCF written in linear time, or None when this cannot promise that.
+
+    Each distinct file is composed alone once by :func:`attach_scene` (as follower 1, so the
+    option checks, include resolution, default classes, assets and error messages are
+    dm_control's); follower i is then a copy of its file's template with every ``f1/`` name
+    token renamed ``f<i>/`` and its frame moved to x = (i − 1)·spacing, appended section by
+    section in follower order — which is the order dm_control writes. None (use dm_control)
+    when a template has a section outside :data:`_ONCE` and :data:`_PER_FOLLOWER`, when two
+    files' once-only sections differ, or when a name in the template does not carry the prefix.
+    """
+    import copy
+    import xml.etree.ElementTree as ET
+
+    attach_scene(list(dict.fromkeys(model_paths)), 0.0, physics_dt=physics_dt)  # every check, every error
+    templates: dict[Path, dict[str, list]] = {}
+    once: dict[str, str] | None = None
+    assets: dict[str, bytes] = {}
+    for path in dict.fromkeys(model_paths):
+        arena = attach_scene([path], 0.0, physics_dt=physics_dt)
+        root = ET.fromstring(arena.to_xml_string())
+        assets.update(arena.get_assets())
+        sections: dict[str, list] = {}
+        mine: dict[str, str] = {}
+        for child in root:
+            if child.tag in _ONCE:
+                mine[child.tag] = ET.tostring(child, encoding="unicode")
+            elif child.tag in _PER_FOLLOWER:
+                kids = [k for k in child if not (child.tag == "default" and k.get("class") == "/" and not len(k))]
+                if child.tag == "default" and len(kids) != len(child) - 1:
+                    return None
+                sections[child.tag] = kids
+            else:
+                return None
+        for el in (e for kids in sections.values() for k in kids for e in k.iter()):
+            name = el.get("name", el.get("class"))
+            if name is not None and not name.startswith(_TEMPLATE_PREFIX):
+                return None
+        if [k.get("name") for k in sections.get("worldbody", [])] != [_TEMPLATE_PREFIX]:
+            return None
+        if once is not None and once != mine:
+            return None
+        once = mine
+        templates[path] = sections
+    assert once is not None
+    tags = [tag for tag in _PER_FOLLOWER if any(templates[p].get(tag) for p in templates)]
+
+    def new_root(name: str) -> tuple[Any, dict[str, Any]]:
+        root = ET.Element("mujoco", {"model": name})
+        for tag in _ONCE:
+            if tag in once:
+                root.append(ET.fromstring(once[tag]))
+        out = {tag: ET.SubElement(root, tag) for tag in tags}
+        if "default" in out:
+            ET.SubElement(out["default"], "default", {"class": "/"})
+        return root, out
+
+    def finish(root: Any, out: dict[str, Any]) -> str:
+        for el in out.values():
+            if not len(el):
+                root.remove(el)
+        return ET.tostring(root, encoding="unicode")
+
+    whole, whole_out = new_root("etc_scene")
+    chunks: list[str] = []
+    chunk, chunk_out, chunk_first = None, {}, {}
+    first: dict[Path, int] = {}
+    for i, path in enumerate(model_paths):
+        if i % CHUNK_FOLLOWERS == 0:
+            if chunk is not None:
+                chunks.append(finish(chunk, chunk_out))
+            chunk, chunk_out = new_root("etc_scene" if i == 0 else f"etc_scene_{i}")
+            chunk_first = {}
+        prefix = f"f{i + 1}/"
+        # every follower of a file uses the default classes of the file's first follower (in the
+        # whole scene; in a chunk, of the chunk's first follower of that file)
+        class_prefix = f"f{first.setdefault(path, i) + 1}/"
+        chunk_class = f"f{chunk_first.setdefault(path, i) + 1}/"
+        for tag, kids in templates[path].items():
+            for k in kids:
+                cut = 1 if chunks else 0  # chunks after the first are attached with prefix "f"
+                for target, pre, cls, owner in ((whole_out, prefix, class_prefix, first),
+                                                (chunk_out, prefix[cut:], chunk_class[cut:], chunk_first)):
+                    if tag == "default" and owner[path] != i:
+                        continue  # the file's classes are already there
+                    el = copy.deepcopy(k)
+                    if pre != _TEMPLATE_PREFIX or cls != _TEMPLATE_PREFIX:
+                        _rename(el, pre, cls)
+                    if tag == "worldbody":
+                        el.set("pos", f"{i * spacing:.17g} 0 0")
+                    target[tag].append(el)
+    chunks.append(finish(chunk, chunk_out))
+    return ReplicatedScene(finish(whole, whole_out), assets, chunks)
+
+
+def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):
     """One MJCF root with follower *i* (1-based) attached under the name prefix ``f<i>/``.
 
     The scene is composed with ``dm_control.mjcf`` (attach, not copy-paste): each follower's own
@@ -133,6 +300,11 @@ def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float 
 
 def compile_scene(arena) -> mujoco.MjModel:
     """Compile a composed scene; compile errors become one-line ModelErrors."""
+    if isinstance(arena, ReplicatedScene):
+        try:
+            return arena.compile()
+        except ValueError as exc:
+            raise ModelError(f"scene does not compile: {_first_line(exc)}") from None
     try:
         xml = arena.to_xml_string()
         assets = arena.get_assets()

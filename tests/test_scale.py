@@ -146,3 +146,54 @@ def test_batched_sweep_rows_equal_single_runs_bit_for_bit(tmp_path):
     assert len({(r["events_mean"], r["rms_mean"]) for r in single}) > 8  # the points really differ
     jobs = [(i, base.with_overrides(pt), pt, "grid") for i, pt in enumerate(grid_points(grid))]
     assert sorted(len(b) for b in batch_jobs(jobs, 1)) == [8, 8]
+
+
+def _model_fields(m):
+    """Every array and number of a compiled MjModel (and its options), by name."""
+    import mujoco
+
+    out = {}
+    for obj, prefix in ((m, ""), (m.opt, "opt.")):
+        for k in dir(obj):
+            if k.startswith("_"):
+                continue
+            v = getattr(obj, k)
+            if isinstance(v, np.ndarray) or (isinstance(v, (int, float)) and not callable(v)):
+                out[prefix + k] = np.array(v, copy=True)
+    out["names"] = [mujoco.mj_id2name(m, t, i) for t, n in ((mujoco.mjtObj.mjOBJ_BODY, m.nbody),
+                    (mujoco.mjtObj.mjOBJ_JOINT, m.njnt), (mujoco.mjtObj.mjOBJ_GEOM, m.ngeom),
+                    (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu)) for i in range(n)]
+    return out
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 100])
+@pytest.mark.parametrize("files", [["arm"] * 3, ["two_link"] * 3, ["cart"] * 2, ["arm", "cart", "arm", "two_link"]])
+def test_replicated_scene_compiles_to_dm_controls_model(monkeypatch, files, chunk):
+    """The linear-time scene (one template per file, copies renamed f<i>/, parsed in chunks and
+    attached with MjSpec) compiles to the model dm_control's attach gives: every field and name
+    equal, and the same physics (200 steps with a torque: qpos/qvel bit-identical)."""
+    import mujoco
+
+    from etc_mujoco import scene
+    from etc_mujoco.config import MODELS_DIR
+
+    monkeypatch.setattr(scene, "CHUNK_FOLLOWERS", chunk)
+    paths = [MODELS_DIR / f"{f}.xml" for f in files]
+    rep = scene.replicate_scene(paths, 4.0)
+    assert rep is not None and len(rep.chunks) == -(-len(paths) // chunk)
+    old, new = scene.compile_scene(scene.attach_scene(paths, 4.0)), scene.compile_scene(rep)
+    a, b = _model_fields(old), _model_fields(new)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert b["names"][1] == "f1/" and f"f{len(paths)}/" in b["names"]
+    runs = []
+    for m in (old, new):
+        d = mujoco.MjData(m)
+        d.ctrl[:] = np.linspace(0.5, 2.0, m.nu)
+        for _ in range(200):
+            mujoco.mj_step(m, d)
+        runs.append((d.qpos.copy(), d.qvel.copy()))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert np.any(runs[0][0] != 0)
