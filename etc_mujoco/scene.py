@@ -1,7 +1,8 @@
 """The MuJoCo scene: follower MJCFs composed into one model, and each follower's actuated joint found by name.
 
-:func:`compose_scene` attaches every follower's MJCF under the prefix ``f<i>/`` with
-``dm_control.mjcf``; :func:`compile_scene` compiles it; :func:`resolve_follower` finds a
+:func:`compose_scene` attaches every follower's MJCF under the prefix ``f<i>/`` — with
+``dm_control.mjcf`` once per distinct file, then replicated in linear time
+(:func:`replicate_scene`); :func:`compile_scene` compiles it; :func:`resolve_follower` finds a
 follower's hinge/slide joint and its plain-motor actuator, with errors that list the candidates.
 docs/models.md says what a follower model needs.
 """
