@@ -1,3 +1,60 @@
-from .cli import main
+"""``python -m etc_mujoco``: the CLI, plus what must hold before the first heavy import.
 
-raise SystemExit(main())
+* Ctrl-C (or SIGTERM) while Python is still importing numpy/mujoco/dm_control ends with exit 130
+  and one line, not a traceback. An interrupted C-extension import surfaces as e.g.
+  ``ImportError: initialization failed`` with the ``KeyboardInterrupt`` as its context; both count.
+* ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` values the rendering stack cannot import with are refused
+  with one line naming the variable (exit 2) before anything imports it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+
+
+def _caused_by_interrupt(exc: BaseException | None) -> bool:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _sigterm(signum: int, frame: object) -> None:  # like Ctrl-C, also while importing
+    raise KeyboardInterrupt
+
+
+def entry() -> int:
+    """Run the CLI; an interrupt at any point of start-up gives exit 130 and one line."""
+    try:
+        if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            signal.signal(signal.SIGTERM, _sigterm)
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        from .environment import check_render_env
+        from .errors import ConfigError
+
+        try:
+            check_render_env()
+        except ConfigError as exc:
+            print(f"etc-mujoco: error: {exc}", file=sys.stderr)
+            return 2
+        from .cli import main
+
+        return main()
+    except SystemExit:
+        raise
+    except BaseException as exc:
+        if not _caused_by_interrupt(exc):
+            raise
+        with contextlib.suppress(BaseException):  # a second signal while printing: still exit 130
+            print("etc-mujoco: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(entry())

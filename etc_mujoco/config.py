@@ -18,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import os
+import reprlib
 import tomllib
 import types
 import typing
@@ -38,6 +40,28 @@ MAX_CONTROL_PERIODS = 1e8
 #: Longest simulated duration [s] accepted without ``--force``.
 MAX_DURATION_WITHOUT_FORCE = 3600.0
 
+#: Largest magnitude any real-valued setting may have. Beyond it the controller's squares and
+#: products (z², Q = exp(−‖χ − c‖²/b²), τ², 1/τ² of the leader) leave the range of a double
+#: (≈ 1.8e308) or lose every digit, so such a value is refused up front instead of producing
+#: non-finite controller state (issue 16, case 1/7). Real settings are 10 orders below it.
+MAX_ABS_VALUE = 1e12
+
+#: Largest seed: numpy seeds are unbounded, but a seed ends up in the run directory's name.
+MAX_SEED = 2**64 - 1
+
+#: Deepest nesting of arrays/tables a config file or ``--set`` value may have (the deepest
+#: setting, ``graph.adjacency``, needs 2); deeper input is refused before it reaches a parser
+#: that would recurse (tomllib) and hit Python's recursion limit.
+MAX_NESTING = 32
+
+_short = reprlib.Repr()
+_short.maxstring, _short.maxother, _short.maxlevel, _short.maxlist = 60, 60, 3, 8
+
+
+def show(value: Any) -> str:
+    """``repr(value)`` cut to a readable length (and safe for deeply nested input)."""
+    return _short.repr(value)
+
 
 def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any) -> Any:
     """A dataclass field with unit / paper symbol / doc metadata."""
@@ -50,9 +74,15 @@ def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any)
 def _positive(section: str, name: str, value: float, *, strict: bool = True) -> None:
     if not math.isfinite(value):  # NaN compares False with everything: test it first
         raise ConfigError(f"{section}.{name} must be finite, got {value!r}")
+    _bounded(f"{section}.{name}", value)
     if (value <= 0) if strict else (value < 0):
         rel = "> 0" if strict else ">= 0"
         raise ConfigError(f"{section}.{name} must be {rel}, got {value!r}")
+
+
+def _bounded(where: str, value: float) -> None:
+    if abs(value) > MAX_ABS_VALUE:
+        raise ConfigError(f"{where} = {value!r} is out of range: settings must lie within ±{MAX_ABS_VALUE:.0e}")
 
 
 def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
@@ -97,8 +127,8 @@ class SimConfig:
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise ConfigError(f"sim.duration = {self.duration!r} s is not a whole number (>= 1) of control periods of "
                               f"sim.control_dt = {self.control_dt!r} s ({steps:.6g} periods)")
-        if self.seed < 0:
-            raise ConfigError(f"sim.seed must be >= 0, got {self.seed!r}")
+        if not 0 <= self.seed <= MAX_SEED:
+            raise ConfigError(f"sim.seed must be in 0 .. 2**64 - 1, got {show(self.seed)}")
 
     @property
     def n_steps(self) -> int:
@@ -198,9 +228,9 @@ class LeaderConfig:
         path to a TOML file): what ``--reference NAME`` applies. Keys are validated by the caller
         like any other ``leader.*`` setting."""
         path = Path(name).expanduser() if name.endswith(".toml") else MODELS_DIR / f"{name}.reference.toml"
-        if not path.exists():
+        if not _exists(path):
             known = sorted(p.name.removesuffix(".reference.toml") for p in MODELS_DIR.glob("*.reference.toml"))
-            raise ConfigError(f"unknown reference preset {name!r} (known: {', '.join(known) or 'none'})")
+            raise ConfigError(f"unknown reference preset {show(name)} (known: {', '.join(known) or 'none'})")
         data = read_toml(path, "reference preset")
         table = data.get("leader")
         if not isinstance(table, dict):
@@ -494,40 +524,46 @@ def _coerce(where: str, tp: Any, value: Any) -> Any:
         return _coerce(where, many if isinstance(value, (list, tuple)) else scalar, value)
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{where} must be true or false, got {value!r}")
+            raise ConfigError(f"{where} must be true or false, got {show(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where} must be an integer, got {value!r}")
+            raise ConfigError(f"{where} must be an integer, got {show(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where} must be a number, got {value!r}")
-        if not math.isfinite(value):
+            raise ConfigError(f"{where} must be a number, got {show(value)}")
+        try:
+            x = float(value)
+        except OverflowError:  # an integer beyond a double's range
+            raise ConfigError(f"{where} = {show(value)} is out of range: settings must lie within "
+                              f"±{MAX_ABS_VALUE:.0e}") from None
+        if not math.isfinite(x):
             raise ConfigError(f"{where} must be finite, got {value!r}")
-        return float(value)
+        _bounded(where, x)
+        return x
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{where} must be a string, got {value!r}")
+            raise ConfigError(f"{where} must be a string, got {show(value)}")
         return value
     if origin is tuple:
         args = typing.get_args(tp)
         if isinstance(value, (int, float)) and not isinstance(value, bool) and args[0] in (int, float):
             value = [value]
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where} must be a list, got {value!r}")
+            raise ConfigError(f"{where} must be a list, got {show(value)}")
         return tuple(_coerce(f"{where}[{k}]", args[0], v) for k, v in enumerate(value))
     raise TypeError(f"unsupported config type {tp!r} at {where}")  # pragma: no cover
 
 
 def _section_from_dict(name: str, cls: type, data: Any) -> Any:
     if not isinstance(data, dict):
-        raise ConfigError(f"config section [{name}] must be a table, got {data!r}")
+        raise ConfigError(f"config section [{name}] must be a table, got {show(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - fields)
     if unknown:
-        raise ConfigError(f"unknown key {name}.{unknown[0]} (known: {', '.join(sorted(fields))})")
+        raise ConfigError(f"unknown key {name}.{show(unknown[0])[1:-1]} (known: {', '.join(sorted(fields))})")
     kwargs = {k: _coerce(f"{name}.{k}", hints[k], v) for k, v in data.items()}
     return cls(**kwargs)
 
@@ -535,10 +571,10 @@ def _section_from_dict(name: str, cls: type, data: Any) -> Any:
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Build and validate a :class:`RunConfig` from nested dicts (as TOML parses)."""
     if not isinstance(data, dict):
-        raise ConfigError(f"config must be a table, got {data!r}")
+        raise ConfigError(f"config must be a table, got {show(data)}")
     unknown = sorted(set(data) - set(_SECTION_TYPES))
     if unknown:
-        raise ConfigError(f"unknown config section [{unknown[0]}] (known: {', '.join(_SECTION_TYPES)})")
+        raise ConfigError(f"unknown config section [{show(unknown[0])[1:-1]}] (known: {', '.join(_SECTION_TYPES)})")
     sections = {name: _section_from_dict(name, cls, data.get(name, {})) for name, cls in _SECTION_TYPES.items()}
     return RunConfig(**sections)
 
@@ -580,12 +616,58 @@ def to_toml(cfg: RunConfig) -> str:
     return "\n".join(lines)
 
 
-def parse_value(text: str) -> Any:
-    """Parse the right-hand side of ``--set key=value`` as a TOML value; a bare word is a string."""
+def nesting_depth(text: str) -> int:
+    """Deepest bracket/brace nesting of TOML text, ignoring brackets inside strings and comments.
+
+    A cheap linear scan run before :mod:`tomllib`, whose recursive parser would otherwise hit
+    Python's recursion limit on input like 5000 nested arrays (a RecursionError, not a message).
+    """
+    depth = deepest = 0
+    quote = ""
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if quote:
+            if c == "\\" and quote == '"':
+                i += 2
+                continue
+            if c == quote:
+                quote = ""
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        elif c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth -= 1
+        i += 1
+    return deepest
+
+
+def parse_value(text: str, key: str = "value") -> Any:
+    """Parse the right-hand side of ``--set key=value`` as one TOML value; a bare word is a string.
+
+    Raises :class:`ConfigError` naming ``key`` for text nested deeper than :data:`MAX_NESTING` or
+    text that is more than one value (``1\n[bogus]\nx=1`` would otherwise add a table).
+    """
+    depth = nesting_depth(text)
+    if depth > MAX_NESTING:
+        raise ConfigError(f"--set {key}: the value is nested {depth} levels deep (at most {MAX_NESTING})")
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        parsed = tomllib.loads(f"v = {text}")
     except tomllib.TOMLDecodeError:
+        if "\n" in text or "\r" in text:
+            raise ConfigError(f"--set {key}: the value spans several lines and is not one TOML value: "
+                              f"{show(text)}") from None
         return text
+    if set(parsed) != {"v"}:
+        raise ConfigError(f"--set {key}: the value must be one TOML value, got extra keys or tables "
+                          f"({', '.join(map(show, sorted(set(parsed) - {'v'})))}) in {show(text)}")
+    return parsed["v"]
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
@@ -594,24 +676,45 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
-            raise ConfigError(f"--set expects section.key=value, got {item!r}")
-        out[key.strip()] = parse_value(text.strip())
+            raise ConfigError(f"--set expects section.key=value, got {show(item)}")
+        out[key.strip()] = parse_value(text.strip(), key.strip())
     return out
 
 
+def _exists(path: Path) -> bool:
+    """``path.exists()``, False for a name the OS cannot even look up (too long, NUL, ...)."""
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
+
+
 def read_toml(path: Path, what: str) -> dict[str, Any]:
-    """The TOML table in ``path``; any failure is one ConfigError naming ``what`` and the file."""
+    """The TOML table in ``path``; any failure is one ConfigError naming ``what`` and the file
+    (missing, a directory, unreadable, not UTF-8, nested deeper than :data:`MAX_NESTING`, not TOML)."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read()
     except FileNotFoundError:
-        raise ConfigError(f"{what} not found: {path}") from None
+        raise ConfigError(f"{what} not found: {show(str(path))[1:-1]}") from None
     except IsADirectoryError:
         raise ConfigError(f"{what} is a directory, not a TOML file: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
+    except (OSError, ValueError) as exc:  # name too long, permission denied, NUL in the name
+        raise ConfigError(f"{what} {show(str(path))[1:-1]} cannot be read: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError(f"{what} {path} is not UTF-8 text") from None
+    depth = nesting_depth(text)
+    if depth > MAX_NESTING:
+        raise ConfigError(f"{what} {path} nests arrays/tables {depth} levels deep (at most {MAX_NESTING})")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
+    except RecursionError:  # pragma: no cover - nesting_depth refuses such input first
+        raise ConfigError(f"{what} {path} is nested too deeply") from None
 
 
 def resolve_path(path: str | Path, base: Path | None = None) -> Path:
@@ -620,9 +723,9 @@ def resolve_path(path: str | Path, base: Path | None = None) -> Path:
     p = Path(path).expanduser()
     if p.is_absolute():
         return p
-    if base is not None and (base / p).exists():
+    if base is not None and _exists(base / p):
         return (base / p).resolve()
-    if (Path.cwd() / p).exists():
+    if _exists(Path.cwd() / p):
         return (Path.cwd() / p).resolve()
     return (ROOT / p).resolve()
 
@@ -630,9 +733,9 @@ def resolve_path(path: str | Path, base: Path | None = None) -> Path:
 def load_preset(name: str) -> dict[str, Any]:
     """The ``[controller]`` table of ``controllers/<name>.toml`` (or of a path to a TOML file)."""
     path = Path(name) if name.endswith(".toml") else CONTROLLERS_DIR / f"{name}.toml"
-    if not path.exists():
+    if not _exists(path):
         known = sorted(p.stem for p in CONTROLLERS_DIR.glob("*.toml"))
-        raise ConfigError(f"unknown controller preset {name!r} (known: {', '.join(known)})")
+        raise ConfigError(f"unknown controller preset {show(name)} (known: {', '.join(known)})")
     data = read_toml(path, "controller preset")
     table = data.get("controller", data)
     table = dict(table)
@@ -684,18 +787,104 @@ def load(path: str | Path | None = None, *, preset: str | None = None,
     if base is not None:
         for section, key in (("scene", "model"), ("graph", "file")):
             value = data.get(section, {}).get(key) if isinstance(data.get(section), dict) else None
-            if isinstance(value, str) and value and not Path(value).is_absolute() and (base / value).exists():
+            if isinstance(value, str) and value and not Path(value).is_absolute() and _exists(base / value):
                 data[section] = dict(data[section])
                 data[section][key] = str((base / value).resolve())
         models = data.get("scene", {}).get("models") if isinstance(data.get("scene"), dict) else None
         if isinstance(models, list):  # per-follower models: the same rule, entry by entry
             data["scene"] = dict(data["scene"])
             data["scene"]["models"] = [str((base / m).resolve()) if isinstance(m, str) and m and
-                                       not Path(m).is_absolute() and (base / m).exists() else m for m in models]
+                                       not Path(m).is_absolute() and _exists(base / m) else m for m in models]
     cfg = from_dict(data)
     if overrides:
         cfg = cfg.with_overrides(overrides)
     return cfg
+
+
+#: Physics steps × followers one run may take without ``--force``: at the ~1–10 µs a follower's
+#: physics step costs (docs/performance.md), 1e9 is between 20 minutes and hours of wall time.
+MAX_FOLLOWER_STEPS_WITHOUT_FORCE = 1e9
+
+#: Bytes per control period and follower the run keeps in memory: the trajectory's 21 float64
+#: columns (y, ẏ, u, τ, applied, u*, κ, u_f, z₁, z₂, 8 weight norms, 3 disturbances) and 3 flags
+#: (171 B), doubled for the temporaries of the summary's metrics.
+BYTES_PER_PERIOD_FOLLOWER = 2 * 171
+
+#: Bytes per follower of the composed scene (dm_control's MJCF tree, MjModel, MjData), measured
+#: as peak RSS growth of building a 200-follower plant (~0.7 MB each) and rounded up.
+BYTES_PER_FOLLOWER_SCENE = 1 << 20
+
+#: Bytes per physics step of a control period and follower held by the period loop (3 disturbance
+#: terms and the Wiener draw, float64).
+BYTES_PER_SUBSTEP_FOLLOWER = 4 * 8
+
+#: Bytes per physics step of a control period independent of N: the loop's three row views per
+#: step and, for a period longer than the noise chunk, one array object per Wiener draw (measured:
+#: 1e7 physics steps per period with 3 followers reached 7.3 GB RSS, ~240 B per step and follower).
+BYTES_PER_SUBSTEP = 640
+
+
+def available_memory() -> int | None:
+    """Bytes of memory the system can give this process now (``MemAvailable``), ``None`` if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def work_estimate(cfg: RunConfig, physics_dt: float | None = None) -> dict[str, float]:
+    """What a run of ``cfg`` will cost, before anything is built.
+
+    Args:
+        physics_dt: the physics step [s] if known (``sim.physics_dt`` when > 0, else the model's
+            timestep once compiled); ``None``: the sub-step terms are left out.
+
+    Returns:
+        ``periods``, ``substeps`` (per period, 0 if unknown), ``follower_steps`` (physics steps ×
+        followers) and ``memory`` (bytes: trajectory, period buffers, scene).
+    """
+    n = cfg.scene.n_followers
+    periods = cfg.sim.n_steps
+    dt = physics_dt if physics_dt is not None else (cfg.sim.physics_dt or None)
+    substeps = cfg.sim.control_dt / dt if dt else 0.0
+    memory = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE
+    memory += substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER)
+    return {"periods": float(periods), "substeps": substeps, "follower_steps": periods * substeps * n,
+            "memory": float(memory)}
+
+
+def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool = False) -> dict[str, float]:
+    """Refuse, with one :class:`ConfigError` line, a run that cannot fit in memory or finish.
+
+    Two limits, both lifted by ``force`` (``--force``): the estimated memory
+    (:func:`work_estimate`) must be below what the system has available now, and the physics
+    steps × followers at most :data:`MAX_FOLLOWER_STEPS_WITHOUT_FORCE`. Returns the estimate.
+    """
+    est = work_estimate(cfg, physics_dt)
+    if force:
+        return est
+    free = available_memory()
+    if free is not None and est["memory"] > free:
+        raise ConfigError(
+            f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory ({cfg.scene.n_followers} followers x "
+            f"{est['periods']:.0f} control periods" + (f" x {est['substeps']:.3g} physics steps per period"
+                                                       if est["substeps"] else "")
+            + f"), more than the {free / 2**30:.3g} GiB available; reduce scene.n_followers, sim.duration or "
+            "raise sim.physics_dt, or pass --force")
+    if est["follower_steps"] > MAX_FOLLOWER_STEPS_WITHOUT_FORCE:
+        raise ConfigError(
+            f"this run takes {est['follower_steps']:.3g} physics steps x followers ({est['substeps']:.3g} physics "
+            f"steps per control period of {cfg.sim.control_dt!r} s, {est['periods']:.0f} periods, "
+            f"{cfg.scene.n_followers} followers), more than {MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e}: hours of "
+            "wall time; raise sim.physics_dt, or pass --force")
+    return est
 
 
 def field_docs() -> list[tuple[str, str, str, str, str]]:
@@ -725,5 +914,5 @@ __all__ = [
     "RunConfig", "SimConfig", "SceneConfig", "GraphConfig", "LeaderConfig", "DisturbanceConfig",
     "ControllerConfig", "RecordConfig", "MetricsConfig", "load", "load_preset", "from_dict", "to_dict",
     "to_toml", "parse_overrides", "parse_value", "resolve_path", "field_docs", "ROOT", "MODELS_DIR",
-    "CONTROLLERS_DIR", "MAX_DURATION_WITHOUT_FORCE",
+    "CONTROLLERS_DIR", "MAX_DURATION_WITHOUT_FORCE", "MAX_ABS_VALUE", "check_work", "work_estimate", "show",
 ]

@@ -68,6 +68,14 @@ def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:
         raise ConfigError("graph adjacency is empty")
     if not np.all(np.isfinite(a)):
         raise ConfigError("graph adjacency has a non-finite entry")
+    from .config import MAX_ABS_VALUE
+
+    for name, arr in (("adjacency", a), ("pinning", b)):
+        if arr.size and np.all(np.isfinite(arr)) and np.abs(arr).max() > MAX_ABS_VALUE:
+            at = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
+            raise ConfigError(f"graph {name}{''.join(f'[{int(k)}]' for k in at)} = {arr[at]!r} is out of range: "
+                              f"graph weights must lie within ±{MAX_ABS_VALUE:.0e} (larger ones overflow the "
+                              "controller's squares)")
     if np.any(a < 0):
         i, j = np.argwhere(a < 0)[0]
         raise ConfigError(f"graph adjacency[{i}][{j}] must be >= 0, got {a[i, j]!r}")
@@ -141,17 +149,23 @@ def random_tree(n: int, rng: np.random.Generator) -> FloatArray:
 
 def load_file(path: str | Path) -> tuple[FloatArray, FloatArray]:
     """Adjacency and pinning from a TOML file with keys ``adjacency`` (list of rows) and ``pinning``."""
-    from .config import read_toml
+    from .config import _coerce, read_toml
 
     p = Path(path)
     data = read_toml(p, "graph file")  # missing, directory, not TOML, not UTF-8: one-line ConfigError
     missing = [k for k in ("adjacency", "pinning") if k not in data]
     if missing:
         raise ConfigError(f"graph file {p} lacks key {missing[0]!r}")
+    unknown = sorted(set(data) - {"adjacency", "pinning"})
+    if unknown:
+        raise ConfigError(f"graph file {p}: unknown key {unknown[0]!r} (known: adjacency, pinning)")
+    # the config loader's own checks: numbers only (no booleans, no strings), finite, within range
+    rows = _coerce(f"graph file {p}: adjacency", tuple[tuple[float, ...], ...], data["adjacency"])
+    pinning = _coerce(f"graph file {p}: pinning", tuple[float, ...], data["pinning"])
     try:
-        return np.asarray(data["adjacency"], dtype=float), np.asarray(data["pinning"], dtype=float)
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(f"graph file {p}: adjacency/pinning must be numbers: {exc}") from None
+        return np.asarray(rows, dtype=float), np.asarray(pinning, dtype=float)
+    except (ValueError, TypeError) as exc:  # ragged rows
+        raise ConfigError(f"graph file {p}: adjacency must be a list of equal-length rows: {exc}") from None
 
 
 def build(kind: str, n: int, *, adjacency: tuple = (), pinning: tuple = (), file: str = "",

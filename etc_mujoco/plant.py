@@ -25,12 +25,13 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from pathlib import Path  # noqa: E402
+from typing import Callable  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from .config import RunConfig, check_divides  # noqa: E402
+from .config import RunConfig, check_divides, check_work  # noqa: E402
 from .errors import DivergenceError, ModelError  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .records import GeomInfo  # noqa: E402
@@ -38,6 +39,9 @@ from .scene import (FollowerIndex, compile_scene, compose_scene, is_paper_arm, m
                     names_by_prefix, object_name, resolve_follower)
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Physics steps between two polls of :attr:`Plant.interrupt_check` inside one control period.
+POLL_SUBSTEPS = 1024
 
 _GEOM_TYPES = {int(v): k.removeprefix("mjGEOM_").lower() for k, v in mujoco.mjtGeom.__members__.items()}
 
@@ -67,10 +71,17 @@ class Plant:
         base: folder relative model paths resolve against (the config file's), if any.
         noise: replaces ``rng`` as the source of the increments (batched replicas: one
             Generator per block of followers, see :mod:`etc_mujoco.noise`).
+        force: skip the work limits of :func:`~etc_mujoco.config.check_work` (``--force``); they
+            are checked here again with the physics step the model really has.
+
+    Attributes:
+        interrupt_check: called every :data:`POLL_SUBSTEPS` physics steps inside a control period
+            that has more of them; when it returns True, :meth:`step_period` raises
+            ``KeyboardInterrupt`` (a period of 10⁷ physics steps must not make a Ctrl-C wait).
     """
 
     def __init__(self, cfg: RunConfig, rng: np.random.Generator, base: Path | None = None, *,
-                 noise: NormalSource | None = None) -> None:
+                 noise: NormalSource | None = None, force: bool = False) -> None:
         self.cfg = cfg
         n = cfg.scene.n_followers
         #: where the Wiener increments come from: one stream, or one per Monte Carlo replica block
@@ -84,9 +95,14 @@ class Plant:
         m = self.model
         # A diverged run must stop, not be reset silently by MuJoCo.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        if cfg.sim.physics_dt <= 0 and not (np.isfinite(m.opt.timestep) and m.opt.timestep > 0):
+            raise ModelError(f"model {self.model_path}: <option timestep> = {float(m.opt.timestep)!r} must be a finite "
+                             "number > 0 (or pass --physics-dt)")
         self.physics_dt = cfg.sim.physics_dt if cfg.sim.physics_dt > 0 else float(m.opt.timestep)
         where = (f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else "")
         self.n_substeps = check_divides(cfg.sim.control_dt, self.physics_dt, where)
+        check_work(cfg, self.physics_dt, force=force)  # before the period buffers (n_substeps x N) exist
+        self.interrupt_check: Callable[[], bool] | None = None
         m.opt.timestep = self.physics_dt
         self.data = mujoco.MjData(m)
 
@@ -245,7 +261,10 @@ class Plant:
         cstat = dta.warning[mujoco.mjtWarning.mjWARN_BADCTRL]  # |ctrl| > 1e10 or NaN: MuJoCo zeroes it
         ctrl_before = int(cstat.number)
         mj_step = mujoco.mj_step
+        poll = self.interrupt_check if n_sub > POLL_SUBSTEPS else None
         for k in range(n_sub):
+            if poll is not None and k % POLL_SUBSTEPS == POLL_SUBSTEPS - 1 and poll():
+                raise KeyboardInterrupt  # the loop ends the run at t0: this period is not recorded
             y = yv if yv is not None else dta.qpos[idx.qpos_adr]
             yd = ydv if ydv is not None else dta.qvel[idx.dof_adr]
             det_k, fault_k, noise_k = rows[k]

@@ -10,6 +10,7 @@ Shapes: ``N`` followers, ``n`` backstepping order (2 for a joint: position and v
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -71,6 +72,31 @@ class ControlOutput:
     triggered: npt.NDArray[np.bool_]
     mode: npt.NDArray[np.int8]
     weights: dict[str, FloatArray] = field(default_factory=dict)
+
+
+def non_finite_state(out: ControlOutput) -> tuple[int, str, float] | None:
+    """The first non-finite entry of a controller's state, or ``None`` when all of it is finite.
+
+    Covers the errors z, u*, κ, the filtered u_f and every weight norm (a NaN or ±inf weight has a
+    non-finite norm). The held torque is checked by the loop itself; this catches the case where the
+    controller's state has blown up but the trigger keeps holding a finite u (a NaN κ never fires).
+    One concatenation and one reduction when everything is finite (a few µs per period).
+
+    Returns:
+        (1-based follower, quantity, value), e.g. ``(1, "z_1", nan)`` or ``(2, "weight W_h_2", inf)``.
+    """
+    parts = [out.z.ravel(), out.u_star, out.kappa, out.u_f, *out.weights.values()]
+    if math.isfinite(float(np.add.reduce(np.concatenate(parts)))):
+        return None
+    named: list[tuple[str, FloatArray]] = [(f"z_{k + 1}", out.z[:, k]) for k in range(out.z.shape[1])]
+    named += [("u*", out.u_star), ("kappa", out.kappa), ("u_f", out.u_f)]
+    named += [(f"weight {name}", np.asarray(w)) for name, w in out.weights.items()]
+    for name, arr in named:
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            i = int(bad[0])
+            return i + 1, name, float(arr[i])
+    return None  # finite entries whose sum overflowed: huge, but not (yet) non-finite
 
 
 class Controller(Protocol):
