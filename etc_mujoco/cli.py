@@ -12,6 +12,7 @@ import os
 import shlex
 import signal
 import sys
+import traceback
 import warnings
 from pathlib import Path
 from typing import Callable, Sequence
@@ -20,8 +21,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from . import config as config_mod  # noqa: E402
+from . import config as config_mod, textio  # noqa: E402
 from .bench import bench  # noqa: E402
+from .environment import check_render_env  # noqa: E402
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning  # noqa: E402
 from .experiments import (DEFAULT_GRID, DEFAULT_PRESETS, PAPER_MEAN_RATE, parse_grid, reproduce,  # noqa: E402
                           sweep, table_one, verdicts)
@@ -32,6 +34,13 @@ from .executor import add_executor_args, executor_from_args  # noqa: E402
 from .scenario import config_from_args  # noqa: E402
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
+
+
+def _out_path(text: str) -> Path:
+    """``--out``: a folder; the empty string is refused (``Path("")`` would be the working directory)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder, got an empty path")
+    return Path(text)
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -58,7 +67,9 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any config field, e.g. --set controller.zeta=[5.0] (repeatable)")
     g.add_argument("--force", action="store_true",
-                   help=f"allow durations above {config_mod.MAX_DURATION_WITHOUT_FORCE:.0f} s")
+                   help=f"allow durations above {config_mod.MAX_DURATION_WITHOUT_FORCE:.0f} s and runs estimated to "
+                   "need more memory than is available or more than "
+                   f"{config_mod.MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e} physics steps x followers")
     g.add_argument("--strict", action="store_true", help="parameter-condition violations are errors")
 
 
@@ -69,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one scenario into a new run directory")
     _add_scenario_args(r)
-    r.add_argument("--out", type=Path, help="parent folder of the run directory (default: logs/)")
+    r.add_argument("--out", type=_out_path, help="parent folder of the run directory (default: logs/)")
     r.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     r.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
     r.add_argument("--record-every", type=int, metavar="K",
@@ -92,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(r)
     r.add_argument("--presets", help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
                                      "--controller X alone means just X)")
-    r.add_argument("--out", type=Path, help="parent folder of the reproduction directory (default: logs/)")
+    r.add_argument("--out", type=_out_path, help="parent folder of the reproduction directory (default: logs/)")
     add_executor_args(r)
     r.add_argument("--record", action="store_true", help="also write run.mcap and run.rrd for every run")
     r.add_argument("--beyond-seeds", type=int, default=20,
@@ -109,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
                             f"{k.split('.')[-1]}={v}" for k, v in DEFAULT_GRID.items()))
     s.add_argument("--replace-grid", action="store_true", help="sweep only the --grid axes")
     s.add_argument("--max-runs", type=int, default=1000, help="refuse grids larger than this (default 1000)")
-    s.add_argument("--out", type=Path, help="parent folder of the sweep directory (default: logs/)")
+    s.add_argument("--out", type=_out_path, help="parent folder of the sweep directory (default: logs/)")
     add_executor_args(s)
     s.add_argument("--no-plot", action="store_true", help="write the CSV only")
     s.add_argument("--no-reference", action="store_true", help="skip the extra run of the paper preset as published")
@@ -121,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_executor_args(m)
     m.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
     m.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
-    m.add_argument("--out", type=Path, help="parent folder of the result directory (default: logs/)")
+    m.add_argument("--out", type=_out_path, help="parent folder of the result directory (default: logs/)")
     m.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
     t = sub.add_parser("tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)")
@@ -135,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
     t.add_argument("--batch", type=int, default=8, help="trials asked per round and run in parallel (default 8)")
     add_executor_args(t)
-    t.add_argument("--out", type=Path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed")
+    t.add_argument("--out", type=_out_path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed")
     t.add_argument("--around", metavar="PRESET", help="search locally: every constant within ×/÷1.5 of this "
                                                       "controller preset's values (default: the global ranges)")
     t.add_argument("--no-plot", action="store_true", help="no pareto.png (and no runs of the shipped presets)")
@@ -220,13 +231,19 @@ def cmd_run(args: argparse.Namespace) -> int:
             warnings.simplefilter("ignore", ParameterConditionWarning)
             with open_live(targets) as live:  # viewers reached before the run directory exists
                 result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress,
-                                 live=live if args.live else None)
+                                 live=live if args.live else None, force=args.force)
     result.summary.setdefault("settle_after", cfg.metrics.settle_after)
-    if args.quiet:
-        print(result.run_dir)
-    else:
-        print(f"run directory: {result.run_dir}")
-        _print_summary(result)
+    try:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
+        if args.quiet:
+            print(result.run_dir)
+        else:
+            print(f"run directory: {result.run_dir}")
+            _print_summary(result)
+        sys.stdout.flush()
+    except OSError as exc:
+        textio.abandon_stdout()
+        print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run finished, "
+              f"its results are in {result.run_dir}", file=sys.stderr)
     if result.status == "diverged":
         print(f"etc-mujoco: {result.error}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -433,29 +450,53 @@ def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, su
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Parse ``argv`` and run the command; every way out is one of the documented exit codes."""
+    textio.make_streams_safe()  # a stream that cannot encode τ, Δ, · gets ASCII instead of a crash
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
-        signal.signal(signal.SIGTERM, _sigterm)
-    except ValueError:  # not in the main thread
-        pass
-    try:
+        check_render_env()  # MUJOCO_GL / PYOPENGL_PLATFORM the renderer imports would trip over
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        try:
+            signal.signal(signal.SIGTERM, _sigterm)
+        except ValueError:  # not in the main thread
+            pass
         return COMMANDS[args.command](args)
-    except KeyboardInterrupt:
-        print("etc-mujoco: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"etc-mujoco: {exc}" if str(exc) else "etc-mujoco: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except DivergenceError as exc:
-        if args.debug:
-            raise
+        if debug:
+            traceback.print_exc()
         print(f"etc-mujoco: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
     except (ConfigError, EtcError) as exc:
-        if args.debug:
-            raise
+        if debug:
+            traceback.print_exc()  # documented: --debug adds the traceback, the exit code stays
         print(f"etc-mujoco: error: {exc}", file=sys.stderr)
         return exc.exit_code if isinstance(exc, EtcError) else EXIT_USAGE
     except BrokenPipeError:
+        textio.abandon_stdout()
         return EXIT_OK
+    except OSError as exc:  # the environment, not a bug: disk full, read-only folder, I/O error
+        if debug:
+            traceback.print_exc()
+        print(f"etc-mujoco: error: {textio.describe_os_error(exc)}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        if debug:
+            traceback.print_exc()
+        print("etc-mujoco: error: out of memory (the run needs more than the system can give; "
+              "reduce scene.n_followers or sim.duration, or raise sim.physics_dt)", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a failure caused by a full disk is one line too; anything else is a bug
+        disk = textio.os_error_in_chain(exc)
+        if disk is None:
+            raise
+        if debug:
+            traceback.print_exc()
+        print(f"etc-mujoco: error: {textio.describe_os_error(disk)}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,10 +13,18 @@ class StopRequest:
 
     Attributes:
         signal: name of the first signal received (``"SIGINT"``, ``"SIGTERM"``), ``""`` if none.
+        count: signals received so far.
+        shield: > 0 while the loop hands a period to the recorders: a second signal then only sets
+            :attr:`escape`, and the loop raises ``KeyboardInterrupt`` right after the call, so a
+            period is recorded whole or not at all and the summary can match the recording.
+        escape: a second signal arrived while shielded.
     """
 
     def __init__(self) -> None:
         self.signal = ""
+        self.count = 0
+        self.shield = 0
+        self.escape = False
 
     @property
     def requested(self) -> bool:
@@ -55,7 +63,11 @@ def deferred_interrupts() -> Iterator[StopRequest]:
         return
 
     def handler(signum: int, frame: object) -> None:
+        stop.count += 1
         if stop.requested:
+            if stop.shield > 0:
+                stop.escape = True
+                return
             raise KeyboardInterrupt
         stop.signal = signal.Signals(signum).name
 

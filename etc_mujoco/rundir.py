@@ -58,14 +58,17 @@ def new_run_dir(parent: Path, name: str) -> Path:
     Never reuses an existing directory (``mkdir`` without ``exist_ok`` is the atomic test); a
     parent that cannot be created or written raises :class:`ConfigError` naming it.
     """
+    created = _missing_ancestors(parent)
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        _remove_empty(created)
         raise ConfigError(f"--out {parent}: cannot create the folder for run directories: "
                           f"{exc.strerror or exc}") from None
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    # the name comes from the config (controller.preset): one safe path component, never "../x"
-    name = "".join(c if c.isalnum() or c in "._-" else "_" for c in name).replace("..", "_") or "run"
+    # the name comes from the config (controller.preset): one safe path component, never "../x",
+    # and short enough for any file system (255 bytes per name)
+    name = "".join(c if c.isalnum() or c in "._-" else "_" for c in name).replace("..", "_")[:MAX_NAME] or "run"
     for k in range(1000):
         d = parent / (f"{stamp}-{name}" + (f"-{k}" if k else ""))
         try:
@@ -74,8 +77,32 @@ def new_run_dir(parent: Path, name: str) -> Path:
         except FileExistsError:
             continue
         except OSError as exc:
+            _remove_empty(created)  # a refused run leaves no empty --out folder behind
             raise ConfigError(f"--out {parent}: cannot create run directory {d.name}: {exc.strerror or exc}") from None
+    _remove_empty(created)
     raise ConfigError(f"cannot create a new run directory under {parent}")
+
+
+#: Longest name part of a run directory (after the timestamp).
+MAX_NAME = 120
+
+
+def _missing_ancestors(path: Path) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first."""
+    out = []
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _remove_empty(dirs: list[Path]) -> None:
+    for d in dirs:  # deepest first; only what this call created, only if still empty
+        try:
+            d.rmdir()
+        except OSError:
+            return
 
 
 def write_json_atomic(path: Path, data: dict) -> None:

@@ -9,6 +9,7 @@ docs/models.md says what a follower model needs.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 
@@ -22,7 +23,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from .config import MODELS_DIR, ROOT, resolve_path  # noqa: E402
+from .config import MODELS_DIR, ROOT, _exists, resolve_path, show  # noqa: E402
 from .errors import ModelError  # noqa: E402
 
 FloatArray = npt.NDArray[np.float64]
@@ -54,10 +55,7 @@ def _load_mjcf(path: Path):
     """
     from dm_control import mjcf  # imported here: dm_control is slow to import
 
-    if not path.exists():
-        raise ModelError(f"model file not found: {path}")
-    if path.is_dir():
-        raise ModelError(f"model path is a directory, not an MJCF file: {path}")
+    _check_file(path)
     try:
         return mjcf.from_path(str(path))
     except FileNotFoundError as exc:
@@ -67,6 +65,14 @@ def _load_mjcf(path: Path):
         raise ModelError(f"model {path}: a file it refers to cannot be found: {what}") from None
     except Exception as exc:  # lxml syntax errors, schema errors, bad attributes
         raise ModelError(f"model {path} cannot be parsed: {_first_line(exc)}") from None
+
+
+def _check_file(path: Path) -> None:
+    """A ModelError unless ``path`` names an existing file (a name too long to look up counts as missing)."""
+    if not _exists(path):
+        raise ModelError(f"model file not found: {show(str(path))[1:-1]}")
+    if path.is_dir():
+        raise ModelError(f"model path is a directory, not an MJCF file: {path}")
 
 
 def _first_line(exc: BaseException) -> str:
@@ -90,10 +96,18 @@ def _option_value(m: mujoco.MjModel, name: str) -> object:
 def _compile_alone(path: Path) -> mujoco.MjModel:
     """Compile one follower MJCF file on its own with MuJoCo: errors name the file and the line in
     it (not in dm_control's re-export), and its effective options show."""
+    from absl import logging as absl_logging  # dm_control routes MuJoCo's warnings to absl
+
+    # MuJoCo warns "XML contains a 'NaN'" while parsing; here the options are checked right after
+    # (a NaN timestep gets its own message) and the composed scene is compiled again, unmuted
+    verbosity = absl_logging.get_verbosity()
+    absl_logging.set_verbosity(absl_logging.ERROR)
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:
         raise ModelError(f"model {path} does not compile: {_first_line(exc)}") from None
+    finally:
+        absl_logging.set_verbosity(verbosity)
 
 
 def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):
@@ -278,9 +292,13 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
     arena = mjcf.RootElement(model="etc_scene")
     options: dict[Path, dict[str, object]] = {}
     for i, path in enumerate(model_paths):
-        follower = _load_mjcf(path)
         if path not in options:
-            alone = _compile_alone(path)
+            _check_file(path)
+            alone = _compile_alone(path)  # MuJoCo's own reading first: its messages name the file and line
+            ts = float(alone.opt.timestep)
+            if physics_dt <= 0 and not (math.isfinite(ts) and ts > 0):
+                raise ModelError(f"model {path}: <option timestep> = {ts!r} must be a finite number > 0 "
+                                 "(or pass --physics-dt)")
             options[path] = {k: _option_value(alone, k) for k in _SHARED_OPTIONS if k != "timestep" or physics_dt <= 0}
             first = next(iter(options))
             for key, value in options[path].items():
@@ -288,6 +306,7 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
                     raise ModelError(f"models {first} and {path} disagree on <option {key}>: {options[first][key]} "
                                      f"vs {value}; followers in one scene share one <option> — make them equal"
                                      + ("" if key != "timestep" else " or pass --physics-dt"))
+        follower = _load_mjcf(path)
         if physics_dt > 0:
             follower.option.timestep = None  # the run's physics_dt replaces every model's own
         follower.model = f"f{i + 1}"
@@ -321,9 +340,9 @@ def model_file(given: str, base: Path | None = None) -> Path:
     """The follower MJCF ``given`` names (see :func:`~etc_mujoco.config.resolve_path`); a ModelError
     naming every place looked in when it exists nowhere."""
     path = resolve_path(given, base)
-    if not path.exists() and not Path(given).expanduser().is_absolute():
+    if not _exists(path) and not Path(given).expanduser().is_absolute():
         places = [str(b) for b in ((base,) if base is not None else ()) + (Path.cwd(), ROOT)]
-        raise ModelError(f"model file not found: {given} (looked in {', '.join(dict.fromkeys(places))})")
+        raise ModelError(f"model file not found: {show(given)[1:-1]} (looked in {', '.join(dict.fromkeys(places))})")
     return path
 
 

@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from . import metrics
 from .config import ROOT, RunConfig
-from .control.base import Controller, ControlOutput, Observation
+from .control.base import Controller, ControlOutput, Observation, non_finite_state
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning
 from .graph import Graph, build as build_graph
 from .interrupts import deferred_interrupts
@@ -189,13 +189,14 @@ class RunParts:
 
 
 def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
-              controller: Controller | None = None, plant: Plant | None = None) -> RunParts:
+              controller: Controller | None = None, plant: Plant | None = None, force: bool = False) -> RunParts:
     """Plant, graph and controller of ``cfg``, every input checked (model, graph, controller).
 
     With ``strict`` a broken parameter condition raises :class:`ConfigError`. A given
     ``controller`` or ``plant`` is used as is (no condition check for a given controller).
+    ``force`` lifts the work limits of :func:`~etc_mujoco.config.check_work` (``--force``).
     """
-    plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base)
+    plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base, force=force)
     graph = make_graph(cfg, base) if controller is None else None
     warns = condition_warnings(cfg) if controller is None else []
     if warns and strict:
@@ -212,7 +213,7 @@ def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
 def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | None" = None,
              controller: Controller | None = None, strict: bool = False,
              progress: Callable[[float, float], None] | None = None,
-             plant: Plant | None = None) -> RunResult:
+             plant: Plant | None = None, force: bool = False) -> RunResult:
     """Run ``cfg`` in memory.
 
     Args:
@@ -224,11 +225,13 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
         strict: parameter-condition violations raise :class:`ConfigError` instead of warning.
         progress: called as ``progress(t, duration)`` about every simulated second.
         plant: a plant built for ``cfg`` already (its Generator seeded with ``sim.seed``).
+        force: lift the work limits of :func:`~etc_mujoco.config.check_work` (``--force``).
 
-    Divergence and Ctrl-C stop the loop; the partial trajectory and a summary with
+    Divergence (non-finite or exploding torque, non-finite controller state z/u*/κ/u_f/weights,
+    non-finite or huge joint state, MuJoCo's warnings) and Ctrl-C stop the loop; the partial trajectory and a summary with
     ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
     """
-    parts = build_run(cfg, base=base, strict=strict, controller=controller, plant=plant)
+    parts = build_run(cfg, base=base, strict=strict, controller=controller, plant=plant, force=force)
     for w in parts.warnings:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
     return run_loop(cfg, parts, recorder=recorder, progress=progress)
@@ -249,6 +252,14 @@ def _check_torque(t: float, torque: FloatArray, abs_torque: FloatArray) -> None:
         bad = ~np.isfinite(torque) | (abs_torque > U_EXPLODE)
         i = int(np.flatnonzero(bad)[0])
         raise DivergenceError(t, i + 1, "control torque", float(torque[i]))
+
+
+def _check_state(t: float, out: ControlOutput) -> None:
+    """:class:`DivergenceError` when the controller's state (z, u*, κ, u_f, weights) is non-finite,
+    even if the torque it holds is not: a NaN κ never fires the trigger again."""
+    bad = non_finite_state(out)
+    if bad is not None:
+        raise DivergenceError(t, *bad)
 
 
 class _FlushClock:
@@ -285,6 +296,7 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     t = 0.0
     stop_guard = deferred_interrupts()  # SIGINT/SIGTERM stop the loop between periods, files intact
     stop = stop_guard.__enter__()
+    plant.interrupt_check = lambda: stop.requested  # a period of many physics steps polls it
     try:
         for k in range(steps):
             t = k * dt
@@ -296,6 +308,7 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
                 ctrl.reset(obs)
             out = ctrl.step(obs)
             _check_torque(t, out.torque, np.abs(out.torque))
+            _check_state(t, out)
             plant.command(out.torque)
             if recorder is None:  # saturation is computed for all periods at once after the loop
                 traj.store(k, obs, out, plant.step_period(t), None)
@@ -304,11 +317,16 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
                 dist = plant.step_period(t)
                 sat = saturated(dist["applied"], out.torque)
                 traj.store(k, obs, out, dist, sat)
+                stop.shield += 1  # a second Ctrl-C waits until the period is recorded whole
                 recorder.record(StepRecord(t=t, obs=obs, out=out, disturbance=dist, applied=dist["applied"],
                                            saturated=sat, geom_xpos=gpos, geom_xmat=gmat))
                 if flush.due(k):
                     recorder.flush()
                     flush.flushed()
+                stop.shield -= 1
+                if stop.escape:
+                    t = (k + 1) * dt  # period k is recorded whole: the run ends after it
+                    raise KeyboardInterrupt
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:
@@ -317,6 +335,8 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     except KeyboardInterrupt:
         status, error = "interrupted", f"interrupted at t = {t:.4f} s ({stop.signal or 'KeyboardInterrupt'})"
     finally:
+        stop.shield = 0
+        plant.interrupt_check = None
         stop_guard.__exit__(None, None, None)
     wall = time.perf_counter() - wall0
     traj = traj.trimmed()
@@ -381,9 +401,31 @@ def run_meta(cfg: RunConfig, plant: Plant, graph: Graph, ctrl: Controller) -> Ru
                    extra=plant.drawing_extra(), record_every=cfg.record.every)
 
 
+class _Counting:
+    """The recorders, counting the periods handed to them whole: when a second Ctrl-C ends a run
+    before the loop returns, summary.json still says how far the recordings go."""
+
+    def __init__(self, inner: Recorder) -> None:
+        self.inner = inner
+        self.periods = 0
+
+    def open(self, run_dir: Path, meta: RunMeta) -> None:
+        self.inner.open(run_dir, meta)
+
+    def record(self, rec: StepRecord) -> None:
+        self.inner.record(rec)
+        self.periods += 1
+
+    def flush(self) -> None:
+        self.inner.flush()
+
+    def close(self, summary: dict | None = None) -> None:
+        self.inner.close(summary)
+
+
 def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
         name: str | None = None, progress: Callable[[float, float], None] | None = None,
-        live: Live | None = None) -> RunResult:
+        live: Live | None = None, force: bool = False) -> RunResult:
     """Run ``cfg`` into a new run directory under ``out`` (default ``logs/``).
 
     Everything that can be checked is checked before the directory exists (config, graph, model,
@@ -394,35 +436,48 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
     """
     from .recording import make_recorders
 
-    parts = build_run(cfg, base=base, strict=strict)  # validates model, graph, controller before any file
+    parts = build_run(cfg, base=base, strict=strict, force=force)  # validates model, graph, controller, work
     plant, ctrl, graph = parts.plant, parts.controller, parts.graph
     assert graph is not None
     toml = cfg.to_toml()
     meta = run_meta(cfg, plant, graph, ctrl)
     parent = Path(out) if out is not None else ROOT / "logs"
-    with deferred_interrupts():  # from here a signal stops the loop; it never cuts a file short
+    with deferred_interrupts() as stop:  # from here a signal stops the loop; it never cuts a file short
         run_dir = new_run_dir(parent, name or f"{Path(cfg.controller.preset).stem}-s{cfg.sim.seed}")
         # The directory exists: every way out of here leaves summary.json saying how the run ended.
-        recorders = None
+        recorders: _Counting | None = None
         result: RunResult | None = None
         try:
             (run_dir / "config.toml").write_text(toml)
-            recorders = make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live)
+            recorders = _Counting(make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live))
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
             result = run_loop(cfg, parts, recorder=recorders, progress=progress)
             recorders.close(result.summary)
         except BaseException as exc:
+            reached = result.summary["t_reached"] if result else (recorders.periods * cfg.sim.control_dt
+                                                                  if recorders else 0.0)
             if isinstance(exc, KeyboardInterrupt):
-                status, error = "interrupted", ("interrupted while closing the recordings" if result is not None
-                                                else "interrupted before the loop started")
+                how = f"{stop.signal or 'KeyboardInterrupt'}, then another signal"
+                status, error = "interrupted", (f"interrupted while closing the recordings ({how})" if result is not None
+                                                else f"interrupted at t = {reached:.4f} s ({how}; no metrics)")
             else:
                 status = "failed"
                 error = str(exc) if isinstance(exc, EtcError) else f"{type(exc).__name__}: {exc}"
-            finish_failed(run_dir, recorders, {
-                "status": status, "error": error, "t_reached": result.summary["t_reached"] if result else 0.0,
-                "duration": cfg.sim.duration, "seed": cfg.sim.seed, "config_hash": meta.config_hash,
-                "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+            stop.shield += 1  # the summary is written whole: further signals wait for it
+            try:
+                finish_failed(run_dir, recorders, {
+                    "status": status, "error": error, "t_reached": reached,
+                    "duration": cfg.sim.duration, "seed": cfg.sim.seed, "config_hash": meta.config_hash,
+                    "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+            except OSError as summary_exc:  # a full disk may refuse summary.json too: say so, keep the cause
+                error += f"; summary.json could not be written: {summary_exc.strerror or summary_exc}"
+            finally:
+                stop.shield -= 1
+            if isinstance(exc, KeyboardInterrupt):
+                raise KeyboardInterrupt(f"{error}; partial results kept in {run_dir}") from None
+            if isinstance(exc, OSError):
+                exc.etc_run_dir = run_dir  # type: ignore[attr-defined]  # the CLI's one line names it
             raise
         result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
         write_json_atomic(run_dir / "summary.json", result.summary)

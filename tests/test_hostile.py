@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -144,7 +145,8 @@ def test_hostile_input_is_refused_with_one_line_and_nothing_written(tmp_path, ca
 
 def test_force_lifts_the_work_limits():
     """Case 5, in process: --force (``force=True``) skips both limits; without it they refuse."""
-    for overrides in ({"sim.physics_dt": 1e-9}, {"scene.n_followers": 100000, "graph.kind": "chain"}):
+    for overrides in ({"sim.physics_dt": 1e-9},
+                      {"scene.n_followers": 100000, "graph.kind": "chain", "scene.theta0": [0.0]}):
         cfg = C.load(overrides=overrides)
         with pytest.raises(C.ConfigError, match="pass --force"):
             C.check_work(cfg)
@@ -185,9 +187,10 @@ def test_sigterm_during_scene_composition_exits_130_at_once(tmp_path):
     proc = popen("-X", "importtime", "-m", "etc_mujoco", "run", "--followers", "2000", "--graph", "chain",
                  "--duration", "0.01", "--no-rerun", "--out", str(out))
     try:
-        for line in proc.stderr:  # -X importtime: dm_control is imported when composition starts
-            if "dm_control.mjcf" in line and line.rstrip().endswith("dm_control.mjcf"):
+        for line in proc.stderr:  # -X importtime: the last import before the command runs
+            if re.search(r"\|\s+etc_mujoco\.cli$", line.rstrip()):
                 break
+        assert proc.poll() is None, "the process ended before the command started"
         time.sleep(0.5)
         proc.send_signal(signal.SIGTERM)
         _, stderr = proc.communicate(timeout=10)
@@ -207,8 +210,9 @@ def test_sigint_during_start_up_exits_130_with_one_line(tmp_path):
     proc = popen("-X", "importtime", "-m", "etc_mujoco", "run", "--duration", "0.1", "--out", str(out))
     try:
         for line in proc.stderr:
-            if line.rstrip().endswith("| numpy"):
+            if re.search(r"\|\s+numpy$", line.rstrip()):
                 break
+        assert proc.poll() is None, "the process ended before numpy was imported"
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=30)
     finally:
@@ -324,3 +328,26 @@ def test_two_quick_ctrl_c_leave_a_summary_that_matches_the_recording(tmp_path):
     assert len(times) > 10
     assert s["t_reached"] == pytest.approx(len(times) * 0.01), "summary and recording disagree"
     assert times[-1] == round((len(times) - 1) * 0.01 * 1e9)
+
+
+def test_second_signal_after_the_loop_still_gives_a_matching_summary(tmp_path, monkeypatch):
+    """Case 2, made deterministic in process: both signals arrive while the summary of a finished
+    loop is computed (the window the issue hit: the result is still None). summary.json must say
+    how far the recording goes, not "t_reached 0.0, interrupted before the loop started"."""
+    real = sim.summarize
+
+    def summarize_then_two_signals(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # first: only requests a stop
+        os.kill(os.getpid(), signal.SIGINT)  # second: raises here, before simulate() returns
+        time.sleep(0.5)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sim, "summarize", summarize_then_two_signals)
+    cfg = C.load(overrides={"sim.duration": 0.3, "record.rerun": False})
+    with pytest.raises(KeyboardInterrupt, match=r"interrupted at t = 0\.3000 s \(SIGINT, then another signal"):
+        sim.run(cfg, out=tmp_path)
+    run_dir = next(tmp_path.iterdir())
+    s = json.loads((run_dir / "summary.json").read_text())
+    times = periods_in(run_dir / "run.mcap")
+    assert s["status"] == "interrupted" and len(times) == 30
+    assert s["t_reached"] == pytest.approx(len(times) * cfg.sim.control_dt)

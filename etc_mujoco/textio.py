@@ -1,0 +1,106 @@
+"""Text output that survives the streams it is given.
+
+* A stream whose encoding cannot hold the symbols the tables print (``τ``, ``Δ``, ``·``: with
+  ``PYTHONIOENCODING=ascii`` or ``LANG=C LC_ALL=C PYTHONUTF8=0``) gets the ASCII spellings of
+  :data:`ASCII` instead of raising ``UnicodeEncodeError`` after the run has finished.
+* A stdout that cannot be written (``> /dev/full``, a closed pipe) is abandoned — pointed at
+  ``/dev/null`` so that the interpreter's final flush cannot fail either — and the caller says so
+  on stderr instead of crashing.
+* OS errors (disk full, read-only folder) are described in one line naming the file.
+"""
+
+from __future__ import annotations
+
+import codecs
+import errno
+import os
+import sys
+import unicodedata
+from typing import TextIO
+
+#: ASCII spellings of the non-ASCII symbols etc-mujoco prints (the rest: their Unicode name).
+ASCII = {
+    "τ": "tau", "Δ": "D", "·": "*", "θ": "theta", "η": "eta", "λ": "lambda", "ϱ": "rho", "φ": "phi",
+    "ζ": "zeta", "κ": "kappa", "ε": "eps", "Υ": "Upsilon", "ξ": "xi", "μ": "mu", "σ": "sigma", "ω": "omega",
+    "δ": "delta", "π": "pi", "χ": "chi", "γ": "gamma", "α": "alpha", "β": "beta", "ρ": "rho",
+    "−": "-", "–": "-", "—": "--", "…": "...", "≥": ">=", "≤": "<=", "≠": "!=", "±": "+-", "≈": "~",
+    "×": "x", "→": "->", "←": "<-", "√": "sqrt", "∞": "inf", "²": "^2", "³": "^3", "½": "^1/2",
+    "⁻": "^-", "¹": "^1", "°": "deg", "’": "'", "‘": "'", "“": '"', "”": '"', "\u0304": "_bar", "\u0307": "_dot",
+    "\u0302": "_hat", "Ê": "E", "𝓗": "H", "𝓘": "I", "ℒ": "L", "ℬ": "B", "𝒜": "A", "𝒟": "D",
+    "𝒥": "J", "𝒢": "G", "Σ": "Sum", "∈": " in ", "‖": "||", "ŵ": "w_hat", "Ŵ": "W_hat", "û": "u_hat",
+}
+
+_HANDLER = "etc_mujoco_ascii"
+
+
+def _ascii_replace(err: UnicodeError) -> tuple[str, int]:
+    if not isinstance(err, UnicodeEncodeError):
+        raise err
+    out = []
+    for ch in err.object[err.start:err.end]:
+        if ch in ASCII:
+            out.append(ASCII[ch])
+            continue
+        base = unicodedata.normalize("NFKD", ch).encode("ascii", "ignore").decode()
+        out.append(base or "?")
+    return "".join(out), err.end
+
+
+codecs.register_error(_HANDLER, _ascii_replace)
+
+
+def make_streams_safe(streams: tuple[TextIO, ...] | None = None) -> None:
+    """Give stdout/stderr the ASCII fallback when their encoding cannot write ``τ·Δ``."""
+    for stream in streams if streams is not None else (sys.stdout, sys.stderr):
+        encoding = getattr(stream, "encoding", None)
+        if not encoding or not hasattr(stream, "reconfigure"):
+            continue
+        try:
+            "τ·Δ−".encode(encoding)
+        except (UnicodeEncodeError, LookupError):
+            try:
+                stream.reconfigure(errors=_HANDLER)
+            except (ValueError, OSError):  # a detached or closed stream: nothing to fix
+                pass
+
+
+def abandon_stdout() -> None:
+    """Stop writing to a broken stdout: drop what is buffered and point fd 1 at /dev/null."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives until the interpreter exits
+    except OSError:
+        pass
+
+
+#: errnos that mean the output location is unusable, not that the program has a bug.
+STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EACCES, errno.EPERM, errno.EFBIG}
+
+
+def os_error_in_chain(exc: BaseException | None) -> OSError | None:
+    """The first storage :class:`OSError` (disk full, quota, read-only, I/O) in ``exc``'s cause chain."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, OSError) and exc.errno in STORAGE_ERRNOS:
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def describe_os_error(exc: OSError) -> str:
+    """One line: what went wrong and where (``disk full writing /x/run.rrd: No space left on device``)."""
+    full = exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+    where = f" {exc.filename}" if exc.filename else ""
+    what = f"disk full writing{where}" if full else f"cannot use{where}"
+    run_dir = getattr(exc, "etc_run_dir", None)
+    tail = f"; the run directory {run_dir} holds what was written before" if run_dir else ""
+    return f"{what}: {exc.strerror or exc}{tail}"
+
+
+__all__ = ["ASCII", "make_streams_safe", "abandon_stdout", "os_error_in_chain", "describe_os_error"]
