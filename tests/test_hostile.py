@@ -15,6 +15,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -56,6 +57,28 @@ def periods_in(mcap: Path) -> list[int]:
         reader = make_reader(fh)
         assert reader.get_summary() is not None, f"{mcap} is not finished"
         return [m.log_time for _, _, m in reader.iter_messages(topics=["/leader"], log_time_order=False)]
+
+
+class StderrWatch:
+    """Reads a child's stderr in a thread (a full pipe would block the child) and signals when a
+    line matches ``pattern``; ``text()`` is everything read, once the child has ended."""
+
+    def __init__(self, proc: subprocess.Popen, pattern: str) -> None:
+        self.lines: list[str] = []
+        self.seen = threading.Event()
+        self._thread = threading.Thread(target=self._read, args=(proc, re.compile(pattern)), daemon=True)
+        self._thread.start()
+
+    def _read(self, proc: subprocess.Popen, pattern: re.Pattern) -> None:
+        for line in proc.stderr:
+            self.lines.append(line)
+            if pattern.search(line.rstrip()):
+                self.seen.set()
+        self.seen.set()  # EOF: the caller checks whether the child is still alive
+
+    def text(self) -> str:
+        self._thread.join(timeout=30)
+        return "".join(self.lines)
 
 
 def wait_for(predicate, proc: subprocess.Popen, what: str, limit: float = 90) -> None:
@@ -186,14 +209,14 @@ def test_sigterm_during_scene_composition_exits_130_at_once(tmp_path):
     out = tmp_path / "out"
     proc = popen("-X", "importtime", "-m", "etc_mujoco", "run", "--followers", "2000", "--graph", "chain",
                  "--duration", "0.01", "--no-rerun", "--out", str(out))
+    watch = StderrWatch(proc, r"\|\s+etc_mujoco\.cli$")  # -X importtime: the CLI is imported
     try:
-        for line in proc.stderr:  # -X importtime: the last import before the command runs
-            if re.search(r"\|\s+etc_mujoco\.cli$", line.rstrip()):
-                break
+        watch.seen.wait(60)
         assert proc.poll() is None, "the process ended before the command started"
         time.sleep(0.5)
         proc.send_signal(signal.SIGTERM)
-        _, stderr = proc.communicate(timeout=10)
+        proc.wait(timeout=10)
+        stderr = watch.text()
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -208,13 +231,13 @@ def test_sigint_during_start_up_exits_130_with_one_line(tmp_path):
     the signal is sent as soon as numpy has been imported, so it lands in the imports after it)."""
     out = tmp_path / "out"
     proc = popen("-X", "importtime", "-m", "etc_mujoco", "run", "--duration", "0.1", "--out", str(out))
+    watch = StderrWatch(proc, r"\|\s+numpy$")
     try:
-        for line in proc.stderr:
-            if re.search(r"\|\s+numpy$", line.rstrip()):
-                break
+        watch.seen.wait(60)
         assert proc.poll() is None, "the process ended before numpy was imported"
         proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=30)
+        proc.wait(timeout=30)
+        stderr = watch.text()
     finally:
         if proc.poll() is None:
             proc.kill()
