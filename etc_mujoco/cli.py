@@ -18,6 +18,9 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# rerun's file sink reports a failed write from Rust, once per attempt, on stderr; the run notices a
+# full disk itself and says so in one line (docs/failure-modes.md). Other Rust warnings stay on.
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
 
 import numpy as np  # noqa: E402
 

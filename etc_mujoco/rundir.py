@@ -6,8 +6,10 @@ file; :func:`versions` records the packages and the git commit a result came fro
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
+import logging
 import os
 import platform
 import subprocess
@@ -120,18 +122,119 @@ def write_json_atomic(path: Path, data: dict) -> None:
         raise
 
 
-def finish_failed(run_dir: Path, recorders, summary: dict) -> None:
+class DiskWatch:
+    """Notices, while a run writes, that the disk under its run directory is full.
+
+    The recorders do not all raise on a failed write: the Foxglove MCAP sink logs a warning per
+    message (logger ``foxglove``) and fails only at close, rerun's file sink logs from Rust. So the
+    run asks :meth:`check` every few periods: it raises ``OSError(ENOSPC)`` once the file system
+    has no block left for this process or the MCAP sink has reported a full disk (whose
+    repeated warnings it swallows: the CLI prints one line instead).
+
+    It also holds :data:`RESERVE_BYTES` of the disk in ``run_dir/.reserve`` while the run goes:
+    freed (:meth:`release`) before summary.json is written, so a run that filled the disk can still
+    say so in its summary.
+    """
+
+    def __init__(self, run_dir: Path, reserve: int | None = None) -> None:
+        self.run_dir = run_dir
+        self.full = False
+        self.reserve = run_dir / RESERVE_NAME
+        try:
+            with open(self.reserve, "wb") as fh:
+                fh.write(bytes(RESERVE_BYTES if reserve is None else reserve))
+        except OSError:  # no room even for that: no reserve
+            self.reserve.unlink(missing_ok=True)
+        # a logger's filter sees only records logged to it, not its children's: name the sink's own
+        self._loggers = [logging.getLogger(name) for name in ("foxglove", "foxglove.log_sink_set")]
+        for logger in self._loggers:
+            logger.addFilter(self._filter)
+
+    def _filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if "StorageFull" in text or "No space left on device" in text or "os error 28" in text:
+            self.full = True
+            return False
+        return True
+
+    def disk_full(self) -> bool:
+        if self.full:
+            return True
+        try:
+            st = os.statvfs(self.run_dir)
+        except OSError:
+            return False
+        self.full = st.f_bavail == 0
+        return self.full
+
+    def check(self) -> None:
+        if self.disk_full():
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.run_dir))
+
+    def release(self) -> None:
+        """Give the reserved bytes back (before summary.json is written)."""
+        self.reserve.unlink(missing_ok=True)
+
+    def close(self) -> None:
+        self.release()
+        for logger in self._loggers:
+            logger.removeFilter(self._filter)
+
+
+#: Bytes a running run keeps reserved on its disk for summary.json (see :class:`DiskWatch`).
+RESERVE_BYTES = 64 * 1024
+RESERVE_NAME = ".reserve"
+
+#: Recordings a run directory may hold; on a full disk the ones not finished get :data:`PARTIAL`.
+RECORDINGS = ("run.mcap", "run.rrd")
+PARTIAL = ".partial"
+
+
+def _mcap_finished(path: Path) -> bool:
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as fh:
+            return make_reader(fh).get_summary() is not None
+    except Exception:  # noqa: BLE001 - any reader error means: not a finished file
+        return False
+
+
+def mark_partial(run_dir: Path) -> list[str]:
+    """Rename the recordings a full disk left unfinished to ``NAME.partial`` (so nothing half
+    written looks complete); returns the new names. A finished run.mcap keeps its name; run.rrd
+    cannot be checked cheaply and is renamed whenever the disk was full."""
+    renamed = []
+    for name in RECORDINGS:
+        path = run_dir / name
+        if not path.exists() or (name.endswith(".mcap") and _mcap_finished(path)):
+            continue
+        try:
+            path.rename(path.with_name(name + PARTIAL))  # a rename needs no free block
+            renamed.append(name + PARTIAL)
+        except OSError:
+            pass
+    return renamed
+
+
+def finish_failed(run_dir: Path, recorders, summary: dict, *, disk: DiskWatch | None = None) -> None:
     """Close whatever recorders exist (each finishes its file) and write ``summary`` atomically.
 
     A recorder that fails to close does not stop summary.json from being written; its error is
-    appended to ``summary["error"]``.
+    appended to ``summary["error"]``. When ``disk`` says the disk is full, unfinished recordings
+    are renamed (:func:`mark_partial`) and listed under ``summary["incomplete"]``. summary.json
+    itself may then fail to be written: the ``OSError`` propagates, nothing half-written is left.
     """
     if recorders is not None:
         try:
             recorders.close(summary)
         except BaseException as exc:  # noqa: BLE001 - the summary must still be written
             summary["error"] += f"; closing the recordings failed: {type(exc).__name__}: {exc}"
+    if disk is not None:
+        if disk.disk_full():
+            summary["incomplete"] = mark_partial(run_dir)
+        disk.release()
     write_json_atomic(run_dir / "summary.json", summary)
 
 
-__all__ = ["new_run_dir", "write_json_atomic", "versions", "finish_failed"]
+__all__ = ["new_run_dir", "write_json_atomic", "versions", "finish_failed", "DiskWatch", "mark_partial"]

@@ -292,9 +292,9 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
     arena = mjcf.RootElement(model="etc_scene")
     options: dict[Path, dict[str, object]] = {}
     for i, path in enumerate(model_paths):
+        follower = _load_mjcf(path)
         if path not in options:
-            _check_file(path)
-            alone = _compile_alone(path)  # MuJoCo's own reading first: its messages name the file and line
+            alone = _compile_alone(path)
             ts = float(alone.opt.timestep)
             if physics_dt <= 0 and not (math.isfinite(ts) and ts > 0):
                 raise ModelError(f"model {path}: <option timestep> = {ts!r} must be a finite number > 0 "
@@ -306,7 +306,6 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
                     raise ModelError(f"models {first} and {path} disagree on <option {key}>: {options[first][key]} "
                                      f"vs {value}; followers in one scene share one <option> — make them equal"
                                      + ("" if key != "timestep" else " or pass --physics-dt"))
-        follower = _load_mjcf(path)
         if physics_dt > 0:
             follower.option.timestep = None  # the run's physics_dt replaces every model's own
         follower.model = f"f{i + 1}"

@@ -13,6 +13,8 @@ controller saw at ``t_k`` and what it decided.
 
 from __future__ import annotations
 
+import errno
+import os
 import time
 import warnings
 from dataclasses import dataclass
@@ -32,13 +34,16 @@ from .interrupts import deferred_interrupts
 from .plant import Plant
 from .records import RunMeta, StepRecord
 from .reference import Reference
-from .rundir import finish_failed, new_run_dir, versions, write_json_atomic
+from .rundir import DiskWatch, finish_failed, new_run_dir, versions, write_json_atomic
 
 FloatArray = npt.NDArray[np.float64]
 
 if TYPE_CHECKING:  # the recorders pull in mcap and rerun: imported only where a run writes files
     from .recording import Recorder
     from .recording_live import Live
+
+#: Periods between two checks for a full disk while a run records (one statvfs call each).
+DISK_CHECK_PERIODS = 8
 
 #: |u| above which a controller output counts as exploding [controller units].
 U_EXPLODE = 1e9
@@ -405,9 +410,10 @@ class _Counting:
     """The recorders, counting the periods handed to them whole: when a second Ctrl-C ends a run
     before the loop returns, summary.json still says how far the recordings go."""
 
-    def __init__(self, inner: Recorder) -> None:
+    def __init__(self, inner: Recorder, disk: DiskWatch | None = None) -> None:
         self.inner = inner
         self.periods = 0
+        self.disk = disk
 
     def open(self, run_dir: Path, meta: RunMeta) -> None:
         self.inner.open(run_dir, meta)
@@ -415,6 +421,8 @@ class _Counting:
     def record(self, rec: StepRecord) -> None:
         self.inner.record(rec)
         self.periods += 1
+        if self.disk is not None and self.periods % DISK_CHECK_PERIODS == 0:
+            self.disk.check()  # a full disk ends the run (OSError ENOSPC) instead of losing every period after
 
     def flush(self) -> None:
         self.inner.flush()
@@ -447,13 +455,17 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
         # The directory exists: every way out of here leaves summary.json saying how the run ended.
         recorders: _Counting | None = None
         result: RunResult | None = None
+        disk = DiskWatch(run_dir)
         try:
             (run_dir / "config.toml").write_text(toml)
-            recorders = _Counting(make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live))
+            recorders = _Counting(make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live),
+                                  disk)
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
             result = run_loop(cfg, parts, recorder=recorders, progress=progress)
             recorders.close(result.summary)
+            if disk.full:  # the MCAP sink lost messages to a full disk without raising
+                disk.check()
         except BaseException as exc:
             reached = result.summary["t_reached"] if result else (recorders.periods * cfg.sim.control_dt
                                                                   if recorders else 0.0)
@@ -469,16 +481,23 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
                 finish_failed(run_dir, recorders, {
                     "status": status, "error": error, "t_reached": reached,
                     "duration": cfg.sim.duration, "seed": cfg.sim.seed, "config_hash": meta.config_hash,
-                    "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+                    "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")},
+                    disk=disk)
             except OSError as summary_exc:  # a full disk may refuse summary.json too: say so, keep the cause
                 error += f"; summary.json could not be written: {summary_exc.strerror or summary_exc}"
             finally:
                 stop.shield -= 1
+                disk.close()
             if isinstance(exc, KeyboardInterrupt):
                 raise KeyboardInterrupt(f"{error}; partial results kept in {run_dir}") from None
+            if disk.full and not isinstance(exc, OSError):  # e.g. the MCAP sink's RuntimeError at close
+                full = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(run_dir))
+                full.etc_run_dir = run_dir  # type: ignore[attr-defined]  # the CLI's one line names it
+                raise full from exc
             if isinstance(exc, OSError):
-                exc.etc_run_dir = run_dir  # type: ignore[attr-defined]  # the CLI's one line names it
+                exc.etc_run_dir = run_dir  # type: ignore[attr-defined]
             raise
+        disk.close()  # the reserve goes before the listing below
         result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
         write_json_atomic(run_dir / "summary.json", result.summary)
     result.run_dir = run_dir

@@ -16,6 +16,7 @@ import errno
 import os
 import sys
 import unicodedata
+from pathlib import Path
 from typing import TextIO
 
 #: ASCII spellings of the non-ASCII symbols etc-mujoco prints (the rest: their Unicode name).
@@ -99,7 +100,14 @@ def describe_os_error(exc: OSError) -> str:
     where = f" {exc.filename}" if exc.filename else ""
     what = f"disk full writing{where}" if full else f"cannot use{where}"
     run_dir = getattr(exc, "etc_run_dir", None)
-    tail = f"; the run directory {run_dir} holds what was written before" if run_dir else ""
+    tail = ""
+    if run_dir:
+        summary = Path(run_dir) / "summary.json"
+        tail = (f"; {summary} says status failed" if summary.exists() else
+                f"; {run_dir} has no summary.json (no room for it)")
+        partial = sorted(p.name for p in Path(run_dir).glob("*.partial"))
+        if partial:
+            tail += f"; unfinished recordings kept as {', '.join(partial)}"
     return f"{what}: {exc.strerror or exc}{tail}"
 
 

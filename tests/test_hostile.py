@@ -374,3 +374,44 @@ def test_second_signal_after_the_loop_still_gives_a_matching_summary(tmp_path, m
     times = periods_in(run_dir / "run.mcap")
     assert s["status"] == "interrupted" and len(times) == 30
     assert s["t_reached"] == pytest.approx(len(times) * cfg.sim.control_dt)
+
+
+# --------------------------------------------------------------------------------------------
+# A full disk (case 3)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 200 kB tmpfs (needs root and mount permission; skipped cleanly without)."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a 200 kB tmpfs here: {r.stderr.strip() or r.returncode}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_full_disk_is_one_line_exit_1_summary_failed_and_partial_files(tiny_disk):
+    from etc_mujoco.recording_mcap import read_mcap_recovering
+
+    out = tiny_disk / "out"
+    r = etc("run", "--duration", "3", "--out", str(out))
+    assert r.returncode == 1, r.stderr[-3000:]
+    line = one_line(r.stderr)
+    assert line.startswith("etc-mujoco: error: disk full writing ") and "No space left on device" in line, line
+    run_dir = next(out.iterdir())
+    s = json.loads((run_dir / "summary.json").read_text())  # the reserve made room for it
+    assert s["status"] == "failed" and "No space left on device" in s["error"]
+    assert 0 < s["t_reached"] < 3.0, "a full disk ends the run early"
+    names = sorted(p.name for p in run_dir.iterdir())
+    assert "run.mcap" not in names and "run.rrd" not in names, "nothing half-written may look complete"
+    assert sorted(s["incomplete"]) == sorted(n for n in names if n.endswith(".partial")) != []
+    if "run.mcap.partial" in names:  # recoverable up to the last chunk written: a contiguous prefix
+        leader = [t for topic, t, _ in read_mcap_recovering(run_dir / "run.mcap.partial") if topic == "/leader"]
+        assert len(leader) > 5 and leader == [round(k * 0.01 * 1e9) for k in range(len(leader))]
+        assert len(leader) * 0.01 <= s["t_reached"] + 1e-9
+    assert ".reserve" not in names
