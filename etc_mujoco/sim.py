@@ -201,8 +201,8 @@ def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
     ``controller`` or ``plant`` is used as is (no condition check for a given controller).
     ``force`` lifts the work limits of :func:`~etc_mujoco.config.check_work` (``--force``).
     """
+    graph = make_graph(cfg, base) if controller is None else None  # cheap: a bad graph fails before the scene
     plant = plant if plant is not None else Plant(cfg, np.random.default_rng(cfg.sim.seed), base, force=force)
-    graph = make_graph(cfg, base) if controller is None else None
     warns = condition_warnings(cfg) if controller is None else []
     if warns and strict:
         raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))

@@ -111,4 +111,4 @@ def describe_os_error(exc: OSError) -> str:
     return f"{what}: {exc.strerror or exc}{tail}"
 
 
-__all__ = ["ASCII", "make_streams_safe", "abandon_stdout", "os_error_in_chain", "describe_os_error"]
+__all__ = ["ASCII", "abandon_stdout", "describe_os_error", "make_streams_safe", "os_error_in_chain"]

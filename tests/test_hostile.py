@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from etc_mujoco import config as C, sim
+from etc_mujoco import config as C
+from etc_mujoco import sim
 from etc_mujoco.control.base import ControlOutput
 
 ARM = C.MODELS_DIR / "arm.xml"
@@ -337,7 +338,7 @@ def test_two_quick_ctrl_c_leave_a_summary_that_matches_the_recording(tmp_path):
         wait_for(lambda: any(p.stat().st_size > 64_000 for p in out.glob("*/run.mcap")), proc, "run.mcap to grow")
         proc.send_signal(signal.SIGINT)
         proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
+        _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
