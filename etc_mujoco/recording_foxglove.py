@@ -97,9 +97,10 @@ def _x_to(d: np.ndarray) -> tuple[float, float, float, float]:
     return (float(axis[0] * s), float(axis[1] * s), float(axis[2] * s), w)
 
 
-def geom_primitives(g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any = None) -> dict[str, list[Any]] | None:
-    """The primitives drawing ``g`` whose geom frame has pose (``position``, 3×3 ``rotation``) in the
-    entity's frame, or ``None`` if not drawn.
+def geom_primitives(g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any = None,
+                    quaternion: Any = None) -> dict[str, list[Any]] | None:
+    """The primitives drawing ``g`` whose geom frame has pose (``position``, 3×3 ``rotation``, whose
+    (x, y, z, w) ``quaternion`` may be given too) in the entity's frame, or ``None`` if not drawn.
 
     MuJoCo sizes: capsule/cylinder ``(radius, half-length, -)`` with the axis along local z — the
     axis of Foxglove's cylinder too; box: half-extents; sphere: radius; ellipsoid: radii.
@@ -110,7 +111,7 @@ def geom_primitives(g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any 
     color = _color(g.rgba)
     p0 = np.asarray(position, dtype=float)
     rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float).reshape(3, 3)
-    quat = _quat(mat_to_quat_xyzw(rot))
+    quat = _quat(mat_to_quat_xyzw(rot) if quaternion is None else quaternion)
 
     def at(z: float = 0.0) -> Pose:  # an offset along the geom's own z axis
         return Pose(position=_vec(p0 + rot[:, 2] * z), orientation=quat)
@@ -249,7 +250,10 @@ class Scene3D:
         y0, xpos, xmat = self._first
         ts = timestamp(ns)
         entities = []
+        from .recording_rerun import mat_to_quat_xyzw
+
         free_index = {k: j for j, k in enumerate(self.free.tolist())}
+        poses = []  # (frame, position, rotation) of every geom, then all quaternions in one call
         for k, g in enumerate(self.meta.geoms):
             p, rot = xpos[k], xmat[k].reshape(3, 3)
             mode = self.mode[k]
@@ -265,7 +269,10 @@ class Scene3D:
                     p, rot, frame = r0.T @ (p - self.pivots[i]), r0.T @ rot, joint_frame(g.follower)
             else:
                 frame, p, rot = self.free_frames[free_index[k]], np.zeros(3), np.eye(3)
-            prims = geom_primitives(g, p, rot)
+            poses.append((frame, p, rot))
+        quats = mat_to_quat_xyzw(np.array([r for _, _, r in poses]).reshape(-1, 3, 3)).tolist() if poses else []
+        for k, (g, (frame, p, rot), q) in enumerate(zip(self.meta.geoms, poses, quats)):
+            prims = geom_primitives(g, p, rot, q)
             if prims is None:
                 continue
             entities.append(SceneEntity(timestamp=ts, frame_id=frame, id=f"geom/{g.name or f'geom_{k}'}",

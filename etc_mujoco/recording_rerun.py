@@ -385,11 +385,14 @@ class RerunRecorder:
         ev_t = np.concatenate([np.full(len(ix), te) for te, ix, _ in self._ev])
         ev_i = np.concatenate([ix for _, ix, _ in self._ev])
         ev_k = np.concatenate([kv for _, _, kv in self._ev])
-        for i in np.unique(ev_i).tolist():
+        order = np.argsort(ev_i, kind="stable")  # group by follower, in time order within each
+        ev_i, ev_t, ev_k = ev_i[order], ev_t[order], ev_k[order]
+        starts = np.flatnonzero(np.r_[True, ev_i[1:] != ev_i[:-1]])
+        for lo, hi in zip(starts.tolist(), [*starts[1:].tolist(), len(ev_i)]):
+            i = int(ev_i[lo])
             o = f"/followers/{i + 1}"
-            mask = ev_i == i
-            te = ev_t[mask]
-            series(f"{o}/events", ev_k[mask], [rr.TimeColumn(TIMELINE, duration=te)])
+            te = ev_t[lo:hi]
+            series(f"{o}/events", ev_k[lo:hi], [rr.TimeColumn(TIMELINE, duration=te)])
             if self._packed:
                 continue
             prev = np.concatenate(([self._last_event[i]], te[:-1]))
