@@ -245,10 +245,12 @@ def _row_parts(n_z: int, n_w: int) -> int:
 
 
 def write_options(chunk_size: int = CHUNK_SIZE) -> MCAPWriteOptions:
-    """zstd chunks of ``chunk_size`` uncompressed bytes, compressed on the calling thread (a run
-    must not take the other core from a parallel Monte Carlo), every index and the statistics."""
+    """zstd level 1 chunks of ``chunk_size`` uncompressed bytes, compressed on the calling thread (a
+    run must not take the other core from a parallel Monte Carlo), every index and the statistics.
+    Level 1 instead of the default 3: ≈ 15 % less writer time for ≈ 1 % more bytes (measured on
+    30 000 JSON messages of this shape)."""
     return MCAPWriteOptions(compression=MCAPCompression.Zstd, profile=PROFILE, chunk_size=chunk_size,
-                            compression_threads=0)
+                            compression_threads=0, compression_level=1)
 
 
 class McapRecorder:
