@@ -133,33 +133,37 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
     cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k))
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
     graph = make_graph(cfg)
-    t_on, t_off, sizes = [], [], {}
+    t_on, t_off, c_on, c_off, sizes = [], [], [], [], {}
     with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
         for rep in range(repeats):
             run_dir = Path(tmp) / f"r{rep}"
             run_dir.mkdir()
             ctrl = build_controller(cfg, graph, plant)
             meta = run_meta(cfg, plant, graph, ctrl)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             with make_recorders(run_dir, mcap=True, rerun=True) as rec:
                 rec.open(run_dir, meta)
                 res = simulate(cfg, recorder=rec, controller=ctrl, plant=plant)
                 rec.close(res.summary)
             t_on.append(time.perf_counter() - t0)
+            c_on.append(time.process_time() - c0)
             sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
             shutil.rmtree(run_dir)
             ctrl = build_controller(cfg, graph, plant)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             simulate(cfg, controller=ctrl, plant=plant)
             t_off.append(time.perf_counter() - t0)
+            c_off.append(time.process_time() - c0)
     a, b = statistics.median(t_on), statistics.median(t_off)
     return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "every": k, "with_s": a, "without_s": b,
-            "ratio": a / b, "mcap_mb": sizes.get("run.mcap", 0) / 1e6, "rrd_mb": sizes.get("run.rrd", 0) / 1e6}
+            "ratio": a / b, "cpu_ratio": statistics.median(c_on) / statistics.median(c_off),
+            "mcap_mb": sizes.get("run.mcap", 0) / 1e6, "rrd_mb": sizes.get("run.rrd", 0) / 1e6}
 
 
 def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
     return (f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}: MCAP + rerun "
-            f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x); "
+            f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x; "
+            f"process CPU time {r['cpu_ratio']:.2f}x); "
             f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)")
 
 
