@@ -30,6 +30,7 @@ from .environment import check_render_env  # noqa: E402
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning  # noqa: E402
 from .experiments import (DEFAULT_GRID, DEFAULT_PRESETS, PAPER_MEAN_RATE, parse_grid, reproduce,  # noqa: E402
                           sweep, table_one, verdicts)
+from .experiments.ablation import DEFAULT_SEEDS as ABLATION_SEEDS  # noqa: E402
 from .experiments.formatting import fmt  # noqa: E402
 from .experiments.tune import ALL_VARIANTS as TUNE_VARIANTS  # noqa: E402
 from .montecarlo import montecarlo  # noqa: E402
@@ -113,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Monte Carlo seeds of the 'Beyond the paper' section (dominant preset; default 20, 0: the seed only)")
     r.add_argument("--no-beyond", action="store_true", help="no 'Beyond the paper' section (variants, dominant preset)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--ablation-seeds", type=int, default=ABLATION_SEEDS, metavar="M",
+                   help=f"seeds per variant of the learning ablation (default {ABLATION_SEEDS}; 0 skips it)")
 
     s = sub.add_parser("sweep", help="grid over ETC parameters and gains; Pareto front of savings vs error")
     _add_scenario_args(s)
@@ -301,12 +304,16 @@ def _command_line(args: argparse.Namespace, presets: Sequence[str], seed: int | 
         parts += ["--physics-dt", f"{args.physics_dt:g}"]
     for s in args.set:
         parts += ["--set", s]
+    if getattr(args, "ablation_seeds", ABLATION_SEEDS) != ABLATION_SEEDS:
+        parts += ["--ablation-seeds", str(args.ablation_seeds)]
     return " ".join(shlex.quote(p) for p in parts)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.beyond_seeds < 0:
         raise ConfigError(f"--beyond-seeds must be >= 0, got {args.beyond_seeds!r}")
+    if args.ablation_seeds < 0:
+        raise ConfigError(f"--ablation-seeds must be >= 0, got {args.ablation_seeds!r}")
     if args.presets:
         presets = [p.strip() for p in args.presets.split(",") if p.strip()]
     elif args.controller:
@@ -322,7 +329,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     with executor_from_args(args) as ex:
         res = reproduce(configs, parent=args.out, command=_command_line(args, presets, seed=cfg.sim.seed),
                         progress=not args.quiet, executor=ex,
-                        beyond_seeds=None if args.no_beyond else args.beyond_seeds)
+                        beyond_seeds=None if args.no_beyond else args.beyond_seeds,
+                        ablation_seeds=args.ablation_seeds)
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")
     for p, fam in res.families.items():

@@ -244,7 +244,7 @@ PAPER_TERMS = ("auto", "on", "off")
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
-    """Torques injected at every physics step (PAPER_NOTES item 3).
+    """Torques injected at every physics step (docs/paper-map.md#disturbance, eq. 32).
 
     ``f_mode`` chooses how the paper's f = θ̇² sin θ + 0.1 sin(t) cos(θ θ̇) enters:
 

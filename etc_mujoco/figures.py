@@ -244,6 +244,46 @@ def compare_errors(t_a: FloatArray, e_a: FloatArray, t_b: FloatArray, e_b: Float
     return _save(fig, path)
 
 
+def identifier_target(t: FloatArray, series: Mapping[str, FloatArray], path: Path, *, title: str,
+                      window: float = 0.5, fault_t0: float | None = None) -> Path:
+    """The identifiers' ĥ_k beside the true h*_k (docs/paper-map.md#identifier-target), both steps.
+
+    Rows 1–2: h*_k (solid) and ĥ_k (dashed) per follower; row 3: the RMS of ĥ_k − h*_k over a moving
+    ``window`` [s], relative to the RMS of h*_k over the same window (1 = the identifier explains nothing).
+    ``series`` holds ``h_true_1``, ``h_hat_1``, ``h_true_2``, ``h_hat_2``, each ``(K, N)``.
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
+    units = {1: "rad/s (units of ż_1)", 2: "rad/s² (units of ż_2, eq. 1's unit input gain)"}
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    w = max(1, int(round(window / dt)))
+    kernel = np.ones(w) / w
+    for row, k in enumerate((1, 2)):
+        ax = axes[row]
+        h, hat = np.asarray(series[f"h_true_{k}"]), np.asarray(series[f"h_hat_{k}"])
+        for i in range(h.shape[1]):
+            ax.plot(t, h[:, i], color=_colour(i), lw=0.9, label=f"h*_{k}, follower {i + 1}")
+            ax.plot(t, hat[:, i], color=_colour(i), lw=1.4, ls="--", label=f"ĥ_{k} = Ŵ_hᵀQ_h, follower {i + 1}")
+            err = np.sqrt(np.convolve((hat[:, i] - h[:, i]) ** 2, kernel, mode="same"))
+            ref = np.sqrt(np.convolve(h[:, i] ** 2, kernel, mode="same"))
+            axes[2].plot(t, np.where(ref > 0, err / np.where(ref > 0, ref, 1.0), np.nan), color=_colour(i),
+                         lw=1.0, ls="-" if k == 2 else ":", label=f"step {k}, follower {i + 1}")
+        ax.set_ylabel(f"step {k} [{units[k]}]", fontsize=8)
+        _robust_ylim(ax, [h, hat])
+        ax.legend(fontsize=7, ncol=2, loc="upper left")
+        ax.grid(alpha=0.3)
+    axes[2].set_ylabel(f"RMS(ĥ − h*) / RMS(h*)\nover {window:g} s")
+    axes[2].axhline(1.0, color="grey", lw=0.8)
+    axes[2].legend(fontsize=7, ncol=2, loc="lower left")
+    axes[2].grid(alpha=0.3)
+    axes[2].set_xlabel("t [s]")
+    if fault_t0 is not None:
+        for ax in axes:
+            ax.axvline(fault_t0, color="red", lw=0.8, ls=":")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def tradeoff(points: Sequence[Mapping], path: Path, *, title: str, paper_rate: float | None = None,
              unit: str = "rad", front: Sequence[Mapping] | None = None, highlight: Sequence[Mapping] = ()) -> Path:
     """Event savings (rate) against RMS tracking error, one marker per run.
@@ -325,5 +365,5 @@ def montecarlo(path: Path, cfg: "RunConfig", st: "BatchStats", stats: dict[str, 
     plt.close(fig)
 
 
-__all__ = ["tracking", "weights", "control_signals", "inter_event_intervals", "inter_event_histogram", "k_u",
+__all__ = ["tracking", "weights", "identifier_target", "control_signals", "inter_event_intervals", "inter_event_histogram", "k_u",
            "compare_tracking", "compare_errors", "tradeoff", "montecarlo"]

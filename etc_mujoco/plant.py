@@ -2,7 +2,7 @@
 
 The scene itself (composition, name → index resolution) is :mod:`etc_mujoco.scene`. The physics of a follower is whatever its
 MJCF says (inertia, damping, gravity, limits); the paper's extra terms are injected as generalized
-forces in ``qfrc_applied`` at **every physics step** (PAPER_NOTES item 3):
+forces in ``qfrc_applied`` at **every physics step** (docs/paper-map.md#disturbance, eq. 32):
 
 .. math::
     τ_{\\text{dist}} = -f(θ, θ̇, t) \\;-\\; c_i(t)\\, ξ(θ, θ̇, u) \\;+\\; σ_w \\frac{ΔW}{Δt}

@@ -112,7 +112,7 @@ class Trajectory:
                              for name, v in self.__dict__.items()})
 
     def error(self, kind: str = "y") -> FloatArray:
-        """Tracking error e_i: ``"y"`` → y_i − y_r; ``"z1"`` → z_{i,1} (PAPER_NOTES item 9)."""
+        """Tracking error e_i: ``"y"`` → y_i − y_r; ``"z1"`` → z_{i,1} (docs/paper-map.md#error-metric)."""
         return self.y - self.y_r[:, None] if kind == "y" else self.z[:, :, 0]
 
 
@@ -168,7 +168,7 @@ def build_controller(cfg: RunConfig, graph: Graph, plant: Plant | None = None) -
 
 
 def condition_warnings(cfg: RunConfig) -> list[str]:
-    """The paper's parameter conditions that ``cfg.controller`` breaks (PAPER_NOTES item 10); none for PD."""
+    """The paper's parameter conditions that ``cfg.controller`` breaks (docs/paper-map.md#conditions); none for PD."""
     from .control import check_conditions
 
     return list(check_conditions(cfg.controller)) if cfg.controller.kind != "pd" else []

@@ -171,3 +171,65 @@ def test_the_presets_give_the_documented_numbers():
         warnings.simplefilter("ignore")
         got = {p: [f["events"] for f in simulate(C.load(preset=p)).summary["followers"]] for p in ("paper", "tuned")}
     assert got == {"paper": [3, 2, 2], "tuned": [313, 419, 415]}
+
+
+def test_no_tracked_file_refers_outside_the_repository():
+    """The project stands alone: nothing cites the notes it was written from (docs/paper-map.md has
+    the anchors instead). The names are assembled here so this file does not match itself."""
+    import subprocess
+
+    root = C.ROOT
+    banned = ["PAPER" + "_NOTES", "BEYOND" + "_NOTES", "../" + "shared", "STYLE" + ".md"]
+    try:
+        files = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True, check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout (an sdist): every file under the root
+        files = [str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and "logs" not in p.parts]
+    hits = []
+    for name in files:
+        path = root / name
+        if not path.is_file():
+            continue
+        text = path.read_bytes().decode("utf-8", "replace")
+        hits += [f"{name}: {b}" for b in banned if b in text]
+    assert not hits
+    anchors = (root / "docs" / "paper-map.md").read_text()
+    for anchor in ("rbf-inputs", "identifier-target", "learning-ablation", "lowpass", "rbf", "feedforward",
+                   "integration", "counting", "error-metric", "conditions", "disturbance", "feasibility",
+                   "interpretation"):
+        assert f'<a id="{anchor}"></a>' in anchors, anchor
+
+
+# ----------------------------------------------------------------------------- the learning ablation
+def test_ablation_entries_equal_the_single_runs():
+    """results.json["ablation"] numbers are the per-seed single runs of each variant (oracle: sim.simulate
+    of the scenario config at seed s, spacing 0 as in the batch), and the variants' switches take effect."""
+    from etc_mujoco.experiments import ablation as A
+
+    base = C.load(overrides={"sim.duration": 3.0, "disturbance.fault_t0": [2.5], "scene.spacing": 0.0})
+    entries, series = A.run_ablation(base, seeds=2)
+    assert {(e["variant"], e["scenario"]) for e in entries} == {(v.name, s) for v in A.ABLATION_VARIANTS
+                                                               for s, _ in A.SCENARIOS}
+    by = {(e["variant"], e["scenario"]): e for e in entries}
+    scen, ratio = A.SCENARIOS[0]
+    nl = next(v for v in A.ABLATION_VARIANTS if v.name == "no-learning")
+    cfg = A.scenario_config(base, ratio, nl)
+    assert cfg.controller.nominal_inertia == pytest.approx(15.75) and cfg.controller.feedforward == "none"
+    rms, rms_f, ev = [], [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for s in (0, 1):
+            tr = simulate(cfg.with_overrides({"sim.seed": s})).trajectory
+            e = tr.error("y")
+            rms.append(np.sqrt(np.mean(e[tr.t >= 2.0] ** 2, axis=0)))
+            rms_f.append(np.sqrt(np.mean(e[tr.t >= 2.5] ** 2, axis=0)))
+            ev.append(tr.triggered.sum(axis=0))
+    got = by[("no-learning", scen)]
+    assert got["rms_error_after"] == pytest.approx(np.mean(rms, axis=0).tolist(), rel=1e-9)
+    assert got["rms_error_after_fault"] == pytest.approx(np.mean(rms_f, axis=0).tolist(), rel=1e-9)
+    assert got["events"] == pytest.approx(np.mean(ev, axis=0).tolist())
+    assert got["rate"] == pytest.approx((1 - np.mean(ev, axis=0) / 300).tolist())
+    assert got["diff_vs_no_learning"]["mean"] == [0.0, 0.0, 0.0]
+    full = by[("full", scen)]
+    assert full["rms_error_after"] != got["rms_error_after"]  # actor–critic and identifier change the run
+    assert all(0.0 < x < 2.0 for x in full["identifier_error"]["step_2"])
+    assert set(series) == {s for s, _ in A.SCENARIOS} and series[scen]["h_true_2"].shape == (300, 3)

@@ -17,7 +17,7 @@ DURATION = 2.0
 def repro(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro")
     rc = cli.main(["reproduce", "--duration", str(DURATION), "--presets", "tuned", "--seed", "3", "--out", str(out),
-                   "--quiet", "--workers", "2"])
+                   "--quiet", "--workers", "2", "--ablation-seeds", "2"])
     assert rc == 0
     (d,) = list(out.iterdir())
     return d
@@ -36,7 +36,7 @@ def test_report_and_every_figure_exist(repro):
     figs = sorted((repro / "figures").glob("*.png"))
     names = {f.name for f in figs}
     for stem in ("fig2_tracking", "fig3_weights", "fig4_control", "fig5_intervals", "fig5b_interval_hist", "fig6_ku",
-                 "fig7_tracking_opt_vs_nonopt", "fig8_errors_opt_vs_nonopt"):
+                 "fig7_tracking_opt_vs_nonopt", "fig8_errors_opt_vs_nonopt", "fig10_identifier"):
         assert f"{stem}_tuned.png" in names
     assert "fig9_tradeoff.png" in names
     for f in figs:
@@ -93,6 +93,19 @@ def test_verdicts_are_plain(repro):
     results = json.loads((repro / "results.json").read_text())
     for v in results["verdicts"]["tuned"]:
         assert v["verdict"] in ("reproduced", "not reproduced", "partly")
+
+
+def test_results_json_has_the_ablation(repro):
+    """results.json["ablation"]: one entry per variant × scenario, per-follower lists (the numbers are
+    checked against single runs in tests/test_learning.py); report.md has the section."""
+    res = json.loads((repro / "results.json").read_text())
+    entries = res["ablation"]
+    assert {e["variant"] for e in entries} == {"full", "identifier-only", "actor-critic-only", "no-learning"}
+    assert len(entries) == 8 and all(e["seeds"] == 2 for e in entries)
+    for e in entries:
+        assert {"variant", "scenario", "rms_error_after", "events", "rate"} <= set(e)
+        assert len(e["events"]) == len(e["rate"]) == len(e["rms_error_after"]) == 3
+    assert "## Does the learning matter?" in (repro / "report.md").read_text()
 
 
 def test_sweep_tiny_grid_writes_csv(tmp_path, capsys):

@@ -6,10 +6,10 @@ followers at once:
 * eq. (2)   errors z_{i,1} (graph-based), z_{i,2} = ẏ_i − û*_{i,1};
 * eq. (12)  virtual control û*_{i,1};  eq. (16)  optimal control u*_i;
 * eqs. (12)–(14), (16) actor, critic and identifier laws, integrated by their exact flows
-  (:mod:`.laws`, PAPER_NOTES item 7) — :meth:`BacksteppingController._integrate` is the one
+  (:mod:`.laws`, docs/paper-map.md#integration) — :meth:`BacksteppingController._integrate` is the one
   place that integrates;
 * eqs. (17)–(19) hybrid ETC (:mod:`.trigger`);
-* the low-pass filter u̇_f = ω_f (u − u_f) on the held control (PAPER_NOTES item 4), whose output
+* the low-pass filter u̇_f = ω_f (u − u_f) on the held control (docs/paper-map.md#lowpass), whose output
   feeds the step-2 identifier in place of u (the fault term ξ(θ, θ̇, u) is non-affine in u).
 
 ``optimal=False`` is the paper's non-optimal baseline: the same backstepping, identifier and
@@ -20,7 +20,7 @@ Options (``ControllerConfig``):
 * ``input_gain``: ``torque`` → joint torque = u (the paper: "u … represent[s] the motor
   torque"); ``inertia`` → torque = 𝓘_nom · u, i.e. u is an acceleration as in eq. (1)'s unit
   input gain. The ETC thresholds act on u in controller units either way.
-* ``feedforward = "known"`` (PAPER_NOTES item 6; Assumption 1 makes ẏ_r known, and the
+* ``feedforward = "known"`` (docs/paper-map.md#feedforward; Assumption 1 makes ẏ_r known, and the
   neighbours' velocities are taken as broadcast with their outputs) adds exactly:
 
   - to û*_{i,1} (eq. 12): v_i = (Σ_j a_ij ẏ_j + b_i ẏ_r)/η_i, the known velocity term of ż_{i,1}

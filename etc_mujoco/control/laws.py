@@ -4,7 +4,7 @@ Every function is vectorized over followers (axis 0 of ``(N,)`` and ``(N, p)``; 
 weight laws also broadcast over leading axes, e.g. the backstepping step) and has no state. The *rates* (``*_rate``)
 are the paper's right-hand sides, returned as derivatives; the *flows* (``*_flow``) advance the
 same linear ODEs exactly over one control period Δt with the inputs (Q, z, u) frozen — the
-controller integrates through the flows only (PAPER_NOTES item 7), never by explicit Euler.
+controller integrates through the flows only (docs/paper-map.md#integration), never by explicit Euler.
 
 Why exact flows: with frozen Q the actor–critic laws are linear with a *scalar* rate
 s = QᵀQ ≥ 0, so
@@ -244,7 +244,7 @@ def identifier_rate(W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: floa
 
 
 def lowpass_rate(u_f: FloatArray, u: FloatArray, omega_f: float) -> FloatArray:
-    """First-order low-pass filter (PAPER_NOTES item 4, not written in the paper):
+    """First-order low-pass filter (docs/paper-map.md#lowpass, not written in the paper):
     :math:`\\dot u_f = ω_f (u - u_f)`."""
     return omega_f * (u - u_f)
 

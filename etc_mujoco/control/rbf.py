@@ -1,7 +1,7 @@
 """Gaussian radial-basis-function networks (the paper's Q_J and Q_h, eq. 11).
 
 The paper never says how many nodes, where the centres are, how wide they are or what each
-network is fed (PAPER_NOTES item 5). The choices made here, all in :class:`RBFBasis` and
+network is fed (docs/paper-map.md#rbf). The choices made here, all in :class:`RBFBasis` and
 ``BacksteppingController._errors_and_bases`` (backstepping.py):
 
 * **Gaussian nodes**, the convention of the adaptive-backstepping literature the paper cites:
@@ -18,7 +18,7 @@ network is fed (PAPER_NOTES item 5). The choices made here, all in :class:`RBFBa
 * **Identifier basis Q_h,k** is fed what h*_{i,k} depends on (eq. 10):
   step 1: χ_1 = (z_1, y_i, v_i) with v_i = (Σ_j a_ij ẏ_j + b_i ẏ_r)/η_i the velocity the
   neighbourhood asks for; step 2: χ_2 = (z_2, y_i, ẏ_i, u_f) — the low-pass-filtered control u_f
-  stands in for u in the non-affine fault term ξ(θ, θ̇, u) (PAPER_NOTES item 4), which avoids an
+  stands in for u in the non-affine fault term ξ(θ, θ̇, u) (docs/paper-map.md#lowpass), which avoids an
   algebraic loop u → Q_h → u.
 """
 

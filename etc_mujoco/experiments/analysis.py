@@ -8,6 +8,7 @@ import numpy as np
 
 from .. import metrics
 from ..config import MetricsConfig, RunConfig
+from ..identifier_target import approximation_error
 from .claims import PAPER_KU_AFTER, PAPER_KU_BAND, PAPER_TABLE_I
 
 
@@ -120,7 +121,19 @@ def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
             v.update(_k_against_continuous(res, cont, rows, m, dt))
         if name in ("method", "non-optimal"):
             v["weights"] = _weight_claims(res.trajectory, m.settle_after)
+        tr = res.trajectory
+        if "h_true_2" in tr.weights:  # record.identifier_target: ĥ_k against the true h*_k
+            T = cfg.sim.duration
+            t0 = min(min(cfg.per_follower("disturbance", "fault_t0")), T) if cfg.disturbance.fault else T
+            windows = tuple((a, b) for a, b in ((m.settle_after, t0), (t0, T)) if b > a)
+            v["identifier_target"] = approximation_error(tr.weights, tr.t, windows)
+        # the regime actually used: periods with the held |u| ≥ 𝓗_g (mode dynamic) and the largest held |u|
+        v["dynamic_periods"] = (tr.mode == 1).sum(axis=0).tolist()
+        v["max_abs_u"] = (np.abs(tr.u).max(axis=0) if tr.length else np.zeros(tr.u.shape[1])).tolist()
         out["variants"][name] = v
+    jt = str(runs["method"].summary.get("joint_type", "hinge"))
+    out["unit"] = {"hinge": "rad", "slide": "m"}.get(jt, "rad or m")
+    out["force_unit"] = {"hinge": "N·m", "slide": "N"}.get(jt, "N·m or N")
     return out
 
 

@@ -26,11 +26,14 @@ CRITERIA = {
                   "are within ±0.05 of 1.05; partly if at least one is inside [0.9, 1.1]; else not",
     "ku_terms": "the paper's reading of K_u ≈ 1 (its 'theoretical analysis'): K_track within [0.9, 1.1] and "
                 "K_control ≤ 1.1 at t = T, averaged over followers: reproduced if both; partly if one; else not",
-    "optimal_vs_nonoptimal": "per follower, optimal better on both RMS e over [0, 2 s] (transient) and RMS e "
-                             "after 2 s: reproduced if for every follower; partly if for some metric/follower; "
-                             "else not",
+    "optimal_vs_nonoptimal": "per follower, optimal better (smaller by more than 1 %; closer counts as the same) "
+                             "on both RMS e over [0, 2 s] (transient) and RMS e after 2 s: reproduced if for "
+                             "every follower; partly if for some metric/follower; else not",
     "identifier": "‖Ŵ_h‖ rises above its initial value and its maximum over the last third of the run is "
                   "≤ 1.1 × its maximum before (no late growth), for every follower and step",
+    "identifier_target": "RMS(ĥ_k − h*_k)/RMS(h*_k) after the transient and before the fault, for every follower "
+                         "and step whose h* is not ≡ 0: reproduced if ≤ 0.2 everywhere; partly if ≤ 0.8 "
+                         "somewhere; else not (needs record.identifier_target)",
     "actor_critic": "‖Ŵ_u‖ and ‖Ŵ_c‖ end below their initial values, ≤ 5 % of period-to-period changes are "
                     "increases, for every follower and step",
     "gap": "max over t ≥ 2 s of ‖Ŵ_u − Ŵ_c‖ ≤ 5 % of the initial ‖Ŵ_u‖, for every follower and step",

@@ -16,11 +16,11 @@ from .formatting import fmt, pct, secs
 from .variants import VARIANTS
 from .verdicts import verdicts
 
-#: Config fields that are interpretation choices (PAPER_NOTES "what the paper leaves open").
+#: Config fields that are interpretation choices (docs/paper-map.md#interpretation).
 INTERPRETATION_FIELDS = (
     ("controller", "input_gain"), ("controller", "nominal_inertia"), ("controller", "switch"),
     ("controller", "dynamic_law"), ("controller", "feedforward"), ("controller", "lowpass_omega"),
-    ("controller", "rbf_nodes"), ("controller", "rbf_width"), ("controller", "rbf_span"),
+    ("controller", "rbf_nodes"), ("controller", "rbf_width"), ("controller", "rbf_span"), ("controller", "rbf_inputs"),
     ("controller", "w_actor0"), ("controller", "w_critic0"), ("controller", "w_identifier0"),
     ("controller", "zeta"), ("controller", "phi_c"), ("controller", "rho_bar"), ("controller", "H_g"),
     ("controller", "lam"), ("controller", "upsilon"),
@@ -72,10 +72,20 @@ class _Report:
     versions: dict[str, str]
     tradeoff_png: Path | None
     beyond: dict[str, Any] | None = None
+    ablation: dict[str, Any] | None = None
 
     @property
     def first(self) -> RunConfig:
         return next(iter(self.configs.values()))
+
+    @property
+    def unit(self) -> str:
+        """The joints' length unit (rad for hinges, m for slides), as the figures use."""
+        return str(next(iter(self.families.values())).get("unit", "rad"))
+
+    @property
+    def force_unit(self) -> str:
+        return str(next(iter(self.families.values())).get("force_unit", "N·m"))
 
     def rel(self, path: Path | str) -> str:
         return os.path.relpath(path, self.out_dir)
@@ -83,6 +93,7 @@ class _Report:
 
 def _header_section(r: _Report) -> list[str]:
     """Title, seed, the command that regenerates the report, the shared conditions."""
+    unit = r.unit  # the joint's, as the figures use
     first, configs, command = r.first, r.configs, r.command
     seed = first.sim.seed
     lines: list[str] = []
@@ -93,7 +104,7 @@ def _header_section(r: _Report) -> list[str]:
     lines.append("The same seed, initial state, stochastic disturbances and faults are used for every run "
              "(one Generator from the seed, identical draws per run). Errors e_i are "
              f"`metrics.error = {first.metrics.error!r}` (y: e = y_i − y_r). The tracking band for "
-             f"'enter and stay' is ±{first.metrics.band:g} rad (`metrics.band`, the default). K terms: "
+             f"'enter and stay' is ±{first.metrics.band:g} {unit} (`metrics.band`). K terms: "
              f"α, β, γ = {first.metrics.alpha:g}, {first.metrics.beta:g}, {first.metrics.gamma:g}.\n")
     return lines
 
@@ -158,6 +169,7 @@ def _k_u_section(r: _Report) -> list[str]:
 
 def _tracking_section(r: _Report) -> list[str]:
     """Settling, in-band time, RMS and max errors per variant and follower."""
+    unit, force = r.unit, r.force_unit  # the joint's units, as the figures use
     families = r.families
     configs = r.configs
     lines: list[str] = []
@@ -172,10 +184,10 @@ def _tracking_section(r: _Report) -> list[str]:
                              fmt(r["rms_after_settling"]),
                              fmt(r["max_after_settling"]), fmt(r["rms_transient"]), fmt(r["rms_error_after"]),
                              fmt(r["max_error_after"]), fmt(r["max_abs_torque"], 1)))
-        lines.append(_md_table(("variant", "follower", f"t in ±{configs[p].metrics.band:g} rad [s]",
+        lines.append(_md_table(("variant", "follower", f"t in ±{configs[p].metrics.band:g} {unit} [s]",
                             "time in band after 2 s", "RMS e after it",
                             "max |e| after it", "RMS e, 0–2 s", "RMS e after 2 s", "max |e| after 2 s",
-                            "max |torque| [N·m]"), rows) + "\n")
+                            f"max |torque| [{force}]"), rows) + "\n")
     return lines
 
 
@@ -200,6 +212,7 @@ def _inter_event_section(r: _Report) -> list[str]:
 
 def _set_summary_section(r: _Report) -> list[str]:
     """One row per run of the experiment set."""
+    unit = r.unit  # the joint's, as the figures use
     families = r.families
     rel = r.rel
     lines: list[str] = []
@@ -212,7 +225,7 @@ def _set_summary_section(r: _Report) -> list[str]:
                          pct(float(np.mean([r["rate"] for r in v["followers"]]))),
                          fmt(float(np.mean([r["rms_error_after"] for r in v["followers"]]))),
                          fmt(k_mean.get("K_u")), f"`{rel(v['run_dir'])}`" if v["run_dir"] else "–"))
-    lines.append(_md_table(("preset", "variant", "what", "status", "mean savings", "mean RMS e after 2 s [rad]",
+    lines.append(_md_table(("preset", "variant", "what", "status", "mean savings", f"mean RMS e after 2 s [{unit}]",
                         "mean K_u (t = T)", "run directory"), rows) + "\n")
     return lines
 
@@ -233,6 +246,7 @@ def _figures_section(r: _Report) -> list[str]:
         "fig6": "Fig. 6 — K_u(t) per follower and averaged, with the 0.9–1.1 band",
         "fig7": "Fig. 7 — tracking: optimal vs non-optimal",
         "fig8": "Fig. 8 — tracking errors: optimal vs non-optimal",
+        "fig10": "Identifier output ĥ_k = Ŵ_hᵀQ_h beside the true h*_k, and their relative RMS gap (method)",
     }
     for p, figs in figures.items():
         lines.append(f"### preset `{p}`\n")
@@ -250,7 +264,8 @@ def _interpretation_section(r: _Report) -> list[str]:
     configs = r.configs
     lines: list[str] = []
     lines.append("## Interpretation choices in force\n")
-    lines.append("Everything the paper leaves open (PAPER_NOTES) and the values each preset runs with:\n")
+    lines.append("Everything the paper leaves open (docs/paper-map.md#interpretation) and the values each preset "
+                 "runs with:\n")
     lines.append(_interpretation_md(families, configs) + "\n")
     for p, family in families.items():
         w = family["variants"]["method"].get("warnings", [])
@@ -282,7 +297,7 @@ def _notes_section(r: _Report) -> list[str]:
              "(a linear ODE in the weights driven only by ‖Q_J‖²), and zero initial weights stay zero: the "
              "paper's decaying-weights figure implies non-zero initial weights it does not state.")
     lines.append("- The chirp leader needs up to ~190 rad/s² (≈ 2,000 N·m on a 10.5 kg·m² arm) by 15 s; with the "
-             "published ζ = 1.2 on torque any reading tracks poorly (PAPER_NOTES feasibility).\n")
+             "published ζ = 1.2 on torque any reading tracks poorly (docs/paper-map.md#feasibility).\n")
     return lines
 
 
@@ -295,6 +310,66 @@ def _versions_section(r: _Report) -> list[str]:
     return lines
 
 
+def _learning_section(r: _Report) -> list[str]:
+    """"Does the learning matter?": the presets' own switch-offs, ĥ against h*, the learning ablation."""
+    from . import ablation as abl_mod
+
+    families, figures, ablation, unit, rel = r.families, r.figures, r.ablation, r.unit, r.rel
+    lines = ["## Does the learning matter?\n"]
+    lines.append("What the actor–critic and the identifier change, measured by switching them off in the same "
+                 "run (same seed, same noise): `non-optimal` drops the actor–critic terms, `no-identifier` the "
+                 "identifier laws. ĥ_k is compared with the true unknown h*_k of the paper's arm "
+                 "(docs/paper-map.md#identifier-target).\n")
+    rows = []
+    for p, fam in families.items():
+        vs = fam["variants"]
+        m = vs["method"]["followers"]
+        for name in ("non-optimal", "no-identifier"):
+            if name in vs:
+                o = vs[name]["followers"]
+                rows.append((p, name, " / ".join(fmt(a["rms_error_after"], 4) for a in m),
+                             " / ".join(fmt(b["rms_error_after"], 4) for b in o),
+                             " / ".join(str(a["hybrid"]) for a in m), " / ".join(str(b["hybrid"]) for b in o)))
+    if rows:
+        lines.append(_md_table(("preset", "switched off", f"RMS e after 2 s, method [{unit}]",
+                                f"… switched off [{unit}]", "events, method", "events, switched off"), rows) + "\n")
+    for p, fam in families.items():
+        tgt = fam["variants"]["method"].get("identifier_target")
+        if not tgt or not any(tgt.values()):
+            continue
+        parts = [f"step {step[-1]}, {w['from']:g}–{w['to']:g} s: RMS h* " + " / ".join(fmt(x, 3) for x in w["rms_true"])
+                 + ", RMS ĥ " + " / ".join(fmt(x, 3) for x in w["rms_hat"]) for step, ws in tgt.items() for w in ws]
+        lines.append(f"Preset `{p}`, identifier against its target (units of ż_k: rad/s for step 1, rad/s² for "
+                     "step 2): " + "; ".join(parts) + ".\n")
+        if "fig10" in figures.get(p, {}):
+            lines.append(f"![identifier {p}]({rel(figures[p]['fig10'])})\n")
+    if ablation is None:
+        return lines
+    lines.append("### A scenario where learning has something to learn\n")
+    lines.append("The controller's nominal inertia is off by +50 % (15.75 kg·m²) and by −30 % (7.35 kg·m²) "
+                 "against the arm's 10.5 kg·m², nothing is fed forward (`feedforward = \"none\"`: the leader's "
+                 "and the neighbours' velocities and the virtual control's derivative are left to the "
+                 "identifiers), the fault starts at 10 s, and the networks' inputs are scaled onto their centres "
+                 "(`rbf_inputs = \"scaled\"`; with raw inputs the step-2 identifier is blind, "
+                 "docs/paper-map.md#rbf-inputs). Base gains: the `tuned` preset's (the project's only gains that "
+                 "track this chirp and satisfy the paper's conditions) with the published learning gains "
+                 "φ_u = 13, δ = σ = 1.5; nothing was tuned for this scenario. Variants: `full` (actor–critic and "
+                 "identifier), `identifier-only`, `actor-critic-only` (identifier laws off), `no-learning`; "
+                 f"{ablation.get('seeds')} seeds each (the same seeds in every variant), one batched MuJoCo model "
+                 "per variant. Per-follower means over the seeds; Δ is paired by seed "
+                 "(docs/paper-map.md#learning-ablation).\n")
+    if ablation.get("skipped"):
+        lines.append(f"Not run: {ablation['skipped']}.\n")
+        return lines
+    entries = ablation["entries"]
+    t0 = float(min(r.first.per_follower("disturbance", "fault_t0")))
+    lines.append(abl_mod.markdown(entries, unit, t0, r.first.metrics.settle_after, _md_table, fmt) + "\n")
+    lines.append("**Verdict.** " + abl_mod.verdict(entries, unit) + "\n")
+    for scen, path in ablation.get("figures", {}).items():
+        lines.append(f"**Identifier ĥ_k vs true h*_k, `full`, {scen}, first seed**\n\n![ablation {scen}]({rel(path)})\n")
+    return lines
+
+
 def _beyond_section(r: _Report) -> list[str]:
     """Trigger/hold variants beyond the paper and the ``dominant`` preset (:mod:`.beyond`); absent when not run."""
     from .beyond import section
@@ -303,16 +378,17 @@ def _beyond_section(r: _Report) -> list[str]:
 
 
 #: The sections of report.md, in order.
-_SECTIONS = (_header_section, _verdicts_section, _table_one_section, _k_u_section, _tracking_section,
-             _inter_event_section, _set_summary_section, _beyond_section, _figures_section, _interpretation_section, _notes_section,
+_SECTIONS = (_header_section, _verdicts_section, _learning_section, _table_one_section, _k_u_section, _tracking_section,
+             _inter_event_section, _set_summary_section, _beyond_section, _figures_section, _interpretation_section,
+             _notes_section,
              _versions_section)
 
 
 def write_report(out_dir: Path, families: dict[str, dict], configs: dict[str, RunConfig], figures: dict[str, dict],
                  command: str, versions: dict[str, str], tradeoff_png: Path | None,
-                 beyond: dict[str, Any] | None = None) -> Path:
+                 beyond: dict[str, Any] | None = None, ablation: dict[str, Any] | None = None) -> Path:
     """``report.md``: every table and figure, each claim with measured value and verdict."""
-    r = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png, beyond)
+    r = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png, beyond, ablation)
     lines: list[str] = []
     for section in _SECTIONS:
         lines += section(r)

@@ -13,6 +13,7 @@ import numpy as np
 from ..config import ROOT, RunConfig
 from ..errors import ConfigError
 from ..executor import Executor, LocalExecutor
+from . import ablation
 from .analysis import analyse_family, table_one, tradeoff_points
 from .claims import CRITERIA, PAPER_KU_AFTER, PAPER_KU_AVERAGE, PAPER_KU_BAND, PAPER_MEAN_RATE, PAPER_TABLE_I
 from .report import write_report
@@ -99,7 +100,8 @@ class ReproduceResult:
 
 def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, workers: int | None = None,
               command: str = "etc-mujoco reproduce", progress: bool = True,
-              executor: Executor | None = None, beyond_seeds: int | None = None) -> ReproduceResult:
+              executor: Executor | None = None, beyond_seeds: int | None = None,
+              ablation_seeds: int = ablation.DEFAULT_SEEDS) -> ReproduceResult:
     """Run the experiment set for every preset in ``configs`` (preset name → base config).
 
     The runs go through ``executor`` (default: the local pool with ``workers`` processes); each
@@ -109,6 +111,9 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     Writes ``<parent>/<stamp>-reproduce-s<seed>/`` with ``runs/``, ``figures/``, ``results.json``,
     ``table1.csv`` and ``report.md``; returns the paths and the analysed numbers. ``beyond_seeds``:
     Monte Carlo replicas of the "Beyond the paper" section (:mod:`.beyond`; 0: the seed only, None: no section).
+    With ``ablation_seeds`` > 0 (and the paper's arm) it also runs the learning ablation
+    (:mod:`.ablation`, ``results.json["ablation"]``); the method runs log the identifiers' true
+    target h* (``record.identifier_target``) when every follower is the paper's arm.
     """
     from .. import figures, rundir
 
@@ -121,7 +126,10 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     jobs, keys = [], []
     for p, base in configs.items():
         for v in VARIANTS:
-            jobs.append(variant_config(base, v))
+            cfg = variant_config(base, v)
+            if v.name == "method" and cfg.controller.kind != "pd" and not ablation.available(cfg):
+                cfg = cfg.with_overrides({"record.identifier_target": True})
+            jobs.append(cfg)
             keys.append((p, v.name))
     parent = Path(parent) if parent is not None else ROOT / "logs"
     out_dir = rundir.new_run_dir(parent, f"reproduce-s{seed}")
@@ -139,8 +147,28 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     trade = figures.tradeoff(tradeoff_points(families), fig_dir / "fig9_tradeoff.png",
                              title=f"Event savings vs RMS tracking error after 2 s, experiment set (seed {seed})",
                              paper_rate=PAPER_MEAN_RATE)
+    first = next(iter(configs.values()))
+    why_not = ablation.available(first) or ("skipped (--ablation-seeds 0)" if ablation_seeds <= 0 else "")
+    abl: dict[str, Any] = {"entries": [], "skipped": why_not, "seeds": ablation_seeds}
+    if not why_not:
+        entries, series = ablation.run_ablation(first, seeds=ablation_seeds, executor=ex, progress=progress)
+        abl["entries"] = entries
+        t0 = float(min(first.per_follower("disturbance", "fault_t0")))
+        abl["figures"] = {scen: figures.identifier_target(
+            s["t"], s, fig_dir / f"fig11_identifier_ablation_{i + 1}.png", fault_t0=t0,
+            title=f"Identifier ĥ_k vs true h*_k: ablation 'full', {scen}, no feed-forward (seed {seed})")
+            for i, (scen, s) in enumerate(series.items())}
+    for p, res in ((p, r["method"]) for p, r in runs.items()):
+        if "h_true_2" in res.trajectory.weights:
+            w = res.trajectory.weights
+            t0 = float(min(res.config.per_follower("disturbance", "fault_t0")))
+            figs[p]["fig10"] = figures.identifier_target(
+                res.trajectory.t, {k: w[k] for k in ("h_true_1", "h_hat_1", "h_true_2", "h_hat_2")},
+                fig_dir / f"fig10_identifier_{p}.png", fault_t0=t0,
+                title=f"Identifier ĥ_k vs true h*_k, optimal + hybrid ETC (preset '{p}', seed {seed})")
     versions = rundir.versions()
     rundir.write_json_atomic(out_dir / "results.json", {
+        "ablation": abl["entries"], "ablation_skipped": abl["skipped"],
         "seed": seed, "command": command, "versions": versions, "criteria": CRITERIA,
         "paper_table_i": list(PAPER_TABLE_I),
         "families": {p: _jsonable_family(f) for p, f in families.items()},
@@ -172,5 +200,5 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
                 "variants": [{"variant": v["variant"], "trial": v["trial"], "here": v["here"]} for v in b["variants"]],
                 "dominant": b["dominant"], "paper": b["paper"], "seed_ok": b["seed_ok"], "band": b.get("band"),
                 "tune_command": b["tune_command"]})
-    report = write_report(out_dir, families, configs, figs, command, versions, trade, beyond_data)
+    report = write_report(out_dir, families, configs, figs, command, versions, trade, beyond_data, ablation=abl)
     return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)

@@ -28,6 +28,7 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("fixed", "ablation: fixed threshold λ only", (("controller.trigger", "fixed"),)),
     Variant("relative", "ablation: relative threshold ϱ|u|+λ* only", (("controller.trigger", "relative"),)),
     Variant("prose", "ablation: prose switch direction", (("controller.switch", "prose"),)),
+    Variant("no-identifier", "ablation: identifier laws off (Ŵ_h ≡ 0)", (("controller.identifier", False),)),
 )
 DEFAULT_PRESETS = ("paper", "tuned")
 

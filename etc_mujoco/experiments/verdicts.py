@@ -15,6 +15,9 @@ from .formatting import fmt, pct, secs
 
 Verdict = dict[str, str]  #: {"claim", "measured", "verdict"}
 
+#: Relative difference below which two RMS errors count as the same (optimal vs non-optimal).
+SAME_WITHIN = 0.01
+
 
 def _grade(full: bool, some: bool) -> str:
     return "reproduced" if full else "partly" if some else "not reproduced"
@@ -23,14 +26,15 @@ def _grade(full: bool, some: bool) -> str:
 def tracking(family: dict[str, Any], band: float) -> list[Verdict]:
     """Fig. 2: every follower enters and stays within ±band by 2 s (CRITERIA["tracking"])."""
     rows = family["variants"]["method"]["followers"]
+    unit = family.get("unit", "rad")  # the joint's: rad (hinge) or m (slide)
     by2 = [np.isfinite(r["settling_time"]) and r["settling_time"] <= PAPER_TRACKING_WITHIN for r in rows]
     mostly = [r["in_band_after"] >= 0.9 for r in rows]
     return [{"claim": "tracking accomplished within 2 s (Fig. 2)",
-             "measured": f"time to enter and stay within ±{band:g} rad: "
+             "measured": f"time to enter and stay within ±{band:g} {unit}: "
                          + ", ".join(f"F{r['follower']} {secs(r['settling_time'])}" for r in rows)
-                         + f"; time inside ±{band:g} rad after 2 s: "
+                         + f"; time inside ±{band:g} {unit} after 2 s: "
                          + ", ".join(pct(r["in_band_after"], 0) for r in rows)
-                         + "; RMS e after 2 s: " + ", ".join(fmt(r["rms_error_after"]) for r in rows) + " rad",
+                         + "; RMS e after 2 s: " + ", ".join(fmt(r["rms_error_after"]) for r in rows) + f" {unit}",
              "verdict": _grade(all(by2), all(mostly) or any(by2))}]
 
 
@@ -79,15 +83,16 @@ def optimal_vs_nonoptimal(family: dict[str, Any], band: float) -> list[Verdict]:
     if "non-optimal" not in vs:
         return []
     pairs = list(zip(vs["method"]["followers"], vs["non-optimal"]["followers"]))
-    better_tr = [a["rms_transient"] < b["rms_transient"] for a, b in pairs]
-    better_ss = [a["rms_error_after"] < b["rms_error_after"] for a, b in pairs]
+    # "better" = smaller by more than SAME_WITHIN (relative); closer than that counts as no difference
+    better_tr = [a["rms_transient"] < (1 - SAME_WITHIN) * b["rms_transient"] for a, b in pairs]
+    better_ss = [a["rms_error_after"] < (1 - SAME_WITHIN) * b["rms_error_after"] for a, b in pairs]
     return [{"claim": "optimal: faster transient and smaller errors than non-optimal (Figs. 7–8)",
              "measured": "RMS e on [0, 2 s] optimal/non-optimal: "
                          + ", ".join(f"F{a['follower']} {fmt(a['rms_transient'])}/{fmt(b['rms_transient'])}"
                                      for a, b in pairs)
                          + "; after 2 s: "
                          + ", ".join(f"{fmt(a['rms_error_after'])}/{fmt(b['rms_error_after'])}" for a, b in pairs)
-                         + " rad",
+                         + f" {family.get('unit', 'rad')}",
              "verdict": _grade(all(better_tr) and all(better_ss), any(better_tr) or any(better_ss))}]
 
 
@@ -99,10 +104,20 @@ def identifier(family: dict[str, Any], band: float) -> list[Verdict]:
     steps = list(w.values())
     rises = all(s["W_h_rises"] for s in steps)
     late_ok = all(x <= 1.1 for s in steps for x in s["W_h_late_over_early_max"])
+    vs = family["variants"]
+    work = ""
+    if "no-identifier" in vs:  # what the identifier does for the loop: the same run with its laws off
+        pairs = list(zip(vs["method"]["followers"], vs["no-identifier"]["followers"]))
+        d_rms = [(a["rms_error_after"] - b["rms_error_after"]) / b["rms_error_after"] if b["rms_error_after"]
+                 else float("nan") for a, b in pairs]
+        work = ("; with the identifier laws off (variant no-identifier) RMS e after 2 s changes by "
+                + ", ".join(f"{100 * x:+.1f} %" for x in d_rms) + " and the events by "
+                + ", ".join(f"{a['hybrid'] - b['hybrid']:+d}" for a, b in pairs)
+                + " (identifier on − off)")
     return [{"claim": "identifier weights rise, then stay bounded (Fig. 3)",
              "measured": "; ".join(f"step {k[-1]}: ‖Ŵ_h‖ 0 → max " + ", ".join(fmt(x, 2) for x in s["W_h_max"])
                                    + ", late/early max " + ", ".join(fmt(x, 2) for x in s["W_h_late_over_early_max"])
-                                   for k, s in w.items()),
+                                   for k, s in w.items()) + work,
              "verdict": _grade(rises and late_ok, rises or late_ok)}]
 
 
@@ -135,6 +150,31 @@ def gap(family: dict[str, Any], band: float) -> list[Verdict]:
              "verdict": "reproduced" if near0 else "not reproduced"}]
 
 
+def identifier_target(family: dict[str, Any], band: float) -> list[Verdict]:
+    """Sec. IV on Fig. 3: the identifier approximates the unknown dynamics (CRITERIA["identifier_target"]).
+
+    Needs the method run's ĥ_k beside the true h*_k (``record.identifier_target``, the paper's arm)."""
+    target = family["variants"]["method"].get("identifier_target")
+    if not target:
+        return []
+    parts, rels = [], []
+    for step, windows in target.items():
+        if not windows:
+            continue
+        w0 = windows[0]  # after the transient, before the fault
+        if max(w0["rms_true"]) == 0.0:
+            parts.append(f"step {step[-1]}: h* ≡ 0 (fed forward), RMS ĥ " + ", ".join(fmt(x, 2) for x in w0["rms_hat"]))
+            continue
+        rels += [x for x in w0["relative"] if x is not None and np.isfinite(x)]
+        parts.append(f"step {step[-1]}, {w0['from']:g}–{w0['to']:g} s: RMS h* " + ", ".join(fmt(x, 3) for x in w0["rms_true"])
+                     + ", RMS(ĥ − h*)/RMS(h*) " + ", ".join(fmt(x, 3) for x in w0["relative"]))
+    if not parts:
+        return []
+    return [{"claim": "the identifier approximates the unknown dynamics h* (Sec. IV on Fig. 3)",
+             "measured": "; ".join(parts),
+             "verdict": _grade(bool(rels) and all(x <= 0.2 for x in rels), any(x <= 0.8 for x in rels))}]
+
+
 def table_rate(family: dict[str, Any], band: float) -> list[Verdict]:
     """Table I: per-follower savings rate against the paper's (CRITERIA["table_rate"])."""
     rows = family["variants"]["method"]["followers"]
@@ -149,7 +189,8 @@ def table_rate(family: dict[str, Any], band: float) -> list[Verdict]:
 
 #: Every claim, in the order of the report.
 CLAIMS: tuple[Callable[[dict[str, Any], float], list[Verdict]], ...] = (
-    tracking, ku_band, ku_average, ku_terms, optimal_vs_nonoptimal, identifier, actor_critic, gap, table_rate)
+    tracking, ku_band, ku_average, ku_terms, optimal_vs_nonoptimal, identifier, identifier_target, actor_critic, gap,
+    table_rate)
 
 
 def verdicts(family: dict[str, Any], band: float) -> list[Verdict]:
