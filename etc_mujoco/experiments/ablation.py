@@ -176,10 +176,14 @@ def verdict(entries: list[dict[str, Any]], unit: str) -> str:
             out.append(f"{scen}: no period after the transient (the run is too short to tell).")
             continue
         rel = d / np.asarray(none["rms_error_after"])
-        significant = np.abs(d) > 2 * se
-        helps = bool(np.all(d < 0) and np.all(significant))
-        word = ("helps" if helps and np.all(rel < -0.05) else
-                "helps, by a negligible margin" if helps else "does not measurably help")
+        significant = (d < 0) & (np.abs(d) > 2 * se)  # better than no-learning beyond 2 standard errors
+        if np.all(significant) and np.all(rel < -0.05):
+            word = "helps"
+        elif np.any(significant):
+            word = (f"helps measurably but negligibly (at most {100 * float(np.max(-rel)):.1f} % smaller RMS error; "
+                    f"beyond 2 s.e. for {int(significant.sum())} of {len(d)} followers)")
+        else:
+            word = "does not measurably help"
         out.append(f"{scen}: learning {word} — full minus no-learning RMS e after the transient "
                    + ", ".join(f"F{i + 1} {x:+.4f} ± {s:.4f} {unit} ({100 * r:+.1f} %)"
                                for i, (x, s, r) in enumerate(zip(d, se, rel)))
