@@ -227,21 +227,41 @@ def auto_batch(cfg: RunConfig, m: int, workers: int) -> int:
 
 
 def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, base: Path | None = None,
-                 progress: bool = False, executor: Executor | None = None) -> BatchStats:
+                 progress: bool = False, executor: Executor | None = None, store: Path | None = None) -> BatchStats:
     """Run replicas 0 … m−1 of ``cfg`` (seeds base+r) through ``executor`` (default: the local pool
     with ``workers`` processes); stats in replica order.
 
     ``batch`` = replicas per batched model (0: :func:`auto_batch` for the executor's workers).
+    **Streaming:** each batch's statistics are written into their rows as the batch finishes
+    (no list of batches, no trajectory kept: a worker reduces its batch before returning it).
+    With ``store`` (a folder) the two (M, K) arrays Ê[e²], Ê[z²] per replica are memory-mapped
+    files there (``e2.f64``, ``z2.f64``), so memory stays bounded for any M (10,000 seeds × 1500
+    periods: 240 MB on disk); the per-follower arrays (M, N) stay in memory.
     """
     if m < 1:
         raise ValueError(f"--seeds must be >= 1, got {m!r}")
     ex = executor if executor is not None else LocalExecutor(workers)
     if batch <= 0:
         batch = auto_batch(cfg, m, ex.workers)
+    n, steps = cfg.scene.n_followers, cfg.sim.n_steps
+
+    def rows(name: str) -> FloatArray:
+        if store is None:
+            return np.empty((m, steps))
+        return np.lib.format.open_memmap(Path(store) / f"{name}.npy", mode="w+", dtype=np.float64, shape=(m, steps))
+
+    st = BatchStats(np.arange(m, dtype=np.int64), rows("e2"), rows("z2"), np.empty((m, n)), np.empty((m, n)),
+                    np.empty(m), np.zeros(m, bool), [])
+    errors: dict[int, list[str]] = {}
     jobs = [(cfg, reps, base) for reps in split(m, batch)]
-    parts: list[BatchStats] = ex.map(run_batch, jobs, "monte carlo", progress=progress,
-                                     weights=[len(j[1]) for j in jobs], unit="seed")
-    return BatchStats.concat(parts)
+    for _, part in ex.imap(run_batch, jobs, "monte carlo", progress=progress, weights=[len(j[1]) for j in jobs],
+                           unit="seed"):
+        r = part.replicas
+        for f in ("e2", "z2", "rate", "rms", "max_e", "diverged"):
+            getattr(st, f)[r] = getattr(part, f)
+        errors[int(r[0])] = part.errors
+    st.errors = [e for k in sorted(errors) for e in errors[k]]
+    return st
 
 
 # --------------------------------------------------------------------------------------------
@@ -249,18 +269,30 @@ def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, ba
 # --------------------------------------------------------------------------------------------
 
 
-def statistics(cfg: RunConfig, st: BatchStats, bound: float) -> dict[str, Any]:
-    """Mean, standard error and 5/50/95 % quantiles over replicas; the mean-square verdict."""
+#: Control periods per block when the statistics over replicas are computed: each block copies
+#: (M, STAT_COLUMNS) values at most (10,000 seeds: 20 MB), whatever the horizon.
+STAT_COLUMNS = 256
+
+
+def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = STAT_COLUMNS) -> dict[str, Any]:
+    """Mean, standard error and 5/50/95 % quantiles over replicas; the mean-square verdict.
+
+    Computed ``columns`` periods at a time (every statistic is per period, so the blocks give
+    the same bits as the whole array at once: tests/test_scale.py)."""
     dt, steps = cfg.sim.control_dt, cfg.sim.n_steps
     t = np.arange(steps) * dt
     ok = ~st.diverged
     out: dict[str, Any] = {"t": t}
     for name, arr in (("e2", st.e2), ("z2", st.z2)):
-        a = arr[ok] if ok.any() else np.full((1, steps), np.nan)
-        out[name] = {"mean": a.mean(axis=0), "sem": a.std(axis=0, ddof=1) / math.sqrt(a.shape[0])
-                     if a.shape[0] > 1 else np.zeros(steps),
-                     "q05": np.quantile(a, Q_LO, axis=0), "q50": np.quantile(a, 0.5, axis=0),
-                     "q95": np.quantile(a, Q_HI, axis=0)}
+        res = {k: np.empty(steps) for k in ("mean", "sem", "q05", "q50", "q95")}
+        for c0 in range(0, steps, max(1, columns)):
+            sl = slice(c0, min(steps, c0 + max(1, columns)))
+            a = np.asarray(arr[:, sl])[ok] if ok.any() else np.full((1, sl.stop - sl.start), np.nan)
+            res["mean"][sl] = a.mean(axis=0)
+            res["sem"][sl] = a.std(axis=0, ddof=1) / math.sqrt(a.shape[0]) if a.shape[0] > 1 else 0.0
+            for q, key in ((Q_LO, "q05"), (0.5, "q50"), (Q_HI, "q95")):
+                res[key][sl] = np.quantile(a, q, axis=0)
+        out[name] = res
     T = cfg.metrics.settle_after
     after = t >= T
     # The growth test compares the two halves of the last stretch without a structural change:
@@ -411,14 +443,26 @@ def montecarlo(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, boun
     workers = ex.workers
     if batch <= 0:
         batch = auto_batch(cfg, m, workers)
+    import tempfile
+
+    parent = Path(out) if out is not None else ROOT / "logs"
     wall0 = time.perf_counter()
-    st = run_replicas(cfg, m, batch=batch, base=base, progress=progress, executor=ex)
-    wall = time.perf_counter() - wall0
-    stats = statistics(cfg, st, bound)
-    run_dir = new_run_dir(Path(out) if out is not None else ROOT / "logs",
-                          f"mc-{cfg.controller.preset}-s{cfg.sim.seed}-M{m}")
-    write_outputs(run_dir, cfg, st, stats, workers=workers, batch=batch, wall=wall)
+    # Above STORE_ABOVE replica-periods the per-replica rows live in memory-mapped files in a
+    # temporary folder (removed afterwards, also after Ctrl-C): bounded memory for any --seeds.
+    with tempfile.TemporaryDirectory(prefix="etc-mc-") as tmp:
+        store = Path(tmp) if m * cfg.sim.n_steps > STORE_ABOVE else None
+        st = run_replicas(cfg, m, batch=batch, base=base, progress=progress, executor=ex, store=store)
+        wall = time.perf_counter() - wall0
+        stats = statistics(cfg, st, bound)
+        run_dir = new_run_dir(parent, f"mc-{cfg.controller.preset}-s{cfg.sim.seed}-M{m}")
+        write_outputs(run_dir, cfg, st, stats, workers=workers, batch=batch, wall=wall)
+        del st  # close the maps before the folder goes
     return run_dir, stats
+
+
+#: Replica × period count above which :func:`montecarlo` keeps Ê[e²], Ê[z²] per replica in
+#: memory-mapped files instead of memory (2 × 8 bytes each: 10⁶ ≈ 16 MB).
+STORE_ABOVE = 1_000_000
 
 
 __all__ = ["simulate_batch", "run_replicas", "statistics", "montecarlo", "batched_config", "block_graph"]

@@ -197,3 +197,35 @@ def test_replicated_scene_compiles_to_dm_controls_model(monkeypatch, files, chun
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     assert np.any(runs[0][0] != 0)
+
+
+def test_streaming_statistics_in_blocks_equal_the_whole_array(tmp_path):
+    """Column blocks of 7 periods and memory-mapped rows give the bits of one in-memory pass."""
+    from etc_mujoco.montecarlo import BatchStats
+
+    cfg = _cfg(n=3, graph="paper", duration=0.6, **{"sim.seed": 9, "metrics.settle_after": 0.2})
+    mem = run_replicas(cfg, 5, workers=1, batch=2)
+    mapped = run_replicas(cfg, 5, workers=1, batch=3, store=tmp_path)
+    assert isinstance(mapped.e2, np.memmap) and (tmp_path / "e2.npy").stat().st_size >= 5 * 60 * 8
+    whole = statistics(cfg, mem, 0.5, columns=10**9)
+    rng = np.random.default_rng(0)
+    a = BatchStats(mem.replicas, rng.random((5, 60)), rng.random((5, 60)), mem.rate, mem.rms, mem.max_e,
+                   np.array([False, True, False, False, False]), [])
+    for other, ref in ((statistics(cfg, mapped, 0.5, columns=7), whole),
+                       (statistics(cfg, a, 0.5, columns=7), statistics(cfg, a, 0.5, columns=10**9))):
+        for key in ("e2", "z2"):
+            for q in ref[key]:
+                np.testing.assert_array_equal(other[key][q], ref[key][q], err_msg=f"{key} {q}")
+        assert repr(other["verdict"]) == repr(ref["verdict"])
+    assert np.all(whole["e2"]["sem"][1:] > 0)
+
+
+def test_montecarlo_csv_same_bytes_with_memory_mapped_rows(tmp_path, monkeypatch):
+    from etc_mujoco import montecarlo as mc
+
+    cfg = _cfg(n=3, graph="paper", duration=0.5, **{"sim.seed": 4, "metrics.settle_after": 0.2})
+    d_mem, _ = mc.montecarlo(cfg, 4, workers=1, batch=2, out=tmp_path / "mem")
+    monkeypatch.setattr(mc, "STORE_ABOVE", 0)
+    d_map, _ = mc.montecarlo(cfg, 4, workers=1, batch=3, out=tmp_path / "map")
+    for f in ("montecarlo.csv", "followers.csv"):
+        assert (d_mem / f).read_bytes() == (d_map / f).read_bytes(), f
