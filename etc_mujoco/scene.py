@@ -17,6 +17,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -136,22 +137,23 @@ _TEMPLATE_PREFIX = "f1/"
 #: Followers per MJCF chunk when compiling a replicated scene: MuJoCo's XML reader is
 #: superlinear in the size of one file (1000 arms 1.7 s, 2000 arms 17 s to parse), so the scene
 #: is parsed in chunks of this many followers and the chunks are attached with ``MjSpec.attach``,
-#: which with few large attaches is linear. A later chunk names follower i "<i>/…" and is
+#: which with few large attaches is linear (3000 arms, one loaded moment: chunks of 50 / 100 /
+#: 250 / 500 / 1000 took 10.7 / 9.4–10.9 / 6.9–8.9 / 7.3 / 16.0 s to build). A later chunk names follower i "<i>/…" and is
 #: attached with the prefix "f", so every name is the same f<i>/… as in the whole MJCF.
-CHUNK_FOLLOWERS = 100
+CHUNK_FOLLOWERS = 250
 
 
 class ReplicatedScene:
     """A composed scene: the whole MJCF (:meth:`to_xml_string`), and per chunk of followers the
     MJCF :meth:`compile` parses (what :func:`compile_scene` needs of an arena)."""
 
-    def __init__(self, xml: str, assets: dict[str, bytes], chunks: list[str]) -> None:
-        self.xml = xml
+    def __init__(self, whole: Callable[[], str], assets: dict[str, bytes], chunks: list[str]) -> None:
+        self._whole = whole  # written on demand: compiling needs only the chunks
         self.assets = assets
         self.chunks = chunks
 
     def to_xml_string(self) -> str:
-        return self.xml
+        return self._whole()
 
     def get_assets(self) -> dict[str, bytes]:
         return self.assets
@@ -244,36 +246,34 @@ def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: floa
                 root.remove(el)
         return ET.tostring(root, encoding="unicode")
 
-    whole, whole_out = new_root("etc_scene")
-    chunks: list[str] = []
-    chunk, chunk_out, chunk_first = None, {}, {}
-    first: dict[Path, int] = {}
-    for i, path in enumerate(model_paths):
-        if i % CHUNK_FOLLOWERS == 0:
-            if chunk is not None:
-                chunks.append(finish(chunk, chunk_out))
-            chunk, chunk_out = new_root("etc_scene" if i == 0 else f"etc_scene_{i}")
-            chunk_first = {}
-        prefix = f"f{i + 1}/"
-        # every follower of a file uses the default classes of the file's first follower (in the
-        # whole scene; in a chunk, of the chunk's first follower of that file)
-        class_prefix = f"f{first.setdefault(path, i) + 1}/"
-        chunk_class = f"f{chunk_first.setdefault(path, i) + 1}/"
-        for tag, kids in templates[path].items():
-            for k in kids:
-                cut = 1 if chunks else 0  # chunks after the first are attached with prefix "f"
-                for target, pre, cls, owner in ((whole_out, prefix, class_prefix, first),
-                                                (chunk_out, prefix[cut:], chunk_class[cut:], chunk_first)):
-                    if tag == "default" and owner[path] != i:
-                        continue  # the file's classes are already there
+    def write(size: int) -> list[str]:
+        """The scene as MJCF chunks of ``size`` followers (one chunk: the whole MJCF)."""
+        chunks: list[str] = []
+        chunk, chunk_out = None, {}
+        first: dict[Path, int] = {}  # every follower of a file uses the default classes of the
+        for i, path in enumerate(model_paths):  # chunk's first follower of that file
+            if i % size == 0:
+                if chunk is not None:
+                    chunks.append(finish(chunk, chunk_out))
+                chunk, chunk_out = new_root("etc_scene" if i == 0 else f"etc_scene_{i}")
+                first = {}
+            cut = 1 if chunks else 0  # chunks after the first are attached with the prefix "f"
+            prefix = f"f{i + 1}/"[cut:]
+            cls = f"f{first.setdefault(path, i) + 1}/"[cut:]
+            for tag, kids in templates[path].items():
+                if tag == "default" and first[path] != i:
+                    continue  # the file's classes are already there
+                for k in kids:
                     el = copy.deepcopy(k)
-                    if pre != _TEMPLATE_PREFIX or cls != _TEMPLATE_PREFIX:
-                        _rename(el, pre, cls)
+                    if prefix != _TEMPLATE_PREFIX or cls != _TEMPLATE_PREFIX:
+                        _rename(el, prefix, cls)
                     if tag == "worldbody":
                         el.set("pos", f"{i * spacing:.17g} 0 0")
-                    target[tag].append(el)
-    chunks.append(finish(chunk, chunk_out))
-    return ReplicatedScene(finish(whole, whole_out), assets, chunks)
+                    chunk_out[tag].append(el)
+        chunks.append(finish(chunk, chunk_out))
+        return chunks
+
+    return ReplicatedScene(lambda: write(len(model_paths))[0], assets, write(CHUNK_FOLLOWERS))
 
 
 def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):

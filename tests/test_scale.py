@@ -229,3 +229,18 @@ def test_montecarlo_csv_same_bytes_with_memory_mapped_rows(tmp_path, monkeypatch
     d_map, _ = mc.montecarlo(cfg, 4, workers=1, batch=3, out=tmp_path / "map")
     for f in ("montecarlo.csv", "followers.csv"):
         assert (d_mem / f).read_bytes() == (d_map / f).read_bytes(), f
+
+
+def test_replicated_scene_whole_mjcf_compiles_to_the_same_model():
+    """to_xml_string (one MJCF, what a user saves) compiles to the chunked scene's model."""
+    import mujoco
+
+    from etc_mujoco import scene
+    from etc_mujoco.config import MODELS_DIR
+
+    paths = [MODELS_DIR / f"{f}.xml" for f in ("arm", "cart", "arm")]
+    rep = scene.replicate_scene(paths, 2.0)
+    a = _model_fields(mujoco.MjModel.from_xml_string(rep.to_xml_string(), rep.get_assets()))
+    b = _model_fields(scene.compile_scene(rep))
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
