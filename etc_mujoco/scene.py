@@ -138,8 +138,9 @@ _TEMPLATE_PREFIX = "f1/"
 #: superlinear in the size of one file (1000 arms 1.7 s, 2000 arms 17 s to parse), so the scene
 #: is parsed in chunks of this many followers and the chunks are attached with ``MjSpec.attach``,
 #: which with few large attaches is linear (3000 arms, one loaded moment: chunks of 50 / 100 /
-#: 250 / 500 / 1000 took 10.7 / 9.4–10.9 / 6.9–8.9 / 7.3 / 16.0 s to build). A later chunk names follower i "<i>/…" and is
-#: attached with the prefix "f", so every name is the same f<i>/… as in the whole MJCF.
+#: 250 / 500 / 1000 took 10.7 / 9.4–10.9 / 6.9–8.9 / 7.3 / 16.0 s to build). A later chunk
+#: names follower i "<i>/…" and is attached with the prefix "f", so every name is the same
+#: f<i>/… as in the whole MJCF.
 CHUNK_FOLLOWERS = 250
 
 
