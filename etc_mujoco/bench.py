@@ -30,12 +30,15 @@ import tracemalloc
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from .config import RunConfig
 from .errors import ParameterConditionWarning
+
+if TYPE_CHECKING:
+    from .plant import Plant
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ QUICK = BenchPlan(repeats=2, paper_duration=2.0, large_n=(30, 300), large_durati
 RECORD_EVERY_LARGE = 10
 
 
-_PLANTS: dict[str, object] = {}
+_PLANTS: dict[str, "Plant"] = {}
 
 
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
@@ -80,7 +83,7 @@ def _median_time(fn: Callable[[], object], repeats: int) -> float:
 
 def _cfg(n: int, duration: float, *, graph: str = "paper", record: bool = False) -> RunConfig:
     cfg = RunConfig()
-    over = {"sim.duration": duration, "record.mcap": record, "record.rerun": record}
+    over: dict[str, object] = {"sim.duration": duration, "record.mcap": record, "record.rerun": record}
     if n != 3 or graph != "paper":
         over.update({"scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.2,
                      "graph.kind": graph})

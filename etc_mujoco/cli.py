@@ -15,7 +15,7 @@ import sys
 import traceback
 import warnings
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, NoReturn, Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 # rerun's file sink reports a failed write from Rust, once per attempt, on stderr; the run notices a
@@ -28,13 +28,21 @@ from . import config as config_mod, textio  # noqa: E402
 from .bench import bench  # noqa: E402
 from .environment import check_render_env  # noqa: E402
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning  # noqa: E402
-from .experiments import (DEFAULT_GRID, DEFAULT_PRESETS, PAPER_MEAN_RATE, parse_grid, reproduce,  # noqa: E402
-                          sweep, table_one, verdicts)
+from .executor import add_executor_args, executor_from_args  # noqa: E402
+from .experiments import (  # noqa: E402
+    DEFAULT_GRID,
+    DEFAULT_PRESETS,
+    PAPER_MEAN_RATE,
+    parse_grid,
+    reproduce,
+    sweep,
+    table_one,
+    verdicts,
+)
 from .experiments.ablation import DEFAULT_SEEDS as ABLATION_SEEDS  # noqa: E402
 from .experiments.formatting import fmt  # noqa: E402
 from .experiments.tune import ALL_VARIANTS as TUNE_VARIANTS  # noqa: E402
 from .montecarlo import montecarlo  # noqa: E402
-from .executor import add_executor_args, executor_from_args  # noqa: E402
 from .scenario import config_from_args  # noqa: E402
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
@@ -48,7 +56,7 @@ def _out_path(text: str) -> Path:
 
 
 class _ArgumentParser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         self.exit(EXIT_USAGE, f"etc-mujoco: error: {message}\n")
 
 

@@ -854,7 +854,7 @@ def work_estimate(cfg: RunConfig, physics_dt: float | None = None) -> dict[str, 
     periods = cfg.sim.n_steps
     dt = physics_dt if physics_dt is not None else (cfg.sim.physics_dt or None)
     substeps = cfg.sim.control_dt / dt if dt else 0.0
-    memory = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE
+    memory: float = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE
     memory += substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER)
     return {"periods": float(periods), "substeps": substeps, "follower_steps": periods * substeps * n,
             "memory": float(memory)}
@@ -892,7 +892,7 @@ def field_docs() -> list[tuple[str, str, str, str, str]]:
     rows = []
     for name, cls in _SECTION_TYPES.items():
         for f in dataclasses.fields(cls):
-            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
             rows.append((f"{name}.{f.name}", _toml_value(_plain(default)), f.metadata.get("unit", ""),
                          f.metadata.get("symbol", ""), f.metadata.get("doc", "")))
     return rows

@@ -79,7 +79,7 @@ class Executor(ABC):
             results[i] = res
         return results
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - optional hook: most executors hold nothing to release
         """Release what the executor started (a local Ray instance)."""
 
     def __enter__(self) -> Self:

@@ -89,8 +89,8 @@ def weights(traj, path: Path, *, title: str) -> Path:
                 ax.plot(traj.t, arr[:, i], ls=ls, color=_colour(i), lw=1.0,
                         label=f"F{i + 1}, step {step}")
                 drawn = True
-        pos = [traj.weights[f"{key}_{st}"] for st in styles if f"{key}_{st}" in traj.weights]
-        pos = np.concatenate([x.ravel() for x in pos]) if pos else np.zeros(0)
+        arrays = [traj.weights[f"{key}_{st}"] for st in styles if f"{key}_{st}" in traj.weights]
+        pos = np.concatenate([x.ravel() for x in arrays]) if arrays else np.zeros(0)
         pos = pos[np.isfinite(pos) & (pos > 0)]
         if key != "W_h" and pos.size and pos.max() / pos.min() > 1e3:  # fast exponential decay: log axis
             ax.set_yscale("log")

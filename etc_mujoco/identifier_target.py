@@ -74,7 +74,7 @@ class ArmTerms:
         """I = 10.5, Q = 30.5, M g K = 1 · 9.8 · 1.5 for every follower (models/arm.xml)."""
         n = cfg.scene.n_followers
         d = cfg.disturbance
-        full = lambda v: np.full(n, float(v))
+        full = lambda v: np.full(n, float(v))  # noqa: E731
         m = np.ones(n, bool) if mask is None else np.asarray(mask, bool)
         return cls(inertia=full(10.5), friction=full(30.5), gravity=full(1.0 * 9.8 * 1.5), mask=m,
                    f_deterministic=d.f_mode == "deterministic", fault=d.fault,

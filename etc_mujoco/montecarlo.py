@@ -92,7 +92,7 @@ def batched_config(cfg: RunConfig, replicas: list[int], spacing: float = 0.0) ->
     theta0 = tuple(float(x) for r in replicas for x in initial_positions(replica_config(cfg, r)))
     sc = dataclasses.replace(cfg.scene, n_followers=n * m, theta0=theta0, theta0_spread=0.0, spacing=spacing,
                              theta_dot0=tile(cfg.scene.theta_dot0),
-                             **{k: tile(getattr(cfg.scene, k)) for k in ("models", "joints", "actuators")
+                             **{k: tile(getattr(cfg.scene, k)) for k in ("models", "joints", "actuators")  # type: ignore[arg-type]
                                 if hasattr(cfg.scene, k)})
     dist = dataclasses.replace(cfg.disturbance, fault_mu=tile(cfg.disturbance.fault_mu),
                                fault_t0=tile(cfg.disturbance.fault_t0))
@@ -102,7 +102,7 @@ def batched_config(cfg: RunConfig, replicas: list[int], spacing: float = 0.0) ->
 
 def block_graph(adjacency: FloatArray, pinning: FloatArray, m: int) -> tuple[FloatArray, FloatArray]:
     """(I_m ⊗ 𝒜, (b, …, b)): m disconnected copies of the scenario graph, ``(N·m, N·m)``, ``(N·m,)``."""
-    return np.kron(np.eye(m), adjacency), np.tile(pinning, m)
+    return np.kron(np.eye(m), adjacency).astype(float, copy=False), np.tile(pinning, m)
 
 
 def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None, *,
@@ -175,7 +175,7 @@ class BatchStats:
     @staticmethod
     def concat(parts: list["BatchStats"]) -> "BatchStats":
         parts = sorted(parts, key=lambda p: int(p.replicas[0]))
-        return BatchStats(*(np.concatenate([getattr(p, f) for p in parts])
+        return BatchStats(*(np.concatenate([getattr(p, f) for p in parts])  # type: ignore[misc,arg-type]
                             for f in ("replicas", "e2", "z2", "rate", "rms", "max_e", "diverged")),
                           errors=[e for p in parts for e in p.errors])
 

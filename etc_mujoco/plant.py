@@ -21,6 +21,7 @@ models (``scene.models``) when their ``<option>`` agree. docs/models.md says wha
 from __future__ import annotations
 
 import os
+from typing import NamedTuple
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -35,8 +36,16 @@ from .config import RunConfig, check_divides, check_work  # noqa: E402
 from .errors import DivergenceError, ModelError  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .records import GeomInfo  # noqa: E402
-from .scene import (FollowerIndex, compile_scene, compose_scene, is_paper_arm, model_file,  # noqa: E402
-                    names_by_prefix, object_name, resolve_follower)
+from .scene import (  # noqa: E402
+    FollowerIndex,
+    compile_scene,
+    compose_scene,
+    is_paper_arm,
+    model_file,
+    names_by_prefix,
+    object_name,
+    resolve_follower,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -56,6 +65,17 @@ def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
         return None
     return field[int(adr[0]):int(adr[-1]) + 1:step]
 
+
+
+class _Period(NamedTuple):
+    """What :meth:`Plant.step_period` computes once per control period (see ``_period_constants``)."""
+
+    draws: FloatArray  #: (n_sub, N) standard normal draws, or (0, N) when no term uses them
+    fault: bool  #: some follower's fault has started by the period's last step
+    neg_c: FloatArray  #: (n_sub, N) −c_i(t_k) when ``fault``
+    sin_u: FloatArray  #: (N,) sin of the held applied torque when ``fault``
+    need_f: bool  #: f is computed (deterministic or diffusion mode)
+    st: list[float]  #: 0.1 sin t_k per step when ``need_f``
 
 # --------------------------------------------------------------------------------------------
 # Plant
@@ -177,18 +197,19 @@ class Plant:
         zero = np.zeros(n)
         det, fault, noise = zero, zero, zero
         mask = self.paper_mask  # f and the fault only where the model is the paper's arm (or "on")
-        if self.paper_terms and d.f_mode != "off":
+        # which terms are on: decided once, in _prepare_period_loop, for this and step_period
+        if self._f_det or self._f_diffusion:
             f = y_dot * y_dot * np.sin(y) + 0.1 * np.sin(t) * np.cos(y * y_dot)
-            if d.f_mode == "deterministic":
+            if self._f_det:
                 det = np.where(mask, -f, 0.0)
-            elif d.f_mode == "diffusion" and d.noise:
+            else:
                 noise = np.where(mask, -f * self.noise.draw() / np.sqrt(self.physics_dt), 0.0)
-        if self.paper_terms and d.fault:
+        if self._fault_on:
             s = t - self.fault_t0
             c = np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
             xi = 10.0 * (y * y_dot + np.sin(u)) + 8.0
             fault = np.where(mask, -c * xi, 0.0)
-        if d.noise and d.f_mode in ("deterministic", "wiener") and d.wiener_intensity > 0:
+        if self._wiener:
             # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt
             noise = d.wiener_intensity * self.noise.draw() / np.sqrt(self.physics_dt)
         return det, fault, noise
@@ -203,7 +224,7 @@ class Plant:
         dta, idx, d = self.data, self.index, self.cfg.disturbance
         n, n_sub = self.n, self.n_substeps
         mask = self.paper_mask
-        #: which disturbance terms :meth:`disturbance` computes (the same conditions, decided once)
+        #: which disturbance terms are on, for :meth:`disturbance` and :meth:`step_period` alike
         self._f_det = self.paper_terms and d.f_mode == "deterministic"
         self._f_diffusion = self.paper_terms and d.f_mode == "diffusion" and d.noise
         self._fault_on = self.paper_terms and d.fault
@@ -220,6 +241,7 @@ class Plant:
         self._y_view = _view(dta.qpos, idx.qpos_adr)
         self._yd_view = _view(dta.qvel, idx.dof_adr)
         self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
+        self._no_draws = np.zeros((0, n))
 
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
@@ -233,34 +255,51 @@ class Plant:
         period). Raises :class:`DivergenceError` on a non-finite state or MuJoCo's
         bad-acceleration warning.
         """
-        m, dta = self.model, self.data
-        n_sub = self.n_substeps
         applied = self._applied_force()  # ctrl is held over the period: the same force every substep
         ts = t0 + self._sub_t  # t_k = t_0 + k Δt
-        terms, rows = self._terms, self._rows
-        draws = self.noise.draw_block(n_sub) if (self._wiener or self._f_diffusion) else None
+        self._physics_steps(ts, self._period_constants(ts, applied))
+        self.check_finite()
+        mean = np.add.reduce(self._terms, axis=0)  # Σ_k over the period, in step order
+        mean /= self.n_substeps
+        return {"deterministic": mean[0], "fault": mean[1], "noise": mean[2], "applied": applied}
+
+    def _period_constants(self, ts: npt.NDArray[np.floating], applied: FloatArray) -> _Period:
+        """What is constant over the period's physics steps ``ts``: the Wiener torques of every step
+        (written into the noise rows), −c_i(t_k), sin u of the held torque, 0.1 sin t_k."""
+        terms = self._terms
+        draws = self.noise.draw_block(self.n_substeps) if (self._wiener or self._f_diffusion) else self._no_draws
         if self._wiener:  # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt, for every step at once
             noise = terms[:, 2]
             np.multiply(self.cfg.disturbance.wiener_intensity, draws, out=noise)
             np.divide(noise, self._sqrt_dt, out=noise)
-        fault = self._fault_on and ts[-1] >= self._fault_start
+        fault = bool(self._fault_on and ts[-1] >= self._fault_start)
+        neg_c = sin_u = self._no_draws
         if fault:  # −c_i(t_k) for every step: c = 1 − e^{−μ (t − T_0)} for t ≥ T_0, else 0
             s = ts[:, None] - self.fault_t0
             neg_c = -np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
             sin_u = np.sin(applied)
         else:
             terms[:, 1] = 0.0
-        need_f = self._f_det or self._f_diffusion
-        st = (0.1 * np.sin(ts)).tolist() if need_f else None  # 0.1 sin t_k
+        need_f = bool(self._f_det or self._f_diffusion)
+        st: list[float] = (0.1 * np.sin(ts)).tolist() if need_f else []  # 0.1 sin t_k
+        return _Period(draws=draws, fault=fault, neg_c=neg_c, sin_u=sin_u, need_f=need_f, st=st)
+
+    def _physics_steps(self, ts: npt.NDArray[np.floating], c: _Period) -> None:
+        """The period's physics steps: the disturbance terms from the state of each step into
+        ``qfrc_applied`` (and the period's rows of :attr:`_terms`), then ``mj_step``."""
+        m, dta = self.model, self.data
+        rows = self._rows
+        draws, fault, neg_c, sin_u, need_f, st = c.draws, c.fault, c.neg_c, c.sin_u, c.need_f, c.st
         mask = None if self._all_paper else self.paper_mask
         yv, ydv, qv = self._y_view, self._yd_view, self._qfrc_view
         idx = self.index
-        P, F, T, X = self._scratch
+        yyd, f, cos_t, tmp = self._scratch  # θθ̇, f, 0.1 sin t cos(θθ̇), scratch
         wstat = dta.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         warn_before = int(wstat.number)
         cstat = dta.warning[mujoco.mjtWarning.mjWARN_BADCTRL]  # |ctrl| > 1e10 or NaN: MuJoCo zeroes it
         ctrl_before = int(cstat.number)
         mj_step = mujoco.mj_step
+        n_sub = self.n_substeps
         poll = self.interrupt_check if n_sub > POLL_SUBSTEPS else None
         for k in range(n_sub):
             if poll is not None and k % POLL_SUBSTEPS == POLL_SUBSTEPS - 1 and poll():
@@ -268,31 +307,31 @@ class Plant:
             y = yv if yv is not None else dta.qpos[idx.qpos_adr]
             yd = ydv if ydv is not None else dta.qvel[idx.dof_adr]
             det_k, fault_k, noise_k = rows[k]
-            np.multiply(y, yd, P)  # θ θ̇
+            np.multiply(y, yd, yyd)  # θ θ̇
             if need_f:  # f = θ̇² sin θ + 0.1 sin t cos(θ θ̇)
-                np.cos(P, T)
-                np.multiply(st[k], T, T)
-                np.multiply(yd, yd, F)
-                np.sin(y, X)
-                np.multiply(F, X, F)
-                np.add(F, T, F)
+                np.cos(yyd, cos_t)
+                np.multiply(st[k], cos_t, cos_t)
+                np.multiply(yd, yd, f)
+                np.sin(y, tmp)
+                np.multiply(f, tmp, f)
+                np.add(f, cos_t, f)
                 if self._f_det:  # deterministic = −f
-                    np.negative(F, out=det_k) if mask is None else np.negative(F, out=det_k, where=mask)
+                    np.negative(f, out=det_k) if mask is None else np.negative(f, out=det_k, where=mask)
                 else:  # diffusion: −f ΔW/Δt
-                    np.negative(F, F)
-                    np.multiply(F, draws[k], F)
+                    np.negative(f, f)
+                    np.multiply(f, draws[k], f)
                     if mask is None:
-                        np.divide(F, self._sqrt_dt, noise_k)
+                        np.divide(f, self._sqrt_dt, noise_k)
                     else:
-                        np.divide(F, self._sqrt_dt, out=noise_k, where=mask)
+                        np.divide(f, self._sqrt_dt, out=noise_k, where=mask)
             if fault:  # fault = −c ξ, ξ = 10 (θ θ̇ + sin u) + 8
-                np.add(P, sin_u, X)
-                np.multiply(10.0, X, X)
-                np.add(X, 8.0, X)
+                np.add(yyd, sin_u, tmp)
+                np.multiply(10.0, tmp, tmp)
+                np.add(tmp, 8.0, tmp)
                 if mask is None:
-                    np.multiply(neg_c[k], X, fault_k)
+                    np.multiply(neg_c[k], tmp, fault_k)
                 else:
-                    np.multiply(neg_c[k], X, out=fault_k, where=mask)
+                    np.multiply(neg_c[k], tmp, out=fault_k, where=mask)
             if qv is not None:
                 np.add(det_k, fault_k, qv)
                 np.add(qv, noise_k, qv)
@@ -306,10 +345,6 @@ class Plant:
                 bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
                 raise DivergenceError(float(ts[k]), bad, "MuJoCo warning BADCTRL (actuator control)",
                                       "non-finite or > 1e10")
-        self.check_finite()
-        mean = np.add.reduce(terms, axis=0)  # Σ_k over the period, in step order
-        mean /= n_sub
-        return {"deterministic": mean[0], "fault": mean[1], "noise": mean[2], "applied": applied}
 
     def _applied_force(self) -> FloatArray:
         """Joint force the actuators apply for the held ctrl, ``(N,)``: MuJoCo's own ``qfrc_actuator``.

@@ -159,7 +159,7 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
                 rrb.TimeSeriesView(name=f"{i}: control & events", origin=o,
                                    contents=["$origin/u", "$origin/kappa", "$origin/events"]),
                 rrb.TimeSeriesView(name=f"{i}: weights", origin=f"{o}/weights",
-                                   contents=[f"$origin/{w}" for w in groups["norms"]] or None),
+                                   contents=[f"$origin/{w}" for w in groups["norms"]] or None),  # type: ignore[arg-type]
                 rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o,
                                    contents=["$origin/inter_event", "$origin/K_u"]),
                 rrb.TimeSeriesView(name=f"{i}: applied torque, saturation", origin=o,

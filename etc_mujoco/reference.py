@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from .config import LeaderConfig
 
-ArrayLike = float | npt.NDArray[np.float64]
+ArrayLike = float | npt.NDArray[np.floating]
 
 
 def paper(t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:

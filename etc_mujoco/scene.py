@@ -15,9 +15,9 @@ import re
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from collections.abc import Callable  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
-from collections.abc import Callable  # noqa: E402
 from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -250,7 +250,8 @@ def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: floa
     def write(size: int) -> list[str]:
         """The scene as MJCF chunks of ``size`` followers (one chunk: the whole MJCF)."""
         chunks: list[str] = []
-        chunk, chunk_out = None, {}
+        chunk_out: dict[Any, Any] = {}
+        chunk = None
         first: dict[Path, int] = {}  # every follower of a file uses the default classes of the
         for i, path in enumerate(model_paths):  # chunk's first follower of that file
             if i % size == 0:
@@ -403,6 +404,110 @@ def names_by_prefix(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[in
     return out
 
 
+_JOINT, _ACTUATOR = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR
+_FOLLOWER_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+
+
+@dataclass
+class _Candidates:
+    """One follower's joints and actuators (ids), and the names and listings its errors show."""
+
+    model: mujoco.MjModel
+    prefix: str
+    where: str
+    joints: list[int]
+    acts: list[int]
+    joint_acts: dict[int, list[int]]  #: joint id → actuators whose transmission is that joint
+
+    def jname(self, j: int) -> str:
+        return object_name(self.model, _JOINT, j)[len(self.prefix):]
+
+    def aname(self, a: int) -> str:
+        return object_name(self.model, _ACTUATOR, a)[len(self.prefix):]
+
+    def kind(self, j: int) -> str:
+        return mujoco.mjtJoint(self.model.jnt_type[j]).name.removeprefix("mjJNT_").lower()
+
+    @property
+    def actuated(self) -> list[int]:
+        return [j for j in self.joints if j in self.joint_acts]
+
+    @property
+    def usable(self) -> list[int]:
+        return [j for j in self.actuated if int(self.model.jnt_type[j]) in _FOLLOWER_JOINTS]
+
+    @property
+    def listing(self) -> str:
+        return ", ".join(f"{self.jname(j)} ({self.kind(j)})" for j in self.usable) or "none"
+
+
+def _candidates(model: mujoco.MjModel, prefix: str, source: str,
+                names: dict[str, tuple[list[int], list[int]]] | None) -> _Candidates:
+    if names is not None and prefix.count("/") == 1 and prefix.endswith("/"):
+        joints, acts = names.get(prefix, ([], []))
+    else:
+        joints = [j for j in range(model.njnt) if object_name(model, _JOINT, j).startswith(prefix)]
+        acts = [a for a in range(model.nu) if object_name(model, _ACTUATOR, a).startswith(prefix)]
+    joint_acts: dict[int, list[int]] = {}
+    for a in acts:
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            joint_acts.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
+    return _Candidates(model, prefix, f" in {source}" if source else "", joints, acts, joint_acts)
+
+
+def _pick_joint(c: _Candidates, joint: str) -> int:
+    """The named joint, or the only actuated hinge/slide joint; ModelError listing candidates."""
+    model, where, listing = c.model, c.where, c.listing
+    if joint:
+        jid = mujoco.mj_name2id(model, _JOINT, c.prefix + joint)
+        if jid < 0 or jid not in c.joints:
+            raise ModelError(f"joint {joint!r} not found{where}; actuated hinge/slide joints: {listing}; "
+                             f"all joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}")
+        if int(model.jnt_type[jid]) not in _FOLLOWER_JOINTS:
+            raise ModelError(f"joint {joint!r}{where} is a {c.kind(jid)} joint; only hinge and slide joints can be "
+                             f"followers (actuated hinge/slide joints: {listing})")
+        return int(jid)
+    if not c.actuated:
+        raise ModelError(f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint "
+                         f"(joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}; actuators: "
+                         f"{', '.join(c.aname(a) for a in c.acts) or 'none'})")
+    usable = c.usable
+    if not usable:
+        kinds = {c.kind(j) for j in c.actuated}
+        raise ModelError(f"the actuated joint{where} is {'/'.join(sorted(kinds))}; "
+                         "only hinge and slide joints can be followers")
+    if len(usable) > 1:
+        raise ModelError(f"several actuated joints{where}: {listing}; choose one with --joint")
+    return usable[0]
+
+
+def _pick_actuator(c: _Candidates, jid: int, actuator: str) -> int:
+    """The named actuator (it must drive ``jid``), or the only one that does; then: a plain motor."""
+    model, where = c.model, c.where
+    if actuator:
+        aid = mujoco.mj_name2id(model, _ACTUATOR, c.prefix + actuator)
+        if aid < 0:
+            act_names = [c.aname(a) for a in c.acts]
+            raise ModelError(f"actuator {actuator!r} not found{where}; actuators: {', '.join(act_names) or 'none'}")
+        if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or model.actuator_trnid[aid, 0] != jid:
+            raise ModelError(f"actuator {actuator!r}{where} does not drive joint {c.jname(jid)!r}")
+    else:
+        cands = c.joint_acts.get(jid, [])
+        if not cands:
+            raise ModelError(f"joint {c.jname(jid)!r}{where} has no actuator; actuated hinge/slide joints: "
+                             f"{c.listing}")
+        if len(cands) > 1:
+            raise ModelError(f"several actuators drive the joint{where}: {', '.join(c.aname(a) for a in cands)}; "
+                             "choose one with --actuator")
+        aid = cands[0]
+    if (int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
+            or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
+            or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)):
+        raise ModelError(f"actuator {c.aname(aid)!r}{where} is not a "
+                         "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force")
+    return int(aid)
+
+
 def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuator: str = "",
                      source: str = "", *, names: dict[str, tuple[list[int], list[int]]] | None = None
                      ) -> tuple[int, int]:
@@ -414,65 +519,9 @@ def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuat
     ``names``: :func:`names_by_prefix` of the model, when resolving many followers (``prefix``
     must then be one name part and its ``/``, like ``"f1/"``).
     """
-    where = f" in {source}" if source else ""
-    if names is not None and prefix.count("/") == 1 and prefix.endswith("/"):
-        joints, acts = names.get(prefix, ([], []))
-    else:
-        joints = [j for j in range(model.njnt) if object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j).startswith(prefix)]
-        acts = [a for a in range(model.nu) if object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a).startswith(prefix)]
-    joint_acts: dict[int, list[int]] = {}
-    for a in acts:
-        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
-            joint_acts.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
-    strip = len(prefix)
-    ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-    jname = lambda j: object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)[strip:]  # noqa: E731
-    kind = lambda j: mujoco.mjtJoint(model.jnt_type[j]).name.removeprefix("mjJNT_").lower()  # noqa: E731
-    actuated = [j for j in joints if j in joint_acts]
-    usable = [j for j in actuated if int(model.jnt_type[j]) in ok_types]
-    listing = ", ".join(f"{jname(j)} ({kind(j)})" for j in usable) or "none"
-    if joint:
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + joint)
-        if jid < 0 or jid not in joints:
-            raise ModelError(f"joint {joint!r} not found{where}; actuated hinge/slide joints: {listing}; "
-                             f"all joints: {', '.join(jname(j) for j in joints) or 'none'}")
-        if int(model.jnt_type[jid]) not in ok_types:
-            raise ModelError(f"joint {joint!r}{where} is a {kind(jid)} joint; only hinge and slide joints can be "
-                             f"followers (actuated hinge/slide joints: {listing})")
-    else:
-        if not actuated:
-            raise ModelError(f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint "
-                             f"(joints: {', '.join(jname(j) for j in joints) or 'none'}; actuators: "
-                             f"{', '.join(object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in acts) or 'none'})")
-        if not usable:
-            kinds = {kind(j) for j in actuated}
-            raise ModelError(f"the actuated joint{where} is {'/'.join(sorted(kinds))}; "
-                             "only hinge and slide joints can be followers")
-        if len(usable) > 1:
-            raise ModelError(f"several actuated joints{where}: {listing}; choose one with --joint")
-        jid = usable[0]
-    if actuator:
-        aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + actuator)
-        if aid < 0:
-            names = [object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in acts]
-            raise ModelError(f"actuator {actuator!r} not found{where}; actuators: {', '.join(names) or 'none'}")
-        if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or model.actuator_trnid[aid, 0] != jid:
-            raise ModelError(f"actuator {actuator!r}{where} does not drive joint "
-                             f"{object_name(model, mujoco.mjtObj.mjOBJ_JOINT, jid)[strip:]!r}")
-    else:
-        cands = joint_acts.get(jid, [])
-        if not cands:
-            raise ModelError(f"joint {jname(jid)!r}{where} has no actuator; actuated hinge/slide joints: {listing}")
-        if len(cands) > 1:
-            names = [object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)[strip:] for a in cands]
-            raise ModelError(f"several actuators drive the joint{where}: {', '.join(names)}; choose one with --actuator")
-        aid = cands[0]
-    if (int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-            or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
-            or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)):
-        raise ModelError(f"actuator {object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, aid)[strip:]!r}{where} is not a "
-                         "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force")
-    return int(jid), int(aid)
+    c = _candidates(model, prefix, source, names)
+    jid = _pick_joint(c, joint)
+    return jid, _pick_actuator(c, jid, actuator)
 
 
 __all__ = ["compose_scene", "compile_scene", "model_file", "is_paper_arm", "FollowerIndex", "names_by_prefix",

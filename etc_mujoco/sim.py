@@ -107,7 +107,7 @@ class Trajectory:
         """A view holding only the filled rows."""
         k = self.length
         cut = lambda a: a[:k]  # noqa: E731
-        return Trajectory(**{name: (cut(v) if isinstance(v, np.ndarray) else
+        return Trajectory(**{name: (cut(v) if isinstance(v, np.ndarray) else  # type: ignore[arg-type]
                                     {kk: cut(vv) for kk, vv in v.items()} if isinstance(v, dict) else v)
                              for name, v in self.__dict__.items()})
 
@@ -462,7 +462,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
                                   disk)
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
-            result = run_loop(cfg, parts, recorder=recorders, progress=progress)
+            result = run_loop(cfg, parts, recorder=recorders, progress=progress)  # type: ignore[arg-type]
             recorders.close(result.summary)
             if disk.full:  # the MCAP sink lost messages to a full disk without raising
                 disk.check()

@@ -70,14 +70,14 @@ class Neighbours:
 
     def in_degree(self) -> FloatArray:
         """Σ_j a_ij, ``(N,)``."""
-        return np.bincount(self.rows, weights=self.weights, minlength=self.n)
+        return np.bincount(self.rows, weights=self.weights, minlength=self.n).astype(float, copy=False)
 
     def sum(self, x: FloatArray) -> FloatArray:
         """Σ_j a_ij x_j for every follower i, ``(N,)`` (x is ``(N,)``)."""
         xj = x[self.cols]
         if not self.unit:
             xj *= self.weights
-        return np.bincount(self.rows, weights=xj, minlength=self.n)
+        return np.bincount(self.rows, weights=xj, minlength=self.n).astype(float, copy=False)
 
 
 def neighbour_sum(adjacency: "FloatArray | Neighbours", x: FloatArray) -> FloatArray:
@@ -154,6 +154,7 @@ def virtual_control(z1: FloatArray, eta: FloatArray, zeta1: float, W_h: FloatArr
     """
     inner = zeta1 * z1 + _dot(W_h, Q_h)
     if W_u is not None:
+        assert Q_J is not None, "the actor term needs Q_J"
         inner = inner + 0.5 * _dot(W_u, Q_J)
     return -inner / eta
 
@@ -168,6 +169,7 @@ def optimal_control(zn: FloatArray, zeta_n: float, W_h: FloatArray, Q_h: FloatAr
     """
     out = -zeta_n * zn - _dot(W_h, Q_h)
     if W_u is not None:
+        assert Q_J is not None, "the actor term needs Q_J"
         out = out - 0.5 * _dot(W_u, Q_J)
     return out
 

@@ -199,7 +199,7 @@ def candidate(u_star: FloatArray, zn: FloatArray, dynamic: npt.NDArray[np.bool_]
 def threshold(u_held: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams) -> FloatArray:
     """The hybrid threshold of eq. (17): ϱ|u| + λ* where dynamic, λ where static, ``(N,)``."""
     # static threshold: the constant λ (laws.threshold_static), broadcast by np.where
-    lam = float(p.lam) if np.ndim(p.lam) == 0 else p.lam
+    lam = float(p.lam) if np.ndim(p.lam) == 0 else p.lam  # type: ignore[arg-type]
     return np.where(dynamic, laws.threshold_dynamic(u_held, p.rho, p.lam_star), lam)  # type: ignore[arg-type]
 
 
@@ -217,7 +217,7 @@ def margin(kappa: FloatArray, u_held: FloatArray, dynamic: npt.NDArray[np.bool_]
 
 def dynamic_fires(eta: FloatArray, m: FloatArray, p: TriggerParams) -> npt.NDArray[np.bool_]:
     """Girard's dynamic rule: event where η + θ m ≤ 0, ``(N,)``."""
-    return eta + p.dyn_theta * m <= 0  # type: ignore[operator]
+    return eta + p.dyn_theta * m <= 0
 
 
 def dynamic_update(eta: FloatArray, m_after: FloatArray, p: TriggerParams, dt: float) -> FloatArray:
@@ -302,7 +302,7 @@ class HybridTrigger:
         if len(h) < order:
             return None
         row = dynamic.astype(np.intp)[None]
-        pick = lambda a: np.take_along_axis(a, row, 0)[0]
+        pick = lambda a: np.take_along_axis(a, row, 0)[0]  # noqa: E731
         if order == 1:
             return (pick(both) - pick(h[-1])) / self.dt
         return (pick(both) - 2.0 * pick(h[-1]) + pick(h[-2])) / (self.dt * self.dt)

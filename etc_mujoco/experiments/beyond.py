@@ -116,8 +116,8 @@ def beyond(base: RunConfig, fig_dir: Path, *, seeds: int = 20, executor: Executo
     dom = dominant_config(base)
     ex = executor if executor is not None else LocalExecutor(1)
     results = ex.map(_run, [*jobs, dom], "beyond", progress=progress)
-    for v, res in zip(variants, results):
-        v["here"] = res
+    for entry, res in zip(variants, results):
+        entry["here"] = res
     here = results[-1]
     st = run_replicas(dom, seeds, workers=ex.workers, progress=progress, executor=ex) if seeds > 0 else None
     paper = [100 * r["rate"] for r in PAPER_TABLE_I]

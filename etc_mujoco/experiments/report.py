@@ -91,10 +91,10 @@ class _Report:
         return os.path.relpath(path, self.out_dir)
 
 
-def _header_section(r: _Report) -> list[str]:
+def _header_section(rep: _Report) -> list[str]:
     """Title, seed, the command that regenerates the report, the shared conditions."""
-    unit = r.unit  # the joint's, as the figures use
-    first, configs, command = r.first, r.configs, r.command
+    unit = rep.unit  # the joint's, as the figures use
+    first, configs, command = rep.first, rep.configs, rep.command
     seed = first.sim.seed
     lines: list[str] = []
     lines.append("# Reproduction of the paper's Section IV on MuJoCo arms\n")
@@ -109,10 +109,10 @@ def _header_section(r: _Report) -> list[str]:
     return lines
 
 
-def _verdicts_section(r: _Report) -> list[str]:
+def _verdicts_section(rep: _Report) -> list[str]:
     """Every claim of every preset with the measured value and verdict, and the rules."""
-    families = r.families
-    configs = r.configs
+    families = rep.families
+    configs = rep.configs
     lines: list[str] = []
     lines.append("## Verdicts at a glance\n")
     vrows = []
@@ -126,9 +126,9 @@ def _verdicts_section(r: _Report) -> list[str]:
     return lines
 
 
-def _table_one_section(r: _Report) -> list[str]:
+def _table_one_section(rep: _Report) -> list[str]:
     """Table I beside the paper's, per preset."""
-    families = r.families
+    families = rep.families
     lines: list[str] = []
     lines.append("## Table I: triggering counts (method = optimal + hybrid ETC)\n")
     for p, family in families.items():
@@ -141,9 +141,9 @@ def _table_one_section(r: _Report) -> list[str]:
     return lines
 
 
-def _k_u_section(r: _Report) -> list[str]:
+def _k_u_section(rep: _Report) -> list[str]:
     """K_u and its three terms per variant against the preset's continuous run."""
-    families = r.families
+    families = rep.families
     lines: list[str] = []
     lines.append("## K_u: benchmark-normalised index (against the continuous run of the same preset)\n")
     for p, family in families.items():
@@ -167,11 +167,11 @@ def _k_u_section(r: _Report) -> list[str]:
     return lines
 
 
-def _tracking_section(r: _Report) -> list[str]:
+def _tracking_section(rep: _Report) -> list[str]:
     """Settling, in-band time, RMS and max errors per variant and follower."""
-    unit, force = r.unit, r.force_unit  # the joint's units, as the figures use
-    families = r.families
-    configs = r.configs
+    unit, force = rep.unit, rep.force_unit  # the joint's units, as the figures use
+    families = rep.families
+    configs = rep.configs
     lines: list[str] = []
     lines.append("## Tracking (enter-and-stay band, RMS / max error), optimal vs non-optimal and ablations\n")
     for p, family in families.items():
@@ -191,9 +191,9 @@ def _tracking_section(r: _Report) -> list[str]:
     return lines
 
 
-def _inter_event_section(r: _Report) -> list[str]:
+def _inter_event_section(rep: _Report) -> list[str]:
     """Event counts, savings and inter-event times per variant and follower."""
-    families = r.families
+    families = rep.families
     lines: list[str] = []
     lines.append("## Inter-event times and ETC savings\n")
     for p, family in families.items():
@@ -210,11 +210,11 @@ def _inter_event_section(r: _Report) -> list[str]:
     return lines
 
 
-def _set_summary_section(r: _Report) -> list[str]:
+def _set_summary_section(rep: _Report) -> list[str]:
     """One row per run of the experiment set."""
-    unit = r.unit  # the joint's, as the figures use
-    families = r.families
-    rel = r.rel
+    unit = rep.unit  # the joint's, as the figures use
+    families = rep.families
+    rel = rep.rel
     lines: list[str] = []
     lines.append("## Experiment set summary\n")
     rows = []
@@ -230,11 +230,11 @@ def _set_summary_section(r: _Report) -> list[str]:
     return lines
 
 
-def _figures_section(r: _Report) -> list[str]:
+def _figures_section(rep: _Report) -> list[str]:
     """Every figure with its caption."""
-    figures = r.figures
-    tradeoff_png = r.tradeoff_png
-    rel = r.rel
+    figures = rep.figures
+    tradeoff_png = rep.tradeoff_png
+    rel = rep.rel
     lines: list[str] = []
     lines.append("## Figures\n")
     captions = {
@@ -258,10 +258,10 @@ def _figures_section(r: _Report) -> list[str]:
     return lines
 
 
-def _interpretation_section(r: _Report) -> list[str]:
+def _interpretation_section(rep: _Report) -> list[str]:
     """The interpretation choices each preset runs with, and its condition warnings."""
-    families = r.families
-    configs = r.configs
+    families = rep.families
+    configs = rep.configs
     lines: list[str] = []
     lines.append("## Interpretation choices in force\n")
     lines.append("Everything the paper leaves open (docs/paper-map.md#interpretation) and the values each preset "
@@ -276,7 +276,7 @@ def _interpretation_section(r: _Report) -> list[str]:
     return lines
 
 
-def _notes_section(r: _Report) -> list[str]:
+def _notes_section(rep: _Report) -> list[str]:
     """What the paper's own numbers imply (generated from the published values)."""
     lines: list[str] = []
     lines.append("## Notes on the paper\n")
@@ -301,20 +301,20 @@ def _notes_section(r: _Report) -> list[str]:
     return lines
 
 
-def _versions_section(r: _Report) -> list[str]:
+def _versions_section(rep: _Report) -> list[str]:
     """The package versions the report came from."""
-    versions = r.versions
+    versions = rep.versions
     lines: list[str] = []
     lines.append("## Versions\n")
     lines.append(_md_table(("package", "version"), sorted(versions.items())) + "\n")
     return lines
 
 
-def _learning_section(r: _Report) -> list[str]:
+def _learning_section(rep: _Report) -> list[str]:
     """"Does the learning matter?": the presets' own switch-offs, ĥ against h*, the learning ablation."""
     from . import ablation as abl_mod
 
-    families, figures, ablation, unit, rel = r.families, r.figures, r.ablation, r.unit, r.rel
+    families, figures, ablation, unit, rel = rep.families, rep.figures, rep.ablation, rep.unit, rep.rel
     lines = ["## Does the learning matter?\n"]
     lines.append("What the actor–critic and the identifier change, measured by switching them off in the same "
                  "run (same seed, same noise): `non-optimal` drops the actor–critic terms, `no-identifier` the "
@@ -362,19 +362,19 @@ def _learning_section(r: _Report) -> list[str]:
         lines.append(f"Not run: {ablation['skipped']}.\n")
         return lines
     entries = ablation["entries"]
-    t0 = float(min(r.first.per_follower("disturbance", "fault_t0")))
-    lines.append(abl_mod.markdown(entries, unit, t0, r.first.metrics.settle_after, _md_table, fmt) + "\n")
+    t0 = float(min(rep.first.per_follower("disturbance", "fault_t0")))
+    lines.append(abl_mod.markdown(entries, unit, t0, rep.first.metrics.settle_after, _md_table, fmt) + "\n")
     lines.append("**Verdict.** " + abl_mod.verdict(entries, unit) + "\n")
     for scen, path in ablation.get("figures", {}).items():
         lines.append(f"**Identifier ĥ_k vs true h*_k, `full`, {scen}, first seed**\n\n![ablation {scen}]({rel(path)})\n")
     return lines
 
 
-def _beyond_section(r: _Report) -> list[str]:
+def _beyond_section(rep: _Report) -> list[str]:
     """Trigger/hold variants beyond the paper and the ``dominant`` preset (:mod:`.beyond`); absent when not run."""
     from .beyond import section
 
-    return section(r.beyond, r.rel) if r.beyond is not None else []
+    return section(rep.beyond, rep.rel) if rep.beyond is not None else []
 
 
 #: The sections of report.md, in order.
@@ -388,10 +388,10 @@ def write_report(out_dir: Path, families: dict[str, dict], configs: dict[str, Ru
                  command: str, versions: dict[str, str], tradeoff_png: Path | None,
                  beyond: dict[str, Any] | None = None, ablation: dict[str, Any] | None = None) -> Path:
     """``report.md``: every table and figure, each claim with measured value and verdict."""
-    r = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png, beyond, ablation)
+    rep = _Report(out_dir, families, configs, figures, command, versions, tradeoff_png, beyond, ablation)
     lines: list[str] = []
     for section in _SECTIONS:
-        lines += section(r)
+        lines += section(rep)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -13,8 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .. import config as config_mod
-from .. import metrics
+from .. import config as config_mod, metrics
 from ..config import ROOT, RunConfig
 from ..errors import ConfigError, EtcError
 from ..executor import Executor, LocalExecutor
@@ -104,7 +103,7 @@ MAX_BATCH_FOLLOWERS = 512
 
 def _batch_key(cfg: RunConfig) -> str:
     """Points whose configs differ only in per-follower ETC constants can share one batched model."""
-    c = dataclasses.replace(cfg.controller, **{k: 1.0 for k in config_mod.PER_FOLLOWER_CONTROLLER})
+    c = dataclasses.replace(cfg.controller, **{k: 1.0 for k in config_mod.PER_FOLLOWER_CONTROLLER})  # type: ignore[arg-type]
     return cfg.replace(controller=c).digest()
 
 
@@ -123,7 +122,7 @@ def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> 
     cfg0 = jobs[0][1]
     n, m = cfg0.scene.n_followers, len(jobs)
     try:
-        ctrl = dataclasses.replace(cfg0.controller, **{
+        ctrl = dataclasses.replace(cfg0.controller, **{  # type: ignore[arg-type]
             k: tuple(v for _, c, _, _ in jobs for v in c.controller.per_follower(k, n))
             for k in config_mod.PER_FOLLOWER_CONTROLLER})
         with warnings.catch_warnings():

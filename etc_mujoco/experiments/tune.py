@@ -125,7 +125,7 @@ def constraint_margins(cfg: RunConfig) -> list[float]:
     c = cfg.controller
     n, h = cfg.scene.n_followers, cfg.sim.control_dt
     eps = 1e-9
-    arr = lambda name: np.asarray(c.per_follower(name, n), float)
+    arr = lambda name: np.asarray(c.per_follower(name, n), float)  # noqa: E731
     rho, rho_bar, lam_star = arr("rho"), arr("rho_bar"), arr("lam_star")
     rel = float(np.max(np.where(rho < 1, lam_star / np.maximum(1 - rho, eps), np.inf) - rho_bar)) + eps
     dyn = float(np.max(h - arr("dyn_theta") * np.exp(-arr("dyn_beta") * h))) if c.trigger == "dynamic" else -1.0
@@ -249,7 +249,8 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
     studies = {}
     for v in variants:
         name = f"tune-{v.replace('/', '-')}"
-        st = optuna.create_study(study_name=name, storage=storage, directions=dirs, load_if_exists=True)
+        st = optuna.create_study(study_name=name, storage=storage, directions=dirs,  # type: ignore[arg-type]
+                                 load_if_exists=True)
         if st.user_attrs and st.user_attrs.get("objectives", objectives) != objectives:
             raise ConfigError(f"{out / 'study.db'} holds study {name} with objectives "
                               f"{st.user_attrs['objectives']!r}, not {objectives!r}; use another --out")
@@ -279,7 +280,7 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
                         cfg, margins = None, [1.0] * 6
                         trial.set_user_attr("config_error", str(exc))
                     trial.set_user_attr("constraints", margins)
-                    for cname, value in zip(CONSTRAINT_NAMES, margins):
+                    for cname, value in zip(CONSTRAINT_NAMES, margins):  # type: ignore[assignment]
                         trial.set_constraint(cname, value)
                     trial.set_user_attr("overrides", over)
                     asked.append((trial, cfg, margins))
@@ -359,7 +360,7 @@ def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
     from ..config import from_dict, load_preset
     from ..errors import ParameterConditionWarning
 
-    pts = []
+    pts: list[dict[str, Any]] = []
     for path in sorted(CONTROLLERS_DIR.glob("*.toml")):
         try:
             ctrl = from_dict({"controller": load_preset(path.stem)}).controller
