@@ -202,8 +202,10 @@ def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar
 
     .. math:: κ_i = (1+ϱ_i)\\,u_i^* - (1+ϱ_i)\\,\\bar ϱ_i \\tanh(\\bar ϱ_i z_{i,n}/Υ_i)
 
-    It keeps the sign of u* (the proof's own representation κ = (1+ϖ_1ϱ)u* + ϖ_2 λ* below eq. 24
-    is of this form) and keeps the robustifying tanh term of eq. (19).
+    An engineering variant, not derived from the paper: it keeps the sign of u* (so it can supply
+    feed-forward and gravity torque) and the robustifying tanh term of eq. (19), and gives up
+    z_{i,n} κ_i ≤ 0, which the literal law guarantees and the proof's eq. (25) uses — the paper's
+    stability argument does not cover it (docs/paper-map.md#eq19).
     """
     return (1.0 + rho) * (u_star - rho_bar * np.tanh(rho_bar * zn / upsilon))
 
