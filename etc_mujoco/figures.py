@@ -271,12 +271,15 @@ def identifier_target(t: FloatArray, series: Mapping[str, FloatArray], path: Pat
         _robust_ylim(ax, [h, hat])
         ax.legend(fontsize=7, ncol=2, loc="upper left")
         ax.grid(alpha=0.3)
-    axes[2].set_ylabel(f"RMS(ĥ − h*) / RMS(h*)\nover {window:g} s")
+    axes[2].set_ylabel(f"RMS(ĥ − h*) / RMS(h*)\nover {window:g} s (1: ĥ explains nothing)")
     axes[2].axhline(1.0, color="grey", lw=0.8)
+    axes[2].ticklabel_format(axis="y", useOffset=False)
+    top = max(1.2, float(np.nanmax([ln.get_ydata() for ln in axes[2].get_lines()[:-1]] or [[1.0]])))
+    axes[2].set_ylim(0.0, min(top * 1.05, 3.0))
     axes[2].legend(fontsize=7, ncol=2, loc="lower left")
     axes[2].grid(alpha=0.3)
     axes[2].set_xlabel("t [s]")
-    if fault_t0 is not None:
+    if fault_t0 is not None and len(t) and fault_t0 <= t[-1]:
         for ax in axes:
             ax.axvline(fault_t0, color="red", lw=0.8, ls=":")
     fig.suptitle(title, fontsize=10)
