@@ -81,6 +81,6 @@ def run_input_ranges(cfg: RunConfig) -> InputRanges:
     """The ranges of a run: its leader sampled at every control period t_k = k·Δt (as the loop does)."""
     from ..reference import Reference
 
-    t = np.arange(cfg.sim.n_steps) * cfg.sim.control_dt
+    t: FloatArray = np.arange(cfg.sim.n_steps, dtype=np.float64) * cfg.sim.control_dt
     y, yd, ydd = (np.broadcast_to(np.asarray(a, float), t.shape) for a in Reference(cfg.leader)(t))
     return InputRanges.from_leader(y, yd, ydd, cfg.controller)
