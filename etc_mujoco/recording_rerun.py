@@ -40,6 +40,8 @@ import rerun.blueprint as rrb
 from .records import GeomInfo, RunMeta, StepRecord, jsonable
 
 APPLICATION_ID = "etc-mujoco"
+#: Seconds a flush waits for a live viewer (``--live``) before the run goes on.
+LIVE_FLUSH_TIMEOUT = 5.0
 TIMELINE = "sim_time"
 
 _Y_COLOR = (31, 119, 180)
@@ -370,7 +372,16 @@ class RerunRecorder:
         if self._rec is None or self._closed:
             return
         self._send_block()
-        self._rec.flush()
+        self._flush_sinks()
+
+    def _flush_sinks(self) -> None:
+        """rerun's flush; with a live viewer at most :data:`LIVE_FLUSH_TIMEOUT` s (a viewer that
+        went away must not stall the run; the file sink is written regardless)."""
+        assert self._rec is not None
+        if self.live_url is None:
+            self._rec.flush()
+        else:
+            self._rec.flush(timeout_sec=LIVE_FLUSH_TIMEOUT)
 
     def _send_events(self) -> None:
         """Every buffered event (decimation never drops one): ``events`` and ``inter_event``."""
@@ -504,7 +515,7 @@ class RerunRecorder:
                     "```json\n" + json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n```",
                     media_type="text/markdown"), static=True)
         finally:
-            rec.flush()
+            self._flush_sinks()
             rec.disconnect()  # writes the footer and closes the file
             self._rec = None
 
