@@ -165,10 +165,20 @@ def test_live_targets_are_checked_before_anything_is_written(tmp_path: Path) -> 
         (["--live", "bogus"], 2, "unknown target"),
         (["--live", "foxglove:99999"], 2, "0..65535"),
         (["--live", f"rerun+grpc://127.0.0.1:{_free_port()}"], 1, "no rerun viewer listening"),
-        (["--live"], 1, "no display"),
     ):
         r = subprocess.run([sys.executable, "-m", "etc_mujoco", "run", "--duration", "0.1", *args, "--out", str(out)],
                            cwd=ROOT, capture_output=True, text=True, timeout=60, env=env)
         assert r.returncode == code, (args, r.stderr)
         assert text in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
         assert not out.exists()
+
+
+def test_live_rerun_spawn_without_display_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    from etc_mujoco import recording_live
+
+    monkeypatch.setattr(recording_live, "DEFAULT_RERUN_PORT", _free_port())  # nothing listens there
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(recording_live.LiveError, match="no display") as err:
+        recording_live.open_live(recording_live.parse_live(["rerun"]))
+    assert "\n" not in str(err.value)
