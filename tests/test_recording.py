@@ -761,3 +761,26 @@ def test_rerun_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
             values += chunk.to_record_batch().column("Scalars:scalars").to_pylist()
     assert len(values) == 40 and all(len(v) == n for v in values)
     np.testing.assert_array_equal(np.array(values), [r.obs.y for r in recs])  # instance i-1 = follower i
+
+
+def test_foxglove_typescript_reader_reads_the_run(paper_run: Path) -> None:
+    """@mcap/core (the reader of Foxglove's JavaScript stack) reads every record; JSON.parse accepts
+    every JSON message; every jsonschema has one type per field (checked in JavaScript too)."""
+    import os
+    import subprocess
+
+    node = shutil.which("node")
+    modules = Path(os.environ.get("ETC_MUJOCO_NODE_MODULES", Path(__file__).parents[1] / ".ci/node/node_modules"))
+    if node is None or not (modules / "@mcap" / "core").is_dir() or not (modules / "fzstd").is_dir():
+        pytest.skip("node or the npm packages @mcap/core + fzstd are absent (.ci/run installs them)")
+    script = Path(__file__).parent / "node" / "read_mcap.cjs"
+    r = subprocess.run([node, str(script), str(paper_run / "run.mcap")], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "NODE_PATH": str(modules)}, check=False)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    msgs, metadata, _ = read_all(paper_run / "run.mcap")
+    assert got["counts"] == {topic: len(v) for topic, v in msgs.items()}
+    assert got["badTypes"] == [] and got["footer"] is True
+    assert got["encodings"]["/tf"] == ["protobuf", "protobuf"] and got["encodings"]["/leader"] == ["json", "jsonschema"]
+    assert set(got["metadata"]) == set(metadata)
+    assert got["lastJson"]["/leader"] == msgs["/leader"][-1][1]
