@@ -19,10 +19,11 @@ pinning (b, …, b) — no edge joins two replicas, so replica r's dynamics are 
 **Seeds.** Replica r (0-based) uses seed ``base_seed + r``: its Wiener increments come from
 ``default_rng(base_seed + r)`` (a :class:`~etc_mujoco.noise.NormalSource` block of its own) and,
 with ``scene.theta0_spread > 0``, its θ(0) from ``default_rng([base_seed + r, 2])`` — exactly what
-``etc-mujoco run --seed base_seed+r`` uses, so replica r *is* that single run: bit for bit when
-the single run has ``scene.spacing = 0`` (batched arms share one base position, see
-:func:`batched_config`), to rounding (~1e-15 rad at first) otherwise; tests/test_scale.py checks
-it. The graph is the scenario's, built once from the base seed (a ``tree``
+``etc-mujoco run --seed base_seed+r`` uses, so replica r *is* that single run, bit for bit:
+every replica block sits at the single run's base positions (the layout repeats every N
+followers; the blocks overlap, which only models without contacts allow — with contacts the
+replicas are spaced apart and agree to rounding, ~1e-15 rad at first); tests/test_scale.py
+checks it. The graph is the scenario's, built once from the base seed (a ``tree``
 graph is the same tree in every replica).
 
 **Determinism.** Per-replica results do not depend on the batch a replica ran in (elementwise
@@ -77,10 +78,10 @@ def batched_config(cfg: RunConfig, replicas: list[int], spacing: float = 0.0) ->
     included) and the spread is then 0. The graph section is left as is: the batch's controller
     is built from :func:`block_graph` (``sim.simulate`` does not build a graph when given one).
 
-    ``spacing`` = 0 puts every arm's base at the origin: MuJoCo computes the dynamics in world
-    coordinates, so a base offset changes the rounding (~1e-16 rad per step, amplified by the
-    event triggers); with all bases at one place a replica's bits do not depend on its position
-    in the batch. Only for models that cannot collide (see :func:`_can_collide`).
+    MuJoCo computes the dynamics in world coordinates, so a base offset changes the rounding
+    (~1e-16 rad per step, amplified by the event triggers): :func:`simulate_batch` builds the
+    plant with the layout repeating every N followers, so every replica sits exactly where the
+    single run's followers sit. Only for models that cannot collide (see :func:`_can_collide`).
     """
     from .sim import initial_positions
 
@@ -125,10 +126,10 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
     graph = make_graph(cfg, base)
     A, b = block_graph(graph.adjacency, graph.pinning, m)
     noise = NormalSource([np.random.default_rng(cfg.sim.seed + r) for r in replicas], [n] * m)
-    bcfg = batched_config(cfg, replicas, spacing=0.0)
-    plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise)
-    if _can_collide(plant.model):  # overlapping replicas would touch: space them as configured
-        bcfg = batched_config(cfg, replicas, spacing=cfg.scene.spacing)
+    # every replica block at the single run's positions (the layout repeats every N followers)
+    bcfg = batched_config(cfg, replicas, spacing=cfg.scene.spacing)
+    plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise, layout_period=n)
+    if _can_collide(plant.model):  # overlapping replicas would touch: space them all apart
         plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise)
     ranges = run_input_ranges(cfg) if cfg.controller.rbf_inputs == "scaled" else None
     ccfg = cfg.controller if controller is None else controller

@@ -101,7 +101,7 @@ class Plant:
     """
 
     def __init__(self, cfg: RunConfig, rng: np.random.Generator, base: Path | None = None, *,
-                 noise: NormalSource | None = None, force: bool = False) -> None:
+                 noise: NormalSource | None = None, force: bool = False, layout_period: int = 0) -> None:
         self.cfg = cfg
         n = cfg.scene.n_followers
         #: where the Wiener increments come from: one stream, or one per Monte Carlo replica block
@@ -110,7 +110,8 @@ class Plant:
         #: each follower's MJCF file, ``(N,)`` (all equal unless ``scene.models`` mixes models)
         self.model_paths = tuple(model_file(p, base) for p in sc.follower_models())
         self.model_path = self.model_paths[0]
-        self.arena = compose_scene(list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt)
+        self.arena = compose_scene(list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt,
+                                   period=layout_period)
         self.model = compile_scene(self.arena)
         m = self.model
         # A diverged run must stop, not be reset silently by MuJoCo.

@@ -111,8 +111,13 @@ def _compile_alone(path: Path) -> mujoco.MjModel:
         absl_logging.set_verbosity(verbosity)
 
 
-def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):
+def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0, period: int = 0):
     """The scene of :func:`attach_scene`, built in linear time when it can be (:func:`replicate_scene`).
+
+    ``period`` > 0 repeats the layout every ``period`` followers (follower i at x = (i mod period)
+    · spacing): batched replicas then sit exactly where the single run's followers sit, so their
+    world-frame arithmetic, and so their bits, are the single run's (only for models without
+    contacts: the blocks overlap).
 
     dm_control's ``attach`` is quadratic in the number of attached models (its revision counter
     recurses into every attached model on each change: 3000 arms took ~45 s to compose). The
@@ -120,10 +125,10 @@ def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float 
     (tests/test_plant.py compares the compiled models field by field and a run's trajectories).
     """
     if len(model_paths) > 1:
-        scene = replicate_scene(model_paths, spacing, physics_dt=physics_dt)
+        scene = replicate_scene(model_paths, spacing, physics_dt=physics_dt, period=period)
         if scene is not None:
             return scene
-    return attach_scene(model_paths, spacing, physics_dt=physics_dt)
+    return attach_scene(model_paths, spacing, physics_dt=physics_dt, period=period)
 
 
 #: Top-level MJCF sections a replicated scene knows how to build: once for the scene, or one
@@ -184,7 +189,8 @@ def _rename(el, prefix: str, class_prefix: str) -> None:
                                             for t in value.split(" "))
 
 
-def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0) -> ReplicatedScene | None:
+def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0,
+                    period: int = 0) -> ReplicatedScene | None:
     """:func:`attach_scene`'s MJCF written in linear time, or None when this cannot promise that.
 
     Each distinct file is composed alone once by :func:`attach_scene` (as follower 1, so the
@@ -270,7 +276,7 @@ def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: floa
                     if prefix != _TEMPLATE_PREFIX or cls != _TEMPLATE_PREFIX:
                         _rename(el, prefix, cls)
                     if tag == "worldbody":
-                        el.set("pos", f"{i * spacing:.17g} 0 0")
+                        el.set("pos", f"{(i % period if period > 0 else i) * spacing:.17g} 0 0")
                     chunk_out[tag].append(el)
         chunks.append(finish(chunk, chunk_out))
         return chunks
@@ -278,7 +284,7 @@ def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: floa
     return ReplicatedScene(lambda: write(len(model_paths))[0], assets, write(CHUNK_FOLLOWERS))
 
 
-def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0):
+def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0, period: int = 0):
     """One MJCF root with follower *i* (1-based) attached under the name prefix ``f<i>/``.
 
     The scene is composed with ``dm_control.mjcf`` (attach, not copy-paste): each follower's own
@@ -315,7 +321,7 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
             frame = arena.attach(follower)
         except Exception as exc:
             raise ModelError(f"model {path} cannot be attached as follower {i + 1}: {_first_line(exc)}") from None
-        frame.pos = [i * spacing, 0.0, 0.0]
+        frame.pos = [(i % period if period > 0 else i) * spacing, 0.0, 0.0]
     return arena
 
 

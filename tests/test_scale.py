@@ -84,10 +84,11 @@ def test_vectorized_step_matches_per_follower_loop():
         np.testing.assert_allclose(out.u_star[i], u_star, rtol=TOL_STEP, atol=TOL_STEP)
 
 
-@pytest.mark.parametrize("preset", ["paper", "tuned"])
-def test_batch_replica_equals_single_run_bit_for_bit(preset):
-    """Replica r of a batch is the single run with seed base + r (arms at one base: spacing 0)."""
-    cfg = _cfg(n=3, graph="paper", duration=1.5, preset=preset, **{"sim.seed": 5, "scene.spacing": 0.0})
+@pytest.mark.parametrize("preset,spacing", [("paper", 0.0), ("tuned", 0.0), ("paper", 4.0)])
+def test_batch_replica_equals_single_run_bit_for_bit(preset, spacing):
+    """Replica r of a batch is the single run with seed base + r, also with the arms spaced apart
+    (every replica block at the single run's positions)."""
+    cfg = _cfg(n=3, graph="paper", duration=1.5, preset=preset, **{"sim.seed": 5, "scene.spacing": spacing})
     batch = simulate_batch(cfg, [0, 1, 2])
     assert batch.status == "ok"
     for r in range(3):
