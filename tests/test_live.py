@@ -51,7 +51,9 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
     it gets equals, byte for byte, the file's message at the same log_time."""
     from websockets.asyncio.client import connect
 
-    proc = _cli("--duration", "120", "--live", "foxglove:0", "--no-rerun", "--out", str(tmp_path), "--quiet")
+    # long enough never to end by itself (a 120 s run takes only ~5 s of wall time): SIGINT stops it
+    proc = _cli("--duration", "3000", "--force", "--live", "foxglove:0", "--no-rerun", "--out", str(tmp_path),
+                "--quiet")
     try:
         line = _stderr_line(proc, "live: Foxglove WebSocket server on ")
         url = line.split(" on ", 1)[1].split()[0]
