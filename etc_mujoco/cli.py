@@ -43,6 +43,7 @@ from .experiments.ablation import DEFAULT_SEEDS as ABLATION_SEEDS  # noqa: E402
 from .experiments.formatting import fmt  # noqa: E402
 from .experiments.tune import ALL_VARIANTS as TUNE_VARIANTS  # noqa: E402
 from .montecarlo import montecarlo  # noqa: E402
+from .records import joint_units  # noqa: E402
 from .scenario import config_from_args  # noqa: E402
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
@@ -193,7 +194,7 @@ def _table_row(row: dict, cols: list[tuple[str, str]]) -> str:
 
 def _print_summary(result, stream=sys.stdout) -> None:
     s = result.summary
-    unit = {"hinge": "rad", "slide": "m"}.get(str(s.get("joint_type", "hinge")), "rad or m")
+    unit, force = joint_units(str(s.get("joint_type", "hinge")))
     print(f"status: {s['status']}  t = {s['t_reached']:.2f}/{s['duration']:.2f} s  "
           f"controller: {s['controller']['preset']} ({s['controller']['kind']}, {s['controller']['trigger']})  "
           f"seed {s['seed']}  wall {s['wall_time']:.2f} s", file=stream)
@@ -212,7 +213,6 @@ def _print_summary(result, stream=sys.stdout) -> None:
             vals = [r[key] for r in rows if isinstance(r.get(key), (int, float)) and not isinstance(r.get(key), bool)]
             mean[key] = float(sum(vals) / len(vals)) if vals else None
         print(_table_row(mean, cols), file=stream)
-    force = {"hinge": "N·m", "slide": "N"}.get(str(s.get("joint_type", "hinge")), "N·m or N")
     print(f"(errors in {unit}, RMS after {s.get('settle_after', 2.0):g} s; u in controller units, "
           f"τ = applied joint force in {force})", file=stream)
     for w in s.get("warnings", []):

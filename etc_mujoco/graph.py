@@ -49,7 +49,9 @@ class Graph:
     @property
     def eta(self) -> FloatArray:
         """η_i = Σ_j a_ij + b_i (eq. 3), shape ``(N,)``."""
-        return self.adjacency.sum(axis=1) + self.pinning
+        from .control.laws import in_degree_plus_pinning
+
+        return in_degree_plus_pinning(self.adjacency, self.pinning)
 
 
 def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:

@@ -17,6 +17,15 @@ from .control.base import ControlOutput, Observation
 
 FloatArray = npt.NDArray[np.float64]
 
+#: (output unit, joint-force unit) of a follower by joint type; summary.json's ``joint_type``
+#: is ``"mixed"`` for a scene of both, which names both.
+JOINT_UNITS = {"hinge": ("rad", "N·m"), "slide": ("m", "N")}
+
+
+def joint_units(joint_type: str) -> tuple[str, str]:
+    """``("rad", "N·m")`` for ``"hinge"``, ``("m", "N")`` for ``"slide"``, both for anything else."""
+    return JOINT_UNITS.get(joint_type, ("rad or m", "N·m or N"))
+
 
 @dataclass(frozen=True)
 class GeomInfo:

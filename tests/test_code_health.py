@@ -23,3 +23,19 @@ def test_versions_starts_git_once_per_process(monkeypatch):
     assert len(calls) == 2 and all(c[0] == "git" for c in calls)  # rev-parse and status, once
     assert all(v == again[0] for v in again) and again[0]["git"] != "changed by a caller"
     assert set(again[0]) == {"python", "etc-mujoco", "mujoco", "dm-control", "numpy", "rerun-sdk", "mcap", "git"}
+
+
+def test_published_parameter_prose_matches_what_the_code_computes():
+    """The report generates these numbers from the paper preset; the docs that repeat them must agree."""
+    from etc_mujoco.config import ROOT
+    from etc_mujoco.experiments.claims import published_facts
+
+    pub = published_facts()
+    assert len(pub.broken) == 2 and pub.phi_c > pub.phi_u and pub.rho_bar < pub.rho_bar_needed
+    bound = f"≈ {pub.rho_bar_needed:.2f}"
+    acc = f"{round(pub.max_leader_acc, -1):.0f} rad/s²"
+    assert bound == "≈ 4.44" and acc == "190 rad/s²"  # what the docs below say
+    for doc in ("README.md", "docs/reproduction.md", "docs/paper-map.md", "controllers/paper.toml"):
+        assert bound in (ROOT / doc).read_text(encoding="utf-8"), doc
+    for doc in ("docs/reproduction.md", "docs/paper-map.md", "controllers/tuned.toml"):
+        assert "190 rad/s²" in (ROOT / doc).read_text(encoding="utf-8"), doc

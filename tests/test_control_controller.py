@@ -234,11 +234,11 @@ def test_pd_controller_is_a_plain_pd():
 
 def test_factory_validates_graph():
     cfg = ControllerConfig()
-    with pytest.raises(ConfigError, match="hear neither"):
+    with pytest.raises(ConfigError, match="followers 2 cannot be reached from the leader"):
         make_controller(cfg, np.zeros((2, 2)), np.array([1.0, 0.0]), DT)
     with pytest.raises(ConfigError, match="square"):
         make_controller(cfg, np.zeros((2, 3)), np.zeros(2), DT)
-    with pytest.raises(ConfigError, match="diagonal"):
+    with pytest.raises(ConfigError, match="self-loop at follower 1"):
         make_controller(cfg, np.eye(2), np.ones(2), DT)
     with pytest.raises(ConfigError, match="zeta"):
         make_controller(ControllerConfig(zeta=(1.0, 2.0, 3.0)), A_PAPER, B_PAPER, DT)

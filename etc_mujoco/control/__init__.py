@@ -48,6 +48,7 @@ import numpy as np
 
 from ..config import ControllerConfig
 from ..errors import ConfigError
+from ..graph import validate as validate_graph
 from .backstepping import BacksteppingController
 from .base import Controller, ControlOutput, Observation
 from .conditions import check_conditions
@@ -68,23 +69,14 @@ def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.nd
             ``cfg.rbf_inputs = "scaled"`` (ignored otherwise).
 
     Raises:
-        ConfigError: bad shapes, a self-loop, negative entries, or a follower that hears nobody
-            (η_i = 0, so eq. (12) divides by zero).
+        ConfigError: what :func:`etc_mujoco.graph.validate` refuses (bad shapes, a self-loop, negative
+            entries, a follower the leader's information cannot reach: η_i = 0 would divide by zero
+            in eq. (12)).
     """
     A = np.asarray(adjacency, float)
     b = np.asarray(pinning, float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ConfigError(f"adjacency must be square (N, N), got shape {A.shape}")
-    if b.shape != (A.shape[0],):
-        raise ConfigError(f"pinning must have shape ({A.shape[0]},), got {b.shape}")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))) or np.any(A < 0) or np.any(b < 0):
-        raise ConfigError(f"adjacency and pinning must be finite and >= 0, got {A.tolist()} and {b.tolist()}")
-    if np.any(np.diag(A) != 0):
-        raise ConfigError(f"adjacency must have a zero diagonal (no self edges), got {np.diag(A).tolist()}")
-    eta = A.sum(axis=1) + b
-    if np.any(eta <= 0):
-        who = [int(i) + 1 for i in np.nonzero(eta <= 0)[0]]
-        raise ConfigError(f"followers {who} hear neither a neighbour nor the leader (η_i = 0)")
+    # square, finite, >= 0, no self-loops, every follower reached from the leader (so every η_i > 0)
+    validate_graph(A, b)
     if not control_dt > 0:
         raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
     if cfg.kind == "pd":

@@ -9,6 +9,7 @@ import numpy as np
 from .. import metrics
 from ..config import MetricsConfig, RunConfig
 from ..identifier_target import approximation_error
+from ..records import joint_units
 from .claims import PAPER_KU_AFTER, PAPER_KU_BAND, PAPER_TABLE_I
 
 
@@ -131,9 +132,7 @@ def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
         v["dynamic_periods"] = (tr.mode == 1).sum(axis=0).tolist()
         v["max_abs_u"] = (np.abs(tr.u).max(axis=0) if tr.length else np.zeros(tr.u.shape[1])).tolist()
         out["variants"][name] = v
-    jt = str(runs["method"].summary.get("joint_type", "hinge"))
-    out["unit"] = {"hinge": "rad", "slide": "m"}.get(jt, "rad or m")
-    out["force_unit"] = {"hinge": "N·m", "slide": "N"}.get(jt, "N·m or N")
+    out["unit"], out["force_unit"] = joint_units(str(runs["method"].summary.get("joint_type", "hinge")))
     return out
 
 

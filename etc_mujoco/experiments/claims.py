@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 #: Table I: per follower (static, dynamic, hybrid, continuous, rate as a fraction).
@@ -41,3 +43,34 @@ CRITERIA = {
                   "partly; else not (counts are reported beside, not judged separately)",
 }
 
+
+@dataclass(frozen=True)
+class PublishedFacts:
+    """What the paper's published parameters imply, computed from the ``paper`` preset (not copied)."""
+
+    phi_u: float
+    phi_c: float
+    rho_bar: float
+    rho_bar_needed: float  #: λ*/(1 − ϱ): eq. (19) needs ϱ̄ above it
+    broken: tuple[str, ...]  #: check_conditions of the published values
+    max_leader_acc: float  #: max |ÿ_r| over the run [rad/s²]
+    inertia: float  #: the arm's nominal inertia [kg·m²]
+    duration: float  #: [s]
+    zeta: float  #: the published ζ
+
+
+def published_facts() -> PublishedFacts:
+    """:class:`PublishedFacts` of the ``paper`` preset: its conditions via ``check_conditions``,
+    its leader's largest acceleration over the run via :class:`~etc_mujoco.reference.Reference`."""
+    from .. import config as config_mod
+    from ..control import check_conditions
+    from ..reference import Reference
+
+    cfg = config_mod.load(preset="paper")
+    c = cfg.controller
+    t = np.arange(cfg.sim.n_steps) * cfg.sim.control_dt
+    acc = float(np.max(np.abs(np.asarray(Reference(cfg.leader)(t)[2], float))))
+    return PublishedFacts(phi_u=c.phi_u, phi_c=c.phi_c, rho_bar=float(np.max(c.rho_bar)),
+                          rho_bar_needed=float(np.max(np.asarray(c.lam_star) / (1.0 - np.asarray(c.rho)))),
+                          broken=tuple(check_conditions(c)), max_leader_acc=acc, inertia=c.nominal_inertia,
+                          duration=cfg.sim.duration, zeta=float(np.max(c.zeta)))

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..config import RunConfig
 from .analysis import table_one
-from .claims import CRITERIA, PAPER_KU_AVERAGE, PAPER_MEAN_RATE
+from .claims import CRITERIA, PAPER_KU_AVERAGE, PAPER_MEAN_RATE, published_facts
 from .formatting import fmt, pct, secs
 from .variants import VARIANTS
 from .verdicts import verdicts
@@ -280,9 +280,11 @@ def _notes_section(rep: _Report) -> list[str]:
     """What the paper's own numbers imply (generated from the published values)."""
     lines: list[str] = []
     lines.append("## Notes on the paper\n")
-    lines.append("- The published parameters break the paper's own conditions: φ_c = 15 > φ_u = 13 (needs "
-             "φ_u > φ_c > φ_u/2) and ϱ̄ = 3 < λ*/(1 − ϱ) ≈ 4.44. The `paper` preset runs them as published "
-             "(warnings above).")
+    pub = published_facts()
+    lines.append(f"- The published parameters break the paper's own conditions: φ_c = {pub.phi_c:g} > "
+                 f"φ_u = {pub.phi_u:g} (needs "
+                 f"φ_u > φ_c > φ_u/2) and ϱ̄ = {pub.rho_bar:g} < λ*/(1 − ϱ) ≈ {pub.rho_bar_needed:.2f}. The `paper` "
+                 "preset runs them as published (warnings above).")
     ku_needed = (PAPER_KU_AVERAGE - 0.3 * PAPER_MEAN_RATE)
     lines.append(f"- Table I's mean saving is {100 * PAPER_MEAN_RATE:.2f} %, i.e. K_trigger ≈ {PAPER_MEAN_RATE:.3f}. "
              f"With K_track = K_control = 1 (ETC as good as continuous), K_u = 0.3·{PAPER_MEAN_RATE:.3f} + 0.7 = "
@@ -296,8 +298,10 @@ def _notes_section(rep: _Report) -> list[str]:
     lines.append("- The actor and critic laws (eqs. 12–13) contain no error term, so their decay is open-loop "
              "(a linear ODE in the weights driven only by ‖Q_J‖²), and zero initial weights stay zero: the "
              "paper's decaying-weights figure implies non-zero initial weights it does not state.")
-    lines.append("- The chirp leader needs up to ~190 rad/s² (≈ 2,000 N·m on a 10.5 kg·m² arm) by 15 s; with the "
-             "published ζ = 1.2 on torque any reading tracks poorly (docs/paper-map.md#feasibility).\n")
+    lines.append(f"- The chirp leader needs up to ~{round(pub.max_leader_acc, -1):.0f} rad/s² "
+                 f"(≈ {round(pub.max_leader_acc * pub.inertia, -2):,.0f} N·m on a {pub.inertia:g} kg·m² arm) by "
+                 f"{pub.duration:g} s; with the published ζ = {pub.zeta:g} on torque any reading tracks poorly "
+                 "(docs/paper-map.md#feasibility).\n")
     return lines
 
 

@@ -51,9 +51,7 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
     meth = runs["method"]
     tr = meth.trajectory
     cfg = meth.config
-    jt = str(meth.summary.get("joint_type", "hinge"))  # units follow the joint: rad and N·m, or m and N
-    y_unit = {"hinge": "rad", "slide": "m"}.get(jt, "rad or m")
-    force = {"hinge": "N·m", "slide": "N"}.get(jt, "N·m or N")
+    y_unit, force = fam["unit"], fam["force_unit"]  # the joint's: rad and N·m, or m and N
     u_unit = (f"{y_unit}/s² (u = force / nominal inertia)" if cfg.controller.input_gain == "inertia" else force)
     tag = f"preset '{p}', seed {cfg.sim.seed}"
     out = {

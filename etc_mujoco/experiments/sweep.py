@@ -17,6 +17,7 @@ from .. import config as config_mod, metrics
 from ..config import ROOT, RunConfig
 from ..errors import ConfigError, EtcError
 from ..executor import Executor, LocalExecutor
+from ..montecarlo import MAX_BATCH_FOLLOWERS  # followers per batched model, as Monte Carlo's
 from .analysis import nan_if_none
 from .claims import PAPER_MEAN_RATE
 
@@ -97,8 +98,6 @@ def _row(row: dict[str, Any], status: str, error: str, f: list[dict[str, Any]]) 
     return row
 
 
-#: Followers per batched sweep model (as Monte Carlo's MAX_BATCH_FOLLOWERS).
-MAX_BATCH_FOLLOWERS = 512
 
 
 def _batch_key(cfg: RunConfig) -> str:
