@@ -39,10 +39,17 @@ RMS_BOUND = 0.05
 
 
 def read_front(variant: str, directory: Path = FRONTS_DIR) -> list[dict[str, Any]]:
-    """The rows of ``front_<variant>.csv`` (numbers as floats), or [] when it is not there."""
-    path = directory / f"front_{variant.replace('/', '-')}.csv"
-    if not path.exists():
-        return []
+    """The rows of ``front_<variant>.csv`` of the global study (``directory``) and of the local one
+    (``directory/local``, ``tune --around``), numbers as floats; [] when neither is there."""
+    rows: list[dict[str, Any]] = []
+    for where, d in (("global", directory), ("local", directory / "local")):
+        path = d / f"front_{variant.replace('/', '-')}.csv"
+        if path.exists():
+            rows += [{**r, "study": where} for r in _read_csv(path)]
+    return rows
+
+
+def _read_csv(path: Path) -> list[dict[str, Any]]:
     rows = []
     with open(path, newline="") as fh:
         for r in csv.DictReader(fh):
@@ -111,7 +118,7 @@ def beyond(base: RunConfig, fig_dir: Path, *, seeds: int = 20, executor: Executo
         if pt is None:
             continue
         cfg = base.with_overrides(point_overrides(pt))
-        variants.append({"variant": v, "trial": int(pt["trial"]), "front": pt})
+        variants.append({"variant": v, "trial": f"{pt['study']} {int(pt['trial'])}", "front": pt})
         jobs.append(cfg)
     dom = dominant_config(base)
     ex = executor if executor is not None else LocalExecutor(1)
@@ -143,7 +150,8 @@ def beyond(base: RunConfig, fig_dir: Path, *, seeds: int = 20, executor: Executo
         shutil.copyfile(png, fig_dir / "tune_pareto.png")
         out["figure"] = fig_dir / "tune_pareto.png"
     cmd = fronts_dir / "command.txt"
-    out["tune_command"] = cmd.read_text().strip() if cmd.exists() else ""
+    out["tune_command"] = " ; ".join(ln.strip() for ln in cmd.read_text().splitlines() if ln.strip()) \
+        if cmd.exists() else ""
     return out
 
 
@@ -170,7 +178,7 @@ def section(b: dict[str, Any] | None, rel: Any) -> list[str]:
     for v in b["variants"]:
         h, fr = v["here"], v["front"]
         gaps = [g for g in h["min_inter_event"] if g is not None]
-        rows.append((v["variant"], int(v["trial"]),
+        rows.append((v["variant"], v["trial"],
                      " / ".join(f"{s:.2f}" for s in h["savings"]) if h["status"] == "ok" else h["status"],
                      " / ".join(_f(e) for e in h["rms"]) if h["status"] == "ok" else "–",
                      _f(min(gaps), 2) if gaps else "–",

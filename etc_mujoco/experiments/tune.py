@@ -407,6 +407,7 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import ticker
 
     n = len(paper)
     fig, axes = plt.subplots(1, n + 1, figsize=(4.2 * (n + 1), 4.2), constrained_layout=True)
@@ -426,6 +427,8 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
                 ax.annotate(p["preset"], (p["rms"][i], p["savings"][i]), fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%.2g"))
+        ax.xaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g"))
         ax.set_xlabel(f"RMS e after {settle_after:g} s, follower {i + 1} [rad]")
         ax.set_ylabel(f"savings, follower {i + 1} [%]")
         ax.set_title(f"follower {i + 1}")
@@ -444,9 +447,11 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
     ax.axvline(0.05, color="k", lw=0.8, ls=":")
     ax.plot([0.05], [0.0], "k*", ms=14)
     ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%.2g"))
+    ax.xaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g"))
     ax.set_xlabel("worst follower's RMS e [rad]")
     ax.set_ylabel("worst follower's savings − paper [pp]")
-    ax.set_title("Pareto fronts (upper left of ★ dominates Table I)")
+    ax.set_title("worst follower (up-left of ★ beats Table I)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     axes[0].legend(fontsize=7, loc="lower left")
