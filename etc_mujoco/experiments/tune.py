@@ -399,6 +399,13 @@ def write_outputs(out: Path, studies: dict[str, str], storage: str, base: RunCon
     return fronts
 
 
+def _log_ticks(ax: Any, ticker: Any) -> None:
+    """Plain decimal tick labels on a log axis; minor labels only when it spans about a decade."""
+    ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%.2g"))
+    lo, hi = ax.get_xlim()
+    ax.xaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g") if hi / lo < 12 else ticker.NullFormatter())
+
+
 def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], presets: list[dict],
            settle_after: float) -> None:
     """Per follower: savings against RMS e after the transient of every front point, the paper's
@@ -427,8 +434,7 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
                 ax.annotate(p["preset"], (p["rms"][i], p["savings"][i]), fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
         ax.set_xscale("log")
-        ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%.2g"))
-        ax.xaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g"))
+        _log_ticks(ax, ticker)
         ax.set_xlabel(f"RMS e after {settle_after:g} s, follower {i + 1} [rad]")
         ax.set_ylabel(f"savings, follower {i + 1} [%]")
         ax.set_title(f"follower {i + 1}")
@@ -447,8 +453,7 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
     ax.axvline(0.05, color="k", lw=0.8, ls=":")
     ax.plot([0.05], [0.0], "k*", ms=14)
     ax.set_xscale("log")
-    ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%.2g"))
-    ax.xaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g"))
+    _log_ticks(ax, ticker)
     ax.set_xlabel("worst follower's RMS e [rad]")
     ax.set_ylabel("worst follower's savings − paper [pp]")
     ax.set_title("worst follower (up-left of ★ beats Table I)")
