@@ -34,6 +34,8 @@ from .tune import ALL_VARIANTS
 FRONTS_DIR = ROOT / "docs" / "tune"
 #: The preset the section judges.
 DOMINANT = "dominant"
+#: The preset the shipped fronts were searched on (``etc-mujoco tune``'s default base).
+TUNE_BASE = "tuned"
 #: Tracking bound of the dominance criterion [rad] (the paper's "within 2 s", read as the ±0.05 rad band).
 RMS_BOUND = 0.05
 
@@ -95,10 +97,15 @@ def _run(cfg: RunConfig) -> dict[str, Any]:
             "min_inter_event": [f["min_inter_event"] for f in fol]}
 
 
-def dominant_config(base: RunConfig) -> RunConfig:
-    """``base`` (the scenario of the report) with the ``dominant`` preset's controller."""
-    ctrl = from_dict({"controller": load_preset(DOMINANT)}).controller
+def preset_config(base: RunConfig, preset: str) -> RunConfig:
+    """``base`` (the scenario of the report) with ``preset``'s controller, no recordings."""
+    ctrl = from_dict({"controller": load_preset(preset)}).controller
     return base.replace(controller=ctrl).with_overrides({"record.mcap": False, "record.rerun": False})
+
+
+def dominant_config(base: RunConfig) -> RunConfig:
+    """``base`` with the ``dominant`` preset's controller."""
+    return preset_config(base, DOMINANT)
 
 
 def beyond(base: RunConfig, fig_dir: Path, *, seeds: int = 20, executor: Executor | None = None,
@@ -117,7 +124,7 @@ def beyond(base: RunConfig, fig_dir: Path, *, seeds: int = 20, executor: Executo
         pt = best_point(read_front(v, fronts_dir))
         if pt is None:
             continue
-        cfg = base.with_overrides(point_overrides(pt))
+        cfg = preset_config(base, TUNE_BASE).with_overrides(point_overrides(pt))
         variants.append({"variant": v, "trial": f"{pt['study']} {int(pt['trial'])}", "front": pt})
         jobs.append(cfg)
     dom = dominant_config(base)
@@ -184,8 +191,9 @@ def section(b: dict[str, Any] | None, rel: Any) -> list[str]:
                      _f(min(gaps), 2) if gaps else "–",
                      f"{fr['worst_margin']:+.2f} pp, {fr['worst_rms']:.4f} rad"))
     L.append(f"Each variant's best front design run again on seed {b['seed']} (savings and RMS e after the "
-             "transient per follower, the minimum inter-event time over followers), beside what the front "
-             "recorded (worst follower's savings − paper, worst RMS):\n")
+             "transient per follower, the minimum inter-event time over followers), beside what the study "
+             "recorded (worst follower's savings − paper, worst RMS; a local study's values are the mean "
+             "savings and largest RMS over its evaluation seeds):\n")
     L.append(_md(("variant", "trial", "savings F1/F2/F3 [%]", "RMS F1/F2/F3 [rad]", "min Δt [s]", "front"),
                  rows) + "\n")
     d = b["dominant"]
