@@ -27,18 +27,22 @@ def test_paper_preset_completes_and_reports_every_number(paper_run):
                     "rms_error_after", "int_e2", "int_u2", "max_abs_u"):
             assert key in row, key
         assert row["events"] == row["static_events"] + row["dynamic_events"] >= 1
-        assert row["rate"] == pytest.approx((1500 - row["events"]) / 1500)
         assert row["continuous_count"] == 1500
     # The published parameters break two of the paper's own conditions; the run says so.
     assert any("phi_c" in w for w in s["warnings"]) and any("rho_bar" in w for w in s["warnings"])
 
 
 def test_event_times_agree_with_the_trajectory(paper_run):
+    """The summary's counts and rate against the per-period trajectory: the periods that fired, and
+    the regime (trajectory.mode, 1 = dynamic) each was in."""
     traj = paper_run.trajectory
     for i, row in enumerate(paper_run.summary["followers"]):
-        fired = traj.t[traj.triggered[:, i]].tolist()
-        assert row["event_times"] == pytest.approx(fired)
-        assert row["events"] == len(fired)
+        fired = traj.triggered[:, i]
+        assert row["event_times"] == pytest.approx(traj.t[fired].tolist())
+        assert row["events"] == int(fired.sum())
+        assert row["dynamic_events"] == int((fired & (traj.mode[:, i] == 1)).sum())
+        assert row["static_events"] == int((fired & (traj.mode[:, i] == 0)).sum())
+        assert row["rate"] == pytest.approx(1.0 - fired.mean(), abs=1e-15)  # periods without an event
 
 
 def test_tuned_preset_tracks():

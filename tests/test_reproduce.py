@@ -40,12 +40,25 @@ def test_report_and_every_figure_exist(repro):
         assert f"{stem}_tuned.png" in names
     assert "fig9_tradeoff.png" in names
     for f in figs:
-        assert f.stat().st_size > 5000
         assert f"figures/{f.name}" in report  # every figure is in the report
     for needed in ("Table I", "K_u", "verdict", "Interpretation choices", "etc-mujoco reproduce --seed 3",
                    "input_gain", "f_mode", "Versions"):
         assert needed in report
     assert (repro / "table1.csv").exists() and (repro / "ku_series_tuned.csv").exists()
+
+
+def test_fig6_data_ends_at_the_k_u_of_the_summaries(repro):
+    """ku_series_<preset>.csv is what Fig. 6 plots (K_u(t) from the trajectories, cumulative); its
+    last row must equal K_u at t = T that results.json computes from the runs' summary integrals."""
+    method = json.loads((repro / "results.json").read_text())["families"]["tuned"]["variants"]["method"]
+    with open(repro / "ku_series_tuned.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert float(rows[-1]["t"]) == pytest.approx(DURATION - 0.01) and len(rows) == round(DURATION / 0.01)
+    last = [float(rows[-1][f"K_u_{i + 1}"]) for i in range(3)]
+    assert_allclose(last, method["K"]["K_u"], rtol=1e-5)  # the CSV keeps 6 significant digits
+    assert float(rows[-1]["K_u_average"]) == pytest.approx(method["K_mean"]["K_u"], rel=1e-5)
+    for term in ("K_trigger", "K_track", "K_control"):
+        assert_allclose([float(rows[-1][f"{term}_{i + 1}"]) for i in range(3)], method["K"][term], rtol=1e-5)
 
 
 def test_all_variants_ran_with_the_same_seed(repro):

@@ -1,5 +1,8 @@
 """Scale: many followers, batched Monte Carlo replicas, the benchmark command (issue 6)."""
 
+import json
+import math
+
 import numpy as np
 import pytest
 
@@ -126,11 +129,27 @@ def test_montecarlo_command_writes_its_directory(tmp_path):
     assert "Verdict" in (d / "summary.md").read_text()
 
 
-def test_bench_quick_runs(capsys):
-    assert cli.main(["bench", "--quick"]) == 0
+def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
+    """Every case prints, and its numbers hold together: finite positive times, the physics-only
+    floor below the full loop it is part of, ratios that are the quotients of the printed times,
+    recordings that were written, batched sweep rows identical to the per-point ones."""
+    out = tmp_path / "bench.json"
+    assert cli.main(["bench", "--quick", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     for case in ("(1)", "(2)", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"):
         assert case in text
+    r = json.loads(out.read_text())
+    for loop in [r["paper_vs_floor"], *r["large"]]:
+        assert 0 < loop["floor_s"] < loop["run_s"] and math.isfinite(loop["run_s"])
+        assert loop["ratio"] == pytest.approx(loop["run_s"] / loop["floor_s"], rel=1e-12)
+    for rec in (r["recorders"], r["recorders_large"]):
+        assert rec["with_s"] > 0 and rec["without_s"] > 0 and math.isfinite(rec["cpu_ratio"])
+        assert rec["ratio"] == pytest.approx(rec["with_s"] / rec["without_s"], rel=1e-12)
+        assert rec["mcap_mb"] > 0 and rec["rrd_mb"] > 0  # the recorders really wrote their files
+    mc = r["montecarlo"]
+    assert mc["speedup"] == pytest.approx(mc["sequential_s"] / mc["batched_s"], rel=1e-12) and mc["speedup"] > 0
+    assert r["sweep"]["identical"] is True and r["sweep"]["points"] > 1
+    assert r["memory"]["tracemalloc_peak_mib"] > 0 and r["memory"]["process_peak_rss_mib"] > 0
 
 
 def test_batched_sweep_rows_equal_single_runs_bit_for_bit(tmp_path):
