@@ -37,6 +37,10 @@ u_i (held)         ``u``                            trigger.HybridTrigger, eq. (
 λ, λ̄, λ*           ``lam``, ``lam_bar``, ``lam_star``  eqs. (17), (18)
 ϱ, ϱ̄               ``rho``, ``rho_bar``             eqs. (17), (19)
 Υ                  ``upsilon``                      eqs. (18), (19)
+β, θ (Girard)      ``dyn_beta``, ``dyn_theta``      trigger.dynamic_update / dynamic_fires (not in paper)
+η (Girard)         ``eta_d``                        trigger.HybridTrigger (not the in-degree η_i)
+τ_min, τ_max, g    ``self_tau_*``, ``self_gain``    trigger.self_bound / self_interval (not in paper)
+s_s (slope)        ``slope_s``                      trigger.HybridTrigger, hold = first-order
 ε* ≈ 0.2785        ``laws.EPS_STAR``                Lemma 1
 𝓘 (nominal)        ``nominal_inertia``              input_gain = "inertia"
 =================  ===============================  =========================================
