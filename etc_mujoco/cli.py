@@ -56,24 +56,59 @@ def _out_path(text: str) -> Path:
     return Path(text)
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("etc-mujoco")
+    except metadata.PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
+
+
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Help that shows each option's default, unless the text already says it or there is none."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if ("default" in text or default is None or default is False or default == [] or default == argparse.SUPPRESS
+                or action.option_strings == []
+                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
+            return text
+        return text + " (default: %(default)s)"
+
+
 class _ArgumentParser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> NoReturn:  # one line, exit 2
         self.exit(EXIT_USAGE, f"etc-mujoco: error: {message}\n")
+
+
+def _add_common_args(p: argparse.ArgumentParser, quiet: str) -> None:
+    """--quiet and --debug on every command (--debug also before the command; neither changes exit codes)."""
+    p.add_argument("--quiet", action="store_true", help=quiet)
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="also print the traceback of an error (the exit code stays the same)")
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("scenario")
     g.add_argument("--config", type=Path, help="TOML config file (e.g. a run directory's config.toml)")
-    g.add_argument("--model", help="MJCF of one follower (default: models/arm.xml)")
+    g.add_argument("--model", metavar="PATH", help="MJCF of one follower (default: models/arm.xml, the paper's arm)")
     g.add_argument("--joint", help="actuated joint of the model, when it has several")
     g.add_argument("--actuator", help="actuator driving that joint, when several do")
-    g.add_argument("--controller", help="controller preset in controllers/ (paper, tuned, non-optimal, ...)")
-    g.add_argument("--reference", help="leader preset models/NAME.reference.toml (arm, cart, two_link) or a "
-                   "TOML file with a [leader] table")
+    g.add_argument("--controller", metavar="NAME|PATH",
+                   help="controller preset: a name in controllers/ (paper, tuned, generic, non-optimal, continuous, "
+                        "pd, cart, two_link) or the path of a TOML file with a [controller] table (default: paper)")
+    g.add_argument("--reference", metavar="NAME|PATH", help="leader preset models/NAME.reference.toml (arm, cart, "
+                   "two_link) or a TOML file with a [leader] table (default: the paper's θ_r)")
     g.add_argument("--followers", type=int, help="number of followers N (per-follower settings written for "
-                   "another N, like the paper's θ(0) for 3 arms, repeat cyclically)")
-    g.add_argument("--graph", help="paper | chain | star | ring | tree | file:PATH")
-    g.add_argument("--seed", type=int, help="random seed")
+                   "another N, like the paper's θ(0) for 3 arms, repeat cyclically; default: 3)")
+    g.add_argument("--graph", help="paper | chain | star | ring | tree | file:PATH (default: paper)")
+    g.add_argument("--seed", type=int, help="random seed (default: 0)")
     g.add_argument("--duration", type=float, help="simulated seconds (default 15)")
     g.add_argument("--physics-dt", type=float, help="MuJoCo time step [s] (default: the model's)")
     g.add_argument("--no-noise", action="store_true", help="deterministic run: no random torque")
@@ -88,12 +123,15 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     p = _ArgumentParser(prog="etc-mujoco", description=__doc__.splitlines()[0])
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--version", action="version", version=f"etc-mujoco {_version()}")
+    p.add_argument("--debug", action="store_true", help="also print the traceback of an error (the exit code "
+                   "stays the same); accepted after the command too")
     sub = p.add_subparsers(dest="command", parser_class=_ArgumentParser, required=True)
 
     r = sub.add_parser("run", help="run one scenario into a new run directory")
     _add_scenario_args(r)
-    r.add_argument("--out", type=_out_path, help="parent folder of the run directory (default: logs/)")
+    r.add_argument("--out", type=_out_path, help="parent folder of the run directory (default: logs/ of the "
+                   "checkout, or ./logs when installed)")
     r.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     r.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
     r.add_argument("--record-every", type=int, metavar="K",
@@ -102,15 +140,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stream the run while it goes: rerun (spawn the viewer, the default), "
                         "rerun+grpc://HOST:PORT (a running viewer), foxglove[:PORT] (a WebSocket server on "
                         "127.0.0.1, default port 8765); repeatable. The files written do not change")
-    r.add_argument("--quiet", action="store_true", help="print only the run directory")
+    _add_common_args(r, "print only the run directory (no table, no warnings, no progress bar)")
 
     c = sub.add_parser("config", help="print the resolved config as TOML (or the field table with --doc)")
     _add_scenario_args(c)
     c.add_argument("--doc", action="store_true", help="print every field with unit, symbol and meaning")
     c.add_argument("--markdown", action="store_true", help="with --doc: as the markdown table of docs/config.md")
+    _add_common_args(c, "accepted for uniformity (config prints only what was asked for)")
 
     v = sub.add_parser("view", help="open a run's recording in the rerun viewer")
     v.add_argument("run_dir", nargs="?", type=Path, help="run directory (default: the latest under logs/)")
+    _add_common_args(v, "accepted for uniformity (view prints nothing but errors)")
 
     r = sub.add_parser("reproduce", help="run the paper's experiment set and write report.md")
     _add_scenario_args(r)
@@ -122,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--beyond-seeds", type=int, default=20,
                    help="Monte Carlo seeds of the 'Beyond the paper' section (dominant preset; default 20, 0: the seed only)")
     r.add_argument("--no-beyond", action="store_true", help="no 'Beyond the paper' section (variants, dominant preset)")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_common_args(r, "no progress bar")
     r.add_argument("--ablation-seeds", type=int, default=ABLATION_SEEDS, metavar="M",
                    help=f"seeds per variant of the learning ablation (default {ABLATION_SEEDS}; 0 skips it)")
 
@@ -139,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_executor_args(s)
     s.add_argument("--no-plot", action="store_true", help="write the CSV only")
     s.add_argument("--no-reference", action="store_true", help="skip the extra run of the paper preset as published")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_common_args(s, "no progress bar")
 
     m = sub.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
     _add_scenario_args(m)
@@ -148,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
     m.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
     m.add_argument("--out", type=_out_path, help="parent folder of the result directory (default: logs/)")
-    m.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _add_common_args(m, "no progress bar on stderr")
 
     t = sub.add_parser("tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)")
     _add_scenario_args(t)
@@ -165,11 +205,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--around", metavar="PRESET", help="search locally: every constant within ×/÷1.5 of this "
                                                       "controller preset's values (default: the global ranges)")
     t.add_argument("--no-plot", action="store_true", help="no pareto.png (and no runs of the shipped presets)")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _add_common_args(t, "no progress bar on stderr")
 
     b = sub.add_parser("bench", help="time the loop against its physics-only floor (ratios)")
     b.add_argument("--quick", action="store_true", help="few repeats, short runs, small N (for the tests)")
     b.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
+    _add_common_args(b, "accepted for uniformity")
     return p
 
 
@@ -183,8 +224,10 @@ def _table_row(row: dict, cols: list[tuple[str, str]]) -> str:
         v = row.get(key)
         if v is None:
             cells.append("-".rjust(9))
-        elif key == "rate":
-            cells.append(f"{100 * v:9.2f}")
+        elif key in ("rate", "saturated_share"):
+            cells.append(f"{100 * v:9.2f}" if key == "rate" else f"{100 * v:9.1f}")
+        elif isinstance(v, bool):
+            cells.append(("yes" if v else "NO").rjust(9))
         elif isinstance(v, float):
             cells.append(f"{v:9.4f}" if abs(v) < 1e3 else f"{v:9.1f}" if abs(v) < 1e7 else f"{v:9.3g}")
         else:
@@ -200,7 +243,7 @@ def _print_summary(result, stream=sys.stdout) -> None:
           f"seed {s['seed']}  wall {s['wall_time']:.2f} s", file=stream)
     cols = [("follower", "follower"), ("RMS e>2s", "rms_error_after"), ("max|u|", "max_abs_u"),
             ("max|τ|", "max_abs_torque"), ("events", "events"), ("static", "static_events"), ("dynamic", "dynamic_events"),
-            ("rate %", "rate"), ("min Δt s", "min_inter_event")]
+            ("rate %", "rate"), ("min Δt s", "min_inter_event"), ("sat %", "saturated_share"), ("tracked", "tracked")]
     print(" ".join(h.rjust(9) for h, _ in cols), file=stream)
     rows = s["followers"]
     shown = rows if len(rows) <= MAX_TABLE_ROWS else rows[:MAX_TABLE_ROWS]
@@ -215,8 +258,13 @@ def _print_summary(result, stream=sys.stdout) -> None:
         print(_table_row(mean, cols), file=stream)
     print(f"(errors in {unit}, RMS after {s.get('settle_after', 2.0):g} s; u in controller units, "
           f"τ = applied joint force in {force})", file=stream)
+    shown_before = set(s.get("prerun", []))  # printed when the run started
     for w in s.get("warnings", []):
-        print(f"warning: {w}", file=stream)
+        if w not in shown_before:
+            print(f"warning: {w}", file=stream)
+    line = s.get("tracking", {}).get("line")
+    if line:
+        print(line, file=stream)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -234,24 +282,38 @@ def cmd_run(args: argparse.Namespace) -> int:
         cfg = cfg.with_overrides({"record.every": args.record_every})
     targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
     base = args.config.resolve().parent if args.config else None
-    show = not args.quiet and sys.stderr.isatty()
-    with tqdm(total=cfg.sim.duration, desc="simulating", unit="s", file=sys.stderr, disable=not show,
-              dynamic_ncols=True, leave=False, bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}") as bar:
+    bar = None
 
-        def progress(t: float, total: float) -> None:
+    def started(run_dir: Path, notes: list[str]) -> None:
+        """The run directory exists and nothing has run yet: say where, and what the pre-run check found."""
+        nonlocal bar
+        try:  # a stdout that cannot be written must not stop the run
+            print(run_dir if args.quiet else f"run directory: {run_dir}", flush=True)
+        except OSError:
+            textio.abandon_stdout()
+        if not args.quiet:
+            for note in notes:
+                print(f"warning: {note}", file=sys.stderr, flush=True)
+        if not args.quiet and sys.stderr.isatty():  # a progress bar only on a terminal, never in a pipe
+            bar = tqdm(total=cfg.sim.duration, desc="simulating", unit="s", file=sys.stderr, dynamic_ncols=True,
+                       leave=False, bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}")
+
+    def progress(t: float, total: float) -> None:
+        if bar is not None:
             bar.update(t - bar.n)
 
+    try:
         with warnings.catch_warnings(record=True):
             warnings.simplefilter("ignore", ParameterConditionWarning)
             with open_live(targets) as live:  # viewers reached before the run directory exists
                 result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress,
-                                 live=live if args.live else None, force=args.force)
+                                 live=live if args.live else None, force=args.force, on_start=started)
+    finally:
+        if bar is not None:
+            bar.close()
     result.summary.setdefault("settle_after", cfg.metrics.settle_after)
     try:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
-        if args.quiet:
-            print(result.run_dir)
-        else:
-            print(f"run directory: {result.run_dir}")
+        if not args.quiet:
             _print_summary(result)
         sys.stdout.flush()
     except OSError as exc:
@@ -285,7 +347,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     run_dir = args.run_dir
     if run_dir is None:
-        logs = config_mod.ROOT / "logs"
+        logs = config_mod.default_logs_dir()
         runs = sorted((p for p in logs.glob("*") if (p / "run.rrd").exists()), key=lambda p: p.stat().st_mtime)
         if not runs:
             raise ConfigError(f"no run with a run.rrd under {logs}; run 'etc-mujoco run' first")
@@ -402,7 +464,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     base = args.config.resolve().parent if args.config else None
     with executor_from_args(args) as ex:
         run_dir, stats = montecarlo(cfg, args.seeds, batch=args.batch, bound=args.bound, base=base, out=args.out,
-                                    progress=not args.no_progress, executor=ex)
+                                    progress=not args.quiet, executor=ex)
     v = stats["verdict"]
     print(f"monte carlo directory: {run_dir}")
     print(f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
@@ -418,14 +480,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         args.controller = "tuned"  # the base the search varies: u scaled by the inertia, known feed-forward
     base = config_from_args(args)
     variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
-    out = args.out or config_mod.ROOT / "logs" / f"tune-s{base.sim.seed}"
+    out = args.out or config_mod.default_logs_dir() / f"tune-s{base.sim.seed}"
     around = None
     if args.around:
         around = config_mod.from_dict({"controller": config_mod.load_preset(args.around)}).controller
     with executor_from_args(args) as ex:
         fronts = tune(base, out, variants=variants, trials=args.trials, seed=base.sim.seed,
                       eval_seeds=args.eval_seeds, objectives=args.objectives, sampler=args.sampler, executor=ex,
-                      batch=args.batch, progress=not args.no_progress, plot=not args.no_plot, around=around)
+                      batch=args.batch, progress=not args.quiet, plot=not args.no_plot, around=around)
     print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
     paper = paper_rates()
     n = base.scene.n_followers

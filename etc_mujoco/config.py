@@ -29,10 +29,25 @@ from typing import Any
 
 from .errors import ConfigError
 
-#: Repository root (where ``models/`` and ``controllers/`` live).
-ROOT = Path(__file__).resolve().parent.parent
-MODELS_DIR = ROOT / "models"
-CONTROLLERS_DIR = ROOT / "controllers"
+_PACKAGE = Path(__file__).resolve().parent
+#: Repository root of a checkout (the folder above the package).
+ROOT = _PACKAGE.parent
+#: Where ``models/`` and ``controllers/`` are: inside the package when it is installed from a wheel
+#: (pyproject.toml maps the top-level folders into it as package data), else the checkout's root.
+DATA_ROOT = _PACKAGE if (_PACKAGE / "models").is_dir() else ROOT
+MODELS_DIR = DATA_ROOT / "models"
+CONTROLLERS_DIR = DATA_ROOT / "controllers"
+
+
+def is_checkout() -> bool:
+    """Whether the package runs from a source checkout (editable install or PYTHONPATH), not a wheel."""
+    return DATA_ROOT == ROOT and (ROOT / "pyproject.toml").is_file()
+
+
+def default_logs_dir() -> Path:
+    """Where run directories go without ``--out``: the checkout's ``logs/`` (git-ignored), or
+    ``./logs`` of the working directory for an installed package."""
+    return ROOT / "logs" if is_checkout() else Path.cwd() / "logs"
 
 #: Most control periods one run may have (its trajectory is preallocated).
 MAX_CONTROL_PERIODS = 1e8
@@ -85,13 +100,38 @@ def _bounded(where: str, value: float) -> None:
         raise ConfigError(f"{where} = {value!r} is out of range: settings must lie within ±{MAX_ABS_VALUE:.0e}")
 
 
-def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
-    """The whole number of physics steps per control period, or a ConfigError naming both numbers."""
+def divides(control_dt: float, physics_dt: float) -> bool:
+    """Whether ``control_dt`` is a whole multiple (>= 1) of ``physics_dt``."""
     ratio = control_dt / physics_dt
-    if not math.isfinite(ratio) or round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+    return math.isfinite(ratio) and round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio
+
+
+def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
+    """The whole number of physics steps per control period, or a ConfigError naming both numbers and
+    the two flags that fix it (a physics step that divides the period, or a period that is a multiple)."""
+    ratio = control_dt / physics_dt
+    if not divides(control_dt, physics_dt):
+        if not math.isfinite(ratio) or ratio > MAX_CONTROL_PERIODS:
+            raise ConfigError(f"sim.control_dt = {control_dt!r} s over the physics time step {physics_dt!r} s{where} "
+                              f"is {ratio:.3g} steps per period; pass a larger --physics-dt")
+        finer = control_dt / max(1, math.ceil(ratio - 1e-9))
+        coarser = physics_dt * max(1, round(ratio))
         raise ConfigError(f"sim.control_dt = {control_dt!r} s is not a whole multiple of the physics time step "
-                          f"{physics_dt!r} s{where} (ratio {ratio:.6g}); change sim.control_dt or sim.physics_dt")
+                          f"{physics_dt!r} s{where} (ratio {ratio:.6g}); pass --physics-dt {finer:.6g} "
+                          f"or --set sim.control_dt={coarser:.6g}")
     return int(round(ratio))
+
+
+def _number_or(section: str, name: str, value: float | str, words: tuple[str, ...], *,
+               strict: bool | None = True) -> None:
+    """A field that takes a number (> 0, >= 0 with ``strict=False``, any with ``None``) or one of ``words``."""
+    if isinstance(value, str):
+        if value not in words:
+            raise ConfigError(f"{section}.{name} must be a number or one of {', '.join(map(repr, words))}; "
+                              f"got {value!r}")
+        return
+    if strict is not None:
+        _positive(section, name, value, strict=strict)
 
 
 def _one_of(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -212,15 +252,21 @@ class LeaderConfig:
     """Leader trajectory y_r(t); the default is the paper's θ_r."""
 
     shape: str = _f("paper", "", "y_r", "paper | constant | sine | chirp")
-    amplitude: float = _f(1.0, "rad (or m)", "", "y_r = offset + amplitude · shape(t / time_scale); "
-                          "for 'paper' the shape is θ_r itself, its +0.1 included")
-    offset: float = _f(0.0, "rad (or m)", "", "added to the scaled shape")
+    amplitude: float | str = _f("auto", "rad (or m)", "", "y_r = offset + amplitude · shape(t / time_scale); "
+                                "for 'paper' the shape is θ_r itself, its +0.1 included. 'auto': 1 for 'paper'; "
+                                "for the other shapes a small amplitude the actuator can follow around offset "
+                                "(docs/models.md, 'The generic reference')")
+    offset: float | str = _f("auto", "rad (or m)", "", "added to the scaled shape; 'auto': the follower joint's "
+                             "position in the model's reference configuration (MJCF qpos0: 0 unless the joint has "
+                             "a ref), i.e. the pose the model is drawn in")
     frequency: float = _f(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
     time_scale: float = _f(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
 
     def __post_init__(self) -> None:
         _one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
         _positive("leader", "time_scale", self.time_scale)
+        _number_or("leader", "amplitude", self.amplitude, ("auto",), strict=None)
+        _number_or("leader", "offset", self.offset, ("auto",), strict=None)
 
     @staticmethod
     def preset_table(name: str) -> dict[str, Any]:
@@ -269,7 +315,15 @@ class DisturbanceConfig:
                           "model is models/arm.xml) | on (every follower) | off")
     f_mode: str = _f("deterministic", "", "f", "deterministic | wiener | diffusion | off")
     noise: bool = _f(True, "", "dw", "switch for every random term")
-    wiener_intensity: float = _f(1.0, "N·m·s^½", "σ_w", "Wiener torque intensity: torque = σ_w ΔW/Δt")
+    wiener_intensity: float | str = _f("auto", "N·m·s^½ (or N·s^½)", "σ_w",
+                                       "Wiener torque intensity: torque = σ_w ΔW/Δt. 'auto': 1 N·m·s^½ on the "
+                                       "paper's arm; on any other model wiener_relative × the actuator's force "
+                                       "limit (docs/models.md); a number applies to every follower")
+    wiener_relative: float = _f(0.0005, "s^½", "", "wiener_intensity = 'auto' on models other than the paper's "
+                                "arm: σ_w = this × the actuator's force limit (× the reference's peak force when "
+                                "the actuator is unlimited): the paper arm's own ratio, 1 N·m·s^½ over the "
+                                "~2,000 N·m its reference needs; the period-mean noise torque then has a standard "
+                                "deviation of 0.5 % of the limit at a 10 ms period")
     fault: bool = _f(True, "", "c_i ξ", "inject the fault c_i(t) ξ(θ, θ̇, u)")
     fault_mu: tuple[float, ...] = _f((15.0,), "1/s", "μ", "fault evolution rate, per follower")
     fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
@@ -279,7 +333,8 @@ class DisturbanceConfig:
             object.__setattr__(self, "paper_terms", "on" if self.paper_terms else "off")
         _one_of("disturbance", "paper_terms", self.paper_terms, PAPER_TERMS)
         _one_of("disturbance", "f_mode", self.f_mode, F_MODES)
-        _positive("disturbance", "wiener_intensity", self.wiener_intensity, strict=False)
+        _number_or("disturbance", "wiener_intensity", self.wiener_intensity, ("auto",), strict=False)
+        _positive("disturbance", "wiener_relative", self.wiener_relative, strict=False)
         for v in self.fault_mu:
             _positive("disturbance", "fault_mu", v)
         for v in self.fault_t0:
@@ -302,6 +357,9 @@ INPUT_GAINS = ("torque", "inertia")
 FEEDFORWARD = ("none", "known")
 DYNAMIC_LAWS = ("literal", "signed")
 RBF_INPUTS = ("raw", "scaled")
+BIAS_FEEDFORWARD = ("none", "model")
+SCALES = ("none", "auto")
+NOMINAL_INERTIA_WORDS = ("auto", "auto-period")
 
 
 @dataclass(frozen=True)
@@ -316,10 +374,20 @@ class ControllerConfig:
                    "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants")
     switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
     input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
-    nominal_inertia: float = _f(10.5, "kg·m²", "𝓘", "nominal inertia used when input_gain = inertia")
+    nominal_inertia: float | str = _f(10.5, "kg·m² (or kg)", "𝓘", "nominal inertia used when input_gain = "
+                                      "inertia: a number, 'auto' (the joint's effective inertia 1/(M⁻¹)_jj from "
+                                      "MuJoCo's mass matrix at the initial pose) or 'auto-period' (the same, "
+                                      "re-evaluated every control period at the measured state)")
     feedforward: str = _f("none", "", "", "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
                           "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)")
     dynamic_law: str = _f("literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))")
+    bias_feedforward: str = _f("none", "", "", "none | model: add the nominal model's own bias and passive forces "
+                               "(MuJoCo's qfrc_bias − qfrc_passive at the joint: gravity, Coriolis, springs, "
+                               "damping), evaluated every period at the measured state of the follower's model, to "
+                               "the torque (outside the event trigger; docs/models.md)")
+    scale: str = _f("none", "", "", "none | auto: zeta is an upper bound lowered to √(a/A) and H_g, lam, lam_star, "
+                    "lam_bar, rho_bar, upsilon are fractions of ζ²A, with a the actuator's acceleration margin "
+                    "over the reference and A the reference amplitude (docs/models.md, controllers/generic.toml)")
     zeta: tuple[float, ...] = _f((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
     phi_u: float = _f(13.0, "", "φ_u", "actor gain")
     phi_c: float = _f(15.0, "", "φ_c", "critic gain")
@@ -365,9 +433,12 @@ class ControllerConfig:
         _one_of("controller", "input_gain", self.input_gain, INPUT_GAINS)
         _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
         _one_of("controller", "dynamic_law", self.dynamic_law, DYNAMIC_LAWS)
+        _one_of("controller", "bias_feedforward", self.bias_feedforward, BIAS_FEEDFORWARD)
+        _one_of("controller", "scale", self.scale, SCALES)
+        _number_or("controller", "nominal_inertia", self.nominal_inertia, NOMINAL_INERTIA_WORDS)
         _one_of("controller", "rbf_inputs", self.rbf_inputs, RBF_INPUTS)
         _one_of("controller", "hold", self.hold, HOLDS)
-        for name in ("nominal_inertia", "upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta", "dyn_beta",
+        for name in ("upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta", "dyn_beta",
                      "dyn_theta", "self_tau_min", "self_tau_max", "self_gain"):
             for v in _each(getattr(self, name)):
                 _positive("controller", name, v)
@@ -435,12 +506,16 @@ class MetricsConfig:
     gamma: float = _f(0.1, "", "γ", "K_u weight of K_control")
     settle_after: float = _f(2.0, "s", "", "transient excluded from 'RMS error after' (the paper's 2 s)")
     band: float = _f(0.05, "rad (or m)", "", "tracking tolerance band for the settling time")
+    tracked_band: float = _f(0.2, "", "", "a follower 'tracked' when its run did not diverge and its RMS e after "
+                             "settle_after is at most this fraction of the reference amplitude (half the peak-to-"
+                             "peak of y_r after settle_after; metrics.band when y_r is constant)")
 
     def __post_init__(self) -> None:
         _one_of("metrics", "error", self.error, ("y", "z1"))
         for name in ("alpha", "beta", "gamma", "settle_after"):
             _positive("metrics", name, getattr(self, name), strict=False)
         _positive("metrics", "band", self.band)
+        _positive("metrics", "tracked_band", self.tracked_band)
 
 
 @dataclass(frozen=True)
@@ -517,6 +592,8 @@ _SECTION_TYPES = {
 def _coerce(where: str, tp: Any, value: Any) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert lists to tuples."""
     origin = typing.get_origin(tp)
+    if set(typing.get_args(tp)) == {float, str}:  # a number or a word such as "auto" (checked by the section)
+        return value if isinstance(value, str) else _coerce(where, float, value)
     if origin in (typing.Union, types.UnionType):  # float | tuple[float, ...]: a number or a list of numbers
         args = typing.get_args(tp)
         scalar = next(a for a in args if typing.get_origin(a) is not tuple)
@@ -719,7 +796,7 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
 
 def resolve_path(path: str | Path, base: Path | None = None) -> Path:
     """An absolute path: as given if absolute, else relative to ``base`` if the file exists there,
-    else relative to the repository root (so ``models/arm.xml`` works from any directory)."""
+    else relative to :data:`DATA_ROOT` (so ``models/arm.xml`` works from any directory, installed or not)."""
     p = Path(path).expanduser()
     if p.is_absolute():
         return p
@@ -727,7 +804,7 @@ def resolve_path(path: str | Path, base: Path | None = None) -> Path:
         return (base / p).resolve()
     if _exists(Path.cwd() / p):
         return (Path.cwd() / p).resolve()
-    return (ROOT / p).resolve()
+    return (DATA_ROOT / p).resolve()
 
 
 def load_preset(name: str) -> dict[str, Any]:
@@ -914,5 +991,5 @@ __all__ = [
     "RunConfig", "SimConfig", "SceneConfig", "GraphConfig", "LeaderConfig", "DisturbanceConfig",
     "ControllerConfig", "RecordConfig", "MetricsConfig", "load", "load_preset", "from_dict", "to_dict",
     "to_toml", "parse_overrides", "parse_value", "resolve_path", "field_docs", "ROOT", "MODELS_DIR",
-    "CONTROLLERS_DIR", "MAX_DURATION_WITHOUT_FORCE", "MAX_ABS_VALUE", "check_work", "work_estimate", "show",
+    "CONTROLLERS_DIR", "DATA_ROOT", "default_logs_dir", "MAX_DURATION_WITHOUT_FORCE", "MAX_ABS_VALUE", "check_work", "work_estimate", "show",
 ]

@@ -209,3 +209,79 @@ def pareto_front(cost: npt.ArrayLike, benefit: npt.ArrayLike) -> npt.NDArray[np.
         if np.any(better):
             on[i] = False
     return on
+
+
+# --------------------------------------------------------------------------------------------
+# Did it track? (summary.json "tracked", the run's closing line)
+# --------------------------------------------------------------------------------------------
+
+#: Above this share of the run saturated, saturation is named as the likely cause of not tracking.
+SATURATION_CAUSE = 0.2
+#: Above this ratio of RMS injected disturbance to the peak force the reference needs, the disturbance is named.
+DISTURBANCE_CAUSE = 0.5
+
+
+def reference_amplitude(t: FloatArray, y_r: FloatArray, after: float) -> float:
+    """Half the peak-to-peak of y_r over t ≥ ``after`` (all of it when nothing is that late); 0 if empty."""
+    t, y_r = np.asarray(t), np.asarray(y_r)
+    sel = t >= after - 1e-12
+    y = y_r[sel] if np.any(sel) else y_r
+    return float(0.5 * (np.max(y) - np.min(y))) if y.size else 0.0
+
+
+def tracking_verdict(rms: npt.ArrayLike, amplitude: float, rel_band: float, abs_band: float,
+                     diverged: npt.ArrayLike) -> tuple[list[bool], float]:
+    """Per follower: tracked ⇔ not diverged and RMS e after the settle time ≤ rel_band · A (A the
+    reference amplitude; ``abs_band`` when the reference is constant). Returns (tracked, band)."""
+    band = rel_band * amplitude if amplitude > 1e-12 else abs_band
+    rms = np.asarray(rms, float)
+    ok = np.isfinite(rms) & (rms <= band) & ~np.asarray(diverged, bool)
+    return [bool(x) for x in ok], float(band)
+
+
+def rms_after_cols(t: FloatArray, x: FloatArray, after: float) -> FloatArray:
+    """RMS per column over t ≥ ``after`` (all rows when none is that late)."""
+    t, x = np.asarray(t), np.asarray(x)
+    sel = t >= after - 1e-12
+    rows = x[sel] if np.any(sel) else x
+    return np.sqrt(np.mean(rows ** 2, axis=0)) if rows.size else np.zeros(np.shape(x)[1])
+
+
+#: Below this ratio of the peak applied control force to the peak force the reference needs, the
+#: controller's output is named as too small.
+CONTROL_CAUSE = 0.1
+
+
+def likely_cause(saturated_share: float, disturbance_share: float, control_share: float, diverged: bool
+                 ) -> tuple[str, float]:
+    """The most likely reason a follower did not track: (kind, its number). In this order: it
+    diverged; it was saturated more than SATURATION_CAUSE of the time; its peak control force stayed
+    below CONTROL_CAUSE of the peak force the reference needs; the injected disturbance (RMS) exceeds
+    DISTURBANCE_CAUSE of that force; else the controller's gains or thresholds. :data:`CAUSES` words them."""
+    if diverged:
+        return "diverged", 0.0
+    if saturated_share > SATURATION_CAUSE:
+        return "saturated", saturated_share
+    if control_share < CONTROL_CAUSE:
+        return "weak", control_share
+    if disturbance_share > DISTURBANCE_CAUSE:
+        return "disturbance", disturbance_share
+    return "gains", 0.0
+
+
+#: How each kind of :func:`likely_cause` is said; ``{v}`` is the share(s) in per cent.
+CAUSES = {
+    "diverged": "diverged",
+    "saturated": "saturated {v} % of the time (the actuator is too weak for this reference)",
+    "weak": "the control force peaks at {v} % of the force the reference needs (the gains are far too small "
+            "for this model)",
+    "disturbance": "the injected disturbance (RMS) is {v} % of the force the reference needs",
+    "gains": "neither saturated, diverged nor overwhelmed by the disturbance: the controller's gains or thresholds",
+}
+
+
+def say_cause(kind: str, values: list[float]) -> str:
+    """:data:`CAUSES` with the per-follower shares as one number or a range."""
+    pct = sorted(100 * v for v in values)
+    v = f"{pct[0]:.2g}" if pct[-1] - pct[0] < 0.05 * max(abs(pct[-1]), 1e-9) else f"{pct[0]:.2g}–{pct[-1]:.2g}"
+    return CAUSES[kind].format(v=v)

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .config import ROOT, ControllerConfig, RunConfig
+from .config import ControllerConfig, RunConfig, default_logs_dir
 from .errors import ParameterConditionWarning
 from .executor import Executor, LocalExecutor
 
@@ -120,7 +120,8 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
     from .identifier_target import wrap_for_target
     from .noise import NormalSource
     from .plant import Plant
-    from .sim import make_graph, simulate
+    from .reference import Reference
+    from .sim import make_graph, nominal_model, prepare, simulate
 
     n, m = cfg.scene.n_followers, len(replicas)
     graph = make_graph(cfg, base)
@@ -131,11 +132,14 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
     plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise, layout_period=n)
     if _can_collide(plant.model):  # overlapping replicas would touch: space them all apart
         plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise)
-    ranges = run_input_ranges(cfg) if cfg.controller.rbf_inputs == "scaled" else None
     ccfg = cfg.controller if controller is None else controller
     bcfg = bcfg.replace(controller=ccfg)
-    ctrl = wrap_for_target(bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges), plant)
-    return simulate(bcfg, base=base, controller=ctrl, plant=plant)
+    res = prepare(bcfg, plant)  # model-derived settings ("auto"), the same for every replica
+    ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
+    ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
+    ctrl = wrap_for_target(bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges,
+                                                 nominal=nominal_model(res)), plant)
+    return simulate(bcfg, base=base, controller=ctrl, plant=plant, resolution=res)
 
 
 def _can_collide(model) -> bool:
@@ -446,7 +450,7 @@ def montecarlo(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, boun
         batch = auto_batch(cfg, m, workers)
     import tempfile
 
-    parent = Path(out) if out is not None else ROOT / "logs"
+    parent = Path(out) if out is not None else default_logs_dir()
     wall0 = time.perf_counter()
     # Above STORE_ABOVE replica-periods the per-replica rows live in memory-mapped files in a
     # temporary folder (removed afterwards, also after Ctrl-C): bounded memory for any --seeds.

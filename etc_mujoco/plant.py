@@ -119,9 +119,18 @@ class Plant:
         if cfg.sim.physics_dt <= 0 and not (np.isfinite(m.opt.timestep) and m.opt.timestep > 0):
             raise ModelError(f"model {self.model_path}: <option timestep> = {float(m.opt.timestep)!r} must be a finite "
                              "number > 0 (or pass --physics-dt)")
-        self.physics_dt = cfg.sim.physics_dt if cfg.sim.physics_dt > 0 else float(m.opt.timestep)
+        #: what the plant adapted on its own (one line each; the run prints them before it starts)
+        self.notes: list[str] = []
+        model_dt, control_dt = float(m.opt.timestep), cfg.sim.control_dt
+        self.physics_dt = cfg.sim.physics_dt if cfg.sim.physics_dt > 0 else model_dt
+        if cfg.sim.physics_dt <= 0 and model_dt > control_dt:
+            # a step longer than the control period can never divide it: step at the control period
+            self.physics_dt = control_dt
+            self.notes.append(f"the <option timestep> {model_dt:g} s of {self.model_path.name} is longer than the "
+                              f"control period {control_dt:g} s: MuJoCo steps at {control_dt:g} s (--physics-dt "
+                              f"to choose the step, or --set sim.control_dt={model_dt:g} to keep the model's)")
         where = (f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else "")
-        self.n_substeps = check_divides(cfg.sim.control_dt, self.physics_dt, where)
+        self.n_substeps = check_divides(control_dt, self.physics_dt, where)
         check_work(cfg, self.physics_dt, force=force)  # before the period buffers (n_substeps x N) exist
         self.interrupt_check: Callable[[], bool] | None = None
         m.opt.timestep = self.physics_dt
@@ -151,10 +160,31 @@ class Plant:
         self.paper_mask = np.array([d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p))
                                     for p in self.model_paths])
         self.paper_terms = bool(self.paper_mask.any())
+        #: which followers are the paper's arm, ``(N,)`` bool (``wiener_intensity = "auto"`` gives them 1 N·m·s^½)
+        self.is_paper_arm = np.array([is_paper_arm(p) for p in self.model_paths])
+        #: σ_w per follower, ``(N,)``: a number for all, or "auto" (1 on the paper's arm, else relative to the
+        #: actuator's force limit; :func:`etc_mujoco.nominal.resolve` completes unlimited actuators)
+        self.wiener = self._default_wiener()
         self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
         self._ctrl = np.zeros(n)
+        self._nominal = None
         self.geom_ids, self.geoms = self._visible_geoms()
+        self._prepare_period_loop()
+
+    def _default_wiener(self) -> FloatArray:
+        d = self.cfg.disturbance
+        if not isinstance(d.wiener_intensity, str):
+            return np.full(self.n, float(d.wiener_intensity))
+        from .nominal import force_limit
+
+        limit = force_limit(self.model, self.index.actuator_id, self.index.joint_id)
+        relative = np.where(np.isfinite(limit), d.wiener_relative * np.where(np.isfinite(limit), limit, 0.0), 0.0)
+        return np.where(self.is_paper_arm, 1.0, relative)
+
+    def set_wiener(self, sigma: npt.ArrayLike) -> None:
+        """Replace σ_w per follower (``(N,)``) before the run starts."""
+        self.wiener = np.broadcast_to(np.asarray(sigma, float), (self.n,)).copy()
         self._prepare_period_loop()
 
     # ----------------------------------------------------------------------------------------
@@ -212,7 +242,7 @@ class Plant:
             fault = np.where(mask, -c * xi, 0.0)
         if self._wiener:
             # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt
-            noise = d.wiener_intensity * self.noise.draw() / np.sqrt(self.physics_dt)
+            noise = self.wiener * self.noise.draw() / np.sqrt(self.physics_dt)
         return det, fault, noise
 
     def _prepare_period_loop(self) -> None:
@@ -229,7 +259,7 @@ class Plant:
         self._f_det = self.paper_terms and d.f_mode == "deterministic"
         self._f_diffusion = self.paper_terms and d.f_mode == "diffusion" and d.noise
         self._fault_on = self.paper_terms and d.fault
-        self._wiener = d.noise and d.f_mode in ("deterministic", "wiener") and d.wiener_intensity > 0
+        self._wiener = d.noise and d.f_mode in ("deterministic", "wiener") and bool(np.any(self.wiener > 0))
         self._all_paper = bool(mask.all())
         #: no follower's fault has started before this time [s] (c_i(t) = 0 for t < T_0,i)
         self._fault_start = float(np.min(self.fault_t0[mask])) if self.paper_terms else np.inf
@@ -271,7 +301,7 @@ class Plant:
         draws = self.noise.draw_block(self.n_substeps) if (self._wiener or self._f_diffusion) else self._no_draws
         if self._wiener:  # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt, for every step at once
             noise = terms[:, 2]
-            np.multiply(self.cfg.disturbance.wiener_intensity, draws, out=noise)
+            np.multiply(self.wiener, draws, out=noise)
             np.divide(noise, self._sqrt_dt, out=noise)
         fault = bool(self._fault_on and ts[-1] >= self._fault_start)
         neg_c = sin_u = self._no_draws
@@ -426,6 +456,16 @@ class Plant:
             reach.append(max((float(np.linalg.norm(p - anchors[i])) for p in pts), default=1.0))
         return {"pivots": anchors.tolist(), "axes": axes.tolist(), "arm_length": reach,
                 "joint_type": idx.joint_type, "joint_types": list(idx.joint_types)}
+
+    def nominal_terms(self) -> tuple[FloatArray, FloatArray]:
+        """(effective inertia 1/(M⁻¹)_jj, bias feed-forward 𝓘 (M⁻¹(qfrc_bias − qfrc_passive))_j) of every
+        follower joint at the current state, ``(N,)`` each (:class:`etc_mujoco.nominal.NominalTerms`;
+        the simulation's data is not touched)."""
+        if self._nominal is None:
+            from .nominal import NominalTerms
+
+            self._nominal = NominalTerms(self.model, self.index.dof_adr)
+        return self._nominal.evaluate(self.data.qpos, self.data.qvel)
 
     def inertia(self) -> FloatArray:
         """Diagonal of the joint-space mass matrix at each follower's dof, ``(N,)``."""

@@ -64,9 +64,32 @@ def chirp(t: ArrayLike, w: float) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
 
 @dataclass(frozen=True)
 class Reference:
-    """y_r(t) = offset + amplitude · s(t/τ), with exact derivatives."""
+    """y_r(t) = offset + amplitude · s(t/τ), with exact derivatives.
+
+    ``amplitude`` and ``offset`` are the resolved ``leader.amplitude`` and ``leader.offset``
+    (:mod:`etc_mujoco.nominal` derives ``"auto"`` from the model). Without them, ``"auto"`` means
+    amplitude 1 for 'paper' (any other shape needs the model) and offset 0.
+    """
 
     cfg: LeaderConfig
+    amplitude: float | None = None
+    offset: float | None = None
+
+    def resolved_offset(self) -> float:
+        if self.offset is not None:
+            return float(self.offset)
+        return 0.0 if isinstance(self.cfg.offset, str) else float(self.cfg.offset)
+
+    def resolved_amplitude(self) -> float:
+        if self.amplitude is not None:
+            return float(self.amplitude)
+        a = self.cfg.amplitude
+        if not isinstance(a, str):
+            return float(a)
+        if self.cfg.shape == "paper":
+            return 1.0
+        raise ValueError(f"leader.amplitude = {a!r} for shape {self.cfg.shape!r} is resolved from the model "
+                         "(etc_mujoco.nominal.resolve); pass the resolved amplitude")
 
     def __call__(self, t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
         c = self.cfg
@@ -80,8 +103,8 @@ class Reference:
             y, yd, ydd = sine(s, c.frequency)
         else:
             y, yd, ydd = chirp(s, c.frequency)
-        a = c.amplitude
-        out = (c.offset + a * y, a * yd / tau, a * ydd / tau**2)
+        a = self.resolved_amplitude()
+        out = (self.resolved_offset() + a * y, a * yd / tau, a * ydd / tau**2)
         if np.ndim(t) == 0:
             return tuple(float(v) for v in out)  # type: ignore[return-value]
         return out

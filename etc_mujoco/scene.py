@@ -24,7 +24,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from .config import MODELS_DIR, ROOT, _exists, resolve_path, show  # noqa: E402
+from .config import DATA_ROOT, MODELS_DIR, _exists, resolve_path, show  # noqa: E402
 from .errors import ModelError  # noqa: E402
 
 FloatArray = npt.NDArray[np.float64]
@@ -348,7 +348,7 @@ def model_file(given: str, base: Path | None = None) -> Path:
     naming every place looked in when it exists nowhere."""
     path = resolve_path(given, base)
     if not _exists(path) and not Path(given).expanduser().is_absolute():
-        places = [str(b) for b in ((base,) if base is not None else ()) + (Path.cwd(), ROOT)]
+        places = [str(b) for b in ((base,) if base is not None else ()) + (Path.cwd(), DATA_ROOT)]
         raise ModelError(f"model file not found: {show(given)[1:-1]} (looked in {', '.join(dict.fromkeys(places))})")
     return path
 

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import metrics
-from .config import ROOT, RunConfig
+from .config import RunConfig, default_logs_dir
 from .control.base import Controller, ControlOutput, Observation, non_finite_state
 from .errors import ConfigError, DivergenceError, EtcError, ParameterConditionWarning
 from .graph import Graph, build as build_graph
@@ -39,6 +39,8 @@ from .rundir import DiskWatch, finish_failed, new_run_dir, versions, write_json_
 FloatArray = npt.NDArray[np.float64]
 
 if TYPE_CHECKING:  # the recorders pull in mcap and rerun: imported only where a run writes files
+    from .control import NominalModel
+    from .nominal import Resolution
     from .recording import Recorder
     from .recording_live import Live
 
@@ -154,17 +156,43 @@ def initial_positions(cfg: RunConfig) -> FloatArray:
     return y0
 
 
-def build_controller(cfg: RunConfig, graph: Graph, plant: Plant | None = None) -> Controller:
+def build_controller(cfg: RunConfig, graph: Graph, plant: Plant | None = None,
+                     resolution: "Resolution | None" = None) -> Controller:
     """The controller ``cfg.controller`` describes, for ``graph``; with ``rbf_inputs = "scaled"`` its
     input ranges come from the run's leader, and ``record.identifier_target`` wraps it so that it
-    also reports the true h* (:mod:`etc_mujoco.identifier_target`; needs ``plant``)."""
+    also reports the true h* (:mod:`etc_mujoco.identifier_target`; needs ``plant``). ``resolution``
+    (:func:`prepare`) carries the model-derived numbers that ``nominal_inertia = "auto"``,
+    ``bias_feedforward = "model"`` and ``scale = "auto"`` need."""
     from .control import make_controller
     from .control.scaling import run_input_ranges
     from .identifier_target import wrap_for_target
 
-    ranges = run_input_ranges(cfg) if cfg.controller.rbf_inputs == "scaled" else None
-    ctrl = make_controller(cfg.controller, graph.adjacency, graph.pinning, cfg.sim.control_dt, ranges=ranges)
+    ref = None if resolution is None else Reference(cfg.leader, amplitude=resolution.amplitude,
+                                                    offset=resolution.offset)
+    ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
+    ctrl = make_controller(cfg.controller, graph.adjacency, graph.pinning, cfg.sim.control_dt, ranges=ranges,
+                           nominal=nominal_model(resolution))
     return wrap_for_target(cfg, ctrl, plant)
+
+
+def nominal_model(resolution: "Resolution | None") -> "NominalModel | None":
+    """What the controller gets of :func:`prepare`'s result (numpy arrays only)."""
+    from .control import NominalModel
+
+    return None if resolution is None else NominalModel(
+        inertia=resolution.inertia0, force_limit=resolution.force_limit, required_force=resolution.required,
+        amplitude=resolution.amplitude)
+
+
+def prepare(cfg: RunConfig, plant: Plant) -> "Resolution":
+    """Resolve the model-derived settings ("auto") and run the pre-run check (:mod:`etc_mujoco.nominal`);
+    the plant's Wiener intensities are set to the resolved ones."""
+    from .nominal import resolve
+
+    res = resolve(cfg, plant, initial_positions(cfg))
+    if not np.array_equal(res.wiener, plant.wiener):
+        plant.set_wiener(res.wiener)
+    return res
 
 
 def condition_warnings(cfg: RunConfig) -> list[str]:
@@ -184,17 +212,21 @@ class RunParts:
     """What one run is made of, built and checked by :func:`build_run` before anything runs.
 
     ``graph`` is ``None`` when the caller supplied the controller (it brings its own graph);
-    ``warnings`` are the paper's parameter conditions the controller breaks, computed once.
+    ``warnings`` are the paper's parameter conditions the controller breaks, computed once;
+    ``resolution`` what ``"auto"`` resolved to and the pre-run check's lines.
     """
 
     plant: Plant
     controller: Controller
     graph: Graph | None
     warnings: list[str]
+    #: the model-derived settings and the pre-run check (:func:`prepare`)
+    resolution: "Resolution"
 
 
 def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
-              controller: Controller | None = None, plant: Plant | None = None, force: bool = False) -> RunParts:
+              controller: Controller | None = None, plant: Plant | None = None, force: bool = False,
+              resolution: "Resolution | None" = None) -> RunParts:
     """Plant, graph and controller of ``cfg``, every input checked (model, graph, controller).
 
     With ``strict`` a broken parameter condition raises :class:`ConfigError`. A given
@@ -206,8 +238,9 @@ def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
     warns = condition_warnings(cfg) if controller is None else []
     if warns and strict:
         raise ConfigError("controller parameters break the paper's conditions (--strict): " + "; ".join(warns))
-    ctrl = controller if controller is not None else build_controller(cfg, graph, plant)  # type: ignore[arg-type]
-    return RunParts(plant=plant, controller=ctrl, graph=graph, warnings=warns)
+    res = resolution if resolution is not None else prepare(cfg, plant)
+    ctrl = controller if controller is not None else build_controller(cfg, graph, plant, res)  # type: ignore[arg-type]
+    return RunParts(plant=plant, controller=ctrl, graph=graph, warnings=warns, resolution=res)
 
 
 # --------------------------------------------------------------------------------------------
@@ -218,7 +251,7 @@ def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
 def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | None" = None,
              controller: Controller | None = None, strict: bool = False,
              progress: Callable[[float, float], None] | None = None,
-             plant: Plant | None = None, force: bool = False) -> RunResult:
+             plant: Plant | None = None, force: bool = False, resolution: "Resolution | None" = None) -> RunResult:
     """Run ``cfg`` in memory.
 
     Args:
@@ -231,22 +264,26 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
         progress: called as ``progress(t, duration)`` about every simulated second.
         plant: a plant built for ``cfg`` already (its Generator seeded with ``sim.seed``).
         force: lift the work limits of :func:`~etc_mujoco.config.check_work` (``--force``).
+        resolution: :func:`prepare` of that plant, when the caller has it (batched Monte Carlo).
 
     Divergence (non-finite or exploding torque, non-finite controller state z/u*/κ/u_f/weights,
     non-finite or huge joint state, MuJoCo's warnings) and Ctrl-C stop the loop; the partial trajectory and a summary with
     ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
     """
-    parts = build_run(cfg, base=base, strict=strict, controller=controller, plant=plant, force=force)
+    parts = build_run(cfg, base=base, strict=strict, controller=controller, plant=plant, force=force,
+                      resolution=resolution)
     for w in parts.warnings:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
     return run_loop(cfg, parts, recorder=recorder, progress=progress)
 
 
-def _leader(cfg: RunConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _leader(cfg: RunConfig, res: "Resolution") -> tuple[FloatArray, FloatArray, FloatArray]:
     """y_r, ẏ_r, ÿ_r at every t_k = k·Δt, ``(K,)`` each, in one numpy call (the same bits as the
-    scalar ``k * dt``: elementwise ufuncs give an array the same values as a scalar)."""
+    scalar ``k * dt``: elementwise ufuncs give an array the same values as a scalar); amplitude and
+    offset as :func:`prepare` resolved them."""
     steps = cfg.sim.n_steps
-    values = Reference(cfg.leader)(np.arange(steps) * cfg.sim.control_dt)
+    ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
+    values = ref(np.arange(steps) * cfg.sim.control_dt)
     yr, yrd, yrdd = (np.broadcast_to(np.asarray(a, float), (steps,)) for a in values)
     return yr, yrd, yrdd
 
@@ -291,7 +328,12 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     plant, ctrl = parts.plant, parts.controller
     plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
     steps, dt = cfg.sim.n_steps, cfg.sim.control_dt
-    yr_all, yrd_all, yrdd_all = _leader(cfg)
+    res = parts.resolution
+    yr_all, yrd_all, yrdd_all = _leader(cfg, res)
+    c = cfg.controller
+    inertia_period = c.kind != "pd" and c.nominal_inertia == "auto-period"  # the model's terms, every period
+    bias_on = c.kind != "pd" and c.bias_feedforward == "model"
+    inertia_const = res.inertia0 if c.kind != "pd" and c.nominal_inertia == "auto" else None
     traj = Trajectory.empty(steps, plant.n, ctrl.order, tuple(ctrl.weight_names))
     progress_every = max(1, int(round(1.0 / dt)))
     status, error = "ok", ""
@@ -308,7 +350,9 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
             if stop.requested:
                 raise KeyboardInterrupt
             y, yd = plant.observe()
-            obs = Observation(t=t, y=y, y_dot=yd, y_r=yr_all[k], y_r_dot=yrd_all[k], y_r_ddot=yrdd_all[k])
+            inertia, bias = plant.nominal_terms() if (inertia_period or bias_on) else (None, None)
+            obs = Observation(t=t, y=y, y_dot=yd, y_r=yr_all[k], y_r_dot=yrd_all[k], y_r_ddot=yrdd_all[k],
+                              inertia=inertia if inertia_period else inertia_const, bias=bias if bias_on else None)
             if k == 0:
                 ctrl.reset(obs)
             out = ctrl.step(obs)
@@ -335,7 +379,9 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:
-        status, error = "diverged", str(exc)
+        cause = "" if exc.quantity == "control torque" else divergence_cause(traj, exc.follower,
+                                                                              plant.index.joint_type)
+        status, error = "diverged", str(exc) + cause
         divergence = {"t": exc.t, "follower": exc.follower, "quantity": exc.quantity, "value": exc.value}
     except KeyboardInterrupt:
         status, error = "interrupted", f"interrupted at t = {t:.4f} s ({stop.signal or 'KeyboardInterrupt'})"
@@ -347,14 +393,15 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     traj = traj.trimmed()
     if recorder is None:
         traj.saturated[:] = saturated(traj.applied, traj.torque)
-    summary = summarize(cfg, traj, ctrl, plant, status=status, error=error, warnings=parts.warnings, wall=wall)
+    summary = summarize(cfg, traj, ctrl, plant, status=status, error=error,
+                        warnings=res.notes + res.messages + parts.warnings, wall=wall, resolution=res)
     if divergence is not None:
         summary["divergence"] = divergence  # t [s], 1-based follower, quantity, value
     return RunResult(config=cfg, trajectory=traj, summary=summary, status=status, error=error)
 
 
 def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, *, status: str, error: str,
-              warnings: list[str], wall: float) -> dict:
+              warnings: list[str], wall: float, resolution: "Resolution | None" = None) -> dict:
     """The machine-readable result of a run (documented in README § summary.json)."""
     dt = cfg.sim.control_dt
     e = traj.error(cfg.metrics.error)
@@ -373,6 +420,9 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
         followers.append(row)
     sat_warn = [f"follower {i + 1} was saturated {s:.2f} s ({100 * s / max(traj.length * dt, dt):.0f} % of the run)"
                 for i, s in enumerate(per["saturated_time"]) if s > 0.05 * max(traj.length * dt, dt)]
+    verdict = tracking(cfg, traj, per, status, plant, resolution)
+    for i, row in enumerate(followers):
+        row.update({k: v[i] for k, v in verdict.items() if isinstance(v, list)})
     return {
         "status": status,
         "error": error,
@@ -389,12 +439,93 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
         "continuous_count": cfg.sim.n_steps,
         "error_definition": cfg.metrics.error,
         "followers": followers,
+        "tracking": {"band": verdict["band"], "amplitude": verdict["amplitude"], "line": verdict["line"]},
+        "reference": resolution.summary() if resolution is not None else {},
         "mean": {k: float(np.mean(v)) for k, v in per.items() if len(v)},
         "warnings": list(warnings) + sat_warn,
+        "prerun": (resolution.notes + resolution.messages) if resolution is not None else [],
         "versions": versions(),
         "wall_time": wall,
         "written": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def tracking(cfg: RunConfig, traj: Trajectory, per: dict, status: str, plant: Plant,
+             resolution: "Resolution | None" = None) -> dict:
+    """Per follower ``tracked``, ``saturated_share``, ``disturbance_share``, ``control_share`` and the closing line
+    (``metrics.tracked_band``; README § summary.json). ``tracked`` is ``None`` for a run stopped
+    before ``metrics.settle_after``."""
+    m, dt, n = cfg.metrics, cfg.sim.control_dt, plant.n
+    t_reached = traj.length * dt
+    amplitude = metrics.reference_amplitude(traj.t, traj.y_r, m.settle_after)
+    diverged = np.zeros(n, bool)
+    if status == "diverged":
+        diverged[:] = True  # a diverged scene tracks nowhere: its state stopped at the divergence
+    tracked, band = metrics.tracking_verdict(per["rms_error_after"], amplitude, m.tracked_band, m.band, diverged)
+    early = t_reached < m.settle_after + dt - 1e-9 and status != "diverged"
+    sat = np.asarray(per["saturated_time"], float) / max(t_reached, dt)
+    bad = [i for i in range(n) if not tracked[i] and not early]
+    dist = sum(traj.disturbance[k] for k in ("deterministic", "fault", "noise"))
+    d_rms = metrics.rms_after_cols(traj.t, dist, m.settle_after) if traj.length else np.zeros(n)
+    u_peak = np.abs(traj.applied).max(axis=0) if traj.length else np.zeros(n)
+    need = (resolution.required_force() if bad else resolution.required) if resolution is not None else np.zeros(n)
+    ok_need = need > 0
+    safe = np.where(ok_need, need, 1.0)
+    d_share = np.where(ok_need, d_rms / safe, np.nan)
+    c_share = np.where(ok_need, u_peak / safe, np.nan)
+    unit = {"hinge": "rad", "slide": "m"}.get(plant.index.joint_type, "rad or m")
+    if early:
+        line = (f"tracking not judged: the run reached {t_reached:g} s, and RMS e is taken after metrics.settle_after "
+                f"= {m.settle_after:g} s")
+    elif not bad:
+        line = f"every follower tracked: RMS e after {m.settle_after:g} s within {band:.3g} {unit}"
+    else:
+        causes: dict[str, list[tuple[int, float]]] = {}
+        for i in bad:
+            kind, value = metrics.likely_cause(float(sat[i]), float(np.nan_to_num(d_share[i])),
+                                               float(np.nan_to_num(c_share[i], nan=1.0)), bool(diverged[i]))
+            causes.setdefault(kind, []).append((i + 1, value))
+        shown = "; ".join(f"{_who([i for i, _ in got])}: {metrics.say_cause(kind, [v for _, v in got])}"
+                          for kind, got in causes.items())
+        line = (f"not tracked (RMS e after {m.settle_after:g} s above {band:.3g} {unit} = {m.tracked_band:g} × "
+                f"amplitude {amplitude:.3g}): {shown}")
+        if cfg.controller.preset == "paper" and bool(np.all(plant.is_paper_arm)):
+            line += ("; the published parameters do not track this arm (u is read as the motor torque): "
+                     "--controller tuned does")
+    return {"tracked": [None if early else x for x in tracked], "saturated_share": sat.tolist(),
+            "disturbance_share": [float(x) if np.isfinite(x) else None for x in d_share],
+            "control_share": [float(x) if np.isfinite(x) else None for x in c_share],
+            "band": band, "amplitude": amplitude, "line": line}
+
+
+def _who(ids: list[int]) -> str:
+    if len(ids) == 1:
+        return f"follower {ids[0]}"
+    if len(ids) > 4:
+        return f"{len(ids)} followers ({', '.join(map(str, ids[:3]))}, …)"
+    return "followers " + ", ".join(map(str, ids))
+
+
+def divergence_cause(traj: Trajectory, follower: int | None, joint_type: str) -> str:
+    """Which torque was largest on the diverged follower in the last complete period (noise, fault,
+    the paper's f, or the control), with the fix for it."""
+    if traj.length == 0 or follower is None:
+        return ""
+    k, i = traj.length - 1, follower - 1
+    parts = {"noise": traj.disturbance["noise"][k, i], "fault": traj.disturbance["fault"][k, i],
+             "f": traj.disturbance["deterministic"][k, i], "control": traj.applied[k, i]}
+    name, value = max(parts.items(), key=lambda kv: abs(kv[1]) if np.isfinite(kv[1]) else np.inf)
+    if not abs(value) > 0:
+        return ""
+    force = "N" if joint_type == "slide" else "N·m"
+    fix = {"noise": "--set disturbance.wiener_intensity=auto (relative to the actuator), a smaller number, or "
+                    "--no-noise",
+           "fault": "--set disturbance.fault=false",
+           "f": "--set disturbance.paper_terms=off",
+           "control": "smaller gains (controller.zeta) or --controller generic"}[name]
+    others = ", ".join(f"{k} {abs(v):.3g}" for k, v in parts.items() if k != name)
+    return (f"; the largest torque on follower {follower} in the last period was {name} {abs(value):.3g} {force} "
+            f"({others}): {fix}")
 
 
 def run_meta(cfg: RunConfig, plant: Plant, graph: Graph, ctrl: Controller) -> RunMeta:
@@ -433,14 +564,17 @@ class _Counting:
 
 def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
         name: str | None = None, progress: Callable[[float, float], None] | None = None,
-        live: Live | None = None, force: bool = False) -> RunResult:
-    """Run ``cfg`` into a new run directory under ``out`` (default ``logs/``).
+        live: Live | None = None, force: bool = False,
+        on_start: Callable[[Path, list[str]], None] | None = None) -> RunResult:
+    """Run ``cfg`` into a new run directory under ``out`` (default :func:`~etc_mujoco.config.default_logs_dir`).
 
     Everything that can be checked is checked before the directory exists (config, graph, model,
     controller), so a bad input leaves nothing behind. The directory then receives
     ``config.toml`` at once, the recordings while running, and ``summary.json`` (atomically) at
     the end — also after a divergence or Ctrl-C, with the status in it. ``live``: the live streams
     of ``--live`` (:func:`etc_mujoco.recording_live.open_live`), fed by the same recorders.
+    ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
+    the pre-run check's lines (:func:`prepare`).
     """
     from .recording import make_recorders
 
@@ -449,7 +583,7 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
     assert graph is not None
     toml = cfg.to_toml()
     meta = run_meta(cfg, plant, graph, ctrl)
-    parent = Path(out) if out is not None else ROOT / "logs"
+    parent = Path(out) if out is not None else default_logs_dir()
     with deferred_interrupts() as stop:  # from here a signal stops the loop; it never cuts a file short
         run_dir = new_run_dir(parent, name or f"{Path(cfg.controller.preset).stem}-s{cfg.sim.seed}")
         # The directory exists: every way out of here leaves summary.json saying how the run ended.
@@ -458,6 +592,8 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
         disk = DiskWatch(run_dir)
         try:
             (run_dir / "config.toml").write_text(toml)
+            if on_start is not None:  # before anything runs: where, and what the pre-run check found
+                on_start(run_dir, parts.resolution.notes + parts.resolution.messages)
             recorders = _Counting(make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live),
                                   disk)
             recorders.open(run_dir, meta)

@@ -65,7 +65,7 @@ def test_montecarlo_replicas_identical_on_every_executor(local_ray):
 
 def test_montecarlo_csv_bytes_identical_local_and_ray(local_ray, tmp_path):
     """The done-when check, small: ``montecarlo --executor ray`` writes the local pool's CSV bytes."""
-    common = ["montecarlo", "--seeds", "5", "--duration", "0.6", "--seed", "3", "--no-progress",
+    common = ["montecarlo", "--seeds", "5", "--duration", "0.6", "--seed", "3", "--quiet",
               "--set", "metrics.settle_after=0.2"]
     assert cli.main([*common, "--workers", "2", "--out", str(tmp_path / "local")]) == 0
     assert cli.main([*common, "--executor", "ray", "--ray-address", local_ray, "--batch", "1",

@@ -67,7 +67,7 @@ def test_validator_agrees_with_matrix_criterion(n, data):
 
 
 @pytest.mark.parametrize("cfg", [LeaderConfig(), LeaderConfig(shape="sine", amplitude=0.4, frequency=2.0),
-                                 LeaderConfig(shape="chirp", frequency=0.5, time_scale=2.0, offset=0.3),
+                                 LeaderConfig(shape="chirp", amplitude=1.0, frequency=0.5, time_scale=2.0, offset=0.3),
                                  LeaderConfig(shape="constant", amplitude=0.5)])
 def test_reference_derivatives_match_finite_differences(cfg):
     ref = Reference(cfg)

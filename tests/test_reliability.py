@@ -300,7 +300,8 @@ def test_custom_controller_divergence_names_time_follower_quantity(law, quantity
     d = result.summary["divergence"]
     assert (d["quantity"], d["follower"]) == (quantity, follower) and 0.05 <= d["t"] < 0.2
     assert f"t = {d['t']:.4f} s" in result.error and f"follower {d['follower']}" in result.error
-    assert str(DivergenceError(d["t"], d["follower"], quantity, d["value"])) == result.error
+    # the message, then (for a state that diverged) which torque was largest and the fix
+    assert result.error.startswith(str(DivergenceError(d["t"], d["follower"], quantity, d["value"])))
 
 
 # --------------------------------------------------------------------------------------------

@@ -120,7 +120,7 @@ def test_montecarlo_statistics_identical_for_one_and_two_workers(tmp_path):
 
 
 def test_montecarlo_command_writes_its_directory(tmp_path):
-    rc = cli.main(["montecarlo", "--seeds", "3", "--duration", "0.5", "--workers", "1", "--no-progress",
+    rc = cli.main(["montecarlo", "--seeds", "3", "--duration", "0.5", "--workers", "1", "--quiet",
                    "--out", str(tmp_path)])
     assert rc == 0
     (d,) = tmp_path.iterdir()

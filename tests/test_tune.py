@@ -45,7 +45,7 @@ def _trials(path):
 
 def test_tune_is_reproducible_and_resumes(tmp_path, capsys):
     args = ["tune", "--duration", "1", "--variants", "dynamic/first-order", "--batch", "2", "--workers", "1",
-            "--no-plot", "--no-progress", "--seed", "3"]
+            "--no-plot", "--quiet", "--seed", "3"]
     assert main([*args, "--trials", "2", "--out", str(tmp_path / "a")]) == 0
     assert main([*args, "--trials", "2", "--out", str(tmp_path / "b")]) == 0
     a, b = _trials(tmp_path / "a"), _trials(tmp_path / "b")
@@ -58,6 +58,6 @@ def test_tune_is_reproducible_and_resumes(tmp_path, capsys):
 
 
 def test_tune_refuses_bad_input_before_writing(tmp_path, capsys):
-    assert main(["tune", "--variants", "bogus/zero", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert main(["tune", "--variants", "bogus/zero", "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "unknown variant 'bogus/zero'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()

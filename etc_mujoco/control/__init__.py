@@ -54,14 +54,15 @@ from ..config import ControllerConfig
 from ..errors import ConfigError
 from ..graph import validate as validate_graph
 from .backstepping import BacksteppingController
-from .base import Controller, ControlOutput, Observation
+from .base import Controller, ControlOutput, NominalModel, Observation
 from .conditions import check_conditions
 from .pd import PDController
 from .scaling import InputRanges
 
 
 def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.ndarray,
-                    control_dt: float, *, ranges: InputRanges | None = None) -> Controller:
+                    control_dt: float, *, ranges: InputRanges | None = None,
+                    nominal: NominalModel | None = None) -> Controller:
     """Build the controller ``cfg.kind`` names for the graph (𝒜, b) and control period Δt.
 
     Args:
@@ -71,6 +72,8 @@ def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.nd
         control_dt: control period Δt [s].
         ranges: ranges of the network inputs (:class:`~.scaling.InputRanges`), needed when
             ``cfg.rbf_inputs = "scaled"`` (ignored otherwise).
+        nominal: the numbers the loop derived from the models (``nominal_inertia = "auto"``,
+            ``bias_feedforward = "model"``, ``scale = "auto"`` need it).
 
     Raises:
         ConfigError: what :func:`etc_mujoco.graph.validate` refuses (bad shapes, a self-loop, negative
@@ -85,8 +88,9 @@ def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.nd
         raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
     if cfg.kind == "pd":
         return PDController(cfg, A, b, control_dt)
-    return BacksteppingController(cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"), ranges=ranges)
+    return BacksteppingController(cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"), ranges=ranges,
+                                  nominal=nominal)
 
 
 __all__ = ["make_controller", "check_conditions", "InputRanges", "BacksteppingController", "PDController", "Controller",
-           "ControlOutput", "Observation"]
+           "ControlOutput", "Observation", "NominalModel"]

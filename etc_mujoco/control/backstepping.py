@@ -34,16 +34,46 @@ Options (``ControllerConfig``):
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..config import ControllerConfig
 from ..errors import ConfigError
 from . import laws
-from .base import ControlOutput, FloatArray, Observation
+from .base import ControlOutput, FloatArray, NominalModel, Observation
 from .conditions import check_conditions
 from .rbf import RBFBasis
 from .scaling import InputRanges
 from .trigger import make_trigger
+
+#: The ETC constants in units of u that ``scale = "auto"`` multiplies by s = ζ²A.
+U_UNIT_PARAMETERS = ("H_g", "lam", "lam_star", "lam_bar", "rho_bar", "upsilon")
+
+
+def auto_scale(zeta: tuple[float, ...], nominal: NominalModel) -> tuple[tuple[FloatArray, ...], FloatArray]:
+    """``scale = "auto"``: gains and thresholds from the actuator and the reference (docs/models.md).
+
+    With 𝓘 the joint's effective inertia, F the actuator's force limit, F_r the force the reference
+    needs and A the reference amplitude, the acceleration margin is a = (F − F_r)/𝓘 (a quarter of
+    F/𝓘 when the reference needs all of F; ∞ for an unlimited actuator). Each ζ_k is lowered to
+    √(a/A) when that is smaller — the feedback for an error of the size of the reference then asks
+    for about the margin, ζ²A ≈ a — and the u-unit parameters are multiplied by s = ζ_min² A.
+
+    Returns:
+        (ζ_k per step, each ``(N,)``; s, ``(N,)``).
+    """
+    inertia = np.asarray(nominal.inertia, float)
+    limit = np.asarray(nominal.force_limit, float)
+    margin = limit - np.asarray(nominal.required_force, float)
+    margin = np.where(margin > 0.25 * limit, margin, 0.25 * limit)
+    a = np.where(np.isfinite(limit), margin / inertia, np.inf)
+    amp = max(abs(float(nominal.amplitude)), 1e-6)
+    bound = np.sqrt(a / amp)
+    zetas = tuple(np.minimum(float(z), bound) for z in zeta)
+    z_min = np.min(np.stack(zetas), axis=0)
+    return zetas, z_min * z_min * amp
+
 
 WEIGHT_NAMES = ("W_u_1", "W_c_1", "W_h_1", "gap_1", "W_u_2", "W_c_2", "W_h_2", "gap_2")
 #: Per-period diagnostics reported beside the weight norms (in ``ControlOutput.weights``): the
@@ -83,7 +113,8 @@ class BacksteppingController:
     weight_names: tuple[str, ...] = WEIGHT_NAMES + DIAGNOSTIC_NAMES
 
     def __init__(self, cfg: ControllerConfig, adjacency: FloatArray, pinning: FloatArray,
-                 control_dt: float, *, optimal: bool = True, ranges: InputRanges | None = None) -> None:
+                 control_dt: float, *, optimal: bool = True, ranges: InputRanges | None = None,
+                 nominal: NominalModel | None = None) -> None:
         self.cfg = cfg
         self.A = np.asarray(adjacency, float)
         self.b = np.asarray(pinning, float)
@@ -98,7 +129,6 @@ class BacksteppingController:
         # Q_J,k and Q_h,k share their first input (z_k): one exponential for both when the banks agree
         self._fused_bases = (self.basis_J.width == self.basis_h.width
                              and np.array_equal(self.basis_J.centres, self.basis_h.centres))
-        self.gain = 1.0 if cfg.input_gain == "torque" else cfg.nominal_inertia
         # rbf_inputs = "scaled": χ_k's rows times span/range (scaling.py); "raw": untouched (the same bits)
         self.ranges = ranges
         self._scale: tuple[FloatArray, FloatArray] | None = None
@@ -107,7 +137,26 @@ class BacksteppingController:
                 raise ConfigError("controller.rbf_inputs = 'scaled' needs the input ranges of the run "
                                   "(InputRanges.from_leader; the simulation builds them)")
             self._scale = ranges.factors(cfg.rbf_span)
-        self.trigger = make_trigger(cfg, self.n_followers, self.dt)
+        #: 𝓘_nom per follower from the loop (``nominal_inertia = "auto"``/``"auto-period"``: read from each
+        #: Observation), else the configured number (1 for ``input_gain = "torque"``)
+        self.inertia_from_model = isinstance(cfg.nominal_inertia, str)
+        self.nominal = nominal
+        nominal_inertia = 1.0 if self.inertia_from_model else float(cfg.nominal_inertia)
+        self.gain: float | FloatArray = 1.0 if cfg.input_gain == "torque" else nominal_inertia
+        self.bias_feedforward = cfg.bias_feedforward == "model"
+        if (self.inertia_from_model or self.bias_feedforward or cfg.scale == "auto") and nominal is None:
+            raise ConfigError("controller.nominal_inertia = 'auto', bias_feedforward = 'model' and scale = 'auto' "
+                              "need the nominal model's numbers, which the simulation loop passes in")
+        #: per-follower factor of the u-unit parameters (scale = "auto"), else 1
+        self.u_scale: float | FloatArray = 1.0
+        trigger_cfg = cfg
+        if cfg.scale == "auto" and nominal is not None:
+            self.zeta, self.u_scale = auto_scale(self.zeta, nominal)
+            n = self.n_followers
+            scaled = {name: tuple((np.asarray(cfg.per_follower(name, n), float) * self.u_scale).tolist())
+                      for name in U_UNIT_PARAMETERS}
+            trigger_cfg = dataclasses.replace(cfg, **scaled)
+        self.trigger = make_trigger(trigger_cfg, self.n_followers, self.dt)
         self.conditions = check_conditions(cfg)
         N, p = self.n_followers, cfg.rbf_nodes
         # Ŵ of every step, [step k][Ŵ_u, Ŵ_c, Ŵ_h, Ŵ_u − Ŵ_c] (flattened: WEIGHT_NAMES' order), stored
@@ -183,7 +232,8 @@ class BacksteppingController:
             # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
             # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
             if c.input_gain == "torque":
-                ff = c.nominal_inertia * (v_dot - self.zeta[0] * (y_dot - v))
+                inertia = self._inertia(obs) if self.inertia_from_model else c.nominal_inertia
+                ff = inertia * (v_dot - self.zeta[0] * (y_dot - v))
                 u_star = u_star + ff
             else:  # summed as (u* + v̇) − ζ_1(ẏ − v): the order these bits have always had
                 ff = v_dot - self.zeta[0] * (y_dot - v)
@@ -232,8 +282,20 @@ class BacksteppingController:
         u_f = self.u_f
         self._integrate(e, u)  # rebinds self.u_f: the u_f used this period stays in the output
         self._y_dot_prev = np.array(obs.y_dot, float)
-        return ControlOutput(u=u, torque=self.gain * u, u_star=e["u_star"], kappa=kappa, u_f=u_f,
+        torque = (self._inertia(obs) if self.inertia_from_model and self.cfg.input_gain == "inertia"
+                  else self.gain) * u
+        if self.bias_feedforward:
+            if obs.bias is None:
+                raise ConfigError("controller.bias_feedforward = 'model' needs Observation.bias from the loop")
+            torque = torque + obs.bias
+        return ControlOutput(u=u, torque=torque, u_star=e["u_star"], kappa=kappa, u_f=u_f,
                              z=e["z"].T, triggered=fired, mode=mode, weights=weights)
+
+    @staticmethod
+    def _inertia(obs: Observation) -> FloatArray:
+        if obs.inertia is None:
+            raise ConfigError("controller.nominal_inertia = 'auto' needs Observation.inertia from the loop")
+        return np.asarray(obs.inertia, float)
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = dict(self.trigger.summary())

@@ -35,6 +35,11 @@ class Observation:
         y: joint positions x_{i,1}, shape ``(N,)`` [rad or m].
         y_dot: joint velocities x_{i,2}, shape ``(N,)`` [rad/s or m/s].
         y_r, y_r_dot, y_r_ddot: leader position and its exact derivatives (Assumption 1).
+        inertia: effective inertia of each follower joint from the nominal model, ``(N,)``, when the
+            controller asked for it (``nominal_inertia = "auto"``: at the initial pose;
+            ``"auto-period"``: at this period's state); else ``None``.
+        bias: the nominal model's bias feed-forward force per follower joint, ``(N,)``
+            (``bias_feedforward = "model"``), else ``None``.
     """
 
     t: float
@@ -43,6 +48,25 @@ class Observation:
     y_r: float
     y_r_dot: float
     y_r_ddot: float
+    inertia: FloatArray | None = None
+    bias: FloatArray | None = None
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """Numbers the loop derives from the follower models once, before the run (numpy only here).
+
+    Attributes:
+        inertia: effective inertia 1/(M⁻¹)_jj of each follower joint at the initial pose, ``(N,)``.
+        force_limit: the actuator's symmetric force limit, ``(N,)`` (inf: unlimited).
+        required_force: peak force the reference needs on the nominal model, ``(N,)``.
+        amplitude: the reference's amplitude A (resolved ``leader.amplitude``) [rad or m].
+    """
+
+    inertia: FloatArray
+    force_limit: FloatArray
+    required_force: FloatArray
+    amplitude: float
 
 
 @dataclass

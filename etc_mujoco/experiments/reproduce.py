@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ROOT, RunConfig
+from ..config import RunConfig, default_logs_dir
 from ..errors import ConfigError
 from ..executor import Executor, LocalExecutor
 from . import ablation
@@ -129,7 +129,7 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
                 cfg = cfg.with_overrides({"record.identifier_target": True})
             jobs.append(cfg)
             keys.append((p, v.name))
-    parent = Path(parent) if parent is not None else ROOT / "logs"
+    parent = Path(parent) if parent is not None else default_logs_dir()
     out_dir = rundir.new_run_dir(parent, f"reproduce-s{seed}")
     runs_dir = out_dir / "runs"
     runs_dir.mkdir()

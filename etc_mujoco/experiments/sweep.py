@@ -14,7 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import config as config_mod, metrics
-from ..config import ROOT, RunConfig
+from ..config import RunConfig, default_logs_dir
 from ..errors import ConfigError, EtcError
 from ..executor import Executor, LocalExecutor
 from ..montecarlo import MAX_BATCH_FOLLOWERS  # followers per batched model, as Monte Carlo's
@@ -175,7 +175,7 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
         jobs.append((i, cfg, pt, "grid"))
     if reference is not None:
         jobs.append((len(points), reference, {k: _config_value(reference, k) for k in grid}, "paper-preset"))
-    parent = Path(parent) if parent is not None else ROOT / "logs"
+    parent = Path(parent) if parent is not None else default_logs_dir()
     out_dir = rundir.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
     (out_dir / "base_config.toml").write_text(base.to_toml())
     rundir.write_json_atomic(out_dir / "grid.json", grid)
