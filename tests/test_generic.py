@@ -32,6 +32,32 @@ CASES = [(SUITE / "pendulum.xml", ""), (SUITE / "cartpole.xml", "slider"), (SUIT
          (C.MODELS_DIR / "arm.xml", ""), (C.MODELS_DIR / "cart.xml", ""), (C.MODELS_DIR / "two_link.xml", "")]
 
 
+#: Models written for this test, unlike any shipped one: a three-link chain actuated in the middle (passive
+#: shoulder, sprung wrist) and a horizontal link held against gravity (2.9 N·m of its ±4 N·m just to hold).
+VARIANTS = {
+    "three_link_mid": ('<body pos="0 0 3"><joint name="a" axis="0 1 0" damping="0.5"/><geom type="capsule" '
+                       'fromto="0 0 0 0 0 -1" size="0.04" mass="2"/><body pos="0 0 -1"><joint name="b" axis="0 1 0" '
+                       'damping="0.5"/><geom type="capsule" fromto="0 0 0 0 0 -1" size="0.04" mass="1.5"/>'
+                       '<body pos="0 0 -1"><joint name="c" axis="0 1 0" damping="0.1" stiffness="2"/><geom '
+                       'type="capsule" fromto="0 0 0 0 0 -0.7" size="0.03" mass="0.5"/></body></body></body>',
+                       '<motor joint="b" ctrlrange="-25 25"/>', "b"),
+    "horizontal_held": ('<body pos="0 0 1"><joint name="q" axis="0 1 0" damping="0.05"/><geom type="capsule" '
+                        'fromto="0 0 0 0.6 0 0" size="0.03" mass="1"/></body>', '<motor joint="q" ctrlrange="-4 4"/>',
+                        ""),
+}
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_generic_preset_tracks_models_written_for_this_test(tmp_path, name):
+    body, motor, joint = VARIANTS[name]
+    path = tmp_path / f"{name}.xml"
+    path.write_text(f'<mujoco><compiler angle="radian" autolimits="true"/><option timestep="0.002"/><worldbody>{body}'
+                    f'</worldbody><actuator>{motor}</actuator></mujoco>')
+    res = run(generic(path, joint, **{"sim.duration": 6.0}))
+    assert res.status == "ok" and res.summary["prerun"] == []
+    assert all(f["tracked"] is True for f in res.summary["followers"]), res.summary["tracking"]
+
+
 def generic(model: Path, joint: str = "", **overrides) -> C.RunConfig:
     return C.load(preset="generic", overrides={"scene.model": str(model), "scene.joint": joint,
                                                 "leader.shape": "sine", **overrides})
