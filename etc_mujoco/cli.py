@@ -289,8 +289,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         nonlocal bar
         try:  # a stdout that cannot be written must not stop the run
             print(run_dir if args.quiet else f"run directory: {run_dir}", flush=True)
-        except OSError:
+        except OSError as exc:
             textio.abandon_stdout()
+            print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run goes on, its "
+                  f"results will be in {run_dir}", file=sys.stderr)
         if not args.quiet:
             for note in notes:
                 print(f"warning: {note}", file=sys.stderr, flush=True)
