@@ -257,7 +257,7 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
             runs = dry(amplitude) if need_dry else {}
         else:
             cap = AUTO_AMPLITUDE_MAX
-            for key, found in alone.items():
+            for found in alone.values():
                 if found is not None and found[0].jnt_limited[found[1]]:
                     lo, hi = found[0].jnt_range[found[1]]
                     room = min(hi - offset, offset - lo)

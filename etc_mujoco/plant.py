@@ -21,7 +21,7 @@ models (``scene.models``) when their ``<option>`` agree. docs/models.md says wha
 from __future__ import annotations
 
 import os
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -46,6 +46,9 @@ from .scene import (  # noqa: E402
     object_name,
     resolve_follower,
 )
+
+if TYPE_CHECKING:
+    from .nominal import NominalTerms
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -168,7 +171,7 @@ class Plant:
         self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
         self._ctrl = np.zeros(n)
-        self._nominal = None
+        self._nominal: NominalTerms | None = None
         self.geom_ids, self.geoms = self._visible_geoms()
         self._prepare_period_loop()
 
@@ -224,7 +227,6 @@ class Plant:
         fault = −c_i(t) ξ(θ, θ̇, u), noise = σ_w ΔW/Δt. ``u`` is the applied joint torque.
         """
         n = self.n
-        d = self.cfg.disturbance
         zero = np.zeros(n)
         det, fault, noise = zero, zero, zero
         mask = self.paper_mask  # f and the fault only where the model is the paper's arm (or "on")

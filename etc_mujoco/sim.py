@@ -465,7 +465,7 @@ def tracking(cfg: RunConfig, traj: Trajectory, per: dict, status: str, plant: Pl
     early = t_reached < m.settle_after + dt - 1e-9 and status != "diverged"
     sat = np.asarray(per["saturated_time"], float) / max(t_reached, dt)
     bad = [i for i in range(n) if not tracked[i] and not early]
-    dist = sum(traj.disturbance[k] for k in ("deterministic", "fault", "noise"))
+    dist = traj.disturbance["deterministic"] + traj.disturbance["fault"] + traj.disturbance["noise"]
     d_rms = metrics.rms_after_cols(traj.t, dist, m.settle_after) if traj.length else np.zeros(n)
     u_peak = np.abs(traj.applied).max(axis=0) if traj.length else np.zeros(n)
     need = (resolution.required_force() if bad else resolution.required) if resolution is not None else np.zeros(n)

@@ -17,8 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from etc_mujoco import config as C
-from etc_mujoco import nominal
+from etc_mujoco import config as C, nominal
 from etc_mujoco.errors import ConfigError
 from etc_mujoco.plant import Plant
 from etc_mujoco.sim import simulate
@@ -87,8 +86,8 @@ def test_generic_preset_tracks_models_nobody_tuned(model, joint):
 
 def test_pendulum_nominal_numbers_match_rigid_body_mechanics():
     """dm_control's pendulum: a 1 kg point-like sphere (r = 0.05 m) 0.5 m above the hinge, damping 0.1."""
-    m_, l, r, g, b = 1.0, 0.5, 0.05, 9.81, 0.1
-    inertia = m_ * l * l + 0.4 * m_ * r * r  # point mass + solid sphere about its centre
+    m_, arm, r, g, b = 1.0, 0.5, 0.05, 9.81, 0.1
+    inertia = m_ * arm * arm + 0.4 * m_ * r * r  # point mass + solid sphere about its centre
     cfg = generic(SUITE / "pendulum.xml", **{"scene.theta0": [0.15], "scene.n_followers": 1, "graph.kind": "chain",
                                             "scene.theta_dot0": [0.0]})
     plant = Plant(cfg, np.random.default_rng(0))
@@ -97,14 +96,14 @@ def test_pendulum_nominal_numbers_match_rigid_body_mechanics():
     I_eff, bias = plant.nominal_terms()
     np.testing.assert_allclose(I_eff, [inertia], rtol=1e-9)
     # upright at θ = 0: holding needs τ = −m g l sin θ; plus the joint's own damping b θ̇
-    np.testing.assert_allclose(bias, [-m_ * g * l * math.sin(0.15) + b * 0.7], rtol=1e-9)
+    np.testing.assert_allclose(bias, [-m_ * g * arm * math.sin(0.15) + b * 0.7], rtol=1e-9)
     np.testing.assert_allclose(nominal.force_limit(plant.model, plant.index.actuator_id, plant.index.joint_id), [1.0])
     # the dry run of y_r = A sin t: τ = I ÿ_r + b ẏ_r − m g l sin y_r, its peak over 6 s
     A = 0.1
     m, jid = nominal._follower_alone(SUITE / "pendulum.xml", "hinge")
     dry = nominal.required_force(m, jid, C.LeaderConfig(shape="sine", amplitude=A), A, 0.0, 6.0, 0.01)
     t = np.arange(601) * 0.01
-    tau = inertia * -A * np.sin(t) + b * A * np.cos(t) - m_ * g * l * np.sin(A * np.sin(t))
+    tau = inertia * -A * np.sin(t) + b * A * np.cos(t) - m_ * g * arm * np.sin(A * np.sin(t))
     assert dry.peak_force == pytest.approx(np.max(np.abs(tau)), rel=1e-9)
     # "auto" amplitude: the largest one needing at most half the actuator (1 N·m) over the run
     res = nominal.resolve(cfg.with_overrides({"sim.duration": 6.0}), plant, np.array([0.15]))

@@ -151,11 +151,12 @@ class BacksteppingController:
         self.u_scale: float | FloatArray = 1.0
         trigger_cfg = cfg
         if cfg.scale == "auto" and nominal is not None:
-            self.zeta, self.u_scale = auto_scale(self.zeta, nominal)
+            self.zeta, self.u_scale = auto_scale(self.zeta, nominal)  # type: ignore[assignment]
             n = self.n_followers
-            scaled = {name: tuple((np.asarray(cfg.per_follower(name, n), float) * self.u_scale).tolist())
-                      for name in U_UNIT_PARAMETERS}
-            trigger_cfg = dataclasses.replace(cfg, **scaled)
+            scaled: dict[str, object] = {
+                name: tuple((np.asarray(cfg.per_follower(name, n), float) * self.u_scale).tolist())
+                for name in U_UNIT_PARAMETERS}
+            trigger_cfg = dataclasses.replace(cfg, **scaled)  # type: ignore[arg-type]
         self.trigger = make_trigger(trigger_cfg, self.n_followers, self.dt)
         self.conditions = check_conditions(cfg)
         N, p = self.n_followers, cfg.rbf_nodes
@@ -232,7 +233,7 @@ class BacksteppingController:
             # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
             # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
             if c.input_gain == "torque":
-                inertia = self._inertia(obs) if self.inertia_from_model else c.nominal_inertia
+                inertia = self._inertia(obs) if self.inertia_from_model else float(c.nominal_inertia)
                 ff = inertia * (v_dot - self.zeta[0] * (y_dot - v))
                 u_star = u_star + ff
             else:  # summed as (u* + v̇) − ζ_1(ẏ − v): the order these bits have always had

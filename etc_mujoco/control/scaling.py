@@ -65,7 +65,8 @@ class InputRanges:
         r_y = max(float(np.max(np.abs(y_r))), MIN_RANGE_Y)
         r_v = max(float(np.max(np.abs(y_r_dot))), zeta[0] * r_y)
         r_a = max(float(np.max(np.abs(y_r_ddot))), zeta[1] * r_v)
-        unit = cfg.nominal_inertia if cfg.input_gain == "torque" else 1.0
+        # with u a torque, its scale is the nominal inertia's ("auto": left at 1, the model is not known here)
+        unit = cfg.nominal_inertia if cfg.input_gain == "torque" and not isinstance(cfg.nominal_inertia, str) else 1.0
         return cls(y=r_y, v=r_v, u=unit * r_a)
 
     def factors(self, span: float) -> tuple[FloatArray, FloatArray]:
