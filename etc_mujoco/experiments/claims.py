@@ -72,5 +72,5 @@ def published_facts() -> PublishedFacts:
     acc = float(np.max(np.abs(np.asarray(Reference(cfg.leader)(t)[2], float))))
     return PublishedFacts(phi_u=c.phi_u, phi_c=c.phi_c, rho_bar=float(np.max(c.rho_bar)),
                           rho_bar_needed=float(np.max(np.asarray(c.lam_star) / (1.0 - np.asarray(c.rho)))),
-                          broken=tuple(check_conditions(c)), max_leader_acc=acc, inertia=c.nominal_inertia,
+                          broken=tuple(check_conditions(c)), max_leader_acc=acc, inertia=float(c.nominal_inertia),
                           duration=cfg.sim.duration, zeta=float(np.max(c.zeta)))
