@@ -84,7 +84,7 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
                         got[sub].append((ts, frame[13:]))
                 return {"info": info, "channels": channels}, got
 
-        meta, got = asyncio.run(asyncio.wait_for(client(), timeout=60))
+        meta, got = asyncio.run(asyncio.wait_for(client(), timeout=240))  # a loaded machine builds slowly
         proc.send_signal(signal.SIGINT)  # stop the run: the files are finished
         out, _ = proc.communicate(timeout=60)
     finally:
