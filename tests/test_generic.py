@@ -7,6 +7,7 @@ MuJoCo's mass matrix code.
 """
 
 import math
+import os
 import subprocess
 import sys
 import warnings
@@ -226,3 +227,43 @@ def test_cli_habits(tmp_path, capsys):
     assert r.returncode == 0 and lines[0].startswith(f"run directory: {tmp_path / 'r'}")
     assert "simulating" not in r.stderr and "it/s" not in r.stderr
     assert lines[-1].startswith("not tracked") and "--controller tuned does" in lines[-1]
+
+
+def test_auto_period_inertia_follows_the_pose():
+    """nominal_inertia = "auto-period": the effective inertia is re-read every period; on two_link it
+    changes with the passive elbow, and the controller still tracks."""
+    plant = Plant(C.RunConfig(scene=C.SceneConfig(model=str(C.MODELS_DIR / "two_link.xml"), n_followers=1,
+                                                  theta0=(0.0,)), graph=C.GraphConfig(kind="chain")),
+                  np.random.default_rng(0))
+    plant.reset([0.0], [0.0])
+    straight = plant.nominal_terms()[0][0]
+    elbow = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_JOINT, "f1/elbow")
+    plant.data.qpos[plant.model.jnt_qposadr[elbow]] = 1.0
+    bent = plant.nominal_terms()[0][0]
+    assert bent > straight * 1.5  # a bent elbow couples less: more of the shoulder's inertia is felt
+    res = run(generic(C.MODELS_DIR / "two_link.xml", **{"sim.duration": 4.0, "controller.nominal_inertia": "auto-period"}))
+    assert res.status == "ok" and all(f["tracked"] for f in res.summary["followers"]), res.summary["tracking"]
+
+
+def test_progress_bar_only_on_a_terminal(tmp_path):
+    import fcntl
+    import pty
+    import struct
+    import termios
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))  # a real terminal has columns
+    r = subprocess.run(ETC + ["run", "--duration", "2", "--no-rerun", "--no-mcap", "--out", str(tmp_path)],
+                       stdout=subprocess.PIPE, stderr=slave, text=True, check=False, timeout=120)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    assert r.returncode == 0 and b"simulating" in b"".join(chunks)
+    assert r.stdout.startswith("run directory: ")
