@@ -352,6 +352,8 @@ def _each(v: float | tuple[float, ...]) -> tuple[float, ...]:
     return tuple(v) if isinstance(v, tuple) else (v,)
 TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative", "dynamic", "self")
 HOLDS = ("zero", "first-order")
+HOLD_SLOPES = ("kappa", "feedforward")
+HOLD_SLOPE_TERMS = ("all", "leader")
 SWITCH_READINGS = ("equations", "prose")
 INPUT_GAINS = ("torque", "inertia")
 FEEDFORWARD = ("none", "known")
@@ -372,6 +374,12 @@ class ControllerConfig:
                       "dynamic (Girard's rule on eq. 17's thresholds) | self (self-triggered); docs/paper-map.md#variants")
     hold: str = _f("zero", "", "", "what the actuator applies between events: zero (the paper: κ at the last event) | "
                    "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants")
+    hold_slope: str = _f("kappa", "", "s_s", "hold = first-order: the transmitted slope — kappa: (κ_s − κ_{s−1})/h | "
+                         "feedforward: κ's rate along the known feed-forward's derivative only (needs feedforward = "
+                         "known); docs/paper-map.md#first-order-hold")
+    hold_slope_terms: str = _f("all", "", "ḟ", "hold_slope = feedforward: all (the whole known feed-forward's "
+                               "derivative, measured terms by backward differences) | leader (only b_i y⃛_r/η_i, "
+                               "exact); docs/paper-map.md#first-order-hold")
     switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
     input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
     nominal_inertia: float | str = _f(10.5, "kg·m² (or kg)", "𝓘", "nominal inertia used when input_gain = "
@@ -438,6 +446,16 @@ class ControllerConfig:
         _number_or("controller", "nominal_inertia", self.nominal_inertia, NOMINAL_INERTIA_WORDS)
         _one_of("controller", "rbf_inputs", self.rbf_inputs, RBF_INPUTS)
         _one_of("controller", "hold", self.hold, HOLDS)
+        _one_of("controller", "hold_slope", self.hold_slope, HOLD_SLOPES)
+        _one_of("controller", "hold_slope_terms", self.hold_slope_terms, HOLD_SLOPE_TERMS)
+        if self.hold_slope_terms != "all" and self.hold_slope != "feedforward":
+            raise ConfigError(f"controller.hold_slope_terms = {self.hold_slope_terms!r} needs hold_slope = "
+                              f"'feedforward', got {self.hold_slope!r}")
+        if self.hold_slope == "feedforward" and (self.hold != "first-order" or self.feedforward != "known"
+                                                 or self.trigger == "self"):
+            raise ConfigError(f"controller.hold_slope = 'feedforward' needs hold = 'first-order' and feedforward = "
+                              f"'known' (not trigger = 'self'), got hold = {self.hold!r}, feedforward = "
+                              f"{self.feedforward!r}, trigger = {self.trigger!r}")
         for name in ("upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta", "dyn_beta",
                      "dyn_theta", "self_tau_min", "self_tau_max", "self_gain"):
             for v in _each(getattr(self, name)):

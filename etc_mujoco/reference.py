@@ -1,4 +1,4 @@
-"""Leader trajectories y_r(t) with exact (analytic) first and second derivatives.
+"""Leader trajectories y_r(t) with exact (analytic) first, second and third derivatives.
 
 The paper's leader (Sec. IV):
 
@@ -6,7 +6,9 @@ The paper's leader (Sec. IV):
 
 A :class:`Reference` evaluates ``(y_r, ẏ_r, ÿ_r)`` for scalar or array ``t``. Every shape is scaled
 and shifted as ``y_r(t) = offset + amplitude · s(t / τ)`` with τ = ``time_scale``, so
-ẏ_r = amplitude · s'(t/τ)/τ and ÿ_r = amplitude · s''(t/τ)/τ².
+ẏ_r = amplitude · s'(t/τ)/τ and ÿ_r = amplitude · s''(t/τ)/τ². :meth:`Reference.jerk` gives
+y⃛_r = amplitude · s'''(t/τ)/τ³ (the leader's jerk, known under Assumption 1 like its other
+derivatives; used by the feed-forward slope of the first-order hold, docs/paper-map.md#first-order-hold).
 """
 
 from __future__ import annotations
@@ -62,6 +64,27 @@ def chirp(t: ArrayLike, w: float) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
     return np.sin(phi), np.cos(phi) * dphi, -np.sin(phi) * dphi**2 + np.cos(phi)
 
 
+def paper_jerk(t: ArrayLike) -> ArrayLike:
+    r"""d³θ_r/dt³ of :func:`paper`. With f = cos 2t, g = sin φ (φ' = 1 + t, φ'' = 1, φ''' = 0):
+    (fg)''' = f'''g + 3f''g' + 3f'g'' + fg''' with f' = −2 sin 2t, f'' = −4 cos 2t, f''' = 8 sin 2t,
+    g' = cos φ φ', g'' = −sin φ φ'² + cos φ, g''' = −cos φ φ'³ − 3 sin φ φ'; (0.2 sin²t)''' = −0.8 sin 2t.
+    """
+    t = np.asarray(t, dtype=float)
+    phi = t + 0.5 * t * t
+    d = 1.0 + t
+    c2, s2 = np.cos(2 * t), np.sin(2 * t)
+    sp, cp = np.sin(phi), np.cos(phi)
+    g1, g2, g3 = cp * d, -sp * d**2 + cp, -cp * d**3 - 3.0 * sp * d
+    return 0.8 * (8.0 * s2 * sp - 12.0 * c2 * g1 - 6.0 * s2 * g2 + c2 * g3) - 0.8 * s2
+
+
+def chirp_jerk(t: ArrayLike, w: float) -> ArrayLike:
+    r"""s''' of :func:`chirp`: −cos φ φ'³ − 3 sin φ φ' (φ = ω t + t²/2, φ' = ω + t, φ'' = 1)."""
+    t = np.asarray(t, dtype=float)
+    phi, d = w * t + 0.5 * t * t, w + t
+    return -np.cos(phi) * d**3 - 3.0 * np.sin(phi) * d
+
+
 @dataclass(frozen=True)
 class Reference:
     """y_r(t) = offset + amplitude · s(t/τ), with exact derivatives.
@@ -108,3 +131,20 @@ class Reference:
         if np.ndim(t) == 0:
             return tuple(float(v) for v in out)  # type: ignore[return-value]
         return out
+
+    def jerk(self, t: ArrayLike) -> ArrayLike:
+        r"""y⃛_r(t) = amplitude · s'''(t/τ)/τ³ (constant: 0; sine: −ω³ cos ωt; chirp, paper: above)."""
+        c = self.cfg
+        tau = c.time_scale
+        s = np.asarray(t, dtype=float) / tau
+        if c.shape == "paper":
+            j = paper_jerk(s)
+        elif c.shape == "constant":
+            j = np.zeros_like(s)
+        elif c.shape == "sine":
+            w = c.frequency
+            j = -(w**3) * np.cos(w * s)
+        else:
+            j = chirp_jerk(s, c.frequency)
+        out = self.resolved_amplitude() * j / tau**3
+        return float(out) if np.ndim(t) == 0 else out

@@ -288,6 +288,13 @@ def _leader(cfg: RunConfig, res: "Resolution") -> tuple[FloatArray, FloatArray, 
     return yr, yrd, yrdd
 
 
+def _leader_jerk(cfg: RunConfig, res: "Resolution") -> FloatArray:
+    """y⃛_r at every t_k, ``(K,)`` (read only by ``controller.hold_slope = "feedforward"``)."""
+    steps = cfg.sim.n_steps
+    ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
+    return np.broadcast_to(np.asarray(ref.jerk(np.arange(steps) * cfg.sim.control_dt), float), (steps,))
+
+
 def _check_torque(t: float, torque: FloatArray, abs_torque: FloatArray) -> None:
     """:class:`DivergenceError` naming the first follower whose torque is non-finite or above U_EXPLODE."""
     if not abs_torque.max() <= U_EXPLODE:  # one reduction; NaN compares False
@@ -334,6 +341,7 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     inertia_period = c.kind != "pd" and c.nominal_inertia == "auto-period"  # the model's terms, every period
     bias_on = c.kind != "pd" and c.bias_feedforward == "model"
     inertia_const = res.inertia0 if c.kind != "pd" and c.nominal_inertia == "auto" else None
+    yrddd_all = _leader_jerk(cfg, res)
     traj = Trajectory.empty(steps, plant.n, ctrl.order, tuple(ctrl.weight_names))
     progress_every = max(1, int(round(1.0 / dt)))
     status, error = "ok", ""
@@ -352,7 +360,8 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
             y, yd = plant.observe()
             inertia, bias = plant.nominal_terms() if (inertia_period or bias_on) else (None, None)
             obs = Observation(t=t, y=y, y_dot=yd, y_r=yr_all[k], y_r_dot=yrd_all[k], y_r_ddot=yrdd_all[k],
-                              inertia=inertia if inertia_period else inertia_const, bias=bias if bias_on else None)
+                              inertia=inertia if inertia_period else inertia_const, bias=bias if bias_on else None,
+                              y_r_dddot=yrddd_all[k])
             if k == 0:
                 ctrl.reset(obs)
             out = ctrl.step(obs)

@@ -30,6 +30,19 @@ Options (``ControllerConfig``):
     v̇_i = (Σ_j a_ij ÿ_j + b_i ÿ_r)/η_i, where the neighbours' accelerations ÿ_j are the backward
     difference of their velocities over one control period (0 at the first period). The
     derivative of the network terms of û*_{i,1} is still left to the step-2 identifier.
+
+  With ``hold = "first-order"`` and ``hold_slope = "feedforward"`` the controller also computes the
+  time derivative of that feed-forward f_i = v̇_i − ζ_{i,1}(ẏ_i − v_i) (times 𝓘_nom when u is a torque),
+
+  .. math:: ḟ_i = (Σ_j a_ij ŷ⁽³⁾_j + b_i y⃛_r)/η_i − ζ_{i,1}(ŷ̈_i − v̇_i),
+
+  with y⃛_r the leader's exact jerk (Assumption 1, :meth:`~etc_mujoco.reference.Reference.jerk`),
+  ŷ̈_j = (ẏ_j,k − ẏ_j,k−1)/h as above and ŷ⁽³⁾_j = (ŷ̈_j,k − ŷ̈_j,k−1)/h its backward difference
+  (0 until two differences exist); the trigger turns it into the transmitted slope
+  (:mod:`.trigger`, docs/paper-map.md#first-order-hold). ``ff_rate`` holds it (0 otherwise).
+  ``hold_slope_terms = "leader"`` keeps only the exactly known term, ḟ_i = b_i y⃛_r/η_i (no
+  differenced measurement; 0 for a follower that does not hear the leader, whose hold is then a
+  zero hold).
 """
 
 from __future__ import annotations
@@ -180,7 +193,10 @@ class BacksteppingController:
         self.u_f = np.zeros(self.n_followers)
         self.u1 = np.zeros(self.n_followers)
         self.ff = np.zeros(self.n_followers)
+        self.ff_rate = np.zeros(self.n_followers)
         self._y_dot_prev: FloatArray | None = None
+        self._y_ddot_prev: FloatArray | None = None  # last backward difference of ẏ (feed-forward slope only)
+        self._y_ddot: FloatArray | None = None
         self.trigger.reset()
 
     def reset(self, obs: Observation) -> None:
@@ -239,6 +255,14 @@ class BacksteppingController:
             else:  # summed as (u* + v̇) − ζ_1(ẏ − v): the order these bits have always had
                 ff = v_dot - self.zeta[0] * (y_dot - v)
                 u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
+            if c.hold_slope == "feedforward":
+                jerk = (np.zeros_like(y_dot) if self._y_ddot_prev is None
+                        else (y_ddot - self._y_ddot_prev) / self.dt)  # backward difference of ŷ̈_j
+                ff_rate = (nb.sum(jerk) + b * obs.y_r_dddot) / eta - self.zeta[0] * (y_ddot - v_dot)
+                if c.hold_slope_terms == "leader":  # only the exactly known term: b_i y⃛_r/η_i
+                    ff_rate = b * obs.y_r_dddot / eta
+                self.ff_rate = inertia * ff_rate if c.input_gain == "torque" else ff_rate
+                self._y_ddot = None if self._y_dot_prev is None else y_ddot
         else:
             ff = np.zeros_like(u_star)
         self.u1, self.ff = u1, ff  # public: what this period's û*_1 and known feed-forward in u* were
@@ -278,11 +302,12 @@ class BacksteppingController:
     def step(self, obs: Observation) -> ControlOutput:
         """Errors → u* → κ and event test → held u → torque; then the weights advance over Δt."""
         e = self._errors_and_bases(obs)
-        u, kappa, fired, mode = self.trigger.step(obs.t, e["u_star"], e["z2"])
+        u, kappa, fired, mode = self.trigger.step(obs.t, e["u_star"], e["z2"], self.ff_rate)
         weights = self._weight_norms()  # the weights used this period
         u_f = self.u_f
         self._integrate(e, u)  # rebinds self.u_f: the u_f used this period stays in the output
         self._y_dot_prev = np.array(obs.y_dot, float)
+        self._y_ddot_prev = self._y_ddot
         torque = (self._inertia(obs) if self.inertia_from_model and self.cfg.input_gain == "inertia"
                   else self.gain) * u
         if self.bias_feedforward:

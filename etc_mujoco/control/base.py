@@ -40,6 +40,8 @@ class Observation:
             ``"auto-period"``: at this period's state); else ``None``.
         bias: the nominal model's bias feed-forward force per follower joint, ``(N,)``
             (``bias_feedforward = "model"``), else ``None``.
+        y_r_dddot: the leader's jerk y⃛_r (exact; only the first-order hold's feed-forward slope reads
+            it, docs/paper-map.md#first-order-hold; NaN when the caller does not provide it).
     """
 
     t: float
@@ -50,6 +52,7 @@ class Observation:
     y_r_ddot: float
     inertia: FloatArray | None = None
     bias: FloatArray | None = None
+    y_r_dddot: float = float("nan")
 
 
 @dataclass(frozen=True)

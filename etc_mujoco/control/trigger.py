@@ -60,6 +60,16 @@ threshold of eq. 17 in every mode but ``continuous``):
   Who knows what: the controller knows y, ẏ, its neighbours' broadcasts and its own κ history;
   the actuator knows only the last transmitted pair (κ_s, s_s), the time t_s and its clock.
 
+  ``hold_slope`` chooses s_s. ``kappa`` (default): the backward difference above, which carries the
+  noise-driven feedback part of κ. ``feedforward``: the rate of κ along the *known* feed-forward only,
+
+  .. math:: s_s = \big(κ(u^*_s + h\,\dot f_s,\ z_{n,s}) − κ(u^*_s,\ z_{n,s})\big)/h
+
+  (κ the formula of the regime in force, z_n held; = ḟ_s for eq. 18, (1+ϱ)ḟ_s for the signed eq. 19),
+  with ḟ_s the time derivative of the feed-forward f added to u* (``BacksteppingController``,
+  docs/paper-map.md#first-order-hold), computed by the controller from known values only. Still one
+  transmission per event; the actuator side is unchanged.
+
 Every ETC constant (𝓗_g, λ, λ̄, λ*, ϱ, ϱ̄, Υ, β, θ, η(0), τ_min, τ_max, g) may be a per-follower
 tuple (length 1 or N; a length that divides N repeats cyclically, as in a batched Monte Carlo
 scene). Scalars and length-1 tuples take the scalar path (same bits as before per-follower values).
@@ -79,6 +89,7 @@ import numpy.typing as npt
 
 from ..config import (
     DYNAMIC_LAWS,
+    HOLD_SLOPES,
     HOLDS,
     SWITCH_READINGS,
     TRIGGER_MODES,
@@ -111,6 +122,7 @@ class TriggerParams:
     switch: str = "equations"
     dynamic_law: str = "literal"
     hold: str = "zero"
+    hold_slope: str = "kappa"  #: first-order hold: ``kappa`` (κ's backward difference) or ``feedforward``
     H_g: Const = 6.0
     lam: Const = 5.2
     lam_bar: Const = 3.0
@@ -127,7 +139,7 @@ class TriggerParams:
 
     def __post_init__(self) -> None:
         for name, allowed in (("mode", TRIGGER_MODES), ("switch", SWITCH_READINGS),
-                              ("dynamic_law", DYNAMIC_LAWS), ("hold", HOLDS)):
+                              ("dynamic_law", DYNAMIC_LAWS), ("hold", HOLDS), ("hold_slope", HOLD_SLOPES)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"trigger {name} must be one of {allowed}, got {getattr(self, name)!r}")
         if not np.all(_values(self.upsilon) > 0):
@@ -314,9 +326,20 @@ class HybridTrigger:
         tau = self_bound(thr, self._difference(both, dyn, 1), self._difference(both, dyn, 2), self.p)
         self.next_event = np.where(fired, k + self_interval(tau, self.p, self.dt), self.next_event)
 
-    def step(self, t: float, u_star: FloatArray, zn: FloatArray
+    def _feedforward_slope(self, both: FloatArray, u_star: FloatArray, zn: FloatArray, ff_rate: FloatArray | None,
+                           dynamic: npt.NDArray[np.bool_]) -> FloatArray:
+        """s = (κ(u* + h ḟ, z_n) − κ(u*, z_n))/h of the regime ``dynamic`` names (``hold_slope = "feedforward"``)."""
+        if ff_rate is None:
+            raise ValueError("hold_slope = 'feedforward' needs the feed-forward's rate ḟ (ff_rate) every period")
+        ahead = candidates(np.asarray(u_star, float) + self.dt * np.asarray(ff_rate, float), zn, self.p)
+        return np.where(dynamic, ahead[1] - both[1], ahead[0] - both[0]) / self.dt
+
+    def step(self, t: float, u_star: FloatArray, zn: FloatArray, ff_rate: FloatArray | None = None
              ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int8]]:
         """One period: regime from the held u, candidate κ, event test, new applied u.
+
+        ``ff_rate``: ḟ, the known feed-forward's time derivative, ``(N,)`` (read only with
+        ``hold_slope = "feedforward"``).
 
         Returns:
             (u, κ, triggered, mode) each ``(N,)``; u is what the actuator applies over the
@@ -340,8 +363,11 @@ class HybridTrigger:
         if p.hold == "zero":
             self.u = np.where(fired, kappa, self.u)
         else:
-            d1 = self._difference(both, dynamic, 1)
-            slope = np.zeros(self.n) if d1 is None else d1
+            if p.hold_slope == "feedforward":
+                slope = self._feedforward_slope(both, u_star, zn, ff_rate, dynamic)
+            else:
+                d1 = self._difference(both, dynamic, 1)
+                slope = np.zeros(self.n) if d1 is None else d1
             self.kappa_s = np.where(fired, kappa, self.kappa_s)
             self.slope_s = np.where(fired, slope, self.slope_s)
             self.t_s = np.where(fired, t, self.t_s)
@@ -396,6 +422,6 @@ def make_trigger(cfg: ControllerConfig, n_followers: int, dt: float) -> HybridTr
     kw = {name: getattr(cfg, name) for name in PER_FOLLOWER}
     try:
         return HybridTrigger(TriggerParams(mode=cfg.trigger, switch=cfg.switch, dynamic_law=cfg.dynamic_law,
-                                           hold=cfg.hold, **kw), n_followers, dt)
+                                           hold=cfg.hold, hold_slope=cfg.hold_slope, **kw), n_followers, dt)
     except ValueError as exc:
         raise ConfigError(f"controller.{exc}") from None

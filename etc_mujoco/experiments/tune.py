@@ -78,6 +78,7 @@ def suggest(trial: Any, variant: str, n: int, around: ControllerConfig | None = 
 
     Global search (``around = None``): the ranges below. Local search: every constant within a factor
     :data:`AROUND` of ``around``'s value (per follower for the ETC constants; ϱ kept below 0.95).
+    A first-order-hold variant takes ``around``'s ``hold_slope``/``hold_slope_terms`` (fixed).
     """
     trigger, hold = variant.split("/")
 
@@ -108,6 +109,10 @@ def suggest(trial: Any, variant: str, n: int, around: ControllerConfig | None = 
     if trigger == "dynamic":
         over["controller.dyn_beta"] = [num("dyn_beta", 0.5, 100.0, i) for i in range(n)]
         over["controller.dyn_theta"] = [num("dyn_theta", 0.02, 20.0, i) for i in range(n)]
+    if hold == "first-order" and around is not None and around.hold_slope != "kappa" and trigger != "self":
+        # the first-order hold's slope rule is the centre's (fixed, not searched)
+        over["controller.hold_slope"] = around.hold_slope
+        over["controller.hold_slope_terms"] = around.hold_slope_terms
     if trigger == "self":
         over["controller.self_gain"] = num("self_gain", 0.05, 1.0, cap=1.0)
         over["controller.self_tau_max"] = num("self_tau_max", 0.02, 0.3)
