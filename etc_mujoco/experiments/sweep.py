@@ -110,9 +110,9 @@ def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> 
     """Worker: the points ``jobs`` as replica blocks of one batched model, each block with its own
     ETC constants (per-follower arrays) and the common seed; point p is followers p·N … p·N + N − 1.
 
-    Each row equals :func:`_sweep_job` of that point alone (tests/test_scale.py). A batch that does
-    not finish ok (one point diverged or failed) is rerun point by point, so each point gets its
-    own status.
+    Each row equals :func:`_sweep_job` of that point alone (tests/test_scale.py). When a point
+    diverges the batch stops; that point is run alone and the others are batched again. A batch
+    that fails otherwise is rerun point by point, so each point gets its own status.
     """
     from ..montecarlo import simulate_batch
 
@@ -131,6 +131,11 @@ def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> 
         return [_sweep_job(j) for j in jobs]
     if res.status == "interrupted":
         raise KeyboardInterrupt
+    who = (res.summary.get("divergence") or {}).get("follower") if res.status == "diverged" else None
+    if who is not None:  # that point alone (it diverges there too, bit for bit), the others batched again
+        p = (int(who) - 1) // n
+        rows = [_sweep_job(jobs[p])] + _sweep_batch_job(jobs[:p] + jobs[p + 1:])
+        return sorted(rows, key=lambda r: r["index"])
     if res.status != "ok":
         return [_sweep_job(j) for j in jobs]
     f = res.summary["followers"]
