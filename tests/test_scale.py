@@ -264,3 +264,16 @@ def test_replicated_scene_whole_mjcf_compiles_to_the_same_model():
     b = _model_fields(scene.compile_scene(rep))
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_batched_sweep_with_diverging_points_equals_single_runs(tmp_path):
+    """ϱ̄ = 1e6 with λ = 40 diverges within 0.5 s: in a batch it stops the model; that point is run alone and
+    the others are batched again — every row (status, divergence, numbers) as the single runs'."""
+    from etc_mujoco.experiments.sweep import sweep
+
+    base = _cfg(n=3, graph="paper", duration=0.5, preset="tuned", **{"sim.seed": 2})
+    grid = {"controller.rho_bar": [base.controller.rho_bar, 1e6], "controller.lam": [5.2, 40.0]}
+    _, single = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=False)
+    _, batched = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=True)
+    assert [r["status"] for r in single] == ["ok", "ok", "ok", "diverged"]
+    assert repr(single) == repr(batched)
