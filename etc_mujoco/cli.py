@@ -405,22 +405,22 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                         ablation_seeds=args.ablation_seeds)
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")
-    for p, fam in res.families.items():
+    for p, family in res.families.items():
         print(f"\nTable I, preset {p!r} (ours | paper):")
         print(f"{'follower':>8} {'static':>7} {'dynamic':>8} {'hybrid':>7} {'cont.':>6} {'rate %':>7} | "
               f"{'static':>6} {'dyn.':>5} {'hybrid':>6} {'rate %':>7}")
-        for r in table_one(fam):
+        for r in table_one(family):
             pr = "" if r["paper_rate"] is None else (f"{r['paper_static']:>6} {r['paper_dynamic']:>5} "
                                                      f"{r['paper_hybrid']:>6} {100 * r['paper_rate']:7.2f}")
             print(f"{r['follower']:>8} {r['static']:>7} {r['dynamic']:>8} {r['hybrid']:>7} {r['continuous']:>6} "
                   f"{100 * r['rate']:7.2f} | {pr}")
-        km = fam["variants"]["method"].get("K_mean")
-        if km:
-            print(f"K_u (t = T, average): {km['K_u']:.3f}  (K_trigger {km['K_trigger']:.3f}, "
-                  f"K_track {km['K_track']:.3f}, K_control {km['K_control']:.3f})")
-        for v in verdicts(fam, configs[p].metrics.band):
+        k_mean = family["variants"]["method"].get("K_mean")
+        if k_mean:
+            print(f"K_u (t = T, average): {k_mean['K_u']:.3f}  (K_trigger {k_mean['K_trigger']:.3f}, "
+                  f"K_track {k_mean['K_track']:.3f}, K_control {k_mean['K_control']:.3f})")
+        for v in verdicts(family, configs[p].metrics.band):
             print(f"  [{v['verdict']}] {v['claim']}")
-    bad = [(p, n) for p, fam in res.families.items() for n, v in fam["variants"].items() if v["status"] != "ok"]
+    bad = [(p, n) for p, family in res.families.items() for n, v in family["variants"].items() if v["status"] != "ok"]
     for p, n in bad:
         print(f"warning: run {p}:{n} ended with status {res.families[p]['variants'][n]['status']}: "
               f"{res.families[p]['variants'][n]['error']}", file=sys.stderr)

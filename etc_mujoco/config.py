@@ -86,13 +86,24 @@ def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any)
     return field(default=default, metadata=meta, **kw)
 
 
-def _positive(section: str, name: str, value: float, *, strict: bool = True) -> None:
+def _positive(section: str, name: str, value: float) -> None:
+    """ConfigError unless ``value`` is finite, within ±MAX_ABS_VALUE and > 0."""
+    _finite_bounded(section, name, value)
+    if value <= 0:
+        raise ConfigError(f"{section}.{name} must be > 0, got {value!r}")
+
+
+def _non_negative(section: str, name: str, value: float) -> None:
+    """ConfigError unless ``value`` is finite, within ±MAX_ABS_VALUE and >= 0."""
+    _finite_bounded(section, name, value)
+    if value < 0:
+        raise ConfigError(f"{section}.{name} must be >= 0, got {value!r}")
+
+
+def _finite_bounded(section: str, name: str, value: float) -> None:
     if not math.isfinite(value):  # NaN compares False with everything: test it first
         raise ConfigError(f"{section}.{name} must be finite, got {value!r}")
     _bounded(f"{section}.{name}", value)
-    if (value <= 0) if strict else (value < 0):
-        rel = "> 0" if strict else ">= 0"
-        raise ConfigError(f"{section}.{name} must be {rel}, got {value!r}")
 
 
 def _bounded(where: str, value: float) -> None:
@@ -123,15 +134,18 @@ def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
 
 
 def _number_or(section: str, name: str, value: float | str, words: tuple[str, ...], *,
-               strict: bool | None = True) -> None:
-    """A field that takes a number (> 0, >= 0 with ``strict=False``, any with ``None``) or one of ``words``."""
+               sign: str | None = "positive") -> None:
+    """A field that takes one of ``words`` or a number: ``sign`` "positive" (> 0), "non-negative"
+    (>= 0) or ``None`` (no check on the number)."""
     if isinstance(value, str):
         if value not in words:
             raise ConfigError(f"{section}.{name} must be a number or one of {', '.join(map(repr, words))}; "
                               f"got {value!r}")
         return
-    if strict is not None:
-        _positive(section, name, value, strict=strict)
+    if sign == "positive":
+        _positive(section, name, value)
+    elif sign == "non-negative":
+        _non_negative(section, name, value)
 
 
 def _one_of(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -157,7 +171,7 @@ class SimConfig:
     def __post_init__(self) -> None:
         for name in ("duration", "control_dt"):
             _positive("sim", name, getattr(self, name))
-        _positive("sim", "physics_dt", self.physics_dt, strict=False)
+        _non_negative("sim", "physics_dt", self.physics_dt)
         if self.physics_dt > 0:
             check_divides(self.control_dt, self.physics_dt)
         steps = self.duration / self.control_dt
@@ -200,8 +214,8 @@ class SceneConfig:
             raise ConfigError(f"scene.n_followers must be >= 1, got {self.n_followers!r}")
         if not self.model:
             raise ConfigError("scene.model must name an MJCF file, got ''")
-        _positive("scene", "spacing", self.spacing, strict=False)
-        _positive("scene", "theta0_spread", self.theta0_spread, strict=False)
+        _non_negative("scene", "spacing", self.spacing)
+        _non_negative("scene", "theta0_spread", self.theta0_spread)
         for name in ("models", "joints", "actuators"):
             value = getattr(self, name)
             if len(value) not in (0, 1, self.n_followers):
@@ -265,8 +279,8 @@ class LeaderConfig:
     def __post_init__(self) -> None:
         _one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
         _positive("leader", "time_scale", self.time_scale)
-        _number_or("leader", "amplitude", self.amplitude, ("auto",), strict=None)
-        _number_or("leader", "offset", self.offset, ("auto",), strict=None)
+        _number_or("leader", "amplitude", self.amplitude, ("auto",), sign=None)
+        _number_or("leader", "offset", self.offset, ("auto",), sign=None)
 
     @staticmethod
     def preset_table(name: str) -> dict[str, Any]:
@@ -329,16 +343,14 @@ class DisturbanceConfig:
     fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
 
     def __post_init__(self) -> None:
-        if isinstance(self.paper_terms, bool):  # the former bool field: True → "on", False → "off"
-            object.__setattr__(self, "paper_terms", "on" if self.paper_terms else "off")
         _one_of("disturbance", "paper_terms", self.paper_terms, PAPER_TERMS)
         _one_of("disturbance", "f_mode", self.f_mode, F_MODES)
-        _number_or("disturbance", "wiener_intensity", self.wiener_intensity, ("auto",), strict=False)
-        _positive("disturbance", "wiener_relative", self.wiener_relative, strict=False)
+        _number_or("disturbance", "wiener_intensity", self.wiener_intensity, ("auto",), sign="non-negative")
+        _non_negative("disturbance", "wiener_relative", self.wiener_relative)
         for v in self.fault_mu:
             _positive("disturbance", "fault_mu", v)
         for v in self.fault_t0:
-            _positive("disturbance", "fault_t0", v, strict=False)
+            _non_negative("disturbance", "fault_t0", v)
 
 
 CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
@@ -463,7 +475,7 @@ class ControllerConfig:
         for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "kp", "kd",
                      "dyn_eta0"):
             for v in _each(getattr(self, name)):
-                _positive("controller", name, v, strict=False)
+                _non_negative("controller", name, v)
         for name in PER_FOLLOWER_CONTROLLER:
             if isinstance(getattr(self, name), tuple) and not getattr(self, name):
                 raise ConfigError(f"controller.{name} must hold at least one value, got []")
@@ -511,7 +523,7 @@ class RecordConfig:
         if isinstance(self.every, bool) or not isinstance(self.every, int) or self.every < 1:
             raise ConfigError(f"record.every must be an integer >= 1, got {self.every!r}")
         _positive("record", "flush_every", self.flush_every)
-        _positive("record", "flush_wall", self.flush_wall, strict=False)
+        _non_negative("record", "flush_wall", self.flush_wall)
 
 
 @dataclass(frozen=True)
@@ -531,7 +543,7 @@ class MetricsConfig:
     def __post_init__(self) -> None:
         _one_of("metrics", "error", self.error, ("y", "z1"))
         for name in ("alpha", "beta", "gamma", "settle_after"):
-            _positive("metrics", name, getattr(self, name), strict=False)
+            _non_negative("metrics", name, getattr(self, name))
         _positive("metrics", "band", self.band)
         _positive("metrics", "tracked_band", self.tracked_band)
 

@@ -44,7 +44,11 @@ class DivergenceError(EtcError):
     Attributes:
         t: simulation time [s] at which the divergence was detected.
         follower: 1-based follower index (``None`` when it cannot be attributed).
-        quantity: what diverged, e.g. ``"qvel"``, ``"u"``, ``"mujoco warning BADQACC"``.
+        quantity: what diverged, as raised: ``"qpos"``/``"qvel"`` (Plant.check_finite), ``"control torque"``
+            (the loop), ``"z_1"``, ``"u*"``, ``"kappa"``, ``"u_f"``, ``"weight W_h_1"`` (the controller's
+            state), ``"MuJoCo warning BADQACC (bad acceleration)"``, ``"MuJoCo warning BADCTRL (actuator
+            control)"`` (the plant).
+        value: the offending value, or a word (``"non-finite"``) when MuJoCo only flags it.
     """
 
     exit_code = 3

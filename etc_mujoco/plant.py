@@ -162,7 +162,7 @@ class Plant:
         #: which followers receive the paper arm's f and fault, ``(N,)`` bool (``disturbance.paper_terms``)
         self.paper_mask = np.array([d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p))
                                     for p in self.model_paths])
-        self.paper_terms = bool(self.paper_mask.any())
+        self.any_paper_terms = bool(self.paper_mask.any())  #: some follower gets f and the fault
         #: which followers are the paper's arm, ``(N,)`` bool (``wiener_intensity = "auto"`` gives them 1 N·m·s^½)
         self.is_paper_arm = np.array([is_paper_arm(p) for p in self.model_paths])
         #: σ_w per follower, ``(N,)``: a number for all, or "auto" (1 on the paper's arm, else relative to the
@@ -258,13 +258,13 @@ class Plant:
         n, n_sub = self.n, self.n_substeps
         mask = self.paper_mask
         #: which disturbance terms are on, for :meth:`disturbance` and :meth:`step_period` alike
-        self._f_det = self.paper_terms and d.f_mode == "deterministic"
-        self._f_diffusion = self.paper_terms and d.f_mode == "diffusion" and d.noise
-        self._fault_on = self.paper_terms and d.fault
+        self._f_det = self.any_paper_terms and d.f_mode == "deterministic"
+        self._f_diffusion = self.any_paper_terms and d.f_mode == "diffusion" and d.noise
+        self._fault_on = self.any_paper_terms and d.fault
         self._wiener = d.noise and d.f_mode in ("deterministic", "wiener") and bool(np.any(self.wiener > 0))
         self._all_paper = bool(mask.all())
         #: no follower's fault has started before this time [s] (c_i(t) = 0 for t < T_0,i)
-        self._fault_start = float(np.min(self.fault_t0[mask])) if self.paper_terms else np.inf
+        self._fault_start = float(np.min(self.fault_t0[mask])) if self.any_paper_terms else np.inf
         self._sqrt_dt = np.sqrt(self.physics_dt)
         self._sub_t = np.arange(n_sub) * self.physics_dt  # t_k − t_0 of the period's physics steps
         # (deterministic, fault, noise) of every physics step of a period; never-written entries stay 0

@@ -301,9 +301,9 @@ def test_paper_terms_auto_on_off(mode, arm_on, cart_on):
     assert (det[1] != 0, fault[1] != 0) == (cart_on, cart_on)
 
 
-def test_paper_terms_is_validated_and_accepts_the_former_bool():
-    assert DisturbanceConfig(paper_terms=True).paper_terms == "on"
-    assert DisturbanceConfig(paper_terms=False).paper_terms == "off"
+def test_paper_terms_is_validated():
+    with pytest.raises(ConfigError, match=r"disturbance\.paper_terms must be one of 'auto', 'on', 'off'; got True"):
+        DisturbanceConfig(paper_terms=True)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match=r"disturbance\.paper_terms must be one of 'auto', 'on', 'off'; got 'yes'"):
         C.RunConfig().with_overrides({"disturbance.paper_terms": "yes"})
 

@@ -117,7 +117,7 @@ def test_wiener_increment_variance_scales_with_step():
     """σ_w ΔW/Δt per step: the torque's variance is σ_w²/Δt, so the velocity kick has variance ∝ Δt."""
     for dt in (0.002, 0.0005):
         cfg = RunConfig(sim=SimConfig(physics_dt=dt), scene=SceneConfig(n_followers=3),
-                        disturbance=DisturbanceConfig(paper_terms=False, wiener_intensity=2.0))
+                        disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=2.0))
         plant = Plant(cfg, np.random.default_rng(1))
         z = np.zeros(3)
         samples = np.array([plant.disturbance(0.0, z, z, z)[2] for _ in range(20000)])
