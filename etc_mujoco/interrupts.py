@@ -36,7 +36,7 @@ _POOL_WORKER = False
 
 
 def mark_pool_worker() -> None:
-    """This process is a pool worker (etc_mujoco.parallel): its parent owns Ctrl-C and SIGTERM
+    """This process is a pool worker (etc_mujoco.executor): its parent owns Ctrl-C and SIGTERM
     must end it at once, so :func:`deferred_interrupts` installs nothing here."""
     global _POOL_WORKER
     _POOL_WORKER = True
