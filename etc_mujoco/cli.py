@@ -121,13 +121,7 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--strict", action="store_true", help="parameter-condition violations are errors")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _ArgumentParser(prog="etc-mujoco", description=__doc__.splitlines()[0])
-    p.add_argument("--version", action="version", version=f"etc-mujoco {_version()}")
-    p.add_argument("--debug", action="store_true", help="also print the traceback of an error (the exit code "
-                   "stays the same); accepted after the command too")
-    sub = p.add_subparsers(dest="command", parser_class=_ArgumentParser, required=True)
-
+def _add_run_parser(sub: Any) -> None:
     r = sub.add_parser("run", help="run one scenario into a new run directory")
     _add_scenario_args(r)
     r.add_argument("--out", type=_out_path, help="parent folder of the run directory (default: logs/ of the "
@@ -142,16 +136,22 @@ def build_parser() -> argparse.ArgumentParser:
                         "127.0.0.1, default port 8765); repeatable. The files written do not change")
     _add_common_args(r, "print only the run directory (no table, no warnings, no progress bar)")
 
+
+def _add_config_parser(sub: Any) -> None:
     c = sub.add_parser("config", help="print the resolved config as TOML (or the field table with --doc)")
     _add_scenario_args(c)
     c.add_argument("--doc", action="store_true", help="print every field with unit, symbol and meaning")
     c.add_argument("--markdown", action="store_true", help="with --doc: as the markdown table of docs/config.md")
     _add_common_args(c, "accepted for uniformity (config prints only what was asked for)")
 
+
+def _add_view_parser(sub: Any) -> None:
     v = sub.add_parser("view", help="open a run's recording in the rerun viewer")
     v.add_argument("run_dir", nargs="?", type=Path, help="run directory (default: the latest under logs/)")
     _add_common_args(v, "accepted for uniformity (view prints nothing but errors)")
 
+
+def _add_reproduce_parser(sub: Any) -> None:
     r = sub.add_parser("reproduce", help="run the paper's experiment set and write report.md")
     _add_scenario_args(r)
     r.add_argument("--presets", help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
@@ -166,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--ablation-seeds", type=int, default=ABLATION_SEEDS, metavar="M",
                    help=f"seeds per variant of the learning ablation (default {ABLATION_SEEDS}; 0 skips it)")
 
+
+def _add_sweep_parser(sub: Any) -> None:
     s = sub.add_parser("sweep", help="grid over ETC parameters and gains; Pareto front of savings vs error")
     _add_scenario_args(s)
     s.set_defaults(controller="tuned")
@@ -181,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-reference", action="store_true", help="skip the extra run of the paper preset as published")
     _add_common_args(s, "no progress bar")
 
+
+def _add_montecarlo_parser(sub: Any) -> None:
     m = sub.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
     _add_scenario_args(m)
     m.add_argument("--seeds", type=int, default=100, help="number of realisations M (seeds base … base+M−1)")
@@ -190,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", type=_out_path, help="parent folder of the result directory (default: logs/)")
     _add_common_args(m, "no progress bar on stderr")
 
+
+def _add_tune_parser(sub: Any) -> None:
     t = sub.add_parser("tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)")
     _add_scenario_args(t)
     t.add_argument("--variants", default=",".join(TUNE_VARIANTS),
@@ -207,10 +213,28 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-plot", action="store_true", help="no pareto.png (and no runs of the shipped presets)")
     _add_common_args(t, "no progress bar on stderr")
 
+
+def _add_bench_parser(sub: Any) -> None:
     b = sub.add_parser("bench", help="time the loop against its physics-only floor (ratios)")
     b.add_argument("--quick", action="store_true", help="few repeats, short runs, small N (for the tests)")
     b.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
     _add_common_args(b, "accepted for uniformity")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _ArgumentParser(prog="etc-mujoco", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"etc-mujoco {_version()}")
+    p.add_argument("--debug", action="store_true", help="also print the traceback of an error (the exit code "
+                   "stays the same); accepted after the command too")
+    sub = p.add_subparsers(dest="command", parser_class=_ArgumentParser, required=True)
+    _add_run_parser(sub)
+    _add_config_parser(sub)
+    _add_view_parser(sub)
+    _add_reproduce_parser(sub)
+    _add_sweep_parser(sub)
+    _add_montecarlo_parser(sub)
+    _add_tune_parser(sub)
+    _add_bench_parser(sub)
     return p
 
 
