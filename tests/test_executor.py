@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from etc_mujoco import cli
-from etc_mujoco import config as C
+from etc_mujoco import cli, config as C
 from etc_mujoco.errors import ConfigError
 from etc_mujoco.executor import ExecutorError, LocalExecutor, RayExecutor
 from etc_mujoco.montecarlo import run_replicas
