@@ -329,6 +329,27 @@ class _FlushClock:
         self.last = time.perf_counter()
 
 
+class _Observer:
+    """The :class:`Observation` of period k: the plant's state, the leader's row k (computed for all
+    periods at once), and the model terms (inertia, bias) the controller config asks for."""
+
+    def __init__(self, cfg: RunConfig, parts: RunParts) -> None:
+        res, c = parts.resolution, cfg.controller
+        self.plant = parts.plant
+        self.yr, self.yrd, self.yrdd = _leader(cfg, res)
+        self.inertia_period = c.kind != "pd" and c.nominal_inertia == "auto-period"  # the model's, every period
+        self.bias_on = c.kind != "pd" and c.bias_feedforward == "model"
+        self.inertia_const = res.inertia0 if c.kind != "pd" and c.nominal_inertia == "auto" else None
+        self.yrddd = _leader_jerk(cfg, res)
+
+    def __call__(self, k: int, t: float) -> Observation:
+        y, yd = self.plant.observe()
+        inertia, bias = self.plant.nominal_terms() if (self.inertia_period or self.bias_on) else (None, None)
+        return Observation(t=t, y=y, y_dot=yd, y_r=self.yr[k], y_r_dot=self.yrd[k], y_r_ddot=self.yrdd[k],
+                           inertia=inertia if self.inertia_period else self.inertia_const,
+                           bias=bias if self.bias_on else None, y_r_dddot=self.yrddd[k])
+
+
 def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = None,
              progress: Callable[[float, float], None] | None = None) -> RunResult:
     """The loop of :func:`simulate` and :func:`run`: observe → control → actuate → step → record."""
@@ -336,12 +357,7 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
     steps, dt = cfg.sim.n_steps, cfg.sim.control_dt
     res = parts.resolution
-    yr_all, yrd_all, yrdd_all = _leader(cfg, res)
-    c = cfg.controller
-    inertia_period = c.kind != "pd" and c.nominal_inertia == "auto-period"  # the model's terms, every period
-    bias_on = c.kind != "pd" and c.bias_feedforward == "model"
-    inertia_const = res.inertia0 if c.kind != "pd" and c.nominal_inertia == "auto" else None
-    yrddd_all = _leader_jerk(cfg, res)
+    observe = _Observer(cfg, parts)
     traj = Trajectory.empty(steps, plant.n, ctrl.order, tuple(ctrl.weight_names))
     progress_every = max(1, int(round(1.0 / dt)))
     status, error = "ok", ""
@@ -357,11 +373,7 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
             t = k * dt
             if stop.requested:
                 raise KeyboardInterrupt
-            y, yd = plant.observe()
-            inertia, bias = plant.nominal_terms() if (inertia_period or bias_on) else (None, None)
-            obs = Observation(t=t, y=y, y_dot=yd, y_r=yr_all[k], y_r_dot=yrd_all[k], y_r_ddot=yrdd_all[k],
-                              inertia=inertia if inertia_period else inertia_const, bias=bias if bias_on else None,
-                              y_r_dddot=yrddd_all[k])
+            obs = observe(k, t)
             if k == 0:
                 ctrl.reset(obs)
             out = ctrl.step(obs)
