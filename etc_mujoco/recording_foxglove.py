@@ -276,7 +276,7 @@ class Scene3D:
             if prims is None:
                 continue
             entities.append(SceneEntity(timestamp=ts, frame_id=frame, id=f"geom/{g.name or f'geom_{k}'}",
-                                        frame_locked=True, **prims))  # type: ignore[arg-type]
+                                        frame_locked=True, **prims))  # type: ignore[arg-type, unused-ignore]
         if self.target is not None and self.axes is not None:
             _, _, rest = self.target  # (N, 3): rest direction times the arm length
             for i in range(self.n):
