@@ -108,3 +108,13 @@ def test_controller_feedforward_rate_hand_computed():
 def test_feedforward_slope_config_errors(kw):
     with pytest.raises(ConfigError, match="controller.hold_slope"):
         C.ControllerConfig(**kw)
+
+
+def test_zero_feedforward_rate_is_the_zero_hold():
+    """An unpinned follower with hold_slope_terms = "leader" gets ḟ = 0: the same u and events as a zero hold."""
+    u_star = [0, 1, 2, 3, 4, 4, 4, 4, 1, 0]
+    zero = [0.0] * len(u_star)
+    u_z, f_z, _ = script(TriggerParams(H_g=1e9, lam=2.5, lam_bar=0.0), u_star, zero)
+    u_f, f_f, _ = script(TriggerParams(H_g=1e9, lam=2.5, lam_bar=0.0, hold="first-order", hold_slope="feedforward"),
+                         u_star, zero)
+    assert u_f == u_z and f_f == f_z and [k for k, f in enumerate(f_z) if f] == [0, 3, 9]
