@@ -57,12 +57,27 @@ class BenchPlan:
     sweep_duration: float = 15.0  # case 6 [s]
 
 
-FULL = BenchPlan(repeats=5, paper_duration=15.0, large_n=(300, 3000), large_duration=(15.0, 3.0),
-                 mc_seeds=100, mc_duration=15.0, mc_sequential_repeats=1)
-QUICK = BenchPlan(repeats=2, paper_duration=2.0, large_n=(30, 300), large_duration=(1.0, 0.5),
-                  mc_seeds=10, mc_duration=1.0, mc_sequential_repeats=1, recorders_n=(30, 1.0),
-                  sweep_grid={"controller.lam": [5.2, 40.0], "controller.rho": [0.1, 0.6],
-                              "controller.zeta": [1.2, 15.0]}, sweep_duration=1.0)
+FULL = BenchPlan(
+    repeats=5,
+    paper_duration=15.0,
+    large_n=(300, 3000),
+    large_duration=(15.0, 3.0),
+    mc_seeds=100,
+    mc_duration=15.0,
+    mc_sequential_repeats=1,
+)
+QUICK = BenchPlan(
+    repeats=2,
+    paper_duration=2.0,
+    large_n=(30, 300),
+    large_duration=(1.0, 0.5),
+    mc_seeds=10,
+    mc_duration=1.0,
+    mc_sequential_repeats=1,
+    recorders_n=(30, 1.0),
+    sweep_grid={"controller.lam": [5.2, 40.0], "controller.rho": [0.1, 0.6], "controller.zeta": [1.2, 15.0]},
+    sweep_duration=1.0,
+)
 #: record.every of case 2b (N = 300): what the large-N recording needs to stay within its goals
 #: (docs/recordings.md "Cost" has the measurements behind it).
 RECORD_EVERY_LARGE = 10
@@ -85,8 +100,7 @@ def _cfg(n: int, duration: float, *, graph: str = "paper", record: bool = False)
     cfg = RunConfig()
     over: dict[str, object] = {"sim.duration": duration, "record.mcap": record, "record.rerun": record}
     if n != 3 or graph != "paper":
-        over.update({"scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.2,
-                     "graph.kind": graph})
+        over.update({"scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.2, "graph.kind": graph})
     return cfg.with_overrides(over)
 
 
@@ -117,8 +131,14 @@ def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
     _PLANTS[cfg.digest()] = plant  # reused by peak_memory (N = 3000 takes a minute to compose)
     run = _median_time(lambda: simulate(cfg, plant=plant), repeats)
     floor = _median_time(physics_floor(plant, cfg), repeats)
-    return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "build_s": build, "run_s": run,
-            "floor_s": floor, "ratio": run / floor}
+    return {
+        "n": cfg.scene.n_followers,
+        "duration": cfg.sim.duration,
+        "build_s": build,
+        "run_s": run,
+        "floor_s": floor,
+        "ratio": run / floor,
+    }
 
 
 def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) -> dict[str, float]:
@@ -158,16 +178,26 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
             t_off.append(time.perf_counter() - t0)
             c_off.append(time.process_time() - c0)
     a, b = statistics.median(t_on), statistics.median(t_off)
-    return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "every": k, "with_s": a, "without_s": b,
-            "ratio": a / b, "cpu_ratio": statistics.median(c_on) / statistics.median(c_off),
-            "mcap_mb": sizes.get("run.mcap", 0) / 1e6, "rrd_mb": sizes.get("run.rrd", 0) / 1e6}
+    return {
+        "n": cfg.scene.n_followers,
+        "duration": cfg.sim.duration,
+        "every": k,
+        "with_s": a,
+        "without_s": b,
+        "ratio": a / b,
+        "cpu_ratio": statistics.median(c_on) / statistics.median(c_off),
+        "mcap_mb": sizes.get("run.mcap", 0) / 1e6,
+        "rrd_mb": sizes.get("run.rrd", 0) / 1e6,
+    }
 
 
 def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
-    return (f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}: MCAP + rerun "
-            f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x; "
-            f"process CPU time {r['cpu_ratio']:.2f}x); "
-            f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)")
+    return (
+        f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}: MCAP + rerun "
+        f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x; "
+        f"process CPU time {r['cpu_ratio']:.2f}x); "
+        f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)"
+    )
 
 
 def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats: int) -> dict[str, float]:
@@ -195,8 +225,14 @@ def batched_sweep_vs_per_point(grid: dict[str, list[float]] | None, duration: fl
         t0 = time.perf_counter()
         _, rows_s = sweep(base, g, parent=Path(tmp), workers=1, progress=False, plot=False, batched=False)
         t_s = time.perf_counter() - t0
-    return {"points": len(rows_s), "duration": duration, "per_point_s": t_s, "batched_s": t_b,
-            "speedup": t_s / t_b, "identical": repr(rows_s) == repr(rows_b)}
+    return {
+        "points": len(rows_s),
+        "duration": duration,
+        "per_point_s": t_s,
+        "batched_s": t_b,
+        "speedup": t_s / t_b,
+        "identical": repr(rows_s) == repr(rows_b),
+    }
 
 
 def peak_memory(cfg: RunConfig) -> dict[str, float]:
@@ -209,8 +245,12 @@ def peak_memory(cfg: RunConfig) -> dict[str, float]:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux → MiB
-    return {"n": cfg.scene.n_followers, "duration": cfg.sim.duration, "tracemalloc_peak_mib": peak / 2**20,
-            "process_peak_rss_mib": rss}
+    return {
+        "n": cfg.scene.n_followers,
+        "duration": cfg.sim.duration,
+        "tracemalloc_peak_mib": peak / 2**20,
+        "process_peak_rss_mib": rss,
+    }
 
 
 def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str, object]:
@@ -221,8 +261,10 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
         warnings.simplefilter("ignore", ParameterConditionWarning)
         r1 = loop_vs_floor(_cfg(3, plan.paper_duration), plan.repeats)
         out["paper_vs_floor"] = r1
-        echo(f"(1) paper scene, {r1['duration']:g} s, full controller vs physics-only floor: "
-             f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)")
+        echo(
+            f"(1) paper scene, {r1['duration']:g} s, full controller vs physics-only floor: "
+            f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)"
+        )
         r2 = recorders_vs_none(_cfg(3, plan.paper_duration), plan.repeats)
         out["recorders"] = r2
         echo(_recorders_line("2", r2, 1.3))
@@ -234,27 +276,37 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
         for n, dur in zip(plan.large_n, plan.large_duration):
             r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), max(1, plan.repeats - 2) if n >= 1000 else plan.repeats)
             large.append(r3)
-            echo(f"(3) N = {n}, chain, {dur:g} s: {r3['run_s']:.3f} s / floor {r3['floor_s']:.3f} s = "
-                 f"{r3['ratio']:.2f}x   (goal <= 1.3x; plant build {r3['build_s']:.1f} s, not timed)")
+            echo(
+                f"(3) N = {n}, chain, {dur:g} s: {r3['run_s']:.3f} s / floor {r3['floor_s']:.3f} s = "
+                f"{r3['ratio']:.2f}x   (goal <= 1.3x; plant build {r3['build_s']:.1f} s, not timed)"
+            )
         out["large"] = large
         r4 = batched_vs_sequential(_cfg(3, plan.mc_duration), plan.mc_seeds, plan.repeats, plan.mc_sequential_repeats)
         out["montecarlo"] = r4
-        echo(f"(4) {r4['seeds']}-seed Monte Carlo, {plan.mc_duration:g} s: sequential {r4['sequential_s']:.2f} s / "
-             f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 20x)")
+        echo(
+            f"(4) {r4['seeds']}-seed Monte Carlo, {plan.mc_duration:g} s: sequential {r4['sequential_s']:.2f} s / "
+            f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 20x)"
+        )
         n_big, d_big = plan.large_n[-1], plan.large_duration[-1]
         r5 = peak_memory(_cfg(n_big, d_big, graph="chain"))
         out["memory"] = r5
-        echo(f"(5) peak memory, N = {n_big}, {d_big:g} s: numpy/Python {r5['tracemalloc_peak_mib']:.0f} MiB "
-             f"(tracemalloc), process peak RSS {r5['process_peak_rss_mib']:.0f} MiB   (goal <= 1024 MiB)")
+        echo(
+            f"(5) peak memory, N = {n_big}, {d_big:g} s: numpy/Python {r5['tracemalloc_peak_mib']:.0f} MiB "
+            f"(tracemalloc), process peak RSS {r5['process_peak_rss_mib']:.0f} MiB   (goal <= 1024 MiB)"
+        )
         r6 = batched_sweep_vs_per_point(plan.sweep_grid, plan.sweep_duration)
         out["sweep"] = r6
-        echo(f"(6) sweep, {r6['points']} points, {r6['duration']:g} s, one process: per point {r6['per_point_s']:.2f} s / "
-             f"batched {r6['batched_s']:.2f} s = {r6['speedup']:.1f}x faster, rows "
-             f"{'bit-identical' if r6['identical'] else 'DIFFERENT'}   (goal >= 10x)")
+        echo(
+            f"(6) sweep, {r6['points']} points, {r6['duration']:g} s, one process: per point {r6['per_point_s']:.2f} s / "
+            f"batched {r6['batched_s']:.2f} s = {r6['speedup']:.1f}x faster, rows "
+            f"{'bit-identical' if r6['identical'] else 'DIFFERENT'}   (goal >= 10x)"
+        )
         big = large[-1]
         out["scene_build"] = {"n": big["n"], "build_s": big["build_s"]}
-        echo(f"(7) building the N = {big['n']} scene (compose + compile + plant): {big['build_s']:.1f} s"
-             f"   (goal <= 5 s at N = 3000)")
+        echo(
+            f"(7) building the N = {big['n']} scene (compose + compile + plant): {big['build_s']:.1f} s"
+            f"   (goal <= 5 s at N = 3000)"
+        )
     return out
 
 

@@ -71,9 +71,15 @@ class _DefaultsFormatter(argparse.HelpFormatter):
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
         default = action.default
-        if ("default" in text or default is None or default is False or default == [] or default == argparse.SUPPRESS
-                or action.option_strings == []
-                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
+        if (
+            "default" in text
+            or default is None
+            or default is False
+            or default == []
+            or default == argparse.SUPPRESS
+            or action.option_strings == []
+            or isinstance(action, (argparse._HelpAction, argparse._VersionAction))
+        ):
             return text
         return text + " (default: %(default)s)"
 
@@ -90,8 +96,12 @@ class _ArgumentParser(argparse.ArgumentParser):
 def _add_common_args(p: argparse.ArgumentParser, quiet: str) -> None:
     """--quiet and --debug on every command (--debug also before the command; neither changes exit codes)."""
     p.add_argument("--quiet", action="store_true", help=quiet)
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                   help="also print the traceback of an error (the exit code stays the same)")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="also print the traceback of an error (the exit code stays the same)",
+    )
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -100,40 +110,72 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--model", metavar="PATH", help="MJCF of one follower (default: models/arm.xml, the paper's arm)")
     g.add_argument("--joint", help="actuated joint of the model, when it has several")
     g.add_argument("--actuator", help="actuator driving that joint, when several do")
-    g.add_argument("--controller", metavar="NAME|PATH",
-                   help="controller preset: a name in controllers/ (paper, tuned, generic, non-optimal, continuous, "
-                        "pd, cart, two_link) or the path of a TOML file with a [controller] table (default: paper)")
-    g.add_argument("--reference", metavar="NAME|PATH", help="leader preset models/NAME.reference.toml (arm, cart, "
-                   "two_link) or a TOML file with a [leader] table (default: the paper's θ_r)")
-    g.add_argument("--followers", type=int, help="number of followers N (per-follower settings written for "
-                   "another N, like the paper's θ(0) for 3 arms, repeat cyclically; default: 3)")
+    g.add_argument(
+        "--controller",
+        metavar="NAME|PATH",
+        help="controller preset: a name in controllers/ (paper, tuned, generic, non-optimal, continuous, "
+        "pd, cart, two_link) or the path of a TOML file with a [controller] table (default: paper)",
+    )
+    g.add_argument(
+        "--reference",
+        metavar="NAME|PATH",
+        help="leader preset models/NAME.reference.toml (arm, cart, "
+        "two_link) or a TOML file with a [leader] table (default: the paper's θ_r)",
+    )
+    g.add_argument(
+        "--followers",
+        type=int,
+        help="number of followers N (per-follower settings written for "
+        "another N, like the paper's θ(0) for 3 arms, repeat cyclically; default: 3)",
+    )
     g.add_argument("--graph", help="paper | chain | star | ring | tree | file:PATH (default: paper)")
     g.add_argument("--seed", type=int, help="random seed (default: 0)")
     g.add_argument("--duration", type=float, help="simulated seconds (default 15)")
     g.add_argument("--physics-dt", type=float, help="MuJoCo time step [s] (default: the model's)")
     g.add_argument("--no-noise", action="store_true", help="deterministic run: no random torque")
-    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any config field, e.g. --set controller.zeta=[5.0] (repeatable)")
-    g.add_argument("--force", action="store_true",
-                   help=f"allow durations above {config_mod.MAX_DURATION_WITHOUT_FORCE:.0f} s and runs estimated to "
-                   "need more memory than is available or more than "
-                   f"{config_mod.MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e} physics steps x followers")
+    g.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config field, e.g. --set controller.zeta=[5.0] (repeatable)",
+    )
+    g.add_argument(
+        "--force",
+        action="store_true",
+        help=f"allow durations above {config_mod.MAX_DURATION_WITHOUT_FORCE:.0f} s and runs estimated to "
+        "need more memory than is available or more than "
+        f"{config_mod.MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e} physics steps x followers",
+    )
     g.add_argument("--strict", action="store_true", help="parameter-condition violations are errors")
 
 
 def _add_run_parser(sub: Any) -> None:
     r = sub.add_parser("run", help="run one scenario into a new run directory")
     _add_scenario_args(r)
-    r.add_argument("--out", type=_out_path, help="parent folder of the run directory (default: logs/ of the "
-                   "checkout, or ./logs when installed)")
+    r.add_argument(
+        "--out",
+        type=_out_path,
+        help="parent folder of the run directory (default: logs/ of the checkout, or ./logs when installed)",
+    )
     r.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     r.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
-    r.add_argument("--record-every", type=int, metavar="K",
-                   help="record every K-th control period (record.every; events are always all recorded)")
-    r.add_argument("--live", action="append", nargs="?", const="rerun", metavar="TARGET",
-                   help="stream the run while it goes: rerun (spawn the viewer, the default), "
-                        "rerun+grpc://HOST:PORT (a running viewer), foxglove[:PORT] (a WebSocket server on "
-                        "127.0.0.1, default port 8765); repeatable. The files written do not change")
+    r.add_argument(
+        "--record-every",
+        type=int,
+        metavar="K",
+        help="record every K-th control period (record.every; events are always all recorded)",
+    )
+    r.add_argument(
+        "--live",
+        action="append",
+        nargs="?",
+        const="rerun",
+        metavar="TARGET",
+        help="stream the run while it goes: rerun (spawn the viewer, the default), "
+        "rerun+grpc://HOST:PORT (a running viewer), foxglove[:PORT] (a WebSocket server on "
+        "127.0.0.1, default port 8765); repeatable. The files written do not change",
+    )
     _add_common_args(r, "print only the run directory (no table, no warnings, no progress bar)")
 
 
@@ -154,27 +196,44 @@ def _add_view_parser(sub: Any) -> None:
 def _add_reproduce_parser(sub: Any) -> None:
     r = sub.add_parser("reproduce", help="run the paper's experiment set and write report.md")
     _add_scenario_args(r)
-    r.add_argument("--presets", help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
-                                     "--controller X alone means just X)")
+    r.add_argument(
+        "--presets",
+        help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
+        "--controller X alone means just X)",
+    )
     r.add_argument("--out", type=_out_path, help="parent folder of the reproduction directory (default: logs/)")
     add_executor_args(r)
     r.add_argument("--record", action="store_true", help="also write run.mcap and run.rrd for every run")
-    r.add_argument("--beyond-seeds", type=int, default=20,
-                   help="Monte Carlo seeds of the 'Beyond the paper' section (dominant preset; default 20, 0: the seed only)")
+    r.add_argument(
+        "--beyond-seeds",
+        type=int,
+        default=20,
+        help="Monte Carlo seeds of the 'Beyond the paper' section (dominant preset; default 20, 0: the seed only)",
+    )
     r.add_argument("--no-beyond", action="store_true", help="no 'Beyond the paper' section (variants, dominant preset)")
     _add_common_args(r, "no progress bar")
-    r.add_argument("--ablation-seeds", type=int, default=ABLATION_SEEDS, metavar="M",
-                   help=f"seeds per variant of the learning ablation (default {ABLATION_SEEDS}; 0 skips it)")
+    r.add_argument(
+        "--ablation-seeds",
+        type=int,
+        default=ABLATION_SEEDS,
+        metavar="M",
+        help=f"seeds per variant of the learning ablation (default {ABLATION_SEEDS}; 0 skips it)",
+    )
 
 
 def _add_sweep_parser(sub: Any) -> None:
     s = sub.add_parser("sweep", help="grid over ETC parameters and gains; Pareto front of savings vs error")
     _add_scenario_args(s)
     s.set_defaults(controller="tuned")
-    s.add_argument("--grid", action="append", default=[], metavar="KEY=[V1,V2,...]",
-                   help="sweep axis (replaces the default axis of that key; KEY without a section is "
-                        "controller.KEY), repeatable. Default: " + "; ".join(
-                            f"{k.split('.')[-1]}={v}" for k, v in DEFAULT_GRID.items()))
+    s.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=[V1,V2,...]",
+        help="sweep axis (replaces the default axis of that key; KEY without a section is "
+        "controller.KEY), repeatable. Default: "
+        + "; ".join(f"{k.split('.')[-1]}={v}" for k, v in DEFAULT_GRID.items()),
+    )
     s.add_argument("--replace-grid", action="store_true", help="sweep only the --grid axes")
     s.add_argument("--max-runs", type=int, default=1000, help="refuse grids larger than this (default 1000)")
     s.add_argument("--out", type=_out_path, help="parent folder of the sweep directory (default: logs/)")
@@ -196,20 +255,35 @@ def _add_montecarlo_parser(sub: Any) -> None:
 
 
 def _add_tune_parser(sub: Any) -> None:
-    t = sub.add_parser("tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)")
+    t = sub.add_parser(
+        "tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)"
+    )
     _add_scenario_args(t)
-    t.add_argument("--variants", default=",".join(TUNE_VARIANTS),
-                   help=f"comma-separated trigger/hold variants (default: all: {','.join(TUNE_VARIANTS)})")
+    t.add_argument(
+        "--variants",
+        default=",".join(TUNE_VARIANTS),
+        help=f"comma-separated trigger/hold variants (default: all: {','.join(TUNE_VARIANTS)})",
+    )
     t.add_argument("--trials", type=int, default=60, help="finished trials per variant (default 60)")
     t.add_argument("--eval-seeds", type=int, default=1, help="seeds each trial is run on, from --seed (default 1)")
-    t.add_argument("--objectives", default="worst", help="worst (default: the worst follower's savings margin over "
-                                                         "Table I, the worst RMS) | per-follower (each saving, worst RMS)")
+    t.add_argument(
+        "--objectives",
+        default="worst",
+        help="worst (default: the worst follower's savings margin over "
+        "Table I, the worst RMS) | per-follower (each saving, worst RMS)",
+    )
     t.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
     t.add_argument("--batch", type=int, default=8, help="trials asked per round and run in parallel (default 8)")
     add_executor_args(t)
-    t.add_argument("--out", type=_out_path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed")
-    t.add_argument("--around", metavar="PRESET", help="search locally: every constant within ×/÷1.5 of this "
-                                                      "controller preset's values (default: the global ranges)")
+    t.add_argument(
+        "--out", type=_out_path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed"
+    )
+    t.add_argument(
+        "--around",
+        metavar="PRESET",
+        help="search locally: every constant within ×/÷1.5 of this "
+        "controller preset's values (default: the global ranges)",
+    )
     t.add_argument("--no-plot", action="store_true", help="no pareto.png (and no runs of the shipped presets)")
     _add_common_args(t, "no progress bar on stderr")
 
@@ -224,8 +298,11 @@ def _add_bench_parser(sub: Any) -> None:
 def build_parser() -> argparse.ArgumentParser:
     p = _ArgumentParser(prog="etc-mujoco", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"etc-mujoco {_version()}")
-    p.add_argument("--debug", action="store_true", help="also print the traceback of an error (the exit code "
-                   "stays the same); accepted after the command too")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="also print the traceback of an error (the exit code stays the same); accepted after the command too",
+    )
     sub = p.add_subparsers(dest="command", parser_class=_ArgumentParser, required=True)
     _add_run_parser(sub)
     _add_config_parser(sub)
@@ -262,12 +339,25 @@ def _table_row(row: dict, cols: list[tuple[str, str]]) -> str:
 def _print_summary(result, stream=sys.stdout) -> None:
     s = result.summary
     unit, force = joint_units(str(s.get("joint_type", "hinge")))
-    print(f"status: {s['status']}  t = {s['t_reached']:.2f}/{s['duration']:.2f} s  "
-          f"controller: {s['controller']['preset']} ({s['controller']['kind']}, {s['controller']['trigger']})  "
-          f"seed {s['seed']}  wall {s['wall_time']:.2f} s", file=stream)
-    cols = [("follower", "follower"), ("RMS e>2s", "rms_error_after"), ("max|u|", "max_abs_u"),
-            ("max|τ|", "max_abs_torque"), ("events", "events"), ("static", "static_events"), ("dynamic", "dynamic_events"),
-            ("rate %", "rate"), ("min Δt s", "min_inter_event"), ("sat %", "saturated_share"), ("tracked", "tracked")]
+    print(
+        f"status: {s['status']}  t = {s['t_reached']:.2f}/{s['duration']:.2f} s  "
+        f"controller: {s['controller']['preset']} ({s['controller']['kind']}, {s['controller']['trigger']})  "
+        f"seed {s['seed']}  wall {s['wall_time']:.2f} s",
+        file=stream,
+    )
+    cols = [
+        ("follower", "follower"),
+        ("RMS e>2s", "rms_error_after"),
+        ("max|u|", "max_abs_u"),
+        ("max|τ|", "max_abs_torque"),
+        ("events", "events"),
+        ("static", "static_events"),
+        ("dynamic", "dynamic_events"),
+        ("rate %", "rate"),
+        ("min Δt s", "min_inter_event"),
+        ("sat %", "saturated_share"),
+        ("tracked", "tracked"),
+    ]
     print(" ".join(h.rjust(9) for h, _ in cols), file=stream)
     rows = s["followers"]
     shown = rows if len(rows) <= MAX_TABLE_ROWS else rows[:MAX_TABLE_ROWS]
@@ -280,8 +370,11 @@ def _print_summary(result, stream=sys.stdout) -> None:
             vals = [r[key] for r in rows if isinstance(r.get(key), (int, float)) and not isinstance(r.get(key), bool)]
             mean[key] = float(sum(vals) / len(vals)) if vals else None
         print(_table_row(mean, cols), file=stream)
-    print(f"(errors in {unit}, RMS after {s.get('settle_after', 2.0):g} s; u in controller units, "
-          f"τ = applied joint force in {force})", file=stream)
+    print(
+        f"(errors in {unit}, RMS after {s.get('settle_after', 2.0):g} s; u in controller units, "
+        f"τ = applied joint force in {force})",
+        file=stream,
+    )
     shown_before = set(s.get("prerun", []))  # printed when the run started
     for w in s.get("warnings", []):
         if w not in shown_before:
@@ -300,8 +393,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     if args.no_mcap or args.no_rerun:
         rec = cfg.record
-        cfg = cfg.with_overrides({"record.mcap": rec.mcap and not args.no_mcap,
-                                  "record.rerun": rec.rerun and not args.no_rerun})
+        cfg = cfg.with_overrides(
+            {"record.mcap": rec.mcap and not args.no_mcap, "record.rerun": rec.rerun and not args.no_rerun}
+        )
     if args.record_every is not None:
         cfg = cfg.with_overrides({"record.every": args.record_every})
     targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
@@ -315,14 +409,24 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(run_dir if args.quiet else f"run directory: {run_dir}", flush=True)
         except OSError as exc:
             textio.abandon_stdout()
-            print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run goes on, its "
-                  f"results will be in {run_dir}", file=sys.stderr)
+            print(
+                f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run goes on, its "
+                f"results will be in {run_dir}",
+                file=sys.stderr,
+            )
         if not args.quiet:
             for note in notes:
                 print(f"warning: {note}", file=sys.stderr, flush=True)
         if not args.quiet and sys.stderr.isatty():  # a progress bar only on a terminal, never in a pipe
-            bar = tqdm(total=cfg.sim.duration, desc="simulating", unit="s", file=sys.stderr, dynamic_ncols=True,
-                       leave=False, bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}")
+            bar = tqdm(
+                total=cfg.sim.duration,
+                desc="simulating",
+                unit="s",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                leave=False,
+                bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}",
+            )
 
     def progress(t: float, total: float) -> None:
         if bar is not None:
@@ -332,8 +436,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         with warnings.catch_warnings(record=True):
             warnings.simplefilter("ignore", ParameterConditionWarning)
             with open_live(targets) as live:  # viewers reached before the run directory exists
-                result = sim.run(cfg, out=args.out, base=base, strict=args.strict, progress=progress,
-                                 live=live if args.live else None, force=args.force, on_start=started)
+                result = sim.run(
+                    cfg,
+                    out=args.out,
+                    base=base,
+                    strict=args.strict,
+                    progress=progress,
+                    live=live if args.live else None,
+                    force=args.force,
+                    on_start=started,
+                )
     finally:
         if bar is not None:
             bar.close()
@@ -344,8 +456,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         sys.stdout.flush()
     except OSError as exc:
         textio.abandon_stdout()
-        print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run finished, "
-              f"its results are in {result.run_dir}", file=sys.stderr)
+        print(
+            f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run finished, "
+            f"its results are in {result.run_dir}",
+            file=sys.stderr,
+        )
     if result.status == "diverged":
         print(f"etc-mujoco: {result.error}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -423,33 +538,52 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             cfg = cfg.with_overrides({"record.mcap": False, "record.rerun": False})
         configs[cfg.controller.preset] = cfg
     with executor_from_args(args) as ex:
-        res = reproduce(configs, parent=args.out, command=_command_line(args, presets, seed=cfg.sim.seed),
-                        progress=not args.quiet, executor=ex,
-                        beyond_seeds=None if args.no_beyond else args.beyond_seeds,
-                        ablation_seeds=args.ablation_seeds)
+        res = reproduce(
+            configs,
+            parent=args.out,
+            command=_command_line(args, presets, seed=cfg.sim.seed),
+            progress=not args.quiet,
+            executor=ex,
+            beyond_seeds=None if args.no_beyond else args.beyond_seeds,
+            ablation_seeds=args.ablation_seeds,
+        )
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")
     for p, family in res.families.items():
         print(f"\nTable I, preset {p!r} (ours | paper):")
-        print(f"{'follower':>8} {'static':>7} {'dynamic':>8} {'hybrid':>7} {'cont.':>6} {'rate %':>7} | "
-              f"{'static':>6} {'dyn.':>5} {'hybrid':>6} {'rate %':>7}")
+        print(
+            f"{'follower':>8} {'static':>7} {'dynamic':>8} {'hybrid':>7} {'cont.':>6} {'rate %':>7} | "
+            f"{'static':>6} {'dyn.':>5} {'hybrid':>6} {'rate %':>7}"
+        )
         for r in table_one(family):
-            pr = "" if r["paper_rate"] is None else (f"{r['paper_static']:>6} {r['paper_dynamic']:>5} "
-                                                     f"{r['paper_hybrid']:>6} {100 * r['paper_rate']:7.2f}")
-            print(f"{r['follower']:>8} {r['static']:>7} {r['dynamic']:>8} {r['hybrid']:>7} {r['continuous']:>6} "
-                  f"{100 * r['rate']:7.2f} | {pr}")
+            pr = (
+                ""
+                if r["paper_rate"] is None
+                else (
+                    f"{r['paper_static']:>6} {r['paper_dynamic']:>5} "
+                    f"{r['paper_hybrid']:>6} {100 * r['paper_rate']:7.2f}"
+                )
+            )
+            print(
+                f"{r['follower']:>8} {r['static']:>7} {r['dynamic']:>8} {r['hybrid']:>7} {r['continuous']:>6} "
+                f"{100 * r['rate']:7.2f} | {pr}"
+            )
         k_mean = family["variants"]["method"].get("K_mean")
         if k_mean:
-            print(f"K_u (t = T, average): {k_mean['K_u']:.3f}  (K_trigger {k_mean['K_trigger']:.3f}, "
-                  f"K_track {k_mean['K_track']:.3f}, K_control {k_mean['K_control']:.3f})")
+            print(
+                f"K_u (t = T, average): {k_mean['K_u']:.3f}  (K_trigger {k_mean['K_trigger']:.3f}, "
+                f"K_track {k_mean['K_track']:.3f}, K_control {k_mean['K_control']:.3f})"
+            )
         for v in verdicts(family, configs[p].metrics.band):
             print(f"  [{v['verdict']}] {v['claim']}")
     bad = [(p, n) for p, family in res.families.items() for n, v in family["variants"].items() if v["status"] != "ok"]
     for p, n in bad:
-        print(f"warning: run {p}:{n} ended with status {res.families[p]['variants'][n]['status']}: "
-              f"{res.families[p]['variants'][n]['error']}", file=sys.stderr)
+        print(
+            f"warning: run {p}:{n} ended with status {res.families[p]['variants'][n]['status']}: "
+            f"{res.families[p]['variants'][n]['error']}",
+            file=sys.stderr,
+        )
     return 0
-
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -457,13 +591,31 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     grid = parse_grid(args.grid, replace=args.replace_grid)
     n = int(np.prod([len(v) for v in grid.values()]))
     if n > args.max_runs:
-        raise ConfigError(f"the grid has {n} points, more than --max-runs {args.max_runs}; shrink it or raise the limit")
-    reference = None if args.no_reference else config_mod.load(
-        preset="paper", overrides={"sim.seed": base.sim.seed, "sim.duration": base.sim.duration,
-                                   "disturbance.noise": base.disturbance.noise})
+        raise ConfigError(
+            f"the grid has {n} points, more than --max-runs {args.max_runs}; shrink it or raise the limit"
+        )
+    reference = (
+        None
+        if args.no_reference
+        else config_mod.load(
+            preset="paper",
+            overrides={
+                "sim.seed": base.sim.seed,
+                "sim.duration": base.sim.duration,
+                "disturbance.noise": base.disturbance.noise,
+            },
+        )
+    )
     with executor_from_args(args) as ex:
-        out_dir, rows = sweep(base, grid, parent=args.out, progress=not args.quiet, plot=not args.no_plot,
-                              reference=reference, executor=ex)
+        out_dir, rows = sweep(
+            base,
+            grid,
+            parent=args.out,
+            progress=not args.quiet,
+            plot=not args.no_plot,
+            reference=reference,
+            executor=ex,
+        )
     keys = list(grid)
     front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["rms_mean"])
     print(f"sweep directory: {out_dir}  ({len(rows)} runs; {sum(r['status'] != 'ok' for r in rows)} not ok)")
@@ -475,8 +627,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"{cells} {100 * r['rate_mean']:10.2f} {r['rms_mean']:8.4f} {r['events_mean']:7.1f}")
     for r in rows:
         if r["kind"] == "paper-preset" and r["status"] == "ok":
-            print(f"paper preset as published: savings {100 * r['rate_mean']:.2f} %, RMS e {r['rms_mean']:.4f}"
-                  f" (paper: mean savings {100 * PAPER_MEAN_RATE:.2f} %, no RMS published)")
+            print(
+                f"paper preset as published: savings {100 * r['rate_mean']:.2f} %, RMS e {r['rms_mean']:.4f}"
+                f" (paper: mean savings {100 * PAPER_MEAN_RATE:.2f} %, no RMS published)"
+            )
     return 0
 
 
@@ -489,12 +643,22 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise ConfigError(f"--bound must be > 0, got {args.bound!r}")
     base = args.config.resolve().parent if args.config else None
     with executor_from_args(args) as ex:
-        run_dir, stats = montecarlo(cfg, args.seeds, batch=args.batch, bound=args.bound, base=base, out=args.out,
-                                    progress=not args.quiet, executor=ex)
+        run_dir, stats = montecarlo(
+            cfg,
+            args.seeds,
+            batch=args.batch,
+            bound=args.bound,
+            base=base,
+            out=args.out,
+            progress=not args.quiet,
+            executor=ex,
+        )
     v = stats["verdict"]
     print(f"monte carlo directory: {run_dir}")
-    print(f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
-          f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {100 * v['within_bound']:.1f} %")
+    print(
+        f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
+        f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {100 * v['within_bound']:.1f} %"
+    )
     print(v["verdict"])
     return 0
 
@@ -511,9 +675,21 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.around:
         around = config_mod.from_dict({"controller": config_mod.load_preset(args.around)}).controller
     with executor_from_args(args) as ex:
-        fronts = tune(base, out, variants=variants, trials=args.trials, seed=base.sim.seed,
-                      eval_seeds=args.eval_seeds, objectives=args.objectives, sampler=args.sampler, executor=ex,
-                      batch=args.batch, progress=not args.quiet, plot=not args.no_plot, around=around)
+        fronts = tune(
+            base,
+            out,
+            variants=variants,
+            trials=args.trials,
+            seed=base.sim.seed,
+            eval_seeds=args.eval_seeds,
+            objectives=args.objectives,
+            sampler=args.sampler,
+            executor=ex,
+            batch=args.batch,
+            progress=not args.quiet,
+            plot=not args.no_plot,
+            around=around,
+        )
     print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
     paper = paper_rates()
     n = base.scene.n_followers
@@ -524,10 +700,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
         if r is None:
             print(f"{v:>19}: no feasible finished trial")
             continue
-        print(f"{v:>19}: {len(rows)} front points; best{' with RMS ≤ 0.05 rad' if within else ' (none ≤ 0.05 rad)'}: "
-              f"trial {r['trial']}, savings " + " / ".join(f"{r[f'savings_{i + 1}']:.2f}" for i in range(n))
-              + " %, RMS " + " / ".join(f"{r[f'rms_{i + 1}']:.4f}" for i in range(n)) + " rad"
-              + ("  (dominates Table I)" if r["dominates_table_i"] else ""))
+        print(
+            f"{v:>19}: {len(rows)} front points; best{' with RMS ≤ 0.05 rad' if within else ' (none ≤ 0.05 rad)'}: "
+            f"trial {r['trial']}, savings "
+            + " / ".join(f"{r[f'savings_{i + 1}']:.2f}" for i in range(n))
+            + " %, RMS "
+            + " / ".join(f"{r[f'rms_{i + 1}']:.4f}" for i in range(n))
+            + " rad"
+            + ("  (dominates Table I)" if r["dominates_table_i"] else "")
+        )
     return 0
 
 
@@ -535,8 +716,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     import os
     import platform
 
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    cpu = (
+        next(
+            (
+                ln.split(":", 1)[1].strip()
+                for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")
+            ),
+            platform.processor(),
+        )
+        if Path("/proc/cpuinfo").exists()
+        else ""
+    )
     print(f"machine: {os.cpu_count()} cores, {cpu}; medians of repeated runs", flush=True)
     out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
     out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
@@ -548,8 +739,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": cmd_run, "config": cmd_config, "view": cmd_view, "reproduce": cmd_reproduce, "sweep": cmd_sweep,
-    "montecarlo": cmd_montecarlo, "tune": cmd_tune, "bench": cmd_bench}
+    "run": cmd_run,
+    "config": cmd_config,
+    "view": cmd_view,
+    "reproduce": cmd_reproduce,
+    "sweep": cmd_sweep,
+    "montecarlo": cmd_montecarlo,
+    "tune": cmd_tune,
+    "bench": cmd_bench,
+}
 
 
 def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, summary says so
@@ -593,8 +791,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MemoryError:
         if debug:
             traceback.print_exc()
-        print("etc-mujoco: error: out of memory (the run needs more than the system can give; "
-              "reduce scene.n_followers or sim.duration, or raise sim.physics_dt)", file=sys.stderr)
+        print(
+            "etc-mujoco: error: out of memory (the run needs more than the system can give; "
+            "reduce scene.n_followers or sim.duration, or raise sim.physics_dt)",
+            file=sys.stderr,
+        )
         return 1
     except Exception as exc:  # a failure caused by a full disk is one line too; anything else is a bug
         disk = textio.os_error_in_chain(exc)
@@ -608,4 +809,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
-

@@ -49,6 +49,7 @@ def default_logs_dir() -> Path:
     ``./logs`` of the working directory for an installed package."""
     return ROOT / "logs" if is_checkout() else Path.cwd() / "logs"
 
+
 #: Most control periods one run may have (its trajectory is preallocated).
 MAX_CONTROL_PERIODS = 1e8
 
@@ -123,24 +124,30 @@ def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
     ratio = control_dt / physics_dt
     if not divides(control_dt, physics_dt):
         if not math.isfinite(ratio) or ratio > MAX_CONTROL_PERIODS:
-            raise ConfigError(f"sim.control_dt = {control_dt!r} s over the physics time step {physics_dt!r} s{where} "
-                              f"is {ratio:.3g} steps per period; pass a larger --physics-dt")
+            raise ConfigError(
+                f"sim.control_dt = {control_dt!r} s over the physics time step {physics_dt!r} s{where} "
+                f"is {ratio:.3g} steps per period; pass a larger --physics-dt"
+            )
         finer = control_dt / max(1, math.ceil(ratio - 1e-9))
         coarser = physics_dt * max(1, round(ratio))
-        raise ConfigError(f"sim.control_dt = {control_dt!r} s is not a whole multiple of the physics time step "
-                          f"{physics_dt!r} s{where} (ratio {ratio:.6g}); pass --physics-dt {finer:.6g} "
-                          f"or --set sim.control_dt={coarser:.6g}")
+        raise ConfigError(
+            f"sim.control_dt = {control_dt!r} s is not a whole multiple of the physics time step "
+            f"{physics_dt!r} s{where} (ratio {ratio:.6g}); pass --physics-dt {finer:.6g} "
+            f"or --set sim.control_dt={coarser:.6g}"
+        )
     return int(round(ratio))
 
 
-def _number_or(section: str, name: str, value: float | str, words: tuple[str, ...], *,
-               sign: str | None = "positive") -> None:
+def _number_or(
+    section: str, name: str, value: float | str, words: tuple[str, ...], *, sign: str | None = "positive"
+) -> None:
     """A field that takes one of ``words`` or a number: ``sign`` "positive" (> 0), "non-negative"
     (>= 0) or ``None`` (no check on the number)."""
     if isinstance(value, str):
         if value not in words:
-            raise ConfigError(f"{section}.{name} must be a number or one of {', '.join(map(repr, words))}; "
-                              f"got {value!r}")
+            raise ConfigError(
+                f"{section}.{name} must be a number or one of {', '.join(map(repr, words))}; got {value!r}"
+            )
         return
     if sign == "positive":
         _positive(section, name, value)
@@ -164,8 +171,9 @@ class SimConfig:
 
     duration: float = _f(15.0, "s", "T", "simulated time")
     control_dt: float = _f(0.01, "s", "", "control period; the paper's 'time-step of 0.01' (1500 updates in 15 s)")
-    physics_dt: float = _f(0.0, "s", "", "MuJoCo time step; 0 = the model's <option timestep>. "
-                           "control_dt must be a whole multiple of it")
+    physics_dt: float = _f(
+        0.0, "s", "", "MuJoCo time step; 0 = the model's <option timestep>. control_dt must be a whole multiple of it"
+    )
     seed: int = _f(0, "", "", "seed of the one numpy Generator every random draw comes from")
 
     def __post_init__(self) -> None:
@@ -176,11 +184,15 @@ class SimConfig:
             check_divides(self.control_dt, self.physics_dt)
         steps = self.duration / self.control_dt
         if not math.isfinite(steps) or steps > MAX_CONTROL_PERIODS:
-            raise ConfigError(f"sim.duration / sim.control_dt = {steps:.3g} control periods; at most "
-                              f"{MAX_CONTROL_PERIODS:.0e} are supported")
+            raise ConfigError(
+                f"sim.duration / sim.control_dt = {steps:.3g} control periods; at most "
+                f"{MAX_CONTROL_PERIODS:.0e} are supported"
+            )
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
-            raise ConfigError(f"sim.duration = {self.duration!r} s is not a whole number (>= 1) of control periods of "
-                              f"sim.control_dt = {self.control_dt!r} s ({steps:.6g} periods)")
+            raise ConfigError(
+                f"sim.duration = {self.duration!r} s is not a whole number (>= 1) of control periods of "
+                f"sim.control_dt = {self.control_dt!r} s ({steps:.6g} periods)"
+            )
         if not 0 <= self.seed <= MAX_SEED:
             raise ConfigError(f"sim.seed must be in 0 .. 2**64 - 1, got {show(self.seed)}")
 
@@ -194,20 +206,36 @@ class SimConfig:
 class SceneConfig:
     """Which MJCF each follower is, how many followers, and where they start."""
 
-    model: str = _f("models/arm.xml", "", "", "MJCF of one follower (relative paths: to the config file, else the repo)")
+    model: str = _f(
+        "models/arm.xml", "", "", "MJCF of one follower (relative paths: to the config file, else the repo)"
+    )
     n_followers: int = _f(3, "", "N", "number of followers (copies of the model attached into one scene)")
     joint: str = _f("", "", "", "actuated joint of the follower model; empty = the only actuated hinge/slide")
     actuator: str = _f("", "", "", "actuator driving that joint; empty = the one whose transmission is the joint")
     spacing: float = _f(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
     theta0: tuple[float, ...] = _f((0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower")
-    theta_dot0: tuple[float, ...] = _f((0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)")
-    theta0_spread: float = _f(0.0, "rad (or m)", "", "> 0: θ_i(0) = theta0_i + U(−spread, spread), drawn from "
-                              "default_rng([sim.seed, 2]) (independent of the noise stream); 0 = theta0 exactly")
-    models: tuple[str, ...] = _f((), "", "", "per-follower MJCF paths (heterogeneous followers); empty = every "
-                                 "follower is scene.model; 1 or N entries")
-    joints: tuple[str, ...] = _f((), "", "", "per-follower actuated joint names; empty = scene.joint for all; 1 or N entries")
-    actuators: tuple[str, ...] = _f((), "", "", "per-follower actuator names; empty = scene.actuator for all; "
-                                    "1 or N entries")
+    theta_dot0: tuple[float, ...] = _f(
+        (0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)"
+    )
+    theta0_spread: float = _f(
+        0.0,
+        "rad (or m)",
+        "",
+        "> 0: θ_i(0) = theta0_i + U(−spread, spread), drawn from "
+        "default_rng([sim.seed, 2]) (independent of the noise stream); 0 = theta0 exactly",
+    )
+    models: tuple[str, ...] = _f(
+        (),
+        "",
+        "",
+        "per-follower MJCF paths (heterogeneous followers); empty = every follower is scene.model; 1 or N entries",
+    )
+    joints: tuple[str, ...] = _f(
+        (), "", "", "per-follower actuated joint names; empty = scene.joint for all; 1 or N entries"
+    )
+    actuators: tuple[str, ...] = _f(
+        (), "", "", "per-follower actuator names; empty = scene.actuator for all; 1 or N entries"
+    )
 
     def __post_init__(self) -> None:
         if self.n_followers < 1:
@@ -219,8 +247,10 @@ class SceneConfig:
         for name in ("models", "joints", "actuators"):
             value = getattr(self, name)
             if len(value) not in (0, 1, self.n_followers):
-                raise ConfigError(f"scene.{name} must have 0, 1 or scene.n_followers = {self.n_followers} entries, "
-                                  f"got {len(value)}: {value!r}")
+                raise ConfigError(
+                    f"scene.{name} must have 0, 1 or scene.n_followers = {self.n_followers} entries, "
+                    f"got {len(value)}: {value!r}"
+                )
         if any(not m for m in self.models):
             raise ConfigError(f"scene.models entries must name MJCF files, got {self.models!r}")
 
@@ -266,13 +296,23 @@ class LeaderConfig:
     """Leader trajectory y_r(t); the default is the paper's θ_r."""
 
     shape: str = _f("paper", "", "y_r", "paper | constant | sine | chirp")
-    amplitude: float | str = _f("auto", "rad (or m)", "", "y_r = offset + amplitude · shape(t / time_scale); "
-                                "for 'paper' the shape is θ_r itself, its +0.1 included. 'auto': 1 for 'paper'; "
-                                "for the other shapes a small amplitude the actuator can follow around offset "
-                                "(docs/models.md, 'The generic reference')")
-    offset: float | str = _f("auto", "rad (or m)", "", "added to the scaled shape; 'auto': the follower joint's "
-                             "position in the model's reference configuration (MJCF qpos0: 0 unless the joint has "
-                             "a ref), i.e. the pose the model is drawn in")
+    amplitude: float | str = _f(
+        "auto",
+        "rad (or m)",
+        "",
+        "y_r = offset + amplitude · shape(t / time_scale); "
+        "for 'paper' the shape is θ_r itself, its +0.1 included. 'auto': 1 for 'paper'; "
+        "for the other shapes a small amplitude the actuator can follow around offset "
+        "(docs/models.md, 'The generic reference')",
+    )
+    offset: float | str = _f(
+        "auto",
+        "rad (or m)",
+        "",
+        "added to the scaled shape; 'auto': the follower joint's "
+        "position in the model's reference configuration (MJCF qpos0: 0 unless the joint has "
+        "a ref), i.e. the pose the model is drawn in",
+    )
     frequency: float = _f(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
     time_scale: float = _f(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
 
@@ -325,19 +365,33 @@ class DisturbanceConfig:
     accepted for the former boolean field: True → ``on``, False → ``off``.)
     """
 
-    paper_terms: str = _f("auto", "", "", "apply the paper arm's f and fault: auto (only to followers whose "
-                          "model is models/arm.xml) | on (every follower) | off")
+    paper_terms: str = _f(
+        "auto",
+        "",
+        "",
+        "apply the paper arm's f and fault: auto (only to followers whose "
+        "model is models/arm.xml) | on (every follower) | off",
+    )
     f_mode: str = _f("deterministic", "", "f", "deterministic | wiener | diffusion | off")
     noise: bool = _f(True, "", "dw", "switch for every random term")
-    wiener_intensity: float | str = _f("auto", "N·m·s^½ (or N·s^½)", "σ_w",
-                                       "Wiener torque intensity: torque = σ_w ΔW/Δt. 'auto': 1 N·m·s^½ on the "
-                                       "paper's arm; on any other model wiener_relative × the actuator's force "
-                                       "limit (docs/models.md); a number applies to every follower")
-    wiener_relative: float = _f(0.0005, "s^½", "", "wiener_intensity = 'auto' on models other than the paper's "
-                                "arm: σ_w = this × the actuator's force limit (× the reference's peak force when "
-                                "the actuator is unlimited): the paper arm's own ratio, 1 N·m·s^½ over the "
-                                "~2,000 N·m its reference needs; the period-mean noise torque then has a standard "
-                                "deviation of 0.5 % of the limit at a 10 ms period")
+    wiener_intensity: float | str = _f(
+        "auto",
+        "N·m·s^½ (or N·s^½)",
+        "σ_w",
+        "Wiener torque intensity: torque = σ_w ΔW/Δt. 'auto': 1 N·m·s^½ on the "
+        "paper's arm; on any other model wiener_relative × the actuator's force "
+        "limit (docs/models.md); a number applies to every follower",
+    )
+    wiener_relative: float = _f(
+        0.0005,
+        "s^½",
+        "",
+        "wiener_intensity = 'auto' on models other than the paper's "
+        "arm: σ_w = this × the actuator's force limit (× the reference's peak force when "
+        "the actuator is unlimited): the paper arm's own ratio, 1 N·m·s^½ over the "
+        "~2,000 N·m its reference needs; the period-mean noise torque then has a standard "
+        "deviation of 0.5 % of the limit at a 10 ms period",
+    )
     fault: bool = _f(True, "", "c_i ξ", "inject the fault c_i(t) ξ(θ, θ̇, u)")
     fault_mu: tuple[float, ...] = _f((15.0,), "1/s", "μ", "fault evolution rate, per follower")
     fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
@@ -355,13 +409,28 @@ class DisturbanceConfig:
 
 CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
 #: [controller] constants that may be a per-follower list (every ETC constant).
-PER_FOLLOWER_CONTROLLER = ("H_g", "rho", "rho_bar", "upsilon", "lam", "lam_bar", "lam_star", "dyn_beta", "dyn_theta",
-                           "dyn_eta0", "self_tau_min", "self_tau_max", "self_gain")
+PER_FOLLOWER_CONTROLLER = (
+    "H_g",
+    "rho",
+    "rho_bar",
+    "upsilon",
+    "lam",
+    "lam_bar",
+    "lam_star",
+    "dyn_beta",
+    "dyn_theta",
+    "dyn_eta0",
+    "self_tau_min",
+    "self_tau_max",
+    "self_gain",
+)
 
 
 def _each(v: float | tuple[float, ...]) -> tuple[float, ...]:
     """A number or a tuple of numbers as a tuple."""
     return tuple(v) if isinstance(v, tuple) else (v,)
+
+
 TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative", "dynamic", "self")
 HOLDS = ("zero", "first-order")
 HOLD_SLOPES = ("kappa", "feedforward")
@@ -382,66 +451,162 @@ class ControllerConfig:
 
     preset: str = _f("paper", "", "", "name of the preset in controllers/ this config started from")
     kind: str = _f("optimal", "", "", "optimal (eqs. 12–16) | non-optimal (no actor–critic) | pd (stand-in)")
-    trigger: str = _f("hybrid", "", "", "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only) | "
-                      "dynamic (Girard's rule on eq. 17's thresholds) | self (self-triggered); docs/paper-map.md#variants")
-    hold: str = _f("zero", "", "", "what the actuator applies between events: zero (the paper: κ at the last event) | "
-                   "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants")
-    hold_slope: str = _f("kappa", "", "s_s", "hold = first-order: the transmitted slope — kappa: (κ_s − κ_{s−1})/h | "
-                         "feedforward: κ's rate along the known feed-forward's derivative only (needs feedforward = "
-                         "known); docs/paper-map.md#first-order-hold")
-    hold_slope_terms: str = _f("all", "", "ḟ", "hold_slope = feedforward: all (the whole known feed-forward's "
-                               "derivative, measured terms by backward differences) | leader (only b_i y⃛_r/η_i, "
-                               "exact); docs/paper-map.md#first-order-hold")
+    trigger: str = _f(
+        "hybrid",
+        "",
+        "",
+        "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only) | "
+        "dynamic (Girard's rule on eq. 17's thresholds) | self (self-triggered); docs/paper-map.md#variants",
+    )
+    hold: str = _f(
+        "zero",
+        "",
+        "",
+        "what the actuator applies between events: zero (the paper: κ at the last event) | "
+        "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants",
+    )
+    hold_slope: str = _f(
+        "kappa",
+        "",
+        "s_s",
+        "hold = first-order: the transmitted slope — kappa: (κ_s − κ_{s−1})/h | "
+        "feedforward: κ's rate along the known feed-forward's derivative only (needs feedforward = "
+        "known); docs/paper-map.md#first-order-hold",
+    )
+    hold_slope_terms: str = _f(
+        "all",
+        "",
+        "ḟ",
+        "hold_slope = feedforward: all (the whole known feed-forward's "
+        "derivative, measured terms by backward differences) | leader (only b_i y⃛_r/η_i, "
+        "exact); docs/paper-map.md#first-order-hold",
+    )
     switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
     input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
-    nominal_inertia: float | str = _f(10.5, "kg·m² (or kg)", "𝓘", "nominal inertia used when input_gain = "
-                                      "inertia: a number, 'auto' (the joint's effective inertia 1/(M⁻¹)_jj from "
-                                      "MuJoCo's mass matrix at the initial pose) or 'auto-period' (the same, "
-                                      "re-evaluated every control period at the measured state)")
-    feedforward: str = _f("none", "", "", "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
-                          "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)")
+    nominal_inertia: float | str = _f(
+        10.5,
+        "kg·m² (or kg)",
+        "𝓘",
+        "nominal inertia used when input_gain = "
+        "inertia: a number, 'auto' (the joint's effective inertia 1/(M⁻¹)_jj from "
+        "MuJoCo's mass matrix at the initial pose) or 'auto-period' (the same, "
+        "re-evaluated every control period at the measured state)",
+    )
+    feedforward: str = _f(
+        "none",
+        "",
+        "",
+        "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
+        "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)",
+    )
     dynamic_law: str = _f("literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))")
-    bias_feedforward: str = _f("none", "", "", "none | model: add the nominal model's own bias and passive forces "
-                               "(MuJoCo's qfrc_bias − qfrc_passive at the joint: gravity, Coriolis, springs, "
-                               "damping), evaluated every period at the measured state of the follower's model, to "
-                               "the torque (outside the event trigger; docs/models.md)")
-    scale: str = _f("none", "", "", "none | auto: zeta is an upper bound lowered to √(a/A) and H_g, lam, lam_star, "
-                    "lam_bar, rho_bar, upsilon are fractions of ζ²A, with a the actuator's acceleration margin "
-                    "over the reference and A the reference amplitude (docs/models.md, controllers/generic.toml)")
+    bias_feedforward: str = _f(
+        "none",
+        "",
+        "",
+        "none | model: add the nominal model's own bias and passive forces "
+        "(MuJoCo's qfrc_bias − qfrc_passive at the joint: gravity, Coriolis, springs, "
+        "damping), evaluated every period at the measured state of the follower's model, to "
+        "the torque (outside the event trigger; docs/models.md)",
+    )
+    scale: str = _f(
+        "none",
+        "",
+        "",
+        "none | auto: zeta is an upper bound lowered to √(a/A) and H_g, lam, lam_star, "
+        "lam_bar, rho_bar, upsilon are fractions of ζ²A, with a the actuator's acceleration margin "
+        "over the reference and A the reference amplitude (docs/models.md, controllers/generic.toml)",
+    )
     zeta: tuple[float, ...] = _f((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
     phi_u: float = _f(13.0, "", "φ_u", "actor gain")
     phi_c: float = _f(15.0, "", "φ_c", "critic gain")
     delta: float = _f(1.5, "", "δ", "identifier adaptation gain")
     sigma: float = _f(1.5, "", "σ", "identifier leakage")
-    H_g: float | tuple[float, ...] = _f(6.0, "controller units of u", "𝓗_g", "hybrid gate; per-follower: a number or a list of 1 or N")
-    rho: float | tuple[float, ...] = _f(0.28, "", "ϱ", "relative threshold coefficient; per-follower: a number or a list of 1 or N")
-    rho_bar: float | tuple[float, ...] = _f(3.0, "", "ϱ̄", "eq. (19) robustifying gain; per-follower: a number or a list of 1 or N")
-    upsilon: float | tuple[float, ...] = _f(0.3, "", "Υ", "tanh smoothing width; per-follower: a number or a list of 1 or N")
-    lam: float | tuple[float, ...] = _f(5.2, "controller units of u", "λ", "fixed threshold; per-follower: a number or a list of 1 or N")
-    lam_bar: float | tuple[float, ...] = _f(3.0, "", "λ̄", "eq. (18) robustifying gain; per-follower: a number or a list of 1 or N")
-    lam_star: float | tuple[float, ...] = _f(3.2, "controller units of u", "λ*", "offset of the relative threshold; per-follower: a number or a list of 1 or N")
-    dyn_beta: float | tuple[float, ...] = _f(5.0, "1/s", "β", "trigger = dynamic: decay rate of Girard's η, "
-                                             "η_{k+1} = e^{−βh}η_k + h·m_k; per-follower: a number or a list of 1 or N")
-    dyn_theta: float | tuple[float, ...] = _f(1.0, "", "θ", "trigger = dynamic: event when η + θ·m ≤ 0 (m = threshold − |π|); "
-                                              "θ → ∞ is the static rule; needs θ·e^{−βh} ≥ h; per-follower: a number or a list of 1 or N")
-    dyn_eta0: float | tuple[float, ...] = _f(0.0, "s·(units of u)", "η(0)", "trigger = dynamic: initial η ≥ 0; per-follower: a number or a list of 1 or N")
-    self_tau_min: float | tuple[float, ...] = _f(0.01, "s", "τ_min", "trigger = self: minimum inter-event time "
-                                                 "(rounded up to whole periods, at least one); per-follower: a number or a list of 1 or N")
-    self_tau_max: float | tuple[float, ...] = _f(0.5, "s", "τ_max", "trigger = self: longest inter-event time; per-follower: a number or a list of 1 or N")
-    self_gain: float | tuple[float, ...] = _f(1.0, "", "g", "trigger = self: next event when the predicted |π| reaches "
-                                              "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order); per-follower: a number or a list of 1 or N")
+    H_g: float | tuple[float, ...] = _f(
+        6.0, "controller units of u", "𝓗_g", "hybrid gate; per-follower: a number or a list of 1 or N"
+    )
+    rho: float | tuple[float, ...] = _f(
+        0.28, "", "ϱ", "relative threshold coefficient; per-follower: a number or a list of 1 or N"
+    )
+    rho_bar: float | tuple[float, ...] = _f(
+        3.0, "", "ϱ̄", "eq. (19) robustifying gain; per-follower: a number or a list of 1 or N"
+    )
+    upsilon: float | tuple[float, ...] = _f(
+        0.3, "", "Υ", "tanh smoothing width; per-follower: a number or a list of 1 or N"
+    )
+    lam: float | tuple[float, ...] = _f(
+        5.2, "controller units of u", "λ", "fixed threshold; per-follower: a number or a list of 1 or N"
+    )
+    lam_bar: float | tuple[float, ...] = _f(
+        3.0, "", "λ̄", "eq. (18) robustifying gain; per-follower: a number or a list of 1 or N"
+    )
+    lam_star: float | tuple[float, ...] = _f(
+        3.2,
+        "controller units of u",
+        "λ*",
+        "offset of the relative threshold; per-follower: a number or a list of 1 or N",
+    )
+    dyn_beta: float | tuple[float, ...] = _f(
+        5.0,
+        "1/s",
+        "β",
+        "trigger = dynamic: decay rate of Girard's η, "
+        "η_{k+1} = e^{−βh}η_k + h·m_k; per-follower: a number or a list of 1 or N",
+    )
+    dyn_theta: float | tuple[float, ...] = _f(
+        1.0,
+        "",
+        "θ",
+        "trigger = dynamic: event when η + θ·m ≤ 0 (m = threshold − |π|); "
+        "θ → ∞ is the static rule; needs θ·e^{−βh} ≥ h; per-follower: a number or a list of 1 or N",
+    )
+    dyn_eta0: float | tuple[float, ...] = _f(
+        0.0, "s·(units of u)", "η(0)", "trigger = dynamic: initial η ≥ 0; per-follower: a number or a list of 1 or N"
+    )
+    self_tau_min: float | tuple[float, ...] = _f(
+        0.01,
+        "s",
+        "τ_min",
+        "trigger = self: minimum inter-event time "
+        "(rounded up to whole periods, at least one); per-follower: a number or a list of 1 or N",
+    )
+    self_tau_max: float | tuple[float, ...] = _f(
+        0.5, "s", "τ_max", "trigger = self: longest inter-event time; per-follower: a number or a list of 1 or N"
+    )
+    self_gain: float | tuple[float, ...] = _f(
+        1.0,
+        "",
+        "g",
+        "trigger = self: next event when the predicted |π| reaches "
+        "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order); per-follower: a number or a list of 1 or N",
+    )
     lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
     rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
     rbf_width: float = _f(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
     rbf_span: float = _f(2.0, "", "c_l", "centres c_l = c̄_l (1,…,1), c̄_l uniform on [-span, span]")
-    rbf_inputs: str = _f("raw", "", "χ", "raw: every network is fed its signals as they are (the paper's literal "
-                         "reading) | scaled: each input times span/range, its range from the leader (max|y_r|, "
-                         "max|ẏ_r|, max|ÿ_r|) and the nominal inertia (docs/paper-map.md#rbf-inputs)")
-    identifier: bool = _f(True, "", "Ŵ_h", "false: the identifier laws (eq. 14) are switched off and Ŵ_h stays at "
-                          "w_identifier0 (the learning ablation)")
-    w_actor0: float = _f(0.6, "", "Ŵ_u(0)", "initial actor weights (every entry); non-zero, else the "
-                         "actor stays 0 forever (its law has no error term)")
-    w_critic0: float = _f(0.5, "", "Ŵ_c(0)", "initial critic weights (every entry); ≠ w_actor0 so the gap's decay shows")
+    rbf_inputs: str = _f(
+        "raw",
+        "",
+        "χ",
+        "raw: every network is fed its signals as they are (the paper's literal "
+        "reading) | scaled: each input times span/range, its range from the leader (max|y_r|, "
+        "max|ẏ_r|, max|ÿ_r|) and the nominal inertia (docs/paper-map.md#rbf-inputs)",
+    )
+    identifier: bool = _f(
+        True,
+        "",
+        "Ŵ_h",
+        "false: the identifier laws (eq. 14) are switched off and Ŵ_h stays at w_identifier0 (the learning ablation)",
+    )
+    w_actor0: float = _f(
+        0.6,
+        "",
+        "Ŵ_u(0)",
+        "initial actor weights (every entry); non-zero, else the actor stays 0 forever (its law has no error term)",
+    )
+    w_critic0: float = _f(
+        0.5, "", "Ŵ_c(0)", "initial critic weights (every entry); ≠ w_actor0 so the gap's decay shows"
+    )
     w_identifier0: float = _f(0.0, "", "Ŵ_h(0)", "initial identifier weights (every entry)")
     kp: float = _f(400.0, "N·m/rad", "", "pd stand-in: proportional gain")
     kd: float = _f(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
@@ -461,19 +626,46 @@ class ControllerConfig:
         _one_of("controller", "hold_slope", self.hold_slope, HOLD_SLOPES)
         _one_of("controller", "hold_slope_terms", self.hold_slope_terms, HOLD_SLOPE_TERMS)
         if self.hold_slope_terms != "all" and self.hold_slope != "feedforward":
-            raise ConfigError(f"controller.hold_slope_terms = {self.hold_slope_terms!r} needs hold_slope = "
-                              f"'feedforward', got {self.hold_slope!r}")
-        if self.hold_slope == "feedforward" and (self.hold != "first-order" or self.feedforward != "known"
-                                                 or self.trigger == "self"):
-            raise ConfigError(f"controller.hold_slope = 'feedforward' needs hold = 'first-order' and feedforward = "
-                              f"'known' (not trigger = 'self'), got hold = {self.hold!r}, feedforward = "
-                              f"{self.feedforward!r}, trigger = {self.trigger!r}")
-        for name in ("upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta", "dyn_beta",
-                     "dyn_theta", "self_tau_min", "self_tau_max", "self_gain"):
+            raise ConfigError(
+                f"controller.hold_slope_terms = {self.hold_slope_terms!r} needs hold_slope = "
+                f"'feedforward', got {self.hold_slope!r}"
+            )
+        if self.hold_slope == "feedforward" and (
+            self.hold != "first-order" or self.feedforward != "known" or self.trigger == "self"
+        ):
+            raise ConfigError(
+                f"controller.hold_slope = 'feedforward' needs hold = 'first-order' and feedforward = "
+                f"'known' (not trigger = 'self'), got hold = {self.hold!r}, feedforward = "
+                f"{self.feedforward!r}, trigger = {self.trigger!r}"
+            )
+        for name in (
+            "upsilon",
+            "lowpass_omega",
+            "rbf_width",
+            "rbf_span",
+            "delta",
+            "dyn_beta",
+            "dyn_theta",
+            "self_tau_min",
+            "self_tau_max",
+            "self_gain",
+        ):
             for v in _each(getattr(self, name)):
                 _positive("controller", name, v)
-        for name in ("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "kp", "kd",
-                     "dyn_eta0"):
+        for name in (
+            "phi_u",
+            "phi_c",
+            "sigma",
+            "H_g",
+            "lam",
+            "lam_bar",
+            "lam_star",
+            "rho",
+            "rho_bar",
+            "kp",
+            "kd",
+            "dyn_eta0",
+        ):
             for v in _each(getattr(self, name)):
                 _non_negative("controller", name, v)
         for name in PER_FOLLOWER_CONTROLLER:
@@ -481,8 +673,10 @@ class ControllerConfig:
                 raise ConfigError(f"controller.{name} must hold at least one value, got []")
         lo, hi = _each(self.self_tau_min), _each(self.self_tau_max)
         if any(lo[i % len(lo)] > hi[i % len(hi)] for i in range(max(len(lo), len(hi)))):
-            raise ConfigError(f"controller.self_tau_min = {self.self_tau_min!r} must be <= "
-                              f"controller.self_tau_max = {self.self_tau_max!r}")
+            raise ConfigError(
+                f"controller.self_tau_min = {self.self_tau_min!r} must be <= "
+                f"controller.self_tau_max = {self.self_tau_max!r}"
+            )
 
     def per_follower(self, name: str, n: int) -> tuple[float, ...]:
         """An ETC constant (a number or a per-follower list) as n values (a list of 1 or n entries,
@@ -505,19 +699,35 @@ class RecordConfig:
 
     mcap: bool = _f(True, "", "", "write run.mcap")
     rerun: bool = _f(True, "", "", "write run.rrd")
-    flush_every: float = _f(1.0, "s (simulated)", "",
-                            "flush points: every this many simulated seconds (a flush happens at one "
-                            "only if flush_wall has passed too)")
-    flush_wall: float = _f(2.0, "s (wall clock)", "",
-                           "flush at the first flush point at least this long after the previous flush "
-                           "(0: at every flush point); close always flushes. A SIGKILL loses at most "
-                           "the data since the last flush")
-    identifier_target: bool = _f(False, "", "h*_{i,k}", "also log the true h*_1, h*_2 of the paper's arm beside the "
-                                 "identifier's ĥ_k (weights h_true_1/2; every follower must be models/arm.xml; "
-                                 "docs/paper-map.md#identifier-target)")
-    every: int = _f(1, "control periods", "K",
-                    "write every K-th control period (0, K, 2K, ...) to run.mcap, run.rrd and --live; "
-                    "events are always all written")
+    flush_every: float = _f(
+        1.0,
+        "s (simulated)",
+        "",
+        "flush points: every this many simulated seconds (a flush happens at one only if flush_wall has passed too)",
+    )
+    flush_wall: float = _f(
+        2.0,
+        "s (wall clock)",
+        "",
+        "flush at the first flush point at least this long after the previous flush "
+        "(0: at every flush point); close always flushes. A SIGKILL loses at most "
+        "the data since the last flush",
+    )
+    identifier_target: bool = _f(
+        False,
+        "",
+        "h*_{i,k}",
+        "also log the true h*_1, h*_2 of the paper's arm beside the "
+        "identifier's ĥ_k (weights h_true_1/2; every follower must be models/arm.xml; "
+        "docs/paper-map.md#identifier-target)",
+    )
+    every: int = _f(
+        1,
+        "control periods",
+        "K",
+        "write every K-th control period (0, K, 2K, ...) to run.mcap, run.rrd and --live; "
+        "events are always all written",
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.every, bool) or not isinstance(self.every, int) or self.every < 1:
@@ -536,9 +746,14 @@ class MetricsConfig:
     gamma: float = _f(0.1, "", "γ", "K_u weight of K_control")
     settle_after: float = _f(2.0, "s", "", "transient excluded from 'RMS error after' (the paper's 2 s)")
     band: float = _f(0.05, "rad (or m)", "", "tracking tolerance band for the settling time")
-    tracked_band: float = _f(0.2, "", "", "a follower 'tracked' when its run did not diverge and its RMS e after "
-                             "settle_after is at most this fraction of the reference amplitude (half the peak-to-"
-                             "peak of y_r after settle_after; metrics.band when y_r is constant)")
+    tracked_band: float = _f(
+        0.2,
+        "",
+        "",
+        "a follower 'tracked' when its run did not diverge and its RMS e after "
+        "settle_after is at most this fraction of the reference amplitude (half the peak-to-"
+        "peak of y_r after settle_after; metrics.band when y_r is constant)",
+    )
 
     def __post_init__(self) -> None:
         _one_of("metrics", "error", self.error, ("y", "z1"))
@@ -563,12 +778,17 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         n = self.scene.n_followers
-        for section, name in (("scene", "theta0"), ("scene", "theta_dot0"),
-                              ("disturbance", "fault_mu"), ("disturbance", "fault_t0")):
+        for section, name in (
+            ("scene", "theta0"),
+            ("scene", "theta_dot0"),
+            ("disturbance", "fault_mu"),
+            ("disturbance", "fault_t0"),
+        ):
             value = getattr(getattr(self, section), name)
             if len(value) not in (1, n):
                 raise ConfigError(
-                    f"{section}.{name} must have 1 or scene.n_followers = {n} entries, got {len(value)}: {value!r}")
+                    f"{section}.{name} must have 1 or scene.n_followers = {n} entries, got {len(value)}: {value!r}"
+                )
 
     def per_follower(self, section: str, name: str) -> tuple[float, ...]:
         """A per-follower tuple broadcast to ``scene.n_followers`` entries."""
@@ -587,8 +807,9 @@ class RunConfig:
         values came from, and changing it alone would label one controller with another's name.
         """
         if "controller.preset" in overrides:
-            raise ConfigError("controller.preset only records where the controller came from; "
-                              "choose a preset with --controller NAME")
+            raise ConfigError(
+                "controller.preset only records where the controller came from; choose a preset with --controller NAME"
+            )
         data = to_dict(self)
         for key, value in overrides.items():
             section, _, name = key.partition(".")
@@ -608,8 +829,13 @@ class RunConfig:
 
 
 _SECTION_TYPES = {
-    "sim": SimConfig, "scene": SceneConfig, "graph": GraphConfig, "leader": LeaderConfig,
-    "disturbance": DisturbanceConfig, "controller": ControllerConfig, "record": RecordConfig,
+    "sim": SimConfig,
+    "scene": SceneConfig,
+    "graph": GraphConfig,
+    "leader": LeaderConfig,
+    "disturbance": DisturbanceConfig,
+    "controller": ControllerConfig,
+    "record": RecordConfig,
     "metrics": MetricsConfig,
 }
 
@@ -643,8 +869,9 @@ def _coerce(where: str, tp: Any, value: Any) -> Any:
         try:
             x = float(value)
         except OverflowError:  # an integer beyond a double's range
-            raise ConfigError(f"{where} = {show(value)} is out of range: settings must lie within "
-                              f"±{MAX_ABS_VALUE:.0e}") from None
+            raise ConfigError(
+                f"{where} = {show(value)} is out of range: settings must lie within ±{MAX_ABS_VALUE:.0e}"
+            ) from None
         if not math.isfinite(x):
             raise ConfigError(f"{where} must be finite, got {value!r}")
         _bounded(where, x)
@@ -768,12 +995,15 @@ def parse_value(text: str, key: str = "value") -> Any:
         parsed = tomllib.loads(f"v = {text}")
     except tomllib.TOMLDecodeError:
         if "\n" in text or "\r" in text:
-            raise ConfigError(f"--set {key}: the value spans several lines and is not one TOML value: "
-                              f"{show(text)}") from None
+            raise ConfigError(
+                f"--set {key}: the value spans several lines and is not one TOML value: {show(text)}"
+            ) from None
         return text
     if set(parsed) != {"v"}:
-        raise ConfigError(f"--set {key}: the value must be one TOML value, got extra keys or tables "
-                          f"({', '.join(map(show, sorted(set(parsed) - {'v'})))}) in {show(text)}")
+        raise ConfigError(
+            f"--set {key}: the value must be one TOML value, got extra keys or tables "
+            f"({', '.join(map(show, sorted(set(parsed) - {'v'})))}) in {show(text)}"
+        )
     return parsed["v"]
 
 
@@ -807,8 +1037,9 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
     except IsADirectoryError:
         raise ConfigError(f"{what} is a directory, not a TOML file: {path}") from None
     except (OSError, ValueError) as exc:  # name too long, permission denied, NUL in the name
-        raise ConfigError(f"{what} {show(str(path))[1:-1]} cannot be read: "
-                          f"{getattr(exc, 'strerror', None) or exc}") from None
+        raise ConfigError(
+            f"{what} {show(str(path))[1:-1]} cannot be read: {getattr(exc, 'strerror', None) or exc}"
+        ) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -855,8 +1086,9 @@ def load_preset(name: str) -> dict[str, Any]:
 _CONTROLLER_FIELDS = tuple(f.name for f in dataclasses.fields(ControllerConfig))
 
 
-def load(path: str | Path | None = None, *, preset: str | None = None,
-         overrides: dict[str, Any] | None = None) -> RunConfig:
+def load(
+    path: str | Path | None = None, *, preset: str | None = None, overrides: dict[str, Any] | None = None
+) -> RunConfig:
     """Build the run config: defaults ← preset ← config file ← overrides (later wins).
 
     A config file may name ``controller.preset``; its own ``[controller]`` keys override the
@@ -900,8 +1132,12 @@ def load(path: str | Path | None = None, *, preset: str | None = None,
         models = data.get("scene", {}).get("models") if isinstance(data.get("scene"), dict) else None
         if isinstance(models, list):  # per-follower models: the same rule, entry by entry
             data["scene"] = dict(data["scene"])
-            data["scene"]["models"] = [str((base / m).resolve()) if isinstance(m, str) and m and
-                                       not Path(m).is_absolute() and _exists(base / m) else m for m in models]
+            data["scene"]["models"] = [
+                str((base / m).resolve())
+                if isinstance(m, str) and m and not Path(m).is_absolute() and _exists(base / m)
+                else m
+                for m in models
+            ]
     cfg = from_dict(data)
     if overrides:
         cfg = cfg.with_overrides(overrides)
@@ -963,8 +1199,12 @@ def work_estimate(cfg: RunConfig, physics_dt: float | None = None) -> dict[str, 
     substeps = cfg.sim.control_dt / dt if dt else 0.0
     memory: float = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE
     memory += substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER)
-    return {"periods": float(periods), "substeps": substeps, "follower_steps": periods * substeps * n,
-            "memory": float(memory)}
+    return {
+        "periods": float(periods),
+        "substeps": substeps,
+        "follower_steps": periods * substeps * n,
+        "memory": float(memory),
+    }
 
 
 def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool = False) -> dict[str, float]:
@@ -981,16 +1221,18 @@ def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool =
     if free is not None and est["memory"] > free:
         raise ConfigError(
             f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory ({cfg.scene.n_followers} followers x "
-            f"{est['periods']:.0f} control periods" + (f" x {est['substeps']:.3g} physics steps per period"
-                                                       if est["substeps"] else "")
+            f"{est['periods']:.0f} control periods"
+            + (f" x {est['substeps']:.3g} physics steps per period" if est["substeps"] else "")
             + f"), more than the {free / 2**30:.3g} GiB available; reduce scene.n_followers, sim.duration or "
-            "raise sim.physics_dt, or pass --force")
+            "raise sim.physics_dt, or pass --force"
+        )
     if est["follower_steps"] > MAX_FOLLOWER_STEPS_WITHOUT_FORCE:
         raise ConfigError(
             f"this run takes {est['follower_steps']:.3g} physics steps x followers ({est['substeps']:.3g} physics "
             f"steps per control period of {cfg.sim.control_dt!r} s, {est['periods']:.0f} periods, "
             f"{cfg.scene.n_followers} followers), more than {MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e}: hours of "
-            "wall time; raise sim.physics_dt, or pass --force")
+            "wall time; raise sim.physics_dt, or pass --force"
+        )
     return est
 
 
@@ -1000,17 +1242,29 @@ def field_docs() -> list[tuple[str, str, str, str, str]]:
     for name, cls in _SECTION_TYPES.items():
         for f in dataclasses.fields(cls):
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
-            rows.append((f"{name}.{f.name}", _toml_value(_plain(default)), f.metadata.get("unit", ""),
-                         f.metadata.get("symbol", ""), f.metadata.get("doc", "")))
+            rows.append(
+                (
+                    f"{name}.{f.name}",
+                    _toml_value(_plain(default)),
+                    f.metadata.get("unit", ""),
+                    f.metadata.get("symbol", ""),
+                    f.metadata.get("doc", ""),
+                )
+            )
     return rows
 
 
 def field_docs_markdown() -> str:
     """docs/config.md: every field as a markdown table (kept in sync by a test)."""
-    lines = ["# Configuration reference", "",
-             "Generated from `etc_mujoco/config.py` (`etc-mujoco config --doc --markdown`); a test keeps it in sync.",
-             "Defaults are the paper's Section IV scenario; the `[controller]` defaults are the `paper` preset.", "",
-             "| key | default | unit | paper symbol | meaning |", "|---|---|---|---|---|"]
+    lines = [
+        "# Configuration reference",
+        "",
+        "Generated from `etc_mujoco/config.py` (`etc-mujoco config --doc --markdown`); a test keeps it in sync.",
+        "Defaults are the paper's Section IV scenario; the `[controller]` defaults are the `paper` preset.",
+        "",
+        "| key | default | unit | paper symbol | meaning |",
+        "|---|---|---|---|---|",
+    ]
     for key, default, unit, symbol, doc in field_docs():
         cell = lambda x: x.replace("|", "\\|")  # noqa: E731
         lines.append(f"| `{key}` | `{cell(default)}` | {cell(unit)} | {cell(symbol)} | {cell(doc)} |")
@@ -1018,8 +1272,32 @@ def field_docs_markdown() -> str:
 
 
 __all__ = [
-    "RunConfig", "SimConfig", "SceneConfig", "GraphConfig", "LeaderConfig", "DisturbanceConfig",
-    "ControllerConfig", "RecordConfig", "MetricsConfig", "load", "load_preset", "from_dict", "to_dict",
-    "to_toml", "parse_overrides", "parse_value", "resolve_path", "field_docs", "ROOT", "MODELS_DIR",
-    "CONTROLLERS_DIR", "DATA_ROOT", "default_logs_dir", "MAX_DURATION_WITHOUT_FORCE", "MAX_ABS_VALUE", "check_work", "work_estimate", "show",
+    "RunConfig",
+    "SimConfig",
+    "SceneConfig",
+    "GraphConfig",
+    "LeaderConfig",
+    "DisturbanceConfig",
+    "ControllerConfig",
+    "RecordConfig",
+    "MetricsConfig",
+    "load",
+    "load_preset",
+    "from_dict",
+    "to_dict",
+    "to_toml",
+    "parse_overrides",
+    "parse_value",
+    "resolve_path",
+    "field_docs",
+    "ROOT",
+    "MODELS_DIR",
+    "CONTROLLERS_DIR",
+    "DATA_ROOT",
+    "default_logs_dir",
+    "MAX_DURATION_WITHOUT_FORCE",
+    "MAX_ABS_VALUE",
+    "check_work",
+    "work_estimate",
+    "show",
 ]

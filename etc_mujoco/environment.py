@@ -39,13 +39,17 @@ def check_render_env(environ: Mapping[str, str] | None = None) -> None:
         found = [name for name, values in MUJOCO_GL_VALUES.items() if gl in values]
         if not found:
             allowed = sorted({v for values in MUJOCO_GL_VALUES.values() for v in values if v})
-            raise ConfigError(f"environment variable MUJOCO_GL = {gl[:40]!r} is not a rendering backend MuJoCo "
-                              f"accepts; use one of {', '.join(allowed)} (egl for headless runs)")
+            raise ConfigError(
+                f"environment variable MUJOCO_GL = {gl[:40]!r} is not a rendering backend MuJoCo "
+                f"accepts; use one of {', '.join(allowed)} (egl for headless runs)"
+            )
         backend = found[0]
     platform = env.get("PYOPENGL_PLATFORM", "")
     if backend in ("egl", "osmesa") and platform and platform.lower() != backend:
-        raise ConfigError(f"environment variable PYOPENGL_PLATFORM = {platform[:40]!r} conflicts with "
-                          f"MUJOCO_GL = {gl!r}: unset it or set it to {backend!r}")
+        raise ConfigError(
+            f"environment variable PYOPENGL_PLATFORM = {platform[:40]!r} conflicts with "
+            f"MUJOCO_GL = {gl!r}: unset it or set it to {backend!r}"
+        )
 
 
 __all__ = ["MUJOCO_GL_VALUES", "check_render_env"]

@@ -65,14 +65,30 @@ class Executor(ABC):
         """How many jobs run at the same time (callers size their batches by it)."""
 
     @abstractmethod
-    def imap(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str, *, progress: bool = True,
-             weights: Sequence[int] | None = None, unit: str = "run") -> Iterator[tuple[int, Any]]:
+    def imap(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        label: str,
+        *,
+        progress: bool = True,
+        weights: Sequence[int] | None = None,
+        unit: str = "run",
+    ) -> Iterator[tuple[int, Any]]:
         """``(i, fn(jobs[i]))`` for every job, in the order they finish; a tqdm bar on stderr
         advances by ``weights[i]`` (default 1) when job i finishes. Stopping the iteration early
         (or an exception) stops the jobs still running."""
 
-    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str, *, progress: bool = True,
-            weights: Sequence[int] | None = None, unit: str = "run") -> list[Any]:
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        label: str,
+        *,
+        progress: bool = True,
+        weights: Sequence[int] | None = None,
+        unit: str = "run",
+    ) -> list[Any]:
         """``[fn(j) for j in jobs]``, in job order."""
         results: list[Any] = [None] * len(jobs)
         for i, res in self.imap(fn, jobs, label, progress=progress, weights=weights, unit=unit):
@@ -132,8 +148,16 @@ class LocalExecutor(Executor):
     def workers(self) -> int:
         return self._workers
 
-    def imap(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str, *, progress: bool = True,
-             weights: Sequence[int] | None = None, unit: str = "run") -> Iterator[tuple[int, Any]]:
+    def imap(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        label: str,
+        *,
+        progress: bool = True,
+        weights: Sequence[int] | None = None,
+        unit: str = "run",
+    ) -> Iterator[tuple[int, Any]]:
         w, bar = _bar(jobs, weights, label, unit, progress)
         with bar:
             if self._workers <= 1 or len(jobs) <= 1:
@@ -197,8 +221,9 @@ class RayExecutor(Executor):
 
     name = "ray"
 
-    def __init__(self, address: str | None = None, workers: int | None = None, *, retries: int = RAY_RETRIES,
-                 quiet: bool = False) -> None:
+    def __init__(
+        self, address: str | None = None, workers: int | None = None, *, retries: int = RAY_RETRIES, quiet: bool = False
+    ) -> None:
         if workers is not None and workers < 1:
             raise ConfigError(f"--workers must be >= 1, got {workers!r}")
         self.ray = _import_ray()
@@ -232,12 +257,21 @@ class RayExecutor(Executor):
         remote = self.ray.get(self.ray.remote(_ray_versions).options(num_cpus=1).remote())
         local = _ray_versions()
         if remote != local:
-            diff = ", ".join(f"{k} {local[k]} here vs {remote.get(k)} on the cluster" for k in local
-                             if remote.get(k) != local[k])
+            diff = ", ".join(
+                f"{k} {local[k]} here vs {remote.get(k)} on the cluster" for k in local if remote.get(k) != local[k]
+            )
             raise ExecutorError(f"the Ray cluster runs other versions: {diff}")
 
-    def imap(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str, *, progress: bool = True,
-             weights: Sequence[int] | None = None, unit: str = "run") -> Iterator[tuple[int, Any]]:
+    def imap(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        label: str,
+        *,
+        progress: bool = True,
+        weights: Sequence[int] | None = None,
+        unit: str = "run",
+    ) -> Iterator[tuple[int, Any]]:
         ray = self.ray
         from ray import exceptions as rex
 
@@ -265,10 +299,16 @@ class RayExecutor(Executor):
                         i = index.pop(ref)
                         try:
                             res = ray.get(ref)
-                        except (rex.WorkerCrashedError, rex.NodeDiedError, rex.ObjectLostError,
-                                rex.OwnerDiedError) as exc:
-                            raise ExecutorError(f"{label}: job {i + 1} of {len(jobs)} lost its Ray worker "
-                                                f"{self.retries + 1} times ({type(exc).__name__}); stopped") from None
+                        except (
+                            rex.WorkerCrashedError,
+                            rex.NodeDiedError,
+                            rex.ObjectLostError,
+                            rex.OwnerDiedError,
+                        ) as exc:
+                            raise ExecutorError(
+                                f"{label}: job {i + 1} of {len(jobs)} lost its Ray worker "
+                                f"{self.retries + 1} times ({type(exc).__name__}); stopped"
+                            ) from None
                         except rex.TaskCancelledError:
                             raise KeyboardInterrupt from None
                         except rex.RayTaskError as exc:  # the job's own exception, re-raised as itself
@@ -295,14 +335,25 @@ class RayExecutor(Executor):
 
 def add_executor_args(p: argparse.ArgumentParser) -> None:
     """``--workers``, ``--executor``, ``--ray-address`` for a many-run command."""
-    p.add_argument("--workers", type=int, default=None,
-                   help="jobs at the same time (default: all cores; with --executor ray: the cluster's CPUs)")
-    p.add_argument("--executor", choices=EXECUTORS, default="local",
-                   help="local = process pool on this machine (default); ray = Ray tasks "
-                        "(pip install 'etc-mujoco[ray]')")
-    p.add_argument("--ray-address", metavar="ADDRESS|auto", default=None,
-                   help="an existing Ray cluster (HOST:PORT, ray://HOST:10001 or auto); "
-                        "default: start a local Ray for this command")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="jobs at the same time (default: all cores; with --executor ray: the cluster's CPUs)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local = process pool on this machine (default); ray = Ray tasks (pip install 'etc-mujoco[ray]')",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDRESS|auto",
+        default=None,
+        help="an existing Ray cluster (HOST:PORT, ray://HOST:10001 or auto); "
+        "default: start a local Ray for this command",
+    )
 
 
 def executor_from_args(args: argparse.Namespace) -> Executor:
@@ -327,8 +378,16 @@ def executor_from_args(args: argparse.Namespace) -> Executor:
     return ex
 
 
-def pool_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int, label: str, *,
-             progress: bool = True, weights: Sequence[int] | None = None, unit: str = "run") -> list[Any]:
+def pool_map(
+    fn: Callable[[Any], Any],
+    jobs: Sequence[Any],
+    workers: int,
+    label: str,
+    *,
+    progress: bool = True,
+    weights: Sequence[int] | None = None,
+    unit: str = "run",
+) -> list[Any]:
     """``LocalExecutor(workers).map(...)`` (the pool every command used before the executor seam)."""
     return LocalExecutor(workers).map(fn, jobs, label, progress=progress, weights=weights, unit=unit)
 

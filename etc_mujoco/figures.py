@@ -75,8 +75,12 @@ def tracking(traj, path: Path, *, title: str, unit: str = "rad") -> Path:
 
 def weights(traj, path: Path, *, title: str) -> Path:
     """Fig. 3: ‖Ŵ_u‖, ‖Ŵ_c‖, ‖Ŵ_h‖ and the actor–critic gap ‖Ŵ_u − Ŵ_c‖ of every step and follower."""
-    panels = (("W_u", "actor $\\|\\hat W_u\\|$"), ("W_c", "critic $\\|\\hat W_c\\|$"),
-              ("W_h", "identifier $\\|\\hat W_h\\|$"), ("gap", "actor–critic gap $\\|\\hat W_u - \\hat W_c\\|$"))
+    panels = (
+        ("W_u", "actor $\\|\\hat W_u\\|$"),
+        ("W_c", "critic $\\|\\hat W_c\\|$"),
+        ("W_h", "identifier $\\|\\hat W_h\\|$"),
+        ("gap", "actor–critic gap $\\|\\hat W_u - \\hat W_c\\|$"),
+    )
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     styles = {"1": "-", "2": "--"}
     for ax, (key, label) in zip(axes.ravel(), panels):
@@ -86,8 +90,7 @@ def weights(traj, path: Path, *, title: str) -> Path:
             if arr is None:
                 continue
             for i in range(arr.shape[1]):
-                ax.plot(traj.t, arr[:, i], ls=ls, color=_colour(i), lw=1.0,
-                        label=f"F{i + 1}, step {step}")
+                ax.plot(traj.t, arr[:, i], ls=ls, color=_colour(i), lw=1.0, label=f"F{i + 1}, step {step}")
                 drawn = True
         arrays = [traj.weights[f"{key}_{st}"] for st in styles if f"{key}_{st}" in traj.weights]
         pos = np.concatenate([x.ravel() for x in arrays]) if arrays else np.zeros(0)
@@ -138,14 +141,17 @@ def inter_event_intervals(traj, path: Path, *, title: str) -> Path:
             t_ev = traj.t[ev[1:]]
             gaps = np.diff(traj.t[ev])
             mode = traj.mode[ev[1:], i]
-            for m, name, colour, marker in ((0, "static (|π| ≥ λ)", "tab:blue", "o"),
-                                            (1, "dynamic (|π| ≥ ϱ|u| + λ*)", "tab:red", "^"),
-                                            (2, "continuous", "grey", ".")):
+            for m, name, colour, marker in (
+                (0, "static (|π| ≥ λ)", "tab:blue", "o"),
+                (1, "dynamic (|π| ≥ ϱ|u| + λ*)", "tab:red", "^"),
+                (2, "continuous", "grey", "."),
+            ):
                 sel = mode == m
                 if np.any(sel):
                     ax.vlines(t_ev[sel], 0, gaps[sel], color=colour, lw=0.6, alpha=0.6)
-                    ax.plot(t_ev[sel], gaps[sel], marker, ms=3, color=colour, ls="none",
-                            label=f"{name}: {int(sel.sum())}")
+                    ax.plot(
+                        t_ev[sel], gaps[sel], marker, ms=3, color=colour, ls="none", label=f"{name}: {int(sel.sum())}"
+                    )
             ax.set_yscale("log")
             ax.set_ylim(gaps.min() / 2, gaps.max() * 3)  # keep the extreme markers inside the frame
             ax.legend(loc="upper right", fontsize=8)
@@ -159,8 +165,7 @@ def inter_event_intervals(traj, path: Path, *, title: str) -> Path:
     return _save(fig, path)
 
 
-def inter_event_histogram(event_times: Sequence[Sequence[float]], path: Path, *, title: str,
-                          control_dt: float) -> Path:
+def inter_event_histogram(event_times: Sequence[Sequence[float]], path: Path, *, title: str, control_dt: float) -> Path:
     """Histogram of the inter-event times of every follower (log-spaced bins from Δt)."""
     fig, ax = plt.subplots(figsize=(8, 4.2))
     gaps_all = [np.diff(np.asarray(ts, float)) for ts in event_times]
@@ -170,8 +175,14 @@ def inter_event_histogram(event_times: Sequence[Sequence[float]], path: Path, *,
     bins = np.r_[ks - 0.5, ks[-1] + 0.5] * control_dt
     for i, g in enumerate(gaps_all):
         if g.size:
-            ax.hist(g, bins=bins, histtype="step", lw=1.4, color=_colour(i),
-                    label=f"F{i + 1}: n = {g.size}, min {g.min():.3f} s, median {np.median(g):.3f} s")
+            ax.hist(
+                g,
+                bins=bins,
+                histtype="step",
+                lw=1.4,
+                color=_colour(i),
+                label=f"F{i + 1}: n = {g.size}, min {g.min():.3f} s, median {np.median(g):.3f} s",
+            )
     ax.set_xscale("log")
     ax.set_xlabel("inter-event time $t_{s+1} - t_s$ [s]")
     ax.set_ylabel("count [–]")
@@ -183,8 +194,16 @@ def inter_event_histogram(event_times: Sequence[Sequence[float]], path: Path, *,
     return _save(fig, path)
 
 
-def k_u(t: FloatArray, k_u_series: FloatArray, path: Path, *, title: str, band: tuple[float, float] = (0.9, 1.1),
-        band_after: float = 5.0, paper_average: float | None = 1.05) -> Path:
+def k_u(
+    t: FloatArray,
+    k_u_series: FloatArray,
+    path: Path,
+    *,
+    title: str,
+    band: tuple[float, float] = (0.9, 1.1),
+    band_after: float = 5.0,
+    paper_average: float | None = 1.05,
+) -> Path:
     """Fig. 6: K_u(t) of every follower and their average, with the [0.9, 1.1] band shaded."""
     fig, ax = plt.subplots(figsize=(11, 4.5))
     ax.axhspan(*band, color="tab:green", alpha=0.15, label=f"band [{band[0]}, {band[1]}]")
@@ -226,8 +245,17 @@ def compare_tracking(traj_a, traj_b, path: Path, *, labels: tuple[str, str], tit
     return _save(fig, path)
 
 
-def compare_errors(t_a: FloatArray, e_a: FloatArray, t_b: FloatArray, e_b: FloatArray, path: Path, *,
-                   labels: tuple[str, str], title: str, unit: str = "rad") -> Path:
+def compare_errors(
+    t_a: FloatArray,
+    e_a: FloatArray,
+    t_b: FloatArray,
+    e_b: FloatArray,
+    path: Path,
+    *,
+    labels: tuple[str, str],
+    title: str,
+    unit: str = "rad",
+) -> Path:
     """Fig. 8: tracking error of each follower under two controllers."""
     n = e_a.shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(9, 2.3 * n + 0.6), sharex=True, squeeze=False)
@@ -244,8 +272,15 @@ def compare_errors(t_a: FloatArray, e_a: FloatArray, t_b: FloatArray, e_b: Float
     return _save(fig, path)
 
 
-def identifier_target(t: FloatArray, series: Mapping[str, FloatArray], path: Path, *, title: str,
-                      window: float = 0.5, fault_t0: float | None = None) -> Path:
+def identifier_target(
+    t: FloatArray,
+    series: Mapping[str, FloatArray],
+    path: Path,
+    *,
+    title: str,
+    window: float = 0.5,
+    fault_t0: float | None = None,
+) -> Path:
     """The identifiers' ĥ_k beside the true h*_k (docs/paper-map.md#identifier-target), both steps.
 
     Rows 1–2: h*_k (solid) and ĥ_k (dashed) per follower; row 3: the RMS of ĥ_k − h*_k over a moving
@@ -265,8 +300,14 @@ def identifier_target(t: FloatArray, series: Mapping[str, FloatArray], path: Pat
             ax.plot(t, hat[:, i], color=_colour(i), lw=1.4, ls="--", label=f"ĥ_{k} = Ŵ_hᵀQ_h, follower {i + 1}")
             err = np.sqrt(np.convolve((hat[:, i] - h[:, i]) ** 2, kernel, mode="same"))
             ref = np.sqrt(np.convolve(h[:, i] ** 2, kernel, mode="same"))
-            axes[2].plot(t, np.where(ref > 0, err / np.where(ref > 0, ref, 1.0), np.nan), color=_colour(i),
-                         lw=1.0, ls="-" if k == 2 else ":", label=f"step {k}, follower {i + 1}")
+            axes[2].plot(
+                t,
+                np.where(ref > 0, err / np.where(ref > 0, ref, 1.0), np.nan),
+                color=_colour(i),
+                lw=1.0,
+                ls="-" if k == 2 else ":",
+                label=f"step {k}, follower {i + 1}",
+            )
         ax.set_ylabel(f"step {k} [{units[k]}]", fontsize=8)
         _robust_ylim(ax, [h, hat])
         ax.legend(fontsize=7, ncol=2, loc="upper left")
@@ -287,8 +328,16 @@ def identifier_target(t: FloatArray, series: Mapping[str, FloatArray], path: Pat
     return _save(fig, path)
 
 
-def tradeoff(points: Sequence[Mapping], path: Path, *, title: str, paper_rate: float | None = None,
-             unit: str = "rad", front: Sequence[Mapping] | None = None, highlight: Sequence[Mapping] = ()) -> Path:
+def tradeoff(
+    points: Sequence[Mapping],
+    path: Path,
+    *,
+    title: str,
+    paper_rate: float | None = None,
+    unit: str = "rad",
+    front: Sequence[Mapping] | None = None,
+    highlight: Sequence[Mapping] = (),
+) -> Path:
     """Event savings (rate) against RMS tracking error, one marker per run.
 
     ``points``: dicts with ``rms`` [unit], ``rate`` [fraction], ``label`` and optional ``group``
@@ -304,27 +353,60 @@ def tradeoff(points: Sequence[Mapping], path: Path, *, title: str, paper_rate: f
         for p in points:
             groups.setdefault(str(p.get("group", "")), []).append(p)
         for gi, (g, pts) in enumerate(groups.items()):
-            ax.plot([p["rms"] for p in pts], [100 * p["rate"] for p in pts], markers[gi % len(markers)], ls="none",
-                    ms=4, alpha=0.6, label=g or None)
+            ax.plot(
+                [p["rms"] for p in pts],
+                [100 * p["rate"] for p in pts],
+                markers[gi % len(markers)],
+                ls="none",
+                ms=4,
+                alpha=0.6,
+                label=g or None,
+            )
     else:  # colour = group, marker = the part of the label after ':' (the variant); one legend entry each
         colours = {g: _colour(k) for k, g in enumerate(dict.fromkeys(str(p.get("group", "")) for p in points))}
         kinds = list(dict.fromkeys(str(p.get("label", "")).split(":")[-1] for p in points))
         for p in points:
             kind = str(p.get("label", "")).split(":")[-1]
-            ax.plot(p["rms"], 100 * p["rate"], markers[kinds.index(kind) % len(markers)], ls="none", ms=8,
-                    alpha=0.85, color=colours[str(p.get("group", ""))], mec="black", mew=0.5,
-                    label=p.get("label") or None)
+            ax.plot(
+                p["rms"],
+                100 * p["rate"],
+                markers[kinds.index(kind) % len(markers)],
+                ls="none",
+                ms=8,
+                alpha=0.85,
+                color=colours[str(p.get("group", ""))],
+                mec="black",
+                mew=0.5,
+                label=p.get("label") or None,
+            )
     if front:
         fr = sorted(front, key=lambda p: p["rms"])
-        ax.plot([p["rms"] for p in fr], [100 * p["rate"] for p in fr], "-", color="black", lw=1.2,
-                label=f"Pareto front ({len(fr)} runs)")
+        ax.plot(
+            [p["rms"] for p in fr],
+            [100 * p["rate"] for p in fr],
+            "-",
+            color="black",
+            lw=1.2,
+            label=f"Pareto front ({len(fr)} runs)",
+        )
     for p in highlight:
         ax.plot(p["rms"], 100 * p["rate"], "*", ms=15, color="tab:red", mec="black", ls="none")
-        ax.annotate(p.get("label", ""), (p["rms"], 100 * p["rate"]), fontsize=8, color="tab:red",
-                    xytext=(6, -10), textcoords="offset points")
+        ax.annotate(
+            p.get("label", ""),
+            (p["rms"], 100 * p["rate"]),
+            fontsize=8,
+            color="tab:red",
+            xytext=(6, -10),
+            textcoords="offset points",
+        )
     if paper_rate is not None:
-        ax.axhline(100 * paper_rate, color="tab:red", ls="--", lw=1,
-                   label=f"paper: mean saving {100 * paper_rate:.2f} % (no RMS published)")
+        ax.axhline(
+            100 * paper_rate,
+            color="tab:red",
+            ls="--",
+            lw=1,
+            label=f"paper: mean saving {100 * paper_rate:.2f} % (no RMS published)",
+        )
     xs = [p["rms"] for p in points if np.isfinite(p["rms"]) and p["rms"] > 0]
     if xs and max(xs) / min(xs) > 20:
         ax.set_xscale("log")
@@ -362,11 +444,24 @@ def montecarlo(path: Path, cfg: "RunConfig", st: "BatchStats", stats: dict[str, 
     axes[1, 1].set_xlabel(f"RMS error after {cfg.metrics.settle_after:g} s [rad]")
     axes[1, 1].set_ylabel("followers × realisations")
     axes[1, 1].set_title("per-follower RMS tracking error")
-    fig.suptitle(f"Monte Carlo: {cfg.controller.preset}, N = {n}, M = {m}, seeds {cfg.sim.seed}…"
-                 f"{cfg.sim.seed + m - 1}, {st.diverged.sum()} diverged")
+    fig.suptitle(
+        f"Monte Carlo: {cfg.controller.preset}, N = {n}, M = {m}, seeds {cfg.sim.seed}…"
+        f"{cfg.sim.seed + m - 1}, {st.diverged.sum()} diverged"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-__all__ = ["tracking", "weights", "identifier_target", "control_signals", "inter_event_intervals", "inter_event_histogram", "k_u",
-           "compare_tracking", "compare_errors", "tradeoff", "montecarlo"]
+__all__ = [
+    "tracking",
+    "weights",
+    "identifier_target",
+    "control_signals",
+    "inter_event_intervals",
+    "inter_event_histogram",
+    "k_u",
+    "compare_tracking",
+    "compare_errors",
+    "tradeoff",
+    "montecarlo",
+]

@@ -75,9 +75,11 @@ def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:
     for name, arr in (("adjacency", a), ("pinning", b)):
         if arr.size and np.all(np.isfinite(arr)) and np.abs(arr).max() > MAX_ABS_VALUE:
             at = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
-            raise ConfigError(f"graph {name}{''.join(f'[{int(k)}]' for k in at)} = {arr[at]!r} is out of range: "
-                              f"graph weights must lie within ±{MAX_ABS_VALUE:.0e} (larger ones overflow the "
-                              "controller's squares)")
+            raise ConfigError(
+                f"graph {name}{''.join(f'[{int(k)}]' for k in at)} = {arr[at]!r} is out of range: "
+                f"graph weights must lie within ±{MAX_ABS_VALUE:.0e} (larger ones overflow the "
+                "controller's squares)"
+            )
     if np.any(a < 0):
         i, j = np.argwhere(a < 0)[0]
         raise ConfigError(f"graph adjacency[{i}][{j}] must be >= 0, got {a[i, j]!r}")
@@ -91,8 +93,10 @@ def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:
     unreached = unreachable(a, b)
     if unreached:
         names = ", ".join(str(i + 1) for i in unreached)
-        raise ConfigError(f"followers {names} cannot be reached from the leader in the graph "
-                          "(no path of received information from a pinned follower)")
+        raise ConfigError(
+            f"followers {names} cannot be reached from the leader in the graph "
+            "(no path of received information from a pinned follower)"
+        )
 
 
 def unreachable(adjacency: FloatArray, pinning: FloatArray) -> list[int]:
@@ -170,13 +174,23 @@ def load_file(path: str | Path) -> tuple[FloatArray, FloatArray]:
         raise ConfigError(f"graph file {p}: adjacency must be a list of equal-length rows: {exc}") from None
 
 
-def build(kind: str, n: int, *, adjacency: tuple = (), pinning: tuple = (), file: str = "",
-          pinned: tuple[int, ...] = (1,), rng: np.random.Generator | None = None) -> Graph:
+def build(
+    kind: str,
+    n: int,
+    *,
+    adjacency: tuple = (),
+    pinning: tuple = (),
+    file: str = "",
+    pinned: tuple[int, ...] = (1,),
+    rng: np.random.Generator | None = None,
+) -> Graph:
     """The graph of ``kind`` for ``n`` followers (see :class:`~etc_mujoco.config.GraphConfig`)."""
     if kind == "paper":
         if n != 3:
-            raise ConfigError(f"graph.kind = 'paper' is the paper's 3-follower graph; got {n} followers "
-                              "(use star, chain, ring, tree, custom or file)")
+            raise ConfigError(
+                f"graph.kind = 'paper' is the paper's 3-follower graph; got {n} followers "
+                "(use star, chain, ring, tree, custom or file)"
+            )
         return Graph(PAPER_ADJACENCY.copy(), PAPER_PINNING.copy())
     if kind in ("custom", "file"):
         if kind == "file":

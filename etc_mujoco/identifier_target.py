@@ -76,10 +76,16 @@ class ArmTerms:
         d = cfg.disturbance
         full = lambda v: np.full(n, float(v))  # noqa: E731
         m = np.ones(n, bool) if mask is None else np.asarray(mask, bool)
-        return cls(inertia=full(10.5), friction=full(30.5), gravity=full(1.0 * 9.8 * 1.5), mask=m,
-                   f_deterministic=d.f_mode == "deterministic", fault=d.fault,
-                   fault_mu=np.asarray(cfg.per_follower("disturbance", "fault_mu"), float),
-                   fault_t0=np.asarray(cfg.per_follower("disturbance", "fault_t0"), float))
+        return cls(
+            inertia=full(10.5),
+            friction=full(30.5),
+            gravity=full(1.0 * 9.8 * 1.5),
+            mask=m,
+            f_deterministic=d.f_mode == "deterministic",
+            fault=d.fault,
+            fault_mu=np.asarray(cfg.per_follower("disturbance", "fault_mu"), float),
+            fault_t0=np.asarray(cfg.per_follower("disturbance", "fault_t0"), float),
+        )
 
     def acceleration(self, t: float, y: FloatArray, y_dot: FloatArray, tau: FloatArray) -> FloatArray:
         """θ̈ without the Wiener term: (τ − Q θ̇ − M g K sin θ − f − c ξ(θ, θ̇, τ))/I, ``(N,)``."""
@@ -143,17 +149,22 @@ def wrap_for_target(cfg: RunConfig, ctrl: Controller, plant: object | None) -> C
     if not cfg.record.identifier_target:
         return ctrl
     if not isinstance(ctrl, BacksteppingController):
-        raise ConfigError(f"record.identifier_target needs the paper's controller (kind optimal or non-optimal), "
-                          f"got controller.kind = {cfg.controller.kind!r}")
+        raise ConfigError(
+            f"record.identifier_target needs the paper's controller (kind optimal or non-optimal), "
+            f"got controller.kind = {cfg.controller.kind!r}"
+        )
     mask = getattr(plant, "paper_mask", None)
     if mask is None or not np.all(mask):
-        raise ConfigError("record.identifier_target = true needs every follower to be the paper's arm "
-                          "(models/arm.xml with disturbance.paper_terms auto or on)")
+        raise ConfigError(
+            "record.identifier_target = true needs every follower to be the paper's arm "
+            "(models/arm.xml with disturbance.paper_terms auto or on)"
+        )
     return IdentifierTarget(ctrl, ArmTerms.paper(cfg, mask))
 
 
-def approximation_error(weights: dict[str, FloatArray], t: FloatArray, windows: tuple[tuple[float, float], ...]
-                        ) -> dict[str, list[dict[str, float]]]:
+def approximation_error(
+    weights: dict[str, FloatArray], t: FloatArray, windows: tuple[tuple[float, float], ...]
+) -> dict[str, list[dict[str, float]]]:
     """RMS of h*_k, of ĥ_k and of ĥ_k − h*_k per follower over each time window [a, b).
 
     Args:
@@ -173,7 +184,15 @@ def approximation_error(weights: dict[str, FloatArray], t: FloatArray, windows: 
             sel = (t >= a) & (t < b)
             r_true, r_hat, r_err = (np.sqrt(np.mean(x[sel] ** 2, axis=0)) for x in (h, hat, hat - h))
             rel = np.where(r_true > 0, r_err / np.where(r_true > 0, r_true, 1.0), np.nan)
-            rows.append({"from": a, "to": b, "rms_true": r_true.tolist(), "rms_hat": r_hat.tolist(),
-                         "rms_error": r_err.tolist(), "relative": rel.tolist()})
+            rows.append(
+                {
+                    "from": a,
+                    "to": b,
+                    "rms_true": r_true.tolist(),
+                    "rms_hat": r_hat.tolist(),
+                    "rms_error": r_err.tolist(),
+                    "relative": rel.tolist(),
+                }
+            )
         out[f"step_{k}"] = rows
     return out

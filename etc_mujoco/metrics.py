@@ -49,14 +49,16 @@ def settling_time(t: FloatArray, e: FloatArray, band: float) -> FloatArray:
     return out
 
 
-def per_follower(t: FloatArray, e: FloatArray, u: FloatArray, *, dt: float, settle_after: float,
-                 band: float) -> dict[str, list[float]]:
+def per_follower(
+    t: FloatArray, e: FloatArray, u: FloatArray, *, dt: float, settle_after: float, band: float
+) -> dict[str, list[float]]:
     """The per-follower tracking and effort numbers of ``summary.json``."""
     n = np.shape(e)[1]
     if np.size(t) == 0:
         nan = [float("nan")] * n
-        return {k: nan for k in ("rms_error_after", "max_error_after", "int_e2", "int_u2", "max_abs_u",
-                                 "settling_time")}
+        return {
+            k: nan for k in ("rms_error_after", "max_error_after", "int_e2", "int_u2", "max_abs_u", "settling_time")
+        }
     return {
         "rms_error_after": rms_after(t, e, settle_after).tolist(),
         "max_error_after": max_abs_after(t, e, settle_after).tolist(),
@@ -99,9 +101,18 @@ def cumulative_integral_sq(x: FloatArray, dt: float) -> FloatArray:
     return np.cumsum(np.asarray(x, float) ** 2, axis=0) * dt
 
 
-def k_terms(*, events: npt.ArrayLike, continuous: npt.ArrayLike, int_e2: npt.ArrayLike,
-            int_e2_continuous: npt.ArrayLike, int_u2: npt.ArrayLike, int_u2_continuous: npt.ArrayLike,
-            alpha: float, beta: float, gamma: float) -> dict[str, FloatArray]:
+def k_terms(
+    *,
+    events: npt.ArrayLike,
+    continuous: npt.ArrayLike,
+    int_e2: npt.ArrayLike,
+    int_e2_continuous: npt.ArrayLike,
+    int_u2: npt.ArrayLike,
+    int_u2_continuous: npt.ArrayLike,
+    alpha: float,
+    beta: float,
+    gamma: float,
+) -> dict[str, FloatArray]:
     """The paper's K terms of an ETC run against the continuous benchmark, per follower.
 
     .. math::
@@ -118,9 +129,19 @@ def k_terms(*, events: npt.ArrayLike, continuous: npt.ArrayLike, int_e2: npt.Arr
     return {"K_trigger": kt, "K_track": ktr, "K_control": kc, "K_u": alpha * kt + beta * ktr + gamma * kc}
 
 
-def k_u_series(*, triggered: npt.ArrayLike, e: FloatArray, u: FloatArray, e_continuous: FloatArray,
-               u_continuous: FloatArray, dt: float, alpha: float, beta: float, gamma: float,
-               triggered_continuous: npt.ArrayLike | None = None) -> dict[str, FloatArray]:
+def k_u_series(
+    *,
+    triggered: npt.ArrayLike,
+    e: FloatArray,
+    u: FloatArray,
+    e_continuous: FloatArray,
+    u_continuous: FloatArray,
+    dt: float,
+    alpha: float,
+    beta: float,
+    gamma: float,
+    triggered_continuous: npt.ArrayLike | None = None,
+) -> dict[str, FloatArray]:
     """The time-varying K terms from cumulative counts and integrals, each ``(K, N)``.
 
     Row k uses everything up to and including period k:
@@ -138,10 +159,17 @@ def k_u_series(*, triggered: npt.ArrayLike, e: FloatArray, u: FloatArray, e_cont
         n_cont = np.broadcast_to(np.arange(1, trig.shape[0] + 1)[:, None], trig.shape)
     else:
         n_cont = np.cumsum(np.asarray(triggered_continuous, bool), axis=0)
-    return k_terms(events=n_etc, continuous=n_cont,
-                   int_e2=cumulative_integral_sq(e, dt), int_e2_continuous=cumulative_integral_sq(e_continuous, dt),
-                   int_u2=cumulative_integral_sq(u, dt), int_u2_continuous=cumulative_integral_sq(u_continuous, dt),
-                   alpha=alpha, beta=beta, gamma=gamma)
+    return k_terms(
+        events=n_etc,
+        continuous=n_cont,
+        int_e2=cumulative_integral_sq(e, dt),
+        int_e2_continuous=cumulative_integral_sq(e_continuous, dt),
+        int_u2=cumulative_integral_sq(u, dt),
+        int_u2_continuous=cumulative_integral_sq(u_continuous, dt),
+        alpha=alpha,
+        beta=beta,
+        gamma=gamma,
+    )
 
 
 def fraction_in_band(t: FloatArray, x: FloatArray, lo: float, hi: float, after: float) -> FloatArray:
@@ -173,8 +201,13 @@ def inter_event_stats(event_times: npt.ArrayLike) -> dict[str, float]:
     if gaps.size == 0:
         nan = float("nan")
         return {"min": nan, "median": nan, "mean": nan, "max": nan, "n_intervals": 0}
-    return {"min": float(gaps.min()), "median": float(np.median(gaps)), "mean": float(gaps.mean()),
-            "max": float(gaps.max()), "n_intervals": int(gaps.size)}
+    return {
+        "min": float(gaps.min()),
+        "median": float(np.median(gaps)),
+        "mean": float(gaps.mean()),
+        "max": float(gaps.max()),
+        "n_intervals": int(gaps.size),
+    }
 
 
 def errors_after_settling(t: FloatArray, e: FloatArray, band: float) -> dict[str, FloatArray]:
@@ -229,8 +262,9 @@ def reference_amplitude(t: FloatArray, y_r: FloatArray, after: float) -> float:
     return float(0.5 * (np.max(y) - np.min(y))) if y.size else 0.0
 
 
-def tracking_verdict(rms: npt.ArrayLike, amplitude: float, rel_band: float, abs_band: float,
-                     diverged: npt.ArrayLike) -> tuple[list[bool], float]:
+def tracking_verdict(
+    rms: npt.ArrayLike, amplitude: float, rel_band: float, abs_band: float, diverged: npt.ArrayLike
+) -> tuple[list[bool], float]:
     """Per follower: tracked ⇔ not diverged and RMS e after the settle time ≤ rel_band · A (A the
     reference amplitude; ``abs_band`` when the reference is constant). Returns (tracked, band)."""
     band = rel_band * amplitude if amplitude > 1e-12 else abs_band
@@ -244,7 +278,7 @@ def rms_after_cols(t: FloatArray, x: FloatArray, after: float) -> FloatArray:
     t, x = np.asarray(t), np.asarray(x)
     sel = t >= after - 1e-12
     rows = x[sel] if np.any(sel) else x
-    return np.sqrt(np.mean(rows ** 2, axis=0)) if rows.size else np.zeros(np.shape(x)[1])
+    return np.sqrt(np.mean(rows**2, axis=0)) if rows.size else np.zeros(np.shape(x)[1])
 
 
 #: Below this ratio of the peak applied control force to the peak force the reference needs, the
@@ -252,8 +286,9 @@ def rms_after_cols(t: FloatArray, x: FloatArray, after: float) -> FloatArray:
 CONTROL_CAUSE = 0.1
 
 
-def likely_cause(saturated_share: float, disturbance_share: float, control_share: float, diverged: bool
-                 ) -> tuple[str, float]:
+def likely_cause(
+    saturated_share: float, disturbance_share: float, control_share: float, diverged: bool
+) -> tuple[str, float]:
     """The most likely reason a follower did not track: (kind, its number). In this order: it
     diverged; it was saturated more than SATURATION_CAUSE of the time; its peak control force stayed
     below CONTROL_CAUSE of the peak force the reference needs; the injected disturbance (RMS) exceeds
@@ -274,7 +309,7 @@ CAUSES = {
     "diverged": "diverged",
     "saturated": "saturated {v} % of the time (the actuator is too weak for this reference)",
     "weak": "the control force peaks at {v} % of the force the reference needs (the gains are far too small "
-            "for this model)",
+    "for this model)",
     "disturbance": "the injected disturbance (RMS) is {v} % of the force the reference needs",
     "gains": "neither saturated, diverged nor overwhelmed by the disturbance: the controller's gains or thresholds",
 }

@@ -91,12 +91,22 @@ def batched_config(cfg: RunConfig, replicas: list[int], spacing: float = 0.0) ->
         return tuple(v) if len(v) <= 1 else tuple(v) * m
 
     theta0 = tuple(float(x) for r in replicas for x in initial_positions(replica_config(cfg, r)))
-    sc = dataclasses.replace(cfg.scene, n_followers=n * m, theta0=theta0, theta0_spread=0.0, spacing=spacing,
-                             theta_dot0=tile(cfg.scene.theta_dot0),
-                             **{k: tile(getattr(cfg.scene, k)) for k in ("models", "joints", "actuators")  # type: ignore[arg-type]
-                                if hasattr(cfg.scene, k)})
-    dist = dataclasses.replace(cfg.disturbance, fault_mu=tile(cfg.disturbance.fault_mu),
-                               fault_t0=tile(cfg.disturbance.fault_t0))
+    sc = dataclasses.replace(
+        cfg.scene,
+        n_followers=n * m,
+        theta0=theta0,
+        theta0_spread=0.0,
+        spacing=spacing,
+        theta_dot0=tile(cfg.scene.theta_dot0),
+        **{
+            k: tile(getattr(cfg.scene, k))
+            for k in ("models", "joints", "actuators")  # type: ignore[arg-type]
+            if hasattr(cfg.scene, k)
+        },
+    )
+    dist = dataclasses.replace(
+        cfg.disturbance, fault_mu=tile(cfg.disturbance.fault_mu), fault_t0=tile(cfg.disturbance.fault_t0)
+    )
     seed = cfg.sim.seed + replicas[0]
     return cfg.replace(scene=sc, disturbance=dist, sim=dataclasses.replace(cfg.sim, seed=seed))
 
@@ -106,8 +116,9 @@ def block_graph(adjacency: FloatArray, pinning: FloatArray, m: int) -> tuple[Flo
     return np.kron(np.eye(m), adjacency).astype(float, copy=False), np.tile(pinning, m)
 
 
-def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None, *,
-                   controller: ControllerConfig | None = None):
+def simulate_batch(
+    cfg: RunConfig, replicas: list[int], base: Path | None = None, *, controller: ControllerConfig | None = None
+):
     """Run the replicas ``replicas`` of ``cfg`` as one batched MuJoCo model; a :class:`~etc_mujoco.sim.RunResult`.
 
     Followers ``r·N … r·N + N − 1`` of the result are replica ``replicas[r]``. A replica index may
@@ -137,8 +148,9 @@ def simulate_batch(cfg: RunConfig, replicas: list[int], base: Path | None = None
     res = prepare(bcfg, plant)  # model-derived settings ("auto"), the same for every replica
     ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
     ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
-    ctrl = wrap_for_target(bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges,
-                                                 nominal=nominal_model(res)), plant)
+    ctrl = wrap_for_target(
+        bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges, nominal=nominal_model(res)), plant
+    )
     return simulate(bcfg, base=base, controller=ctrl, plant=plant, resolution=res)
 
 
@@ -180,9 +192,13 @@ class BatchStats:
     @staticmethod
     def concat(parts: list["BatchStats"]) -> "BatchStats":
         parts = sorted(parts, key=lambda p: int(p.replicas[0]))
-        return BatchStats(*(np.concatenate([getattr(p, f) for p in parts])  # type: ignore[misc,arg-type]
-                            for f in ("replicas", "e2", "z2", "rate", "rms", "max_e", "diverged")),
-                          errors=[e for p in parts for e in p.errors])
+        return BatchStats(
+            *(
+                np.concatenate([getattr(p, f) for p in parts])  # type: ignore[misc,arg-type]
+                for f in ("replicas", "e2", "z2", "rate", "rms", "max_e", "diverged")
+            ),
+            errors=[e for p in parts for e in p.errors],
+        )
 
 
 def batch_stats(cfg: RunConfig, replicas: list[int], result) -> BatchStats:
@@ -198,8 +214,9 @@ def batch_stats(cfg: RunConfig, replicas: list[int], result) -> BatchStats:
     z2[:, :k] = np.mean(zz, axis=2).T
     rows = result.summary["followers"]
     rate = np.array([row.get("rate", np.nan) for row in rows], float).reshape(m, n)
-    rms = np.array([np.nan if row.get("rms_error_after") is None else row["rms_error_after"] for row in rows],
-                   float).reshape(m, n)
+    rms = np.array(
+        [np.nan if row.get("rms_error_after") is None else row["rms_error_after"] for row in rows], float
+    ).reshape(m, n)
     after = tr.t >= cfg.metrics.settle_after
     max_e = np.abs(e[after]).max(axis=(0, 2)) if np.any(after) else np.zeros(m)
     diverged = np.full(m, result.status == "diverged")
@@ -231,8 +248,17 @@ def auto_batch(cfg: RunConfig, m: int, workers: int) -> int:
     return max(1, min(math.ceil(m / workers), MAX_BATCH_FOLLOWERS // cfg.scene.n_followers))
 
 
-def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, base: Path | None = None,
-                 progress: bool = False, executor: Executor | None = None, store: Path | None = None) -> BatchStats:
+def run_replicas(
+    cfg: RunConfig,
+    m: int,
+    *,
+    workers: int = 1,
+    batch: int = 0,
+    base: Path | None = None,
+    progress: bool = False,
+    executor: Executor | None = None,
+    store: Path | None = None,
+) -> BatchStats:
     """Run replicas 0 … m−1 of ``cfg`` (seeds base+r) through ``executor`` (default: the local pool
     with ``workers`` processes); stats in replica order.
 
@@ -255,12 +281,21 @@ def run_replicas(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, ba
             return np.empty((m, steps))
         return np.lib.format.open_memmap(Path(store) / f"{name}.npy", mode="w+", dtype=np.float64, shape=(m, steps))
 
-    st = BatchStats(np.arange(m, dtype=np.int64), rows("e2"), rows("z2"), np.empty((m, n)), np.empty((m, n)),
-                    np.empty(m), np.zeros(m, bool), [])
+    st = BatchStats(
+        np.arange(m, dtype=np.int64),
+        rows("e2"),
+        rows("z2"),
+        np.empty((m, n)),
+        np.empty((m, n)),
+        np.empty(m),
+        np.zeros(m, bool),
+        [],
+    )
     errors: dict[int, list[str]] = {}
     jobs = [(cfg, reps, base) for reps in split(m, batch)]
-    for _, part in ex.imap(run_batch, jobs, "monte carlo", progress=progress, weights=[len(j[1]) for j in jobs],
-                           unit="seed"):
+    for _, part in ex.imap(
+        run_batch, jobs, "monte carlo", progress=progress, weights=[len(j[1]) for j in jobs], unit="seed"
+    ):
         r = part.replicas
         for f in ("e2", "z2", "rate", "rms", "max_e", "diverged"):
             getattr(st, f)[r] = getattr(part, f)
@@ -311,17 +346,25 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
     w1, w2 = (t >= t_start) & (t < mid), t >= mid
     m = len(st.replicas)
     n_div = int(st.diverged.sum())
-    v: dict[str, Any] = {"replicas": m, "diverged": n_div, "settle_after": T, "bound": bound,
-                         "growth_window": [float(t_start), float(mid), float(cfg.sim.duration)],
-                         "leader": cfg.leader.shape,
-                         "within_bound": float(np.mean(st.max_e <= bound))}
+    v: dict[str, Any] = {
+        "replicas": m,
+        "diverged": n_div,
+        "settle_after": T,
+        "bound": bound,
+        "growth_window": [float(t_start), float(mid), float(cfg.sim.duration)],
+        "leader": cfg.leader.shape,
+        "within_bound": float(np.mean(st.max_e <= bound)),
+    }
     for name in ("e2", "z2"):
         mean = out[name]["mean"]
         v[f"sup_{name}_after"] = float(np.max(mean[after])) if after.any() else float("nan")
         v[f"mean_{name}_first_half"] = float(np.mean(mean[w1])) if w1.any() else float("nan")
         v[f"mean_{name}_second_half"] = float(np.mean(mean[w2])) if w2.any() else float("nan")
-        v[f"growth_{name}"] = v[f"mean_{name}_second_half"] / v[f"mean_{name}_first_half"] \
-            if v[f"mean_{name}_first_half"] > 0 else float("nan")
+        v[f"growth_{name}"] = (
+            v[f"mean_{name}_second_half"] / v[f"mean_{name}_first_half"]
+            if v[f"mean_{name}_first_half"] > 0
+            else float("nan")
+        )
     v["rate"] = _dist(st.rate[ok])
     v["rms_error_after"] = _dist(st.rms[ok])
     v["rate_per_follower"] = [_dist(st.rate[ok][:, i]) for i in range(st.rate.shape[1])]
@@ -336,8 +379,12 @@ def _dist(a: FloatArray) -> dict[str, float]:
     a = a[np.isfinite(a)]
     if not a.size:
         return {"mean": float("nan"), "q05": float("nan"), "q50": float("nan"), "q95": float("nan")}
-    return {"mean": float(a.mean()), "q05": float(np.quantile(a, Q_LO)), "q50": float(np.quantile(a, 0.5)),
-            "q95": float(np.quantile(a, Q_HI))}
+    return {
+        "mean": float(a.mean()),
+        "q05": float(np.quantile(a, Q_LO)),
+        "q50": float(np.quantile(a, 0.5)),
+        "q95": float(np.quantile(a, Q_HI)),
+    }
 
 
 #: Second-half / first-half ratio of Ê[z²] after the transient above which we call it growing.
@@ -349,22 +396,29 @@ def verdict(v: dict[str, Any]) -> str:
     m, n_div = v["replicas"], v["diverged"]
     horizon = "over the simulated horizon only (a finite run cannot prove *ultimate* boundedness)"
     if n_div:
-        return (f"AGAINST: {n_div} of {m} runs diverged, so E[z²] is not bounded for this scenario.")
+        return f"AGAINST: {n_div} of {m} runs diverged, so E[z²] is not bounded for this scenario."
     g = v["growth_z2"]
     w = v["growth_window"]
-    chirp = (" Note: the leader is a chirp (its frequency grows with t), so a growing error need not mean "
-             "instability, and the theorem's bounded-reference assumption holds only on a finite horizon."
-             if v["leader"] in ("paper", "chirp") else "")
+    chirp = (
+        " Note: the leader is a chirp (its frequency grows with t), so a growing error need not mean "
+        "instability, and the theorem's bounded-reference assumption holds only on a finite horizon."
+        if v["leader"] in ("paper", "chirp")
+        else ""
+    )
     rms = math.sqrt(v["sup_e2_after"]) if v["sup_e2_after"] >= 0 else float("nan")
     if not math.isfinite(g) or g > GROWTH_LIMIT:
-        return (f"INCONCLUSIVE/AGAINST: no run diverged, but Ê[z²] grows {g:.2f}× from [{w[0]:g}, {w[1]:g}) s "
-                f"to [{w[1]:g}, {w[2]:g}] s (limit {GROWTH_LIMIT:g}×) {horizon}.{chirp}")
+        return (
+            f"INCONCLUSIVE/AGAINST: no run diverged, but Ê[z²] grows {g:.2f}× from [{w[0]:g}, {w[1]:g}) s "
+            f"to [{w[1]:g}, {w[2]:g}] s (limit {GROWTH_LIMIT:g}×) {horizon}.{chirp}"
+        )
     small = "small" if rms <= v["bound"] else "NOT small"
-    return (f"CONSISTENT with boundedness in mean square {horizon}: all {m} runs stayed finite, "
-            f"sup_(t≥{v['settle_after']:g} s) Ê[z²] = {v['sup_z2_after']:.4g}, Ê[z²] on [{w[1]:g}, {w[2]:g}] s / "
-            f"[{w[0]:g}, {w[1]:g}) s = {g:.2f}; "
-            f"the bound is {small}: sup √Ê[e²] = {rms:.3g} rad vs the {v['bound']:g} rad bound, "
-            f"{100 * v['within_bound']:.0f} % of runs stayed within it after the transient.{chirp}")
+    return (
+        f"CONSISTENT with boundedness in mean square {horizon}: all {m} runs stayed finite, "
+        f"sup_(t≥{v['settle_after']:g} s) Ê[z²] = {v['sup_z2_after']:.4g}, Ê[z²] on [{w[1]:g}, {w[2]:g}] s / "
+        f"[{w[0]:g}, {w[1]:g}) s = {g:.2f}; "
+        f"the bound is {small}: sup √Ê[e²] = {rms:.3g} rad vs the {v['bound']:g} rad bound, "
+        f"{100 * v['within_bound']:.0f} % of runs stayed within it after the transient.{chirp}"
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -372,8 +426,9 @@ def verdict(v: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def write_outputs(run_dir: Path, cfg: RunConfig, st: BatchStats, stats: dict[str, Any], *, workers: int,
-                  batch: int, wall: float) -> None:
+def write_outputs(
+    run_dir: Path, cfg: RunConfig, st: BatchStats, stats: dict[str, Any], *, workers: int, batch: int, wall: float
+) -> None:
     """montecarlo.csv, followers.csv, montecarlo.png, summary.md, summary.json, config.toml."""
     from .rundir import versions, write_json_atomic
 
@@ -383,62 +438,107 @@ def write_outputs(run_dir: Path, cfg: RunConfig, st: BatchStats, stats: dict[str
     data = np.column_stack([t] + [stats[q][s] for q in ("e2", "z2") for s in ("mean", "sem", "q05", "q50", "q95")])
     np.savetxt(run_dir / "montecarlo.csv", data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
     n = st.rate.shape[1]
-    rows = [[int(r), int(r) + cfg.sim.seed, i + 1, st.rate[k, i], st.rms[k, i], st.max_e[k], int(st.diverged[k])]
-            for k, r in enumerate(st.replicas) for i in range(n)]
-    np.savetxt(run_dir / "followers.csv", np.array(rows, float), delimiter=",", comments="", fmt="%.10g",
-               header="replica,seed,follower,rate,rms_error_after,max_abs_e_after_replica,diverged")
+    rows = [
+        [int(r), int(r) + cfg.sim.seed, i + 1, st.rate[k, i], st.rms[k, i], st.max_e[k], int(st.diverged[k])]
+        for k, r in enumerate(st.replicas)
+        for i in range(n)
+    ]
+    np.savetxt(
+        run_dir / "followers.csv",
+        np.array(rows, float),
+        delimiter=",",
+        comments="",
+        fmt="%.10g",
+        header="replica,seed,follower,rate,rms_error_after,max_abs_e_after_replica,diverged",
+    )
     from . import figures
 
     figures.montecarlo(run_dir / "montecarlo.png", cfg, st, stats)
     v = stats["verdict"]
-    summary = {"kind": "montecarlo", "preset": cfg.controller.preset, "n_followers": n,
-               "base_seed": cfg.sim.seed, "seeds": f"{cfg.sim.seed} … {cfg.sim.seed + len(st.replicas) - 1}",
-               "workers": workers, "batch": batch, "wall_time": wall, "config_hash": cfg.digest(),
-               "verdict": v, "errors": st.errors, "versions": versions()}
+    summary = {
+        "kind": "montecarlo",
+        "preset": cfg.controller.preset,
+        "n_followers": n,
+        "base_seed": cfg.sim.seed,
+        "seeds": f"{cfg.sim.seed} … {cfg.sim.seed + len(st.replicas) - 1}",
+        "workers": workers,
+        "batch": batch,
+        "wall_time": wall,
+        "config_hash": cfg.digest(),
+        "verdict": v,
+        "errors": st.errors,
+        "versions": versions(),
+    }
     write_json_atomic(run_dir / "summary.json", summary)
     (run_dir / "summary.md").write_text(_markdown(cfg, st, v, workers, batch, wall))
 
 
 def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, batch: int, wall: float) -> str:
     m, n = len(st.replicas), st.rate.shape[1]
-    lines = [f"# Monte Carlo: {cfg.controller.preset}, N = {n}, M = {m} realisations", "",
-             f"Seeds {cfg.sim.seed} … {cfg.sim.seed + m - 1} (replica r uses seed base + r), "
-             f"{cfg.sim.duration:g} s, graph `{cfg.graph.kind}`, noise {'on' if cfg.disturbance.noise else 'off'}, "
-             f"fault {'on' if cfg.disturbance.fault else 'off'}; {workers} worker(s), batches of {batch}, "
-             f"wall {wall:.1f} s.", "",
-             "## Verdict (SGUUB in mean square)", "", v["verdict"], "",
-             "## Numbers", "",
-             "| quantity | value |", "|---|---|",
-             f"| runs diverged | {v['diverged']} / {m} |",
-             f"| sup over t ≥ {v['settle_after']:g} s of Ê[e²] [rad²] | {v['sup_e2_after']:.4g} |",
-             f"| sup over t ≥ {v['settle_after']:g} s of Ê[‖z‖²] | {v['sup_z2_after']:.4g} |",
-             f"| Ê[e²] mean on [{v['growth_window'][0]:g}, {v['growth_window'][1]:g}) / "
-             f"[{v['growth_window'][1]:g}, {v['growth_window'][2]:g}] s [rad²] | "
-             f"{v['mean_e2_first_half']:.4g} / {v['mean_e2_second_half']:.4g} (×{v['growth_e2']:.2f}) |",
-             f"| Ê[‖z‖²] mean, same windows | {v['mean_z2_first_half']:.4g} / "
-             f"{v['mean_z2_second_half']:.4g} (×{v['growth_z2']:.2f}) |",
-             f"| runs with max |e_i(t)| ≤ {v['bound']:g} rad for t ≥ {v['settle_after']:g} s | "
-             f"{100 * v['within_bound']:.1f} % |", "",
-             "## Per follower (over realisations: mean [5 %, 50 %, 95 %])", "",
-             "| follower | trigger rate | RMS error after transient [rad] |", "|---|---|---|"]
+    lines = [
+        f"# Monte Carlo: {cfg.controller.preset}, N = {n}, M = {m} realisations",
+        "",
+        f"Seeds {cfg.sim.seed} … {cfg.sim.seed + m - 1} (replica r uses seed base + r), "
+        f"{cfg.sim.duration:g} s, graph `{cfg.graph.kind}`, noise {'on' if cfg.disturbance.noise else 'off'}, "
+        f"fault {'on' if cfg.disturbance.fault else 'off'}; {workers} worker(s), batches of {batch}, "
+        f"wall {wall:.1f} s.",
+        "",
+        "## Verdict (SGUUB in mean square)",
+        "",
+        v["verdict"],
+        "",
+        "## Numbers",
+        "",
+        "| quantity | value |",
+        "|---|---|",
+        f"| runs diverged | {v['diverged']} / {m} |",
+        f"| sup over t ≥ {v['settle_after']:g} s of Ê[e²] [rad²] | {v['sup_e2_after']:.4g} |",
+        f"| sup over t ≥ {v['settle_after']:g} s of Ê[‖z‖²] | {v['sup_z2_after']:.4g} |",
+        f"| Ê[e²] mean on [{v['growth_window'][0]:g}, {v['growth_window'][1]:g}) / "
+        f"[{v['growth_window'][1]:g}, {v['growth_window'][2]:g}] s [rad²] | "
+        f"{v['mean_e2_first_half']:.4g} / {v['mean_e2_second_half']:.4g} (×{v['growth_e2']:.2f}) |",
+        f"| Ê[‖z‖²] mean, same windows | {v['mean_z2_first_half']:.4g} / "
+        f"{v['mean_z2_second_half']:.4g} (×{v['growth_z2']:.2f}) |",
+        f"| runs with max |e_i(t)| ≤ {v['bound']:g} rad for t ≥ {v['settle_after']:g} s | "
+        f"{100 * v['within_bound']:.1f} % |",
+        "",
+        "## Per follower (over realisations: mean [5 %, 50 %, 95 %])",
+        "",
+        "| follower | trigger rate | RMS error after transient [rad] |",
+        "|---|---|---|",
+    ]
     for i, (r, e) in enumerate(zip(v["rate_per_follower"], v["rms_per_follower"])):
         if i >= 20:
             lines.append(f"| … ({n - 20} more in followers.csv) | | |")
             break
-        lines.append(f"| {i + 1} | {100 * r['mean']:.2f} % [{100 * r['q05']:.2f}, {100 * r['q50']:.2f}, "
-                     f"{100 * r['q95']:.2f}] | {e['mean']:.4f} [{e['q05']:.4f}, {e['q50']:.4f}, {e['q95']:.4f}] |")
-    lines += ["", "Files: `montecarlo.csv` (Ê[e²], Ê[‖z‖²]: mean, standard error, 5/50/95 % quantiles over "
-              "realisations of the follower-mean, per control period), `followers.csv` (per realisation and "
-              "follower), `montecarlo.png`, `summary.json`, `config.toml` (the scenario; `--config` on it with "
-              "`--seed s` reproduces realisation s − base as a single run)."]
+        lines.append(
+            f"| {i + 1} | {100 * r['mean']:.2f} % [{100 * r['q05']:.2f}, {100 * r['q50']:.2f}, "
+            f"{100 * r['q95']:.2f}] | {e['mean']:.4f} [{e['q05']:.4f}, {e['q50']:.4f}, {e['q95']:.4f}] |"
+        )
+    lines += [
+        "",
+        "Files: `montecarlo.csv` (Ê[e²], Ê[‖z‖²]: mean, standard error, 5/50/95 % quantiles over "
+        "realisations of the follower-mean, per control period), `followers.csv` (per realisation and "
+        "follower), `montecarlo.png`, `summary.json`, `config.toml` (the scenario; `--config` on it with "
+        "`--seed s` reproduces realisation s − base as a single run).",
+    ]
     if st.errors:
         lines += ["", "## Diverged", ""] + [f"- {e}" for e in st.errors[:20]]
     return "\n".join(lines) + "\n"
 
 
-def montecarlo(cfg: RunConfig, m: int, *, workers: int = 1, batch: int = 0, bound: float = 0.5,
-               base: Path | None = None, out: Path | None = None, progress: bool = False,
-               executor: Executor | None = None) -> tuple[Path, dict]:
+def montecarlo(
+    cfg: RunConfig,
+    m: int,
+    *,
+    workers: int = 1,
+    batch: int = 0,
+    bound: float = 0.5,
+    base: Path | None = None,
+    out: Path | None = None,
+    progress: bool = False,
+    executor: Executor | None = None,
+) -> tuple[Path, dict]:
     """Run, reduce and write a Monte Carlo study; (run directory, statistics)."""
     import time
 

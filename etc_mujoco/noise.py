@@ -39,7 +39,7 @@ class NormalSource:
         buf = np.empty((self.chunk, self.n))
         start = 0
         for rng, size in zip(self.rngs, self.sizes):
-            buf[:, start:start + size] = rng.standard_normal((self.chunk, size))
+            buf[:, start : start + size] = rng.standard_normal((self.chunk, size))
             start += size
         self._buf, self._pos = buf, 0
 
@@ -58,7 +58,7 @@ class NormalSource:
         else a new array joining the end of this chunk and the start of the next ones.
         """
         if self._pos + k <= self._buf.shape[0]:
-            block = self._buf[self._pos:self._pos + k]
+            block = self._buf[self._pos : self._pos + k]
             self._pos += k
             return block
         return np.stack([self.draw() for _ in range(k)])

@@ -134,8 +134,15 @@ def _follower_alone(path: Path, joint_name: str) -> tuple[mujoco.MjModel, int]:
     return m, jid
 
 
-def required_force(m: mujoco.MjModel, joint_id: int, leader: LeaderConfig, amplitude: float, offset: float,
-                   duration: float, physics_dt: float) -> DryRun:
+def required_force(
+    m: mujoco.MjModel,
+    joint_id: int,
+    leader: LeaderConfig,
+    amplitude: float,
+    offset: float,
+    duration: float,
+    physics_dt: float,
+) -> DryRun:
     """Dry run of the nominal model: the joint moves exactly as y_r, every other joint freely.
 
     From the model's ``qpos0`` with the joint at y_r(0), ẏ_r(0), each physics step applies to the
@@ -202,10 +209,15 @@ class Resolution:
         return self.required
 
     def summary(self) -> dict[str, object]:
-        return {"amplitude": self.amplitude, "offset": self.offset, "wiener_intensity": self.wiener.tolist(),
-                "force_limit": [None if not math.isfinite(x) else float(x) for x in self.force_limit],
-                "effective_inertia": self.inertia0.tolist(), "required_force": self.required.tolist(),
-                "hold_force": self.hold.tolist()}
+        return {
+            "amplitude": self.amplitude,
+            "offset": self.offset,
+            "wiener_intensity": self.wiener.tolist(),
+            "force_limit": [None if not math.isfinite(x) else float(x) for x in self.force_limit],
+            "effective_inertia": self.inertia0.tolist(),
+            "required_force": self.required.tolist(),
+            "hold_force": self.hold.tolist(),
+        }
 
 
 def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
@@ -249,8 +261,9 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
 
     # the dry run is needed for a limited actuator (the check), and for "auto" noise on an unlimited one
     # that is not the paper's arm; the paper's scenario needs neither
-    need_dry = bool(np.isfinite(limit).any()) or (cfg.disturbance.wiener_intensity == "auto"
-                                                  and not bool(np.all(plant.is_paper_arm)))
+    need_dry = bool(np.isfinite(limit).any()) or (
+        cfg.disturbance.wiener_intensity == "auto" and not bool(np.all(plant.is_paper_arm))
+    )
     if isinstance(leader.amplitude, str):  # "auto"
         if paper_shape:
             amplitude = 1.0
@@ -291,38 +304,58 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
             continue
         if key in runs and runs[key].peak_force > lim:
             r = runs[key]
-            messages.append(f"{who}: the reference needs up to {r.peak_force:.3g} {force_u} (at t = {r.peak_time:.2f} s) "
-                            f"but the actuator gives ±{lim:.3g} {force_u}: lower leader.amplitude "
-                            f"(now {amplitude:.3g} {pos_u}) or leader.frequency, or use a stronger actuator")
+            messages.append(
+                f"{who}: the reference needs up to {r.peak_force:.3g} {force_u} (at t = {r.peak_time:.2f} s) "
+                f"but the actuator gives ±{lim:.3g} {force_u}: lower leader.amplitude "
+                f"(now {amplitude:.3g} {pos_u}) or leader.frequency, or use a stronger actuator"
+            )
         elif key in runs and runs[key].hold_force > lim:
-            messages.append(f"{who}: holding the reference's offset {offset:g} {pos_u} needs "
-                            f"{runs[key].hold_force:.3g} {force_u} but the actuator gives ±{lim:.3g} {force_u}: "
-                            "move leader.offset to a pose the actuator can hold")
+            messages.append(
+                f"{who}: holding the reference's offset {offset:g} {pos_u} needs "
+                f"{runs[key].hold_force:.3g} {force_u} but the actuator gives ±{lim:.3g} {force_u}: "
+                "move leader.offset to a pose the actuator can hold"
+            )
         starts = [k for k in members if abs(hold0[k]) > lim]
         if starts:
             k = starts[0]
-            messages.append(f"{who}: holding the initial pose θ0 = {y0[k]:g} {pos_u} of follower {k + 1} needs "
-                            f"{abs(hold0[k]):.3g} {force_u} but the actuator gives ±{lim:.3g} {force_u}: set "
-                            "scene.theta0 closer to a pose the actuator can hold")
+            messages.append(
+                f"{who}: holding the initial pose θ0 = {y0[k]:g} {pos_u} of follower {k + 1} needs "
+                f"{abs(hold0[k]):.3g} {force_u} but the actuator gives ±{lim:.3g} {force_u}: set "
+                "scene.theta0 closer to a pose the actuator can hold"
+            )
         if noise_on and wiener[i] > 0:
             per_period = wiener[i] / math.sqrt(cfg.sim.control_dt)
             if per_period > NOISE_WARN_SHARE * lim:
-                messages.append(f"{who}: the Wiener torque (σ_w = {wiener[i]:.3g}) averages ±{per_period:.3g} "
-                                f"{force_u} (1σ) over a {cfg.sim.control_dt:g} s period, "
-                                f"{100 * per_period / lim:.0f} % of the actuator's ±{lim:.3g} {force_u}: "
-                                "--set disturbance.wiener_intensity=auto (relative to the actuator) or a smaller "
-                                "number, or --no-noise")
+                messages.append(
+                    f"{who}: the Wiener torque (σ_w = {wiener[i]:.3g}) averages ±{per_period:.3g} "
+                    f"{force_u} (1σ) over a {cfg.sim.control_dt:g} s period, "
+                    f"{100 * per_period / lim:.0f} % of the actuator's ±{lim:.3g} {force_u}: "
+                    "--set disturbance.wiener_intensity=auto (relative to the actuator) or a smaller "
+                    "number, or --no-noise"
+                )
+
     def late() -> FloatArray:  # the dry run the check skipped, at the control period (an estimate)
         out = np.zeros(n)
         for key, members in groups.items():
             found = alone[key]
             if found is not None:
-                out[members] = required_force(found[0], found[1], leader, amplitude, offset, duration,
-                                              cfg.sim.control_dt).peak_force
+                out[members] = required_force(
+                    found[0], found[1], leader, amplitude, offset, duration, cfg.sim.control_dt
+                ).peak_force
         return out
 
-    return Resolution(amplitude=amplitude, offset=offset, late=late, wiener=np.asarray(wiener, float), force_limit=limit, inertia0=inertia0,
-                      required=required, hold=hold, messages=messages, notes=list(plant.notes))
+    return Resolution(
+        amplitude=amplitude,
+        offset=offset,
+        late=late,
+        wiener=np.asarray(wiener, float),
+        force_limit=limit,
+        inertia0=inertia0,
+        required=required,
+        hold=hold,
+        messages=messages,
+        notes=list(plant.notes),
+    )
 
 
 def _fit_amplitude(cap: float, dry, groups: dict, limit: FloatArray) -> tuple[float, dict]:
@@ -332,6 +365,7 @@ def _fit_amplitude(cap: float, dry, groups: dict, limit: FloatArray) -> tuple[fl
     loads the joint whatever the amplitude (a passive link falling) — the target is half of what
     that small reference leaves below the limit. A bisection on log A (six dry runs) finds it.
     """
+
     def worst(runs: dict) -> float:  # max over the follower models of F / limit
         return max((runs[key].peak_force / limit[members[0]] for key, members in groups.items()), default=0.0)
 
@@ -357,8 +391,9 @@ def _fit_amplitude(cap: float, dry, groups: dict, limit: FloatArray) -> tuple[fl
 
 def _span(members: list[int]) -> str:
     ids = [k + 1 for k in members]
-    return f"{ids[0]}–{ids[-1]}" if len(ids) > 2 and ids == list(range(ids[0], ids[-1] + 1)) else \
-        ", ".join(map(str, ids))
+    return (
+        f"{ids[0]}–{ids[-1]}" if len(ids) > 2 and ids == list(range(ids[0], ids[-1] + 1)) else ", ".join(map(str, ids))
+    )
 
 
 __all__ = ["DryRun", "NominalTerms", "Resolution", "force_limit", "required_force", "resolve"]

@@ -66,8 +66,7 @@ def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
     step = int(adr[1] - adr[0]) if adr.size > 1 else 1
     if step <= 0 or not np.array_equal(adr, adr[0] + step * np.arange(adr.size)):
         return None
-    return field[int(adr[0]):int(adr[-1]) + 1:step]
-
+    return field[int(adr[0]) : int(adr[-1]) + 1 : step]
 
 
 class _Period(NamedTuple):
@@ -79,6 +78,7 @@ class _Period(NamedTuple):
     sin_u: FloatArray  #: (N,) sin of the held applied torque when ``fault``
     need_f: bool  #: f is computed (deterministic or diffusion mode)
     st: list[float]  #: 0.1 sin t_k per step when ``need_f``
+
 
 # --------------------------------------------------------------------------------------------
 # Plant
@@ -103,8 +103,16 @@ class Plant:
             ``KeyboardInterrupt`` (a period of 10⁷ physics steps must not make a Ctrl-C wait).
     """
 
-    def __init__(self, cfg: RunConfig, rng: np.random.Generator, base: Path | None = None, *,
-                 noise: NormalSource | None = None, force: bool = False, layout_period: int = 0) -> None:
+    def __init__(
+        self,
+        cfg: RunConfig,
+        rng: np.random.Generator,
+        base: Path | None = None,
+        *,
+        noise: NormalSource | None = None,
+        force: bool = False,
+        layout_period: int = 0,
+    ) -> None:
         self.cfg = cfg
         n = cfg.scene.n_followers
         #: where the Wiener increments come from: one stream, or one per Monte Carlo replica block
@@ -113,15 +121,18 @@ class Plant:
         #: each follower's MJCF file, ``(N,)`` (all equal unless ``scene.models`` mixes models)
         self.model_paths = tuple(model_file(p, base) for p in sc.follower_models())
         self.model_path = self.model_paths[0]
-        self.arena = compose_scene(list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt,
-                                   period=layout_period)
+        self.arena = compose_scene(
+            list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt, period=layout_period
+        )
         self.model = compile_scene(self.arena)
         m = self.model
         # A diverged run must stop, not be reset silently by MuJoCo.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         if cfg.sim.physics_dt <= 0 and not (np.isfinite(m.opt.timestep) and m.opt.timestep > 0):
-            raise ModelError(f"model {self.model_path}: <option timestep> = {float(m.opt.timestep)!r} must be a finite "
-                             "number > 0 (or pass --physics-dt)")
+            raise ModelError(
+                f"model {self.model_path}: <option timestep> = {float(m.opt.timestep)!r} must be a finite "
+                "number > 0 (or pass --physics-dt)"
+            )
         #: what the plant adapted on its own (one line each; the run prints them before it starts)
         self.notes: list[str] = []
         model_dt, control_dt = float(m.opt.timestep), cfg.sim.control_dt
@@ -129,10 +140,12 @@ class Plant:
         if cfg.sim.physics_dt <= 0 and model_dt > control_dt:
             # a step longer than the control period can never divide it: step at the control period
             self.physics_dt = control_dt
-            self.notes.append(f"the <option timestep> {model_dt:g} s of {self.model_path.name} is longer than the "
-                              f"control period {control_dt:g} s: MuJoCo steps at {control_dt:g} s (--physics-dt "
-                              f"to choose the step, or --set sim.control_dt={model_dt:g} to keep the model's)")
-        where = (f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else "")
+            self.notes.append(
+                f"the <option timestep> {model_dt:g} s of {self.model_path.name} is longer than the "
+                f"control period {control_dt:g} s: MuJoCo steps at {control_dt:g} s (--physics-dt "
+                f"to choose the step, or --set sim.control_dt={model_dt:g} to keep the model's)"
+            )
+        where = f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else ""
         self.n_substeps = check_divides(control_dt, self.physics_dt, where)
         check_work(cfg, self.physics_dt, force=force)  # before the period buffers (n_substeps x N) exist
         self.interrupt_check: Callable[[], bool] | None = None
@@ -141,27 +154,36 @@ class Plant:
 
         joints, actuators = sc.follower_joints(), sc.follower_actuators()
         names = names_by_prefix(m)
-        ids = [resolve_follower(m, f"f{i + 1}/", joints[i], actuators[i], str(self.model_paths[i]), names=names)
-               for i in range(n)]
+        ids = [
+            resolve_follower(m, f"f{i + 1}/", joints[i], actuators[i], str(self.model_paths[i]), names=names)
+            for i in range(n)
+        ]
         jid = np.array([j for j, _ in ids])
         aid = np.array([a for _, a in ids])
         jtypes = tuple("hinge" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "slide" for j in jid)
         self.index = FollowerIndex(
-            joint_id=jid, qpos_adr=m.jnt_qposadr[jid].astype(np.int64), dof_adr=m.jnt_dofadr[jid].astype(np.int64),
+            joint_id=jid,
+            qpos_adr=m.jnt_qposadr[jid].astype(np.int64),
+            dof_adr=m.jnt_dofadr[jid].astype(np.int64),
             actuator_id=aid,
             joint_names=tuple(object_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in jid),
             actuator_names=tuple(object_name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in aid),
-            joint_type=jtypes[0] if len(set(jtypes)) == 1 else "mixed", gear=m.actuator_gear[aid, 0].copy(),
-            joint_types=jtypes)
+            joint_type=jtypes[0] if len(set(jtypes)) == 1 else "mixed",
+            gear=m.actuator_gear[aid, 0].copy(),
+            joint_types=jtypes,
+        )
         self._gain = m.actuator_gainprm[aid, 0] * self.index.gear  # joint force per unit ctrl
         if np.any(self._gain == 0):
             i = int(np.flatnonzero(self._gain == 0)[0])
-            raise ModelError(f"actuator {self.index.actuator_names[i]!r} in {self.model_paths[i]} has gear · gain = 0: "
-                             "it cannot apply any force")
+            raise ModelError(
+                f"actuator {self.index.actuator_names[i]!r} in {self.model_paths[i]} has gear · gain = 0: "
+                "it cannot apply any force"
+            )
         d = cfg.disturbance
         #: which followers receive the paper arm's f and fault, ``(N,)`` bool (``disturbance.paper_terms``)
-        self.paper_mask = np.array([d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p))
-                                    for p in self.model_paths])
+        self.paper_mask = np.array(
+            [d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p)) for p in self.model_paths]
+        )
         self.any_paper_terms = bool(self.paper_mask.any())  #: some follower gets f and the fault
         #: which followers are the paper's arm, ``(N,)`` bool (``wiener_intensity = "auto"`` gives them 1 N·m·s^½)
         self.is_paper_arm = np.array([is_paper_arm(p) for p in self.model_paths])
@@ -220,7 +242,9 @@ class Plant:
         self.data.ctrl[self.index.actuator_id] = self._ctrl
 
     # ----------------------------------------------------------------------------------------
-    def disturbance(self, t: float, y: FloatArray, y_dot: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def disturbance(
+        self, t: float, y: FloatArray, y_dot: FloatArray, u: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(deterministic, fault, noise) generalized forces [N·m] at time ``t`` for one physics step.
 
         deterministic = −f (or −f ΔW/Δt in diffusion mode, reported under noise),
@@ -372,12 +396,14 @@ class Plant:
                 dta.qfrc_applied[idx.dof_adr] = det_k + fault_k + noise_k
             mj_step(m, dta)
             if wstat.number > warn_before:
-                raise DivergenceError(float(ts[k]), self._worst(), "MuJoCo warning BADQACC (bad acceleration)",
-                                      "non-finite")
+                raise DivergenceError(
+                    float(ts[k]), self._worst(), "MuJoCo warning BADQACC (bad acceleration)", "non-finite"
+                )
             if cstat.number > ctrl_before:
                 bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
-                raise DivergenceError(float(ts[k]), bad, "MuJoCo warning BADCTRL (actuator control)",
-                                      "non-finite or > 1e10")
+                raise DivergenceError(
+                    float(ts[k]), bad, "MuJoCo warning BADCTRL (actuator control)", "non-finite or > 1e10"
+                )
 
     def _applied_force(self) -> FloatArray:
         """Joint force the actuators apply for the held ctrl, ``(N,)``: MuJoCo's own ``qfrc_actuator``.
@@ -415,13 +441,22 @@ class Plant:
             if m.geom_rgba[g, 3] == 0:
                 continue
             name = object_name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
-            follower = int(name[1:name.index("/")]) if name.startswith("f") and "/" in name \
-                and name[1:name.index("/")].isdigit() else 0
+            follower = (
+                int(name[1 : name.index("/")])
+                if name.startswith("f") and "/" in name and name[1 : name.index("/")].isdigit()
+                else 0
+            )
             ids.append(g)
-            infos.append(GeomInfo(name=name, follower=follower, type=_GEOM_TYPES.get(int(m.geom_type[g]), "?"),
-                                  size=tuple(float(x) for x in m.geom_size[g]),  # type: ignore[arg-type]
-                                  rgba=tuple(float(x) for x in m.geom_rgba[g]),  # type: ignore[arg-type]
-                                  attach=self._geom_attach(int(m.geom_bodyid[g]), follower)))
+            infos.append(
+                GeomInfo(
+                    name=name,
+                    follower=follower,
+                    type=_GEOM_TYPES.get(int(m.geom_type[g]), "?"),
+                    size=tuple(float(x) for x in m.geom_size[g]),  # type: ignore[arg-type]
+                    rgba=tuple(float(x) for x in m.geom_rgba[g]),  # type: ignore[arg-type]
+                    attach=self._geom_attach(int(m.geom_bodyid[g]), follower),
+                )
+            )
         return np.asarray(ids, dtype=np.int64), tuple(infos)
 
     def _geom_attach(self, body: int, follower: int) -> str:
@@ -456,8 +491,13 @@ class Plant:
         for i in range(self.n):
             pts = [d.geom_xpos[g] for g, info in zip(self.geom_ids, self.geoms) if info.follower == i + 1]
             reach.append(max((float(np.linalg.norm(p - anchors[i])) for p in pts), default=1.0))
-        return {"pivots": anchors.tolist(), "axes": axes.tolist(), "arm_length": reach,
-                "joint_type": idx.joint_type, "joint_types": list(idx.joint_types)}
+        return {
+            "pivots": anchors.tolist(),
+            "axes": axes.tolist(),
+            "arm_length": reach,
+            "joint_type": idx.joint_type,
+            "joint_types": list(idx.joint_types),
+        }
 
     def nominal_terms(self) -> tuple[FloatArray, FloatArray]:
         """(effective inertia 1/(M⁻¹)_jj, bias feed-forward 𝓘 (M⁻¹(qfrc_bias − qfrc_passive))_j) of every

@@ -130,8 +130,11 @@ def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None 
     fox = live is not None and live.context is not None
     rerun_url = live.rerun_url if live is not None else None
     if mcap or fox:
-        recorders.append(McapRecorder(run_dir / MCAP_FILE if mcap else None,
-                                      context=live.context if live is not None and fox else None))
+        recorders.append(
+            McapRecorder(
+                run_dir / MCAP_FILE if mcap else None, context=live.context if live is not None and fox else None
+            )
+        )
     if rerun or rerun_url:
         recorders.append(RerunRecorder(run_dir / RRD_FILE if rerun else None, live_url=rerun_url))
     return MultiRecorder(recorders)

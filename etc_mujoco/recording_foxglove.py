@@ -97,8 +97,9 @@ def _x_to(d: np.ndarray) -> tuple[float, float, float, float]:
     return (float(axis[0] * s), float(axis[1] * s), float(axis[2] * s), w)
 
 
-def geom_primitives(g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any = None,
-                    quaternion: Any = None) -> dict[str, list[Any]] | None:
+def geom_primitives(
+    g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any = None, quaternion: Any = None
+) -> dict[str, list[Any]] | None:
     """The primitives drawing ``g`` whose geom frame has pose (``position``, 3×3 ``rotation``, whose
     (x, y, z, w) ``quaternion`` may be given too) in the entity's frame, or ``None`` if not drawn.
 
@@ -120,11 +121,17 @@ def geom_primitives(g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any 
         return Vector3(x=x, y=y, z=z)
 
     if g.type in ("capsule", "cylinder"):
-        prims: dict[str, list[Any]] = {"cylinders": [CylinderPrimitive(
-            pose=at(), size=size(2 * r, 2 * r, 2 * h), bottom_scale=1.0, top_scale=1.0, color=color)]}
+        prims: dict[str, list[Any]] = {
+            "cylinders": [
+                CylinderPrimitive(
+                    pose=at(), size=size(2 * r, 2 * r, 2 * h), bottom_scale=1.0, top_scale=1.0, color=color
+                )
+            ]
+        }
         if g.type == "capsule":
-            prims["spheres"] = [SpherePrimitive(pose=at(z), size=size(2 * r, 2 * r, 2 * r), color=color)
-                                for z in (-h, h)]
+            prims["spheres"] = [
+                SpherePrimitive(pose=at(z), size=size(2 * r, 2 * r, 2 * r), color=color) for z in (-h, h)
+            ]
         return prims
     if g.type == "box":
         return {"cubes": [CubePrimitive(pose=at(), size=size(2 * r, 2 * h, 2 * s3), color=color)]}
@@ -171,14 +178,23 @@ class Scene3D:
             if "pivots" in ex:
                 self.pivots = np.asarray(ex["pivots"], dtype=float).reshape(self.n, 3)
                 default = np.array([(0.0, 1.0, 0.0) if not s else (1.0, 0.0, 0.0) for s in self.slide]).reshape(-1, 3)
-                axes = np.broadcast_to(np.asarray(ex.get("joint_axis", ex.get("axes", default)), dtype=float),
-                                       (self.n, 3)).copy()
+                axes = np.broadcast_to(
+                    np.asarray(ex.get("joint_axis", ex.get("axes", default)), dtype=float), (self.n, 3)
+                ).copy()
                 self.axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
         except (TypeError, ValueError):
             self.pivots = self.axes = None  # malformed drawing hints: geometry only
         joints = self.axes is not None
-        self.mode = [("world" if g.attach == "world" else "joint" if (g.attach == "joint" and joints and g.follower > 0)
-                      else "free") for g in meta.geoms]
+        self.mode = [
+            (
+                "world"
+                if g.attach == "world"
+                else "joint"
+                if (g.attach == "joint" and joints and g.follower > 0)
+                else "free"
+            )
+            for g in meta.geoms
+        ]
         self.free = np.array([k for k, m in enumerate(self.mode) if m == "free"], dtype=np.intp)
         self.free_frames = [f"geom/{meta.geoms[k].name or f'geom_{k}'}" for k in self.free.tolist()]
         self._free_last: np.ndarray | None = None
@@ -195,23 +211,39 @@ class Scene3D:
         if self._jt is None:
             assert self.axes is not None
             n = self.n
-            self._jt = (np.concatenate([self.axes, self.axes]), np.concatenate([self.slide, self.slide]).tolist(),
-                        [pivot_frame(i + 1) for i in range(n)] * 2,
-                        [joint_frame(i + 1) for i in range(n)] + [target_frame(i + 1) for i in range(n)])
+            self._jt = (
+                np.concatenate([self.axes, self.axes]),
+                np.concatenate([self.slide, self.slide]).tolist(),
+                [pivot_frame(i + 1) for i in range(n)] * 2,
+                [joint_frame(i + 1) for i in range(n)] + [target_frame(i + 1) for i in range(n)],
+            )
         a, slide, parents, children = self._jt
         values = np.concatenate([y, np.full(self.n, y_r)])
         half = 0.5 * values
         q = np.concatenate([a * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1).tolist()
         ident, zero = self._ident, self._zero
         if not any(slide):
-            return [FrameTransform(timestamp=ts, parent_frame_id=par, child_frame_id=ch, translation=zero,
-                                   rotation=Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]))
-                    for par, ch, qj in zip(parents, children, q)]
+            return [
+                FrameTransform(
+                    timestamp=ts,
+                    parent_frame_id=par,
+                    child_frame_id=ch,
+                    translation=zero,
+                    rotation=Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]),
+                )
+                for par, ch, qj in zip(parents, children, q)
+            ]
         tr = (a * values[:, None]).tolist()
-        return [FrameTransform(timestamp=ts, parent_frame_id=par, child_frame_id=ch,
-                               translation=Vector3(x=tj[0], y=tj[1], z=tj[2]) if sl else zero,
-                               rotation=ident if sl else Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]))
-                for par, ch, qj, tj, sl in zip(parents, children, q, tr, slide)]
+        return [
+            FrameTransform(
+                timestamp=ts,
+                parent_frame_id=par,
+                child_frame_id=ch,
+                translation=Vector3(x=tj[0], y=tj[1], z=tj[2]) if sl else zero,
+                rotation=ident if sl else Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]),
+            )
+            for par, ch, qj, tj, sl in zip(parents, children, q, tr, slide)
+        ]
 
     def transforms(self, ns: int, y: np.ndarray, y_r: float, xpos: np.ndarray, xmat: np.ndarray) -> FrameTransforms:
         """One period's frames: joints and targets (and the pivots the first time), and the free
@@ -224,8 +256,16 @@ class Scene3D:
         if self._first is None:
             self._first = (y.copy(), np.array(xpos, dtype=float), np.array(xmat, dtype=float).reshape(-1, 9))
             if self.pivots is not None and self.axes is not None:
-                out += [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=pivot_frame(i + 1),
-                                       translation=_vec(self.pivots[i]), rotation=self._ident) for i in range(self.n)]
+                out += [
+                    FrameTransform(
+                        timestamp=ts,
+                        parent_frame_id=WORLD,
+                        child_frame_id=pivot_frame(i + 1),
+                        translation=_vec(self.pivots[i]),
+                        rotation=self._ident,
+                    )
+                    for i in range(self.n)
+                ]
         if self.axes is not None:
             out += self._joint_transforms(ts, y, float(y_r))
         if len(self.free):
@@ -237,8 +277,15 @@ class Scene3D:
                 idx = np.flatnonzero(moved)
                 quats = mat_to_quat_xyzw(fm[idx].reshape(-1, 3, 3))
                 for j, k in enumerate(idx.tolist()):
-                    out.append(FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=self.free_frames[k],
-                                              translation=_vec(fp[k]), rotation=_quat(quats[j])))
+                    out.append(
+                        FrameTransform(
+                            timestamp=ts,
+                            parent_frame_id=WORLD,
+                            child_frame_id=self.free_frames[k],
+                            translation=_vec(fp[k]),
+                            rotation=_quat(quats[j]),
+                        )
+                    )
             self._free_last = now
         return FrameTransforms(transforms=out)
 
@@ -275,19 +322,38 @@ class Scene3D:
             prims = geom_primitives(g, p, rot, q)
             if prims is None:
                 continue
-            entities.append(SceneEntity(timestamp=ts, frame_id=frame, id=f"geom/{g.name or f'geom_{k}'}",
-                                        frame_locked=True, **prims))  # type: ignore[arg-type, unused-ignore]
+            entities.append(
+                SceneEntity(
+                    timestamp=ts,
+                    frame_id=frame,
+                    id=f"geom/{g.name or f'geom_{k}'}",
+                    frame_locked=True,
+                    **prims,  # type: ignore[arg-type, unused-ignore]
+                )
+            )
         if self.target is not None and self.axes is not None:
             _, _, rest = self.target  # (N, 3): rest direction times the arm length
             for i in range(self.n):
                 length = float(np.linalg.norm(rest[i]))
                 head = 0.15 * length
                 pose = Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=_quat(_x_to(rest[i])))
-                arrow = ArrowPrimitive(pose=pose, shaft_length=length - head, shaft_diameter=0.02 * length,
-                                       head_length=head, head_diameter=0.06 * length,
-                                       color=Color(r=0.84, g=0.15, b=0.16, a=0.9))
-                entities.append(SceneEntity(timestamp=ts, frame_id=target_frame(i + 1), id=f"leader_target/{i + 1}",
-                                            frame_locked=True, arrows=[arrow]))
+                arrow = ArrowPrimitive(
+                    pose=pose,
+                    shaft_length=length - head,
+                    shaft_diameter=0.02 * length,
+                    head_length=head,
+                    head_diameter=0.06 * length,
+                    color=Color(r=0.84, g=0.15, b=0.16, a=0.9),
+                )
+                entities.append(
+                    SceneEntity(
+                        timestamp=ts,
+                        frame_id=target_frame(i + 1),
+                        id=f"leader_target/{i + 1}",
+                        frame_locked=True,
+                        arrows=[arrow],
+                    )
+                )
         return SceneUpdate(entities=entities)
 
 
@@ -302,28 +368,58 @@ def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
     import foxglove.layouts as fl
 
     def plot(title: str, series: list[tuple[str, str]]) -> fl.PlotPanel:
-        return fl.PlotPanel(title=title, config=fl.PlotConfig(
-            paths=[fl.PlotSeries(value=v, label=lab, timestamp_method="receiveTime") for v, lab in series],
-            show_legend=True))
+        return fl.PlotPanel(
+            title=title,
+            config=fl.PlotConfig(
+                paths=[fl.PlotSeries(value=v, label=lab, timestamp_method="receiveTime") for v, lab in series],
+                show_legend=True,
+            ),
+        )
 
     items = []
     for i in range(1, min(n_followers, tabs) + 1):
         s, w = f"/follower/{i}/state", f"/follower/{i}/weights"
-        items.append(fl.TabItem(title=f"follower {i}", content=fl.SplitContainer(direction="column", items=[
-            fl.SplitItem(content=plot(f"{i}: tracking", [(f"{s}.y", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
-            fl.SplitItem(content=plot(f"{i}: control & events", [
-                (f"{s}.u", f"u_{i} (held)"), (f"{s}.kappa", f"kappa_{i}"),
-                (f"/events{{follower=={i}}}.kappa", "event")])),
-            fl.SplitItem(content=plot(f"{i}: weights", [(f"{w}.{k}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])),
-        ])))
-    three_d = fl.ThreeDeePanel(title="arms", config=fl.ThreeDeeConfig(
-        follow_tf=WORLD, fixed_frame=WORLD,
-        topics={SCENE_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)},
-    ))
-    layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        fl.SplitItem(proportion=2, content=three_d),
-        fl.SplitItem(proportion=3, content=fl.TabContainer(tabs=items)),
-    ]))
+        items.append(
+            fl.TabItem(
+                title=f"follower {i}",
+                content=fl.SplitContainer(
+                    direction="column",
+                    items=[
+                        fl.SplitItem(content=plot(f"{i}: tracking", [(f"{s}.y", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
+                        fl.SplitItem(
+                            content=plot(
+                                f"{i}: control & events",
+                                [
+                                    (f"{s}.u", f"u_{i} (held)"),
+                                    (f"{s}.kappa", f"kappa_{i}"),
+                                    (f"/events{{follower=={i}}}.kappa", "event"),
+                                ],
+                            )
+                        ),
+                        fl.SplitItem(
+                            content=plot(f"{i}: weights", [(f"{w}.{k}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])
+                        ),
+                    ],
+                ),
+            )
+        )
+    three_d = fl.ThreeDeePanel(
+        title="arms",
+        config=fl.ThreeDeeConfig(
+            follow_tf=WORLD,
+            fixed_frame=WORLD,
+            topics={SCENE_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)},
+        ),
+    )
+    layout = fl.Layout(
+        content=fl.SplitContainer(
+            direction="row",
+            items=[
+                fl.SplitItem(proportion=2, content=three_d),
+                fl.SplitItem(proportion=3, content=fl.TabContainer(tabs=items)),
+            ],
+        )
+    )
     return layout.to_json()
 
 

@@ -143,8 +143,10 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
             assert parts.hostname is not None and parts.port is not None
             err = _reachable(parts.hostname, parts.port, CONNECT_TIMEOUT)
             if err is not None:
-                raise LiveError(f"--live: no rerun viewer listening at {targets.rerun} ({err.strerror or err}); "
-                                f"start one with `rerun`, or use --live rerun to spawn one")
+                raise LiveError(
+                    f"--live: no rerun viewer listening at {targets.rerun} ({err.strerror or err}); "
+                    f"start one with `rerun`, or use --live rerun to spawn one"
+                )
             live.rerun_url = targets.rerun
         if live.rerun_url is not None:
             print(f"live: rerun stream to {live.rerun_url}", file=echo, flush=True)
@@ -153,14 +155,20 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
 
             live.context = foxglove.Context()
             try:
-                live.server = foxglove.start_server(name="etc-mujoco", host="127.0.0.1", port=targets.foxglove,
-                                                    context=live.context)
+                live.server = foxglove.start_server(
+                    name="etc-mujoco", host="127.0.0.1", port=targets.foxglove, context=live.context
+                )
             except Exception as e:  # noqa: BLE001 - the SDK raises a RuntimeError subclass: one line
-                raise LiveError(f"--live foxglove: cannot start the WebSocket server on 127.0.0.1:{targets.foxglove}"
-                                f" ({e})") from None
+                raise LiveError(
+                    f"--live foxglove: cannot start the WebSocket server on 127.0.0.1:{targets.foxglove} ({e})"
+                ) from None
             live.foxglove_port = int(live.server.port)
-            print(f"live: Foxglove WebSocket server on ws://127.0.0.1:{live.foxglove_port} "
-                  "(Foxglove: Open connection → Foxglove WebSocket)", file=echo, flush=True)
+            print(
+                f"live: Foxglove WebSocket server on ws://127.0.0.1:{live.foxglove_port} "
+                "(Foxglove: Open connection → Foxglove WebSocket)",
+                file=echo,
+                flush=True,
+            )
     except BaseException:
         live.close()
         raise
@@ -177,8 +185,10 @@ def _spawn_rerun() -> str:
     if _reachable("127.0.0.1", DEFAULT_RERUN_PORT, 0.2) is None:
         return url  # a viewer is already running there
     if not _has_display():
-        raise LiveError("--live rerun: no display to open the rerun viewer on (DISPLAY and WAYLAND_DISPLAY are "
-                        "unset); start `rerun --serve-grpc` somewhere and use --live rerun+grpc://HOST:PORT")
+        raise LiveError(
+            "--live rerun: no display to open the rerun viewer on (DISPLAY and WAYLAND_DISPLAY are "
+            "unset); start `rerun --serve-grpc` somewhere and use --live rerun+grpc://HOST:PORT"
+        )
     try:
         rr.spawn(port=DEFAULT_RERUN_PORT, connect=False)
     except Exception as e:  # noqa: BLE001 - whatever the SDK raises: one line

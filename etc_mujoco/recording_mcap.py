@@ -57,13 +57,16 @@ CONTRACT_VERSION = "2"
 CHUNK_SIZE = 128 * 1024
 #: The MCAP profile: none of the registered ones (ros1/ros2) fits JSON-Schema channels.
 PROFILE = ""
-NON_FINITE_RULE = ("a non-finite number (NaN, +-inf) is omitted from its message and its field name is listed "
-                   "in the message's non_finite array (absent when every number is finite)")
+NON_FINITE_RULE = (
+    "a non-finite number (NaN, +-inf) is omitted from its message and its field name is listed "
+    "in the message's non_finite array (absent when every number is finite)"
+)
 
 _JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
 _NUM: dict[str, Any] = {"type": "number"}
 _NON_FINITE: dict[str, Any] = {
-    "type": "array", "items": {"type": "string"},
+    "type": "array",
+    "items": {"type": "string"},
     "description": "fields omitted because their value was non-finite (only present then)",
 }
 
@@ -205,9 +208,24 @@ def _period_template(n: int, order: int, weight_names: tuple[str, ...]) -> str:
     period. Formatting a whole period in one ``%`` and one ``encode`` is byte-identical to the
     per-message templates (tested) and saves ~10 Python-level calls per message.
     """
-    state = _template({"t": PRE, "y": 0.0, "y_dot": 0.0, "y_ref": PRE, "z": [0.0] * order, "u_star": 0.0,
-                       "kappa": 0.0, "u": 0.0, "u_f": 0.0, "torque": 0.0, "applied": 0.0, "saturated": PRE,
-                       "triggered": PRE, "mode": ""})
+    state = _template(
+        {
+            "t": PRE,
+            "y": 0.0,
+            "y_dot": 0.0,
+            "y_ref": PRE,
+            "z": [0.0] * order,
+            "u_star": 0.0,
+            "kappa": 0.0,
+            "u": 0.0,
+            "u_f": 0.0,
+            "torque": 0.0,
+            "applied": 0.0,
+            "saturated": PRE,
+            "triggered": PRE,
+            "mode": "",
+        }
+    )
     weights = _template({"t": PRE, **{k: 0.0 for k in weight_names}})
     dist = _template({"t": PRE, **{k: 0.0 for k in DISTURBANCE_KEYS}})
     leader = _template({"t": PRE, "y_r": 0.0, "y_r_dot": 0.0})
@@ -229,7 +247,8 @@ def _finite_only(obj: dict[str, Any]) -> bytes:
     dropped: list[str] = []
     for k, v in obj.items():
         if (isinstance(v, float) and not math.isfinite(v)) or (
-                isinstance(v, list) and not all(math.isfinite(x) for x in v)):
+            isinstance(v, list) and not all(math.isfinite(x) for x in v)
+        ):
             dropped.append(k)
         else:
             out[k] = v
@@ -249,8 +268,13 @@ def write_options(chunk_size: int = CHUNK_SIZE) -> MCAPWriteOptions:
     run must not take the other core from a parallel Monte Carlo), every index and the statistics.
     Level 1 instead of the default 3: ≈ 15 % less writer time for ≈ 1 % more bytes (measured on
     30 000 JSON messages of this shape)."""
-    return MCAPWriteOptions(compression=MCAPCompression.Zstd, profile=PROFILE, chunk_size=chunk_size,
-                            compression_threads=0, compression_level=1)
+    return MCAPWriteOptions(
+        compression=MCAPCompression.Zstd,
+        profile=PROFILE,
+        chunk_size=chunk_size,
+        compression_threads=0,
+        compression_level=1,
+    )
 
 
 class McapRecorder:
@@ -268,7 +292,9 @@ class McapRecorder:
             default; a live WebSocket server started on the same context sees every message).
     """
 
-    def __init__(self, path: Path | None, chunk_size: int = CHUNK_SIZE, context: foxglove.Context | None = None) -> None:
+    def __init__(
+        self, path: Path | None, chunk_size: int = CHUNK_SIZE, context: foxglove.Context | None = None
+    ) -> None:
         self.path = Path(path) if path is not None else None
         self.chunk_size = int(chunk_size)
         self.context = context if context is not None else foxglove.Context()
@@ -296,8 +322,9 @@ class McapRecorder:
             raise RuntimeError(f"McapRecorder for {self.path} is already open")
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=self.context,
-                                              writer_options=write_options(self.chunk_size))
+            self._writer = foxglove.open_mcap(
+                self.path, allow_overwrite=True, context=self.context, writer_options=write_options(self.chunk_size)
+            )
         try:
             self._start(meta)
         except BaseException:
@@ -330,24 +357,30 @@ class McapRecorder:
             w = self._writer
             w.write_metadata("config", {"toml": meta.config_toml, "hash": meta.config_hash})
             w.write_metadata("versions", {str(k): str(v) for k, v in meta.versions.items()})
-            w.write_metadata("run", {
-                "n_followers": str(n),
-                "order": str(meta.order),
-                "weight_names": json.dumps(list(meta.weight_names)),
-                "control_dt": repr(float(meta.control_dt)),
-                "duration": repr(float(meta.duration)),
-                "joint_type": meta.joint_type,
-                "adjacency": json.dumps(np.asarray(meta.adjacency, dtype=float).tolist()),
-                "pinning": json.dumps(np.asarray(meta.pinning, dtype=float).tolist()),
-            })
-            w.write_metadata("recording", {
-                "contract": CONTRACT_VERSION,
-                "record_every": str(self._every),
-                "recorded_dt": repr(float(meta.control_dt) * self._every),
-                "non_finite": NON_FINITE_RULE,
-                "frames": "world > follower<i>/pivot > follower<i>/joint (y_i), follower<i>/target (y_r); "
-                          "world > geom/<name>",
-            })
+            w.write_metadata(
+                "run",
+                {
+                    "n_followers": str(n),
+                    "order": str(meta.order),
+                    "weight_names": json.dumps(list(meta.weight_names)),
+                    "control_dt": repr(float(meta.control_dt)),
+                    "duration": repr(float(meta.duration)),
+                    "joint_type": meta.joint_type,
+                    "adjacency": json.dumps(np.asarray(meta.adjacency, dtype=float).tolist()),
+                    "pinning": json.dumps(np.asarray(meta.pinning, dtype=float).tolist()),
+                },
+            )
+            w.write_metadata(
+                "recording",
+                {
+                    "contract": CONTRACT_VERSION,
+                    "record_every": str(self._every),
+                    "recorded_dt": repr(float(meta.control_dt) * self._every),
+                    "non_finite": NON_FINITE_RULE,
+                    "frames": "world > follower<i>/pivot > follower<i>/joint (y_i), follower<i>/target (y_r); "
+                    "world > geom/<name>",
+                },
+            )
             w.flush()  # header, schemas, channels and metadata reach the disk before the first step
         self._meta = meta
         self._u_before = np.zeros(n)
@@ -371,10 +404,20 @@ class McapRecorder:
             return
         zero = self._zero
         z = np.asarray(out.z, dtype=float).reshape(n, -1)
-        parts = (obs.y, obs.y_dot, *z.T, out.u_star, out.kappa, out.u, out.u_f, out.torque, rec.applied,
-                 *(out.weights[name] for name in meta.weight_names),
-                 *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
-                 self._u_before)
+        parts = (
+            obs.y,
+            obs.y_dot,
+            *z.T,
+            out.u_star,
+            out.kappa,
+            out.u,
+            out.u_f,
+            out.torque,
+            rec.applied,
+            *(out.weights[name] for name in meta.weight_names),
+            *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
+            self._u_before,
+        )
         flat = np.concatenate(parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
         if flat.size != len(parts) * n:  # some part is not (N,): let vstack say which
             flat = np.vstack(parts).astype(float, copy=False).ravel()
@@ -390,8 +433,7 @@ class McapRecorder:
         log = self._ch_events.log
         for i in np.flatnonzero(triggered).tolist():
             k, ub = float(kappa[i]), float(self._u_before[i])
-            event = {"t": t, "follower": i + 1, "mode": MODE_NAMES[modes[i]], "kappa": k, "u_before": ub,
-                     "pi": k - ub}
+            event = {"t": t, "follower": i + 1, "mode": MODE_NAMES[modes[i]], "kappa": k, "u_before": ub, "pi": k - ub}
             if math.isfinite(k) and math.isfinite(ub):
                 log((_EVENT_T % (t, i + 1, MODE_NAMES[modes[i]], k, ub, k - ub)).encode(), log_time=ns)
             else:
@@ -429,7 +471,7 @@ class McapRecorder:
                 add((_BOOL[saturated[i]], _BOOL[triggered[i]], modes[i], ts))
                 add(row[o_w:o_d])
                 args.append(ts)
-                add(row[o_d:o_d + 3])
+                add(row[o_d : o_d + 3])
             add((ts, y_r, y_r_dot))
             datas = (template % tuple(args)).encode().split(b"\n")
         else:  # a non-finite value somewhere: dicts through json, non-finite numbers omitted
@@ -437,22 +479,37 @@ class McapRecorder:
             put = datas.append
             for i in range(n):
                 row = rows[i]
-                put(_finite_only({
-                    "t": t, "y": row[0], "y_dot": row[1], "y_ref": y_r, "z": row[2:o_st],
-                    "u_star": row[o_st], "kappa": row[o_st + 1], "u": row[o_st + 2], "u_f": row[o_st + 3],
-                    "torque": row[o_st + 4], "applied": row[o_st + 5], "saturated": saturated[i],
-                    "triggered": triggered[i], "mode": modes[i],
-                }))
+                put(
+                    _finite_only(
+                        {
+                            "t": t,
+                            "y": row[0],
+                            "y_dot": row[1],
+                            "y_ref": y_r,
+                            "z": row[2:o_st],
+                            "u_star": row[o_st],
+                            "kappa": row[o_st + 1],
+                            "u": row[o_st + 2],
+                            "u_f": row[o_st + 3],
+                            "torque": row[o_st + 4],
+                            "applied": row[o_st + 5],
+                            "saturated": saturated[i],
+                            "triggered": triggered[i],
+                            "mode": modes[i],
+                        }
+                    )
+                )
                 put(_finite_only({"t": t, **dict(zip(self._weight_keys, row[o_w:o_d]))}))
-                put(_finite_only({"t": t, **dict(zip(DISTURBANCE_KEYS, row[o_d:o_d + 3]))}))
+                put(_finite_only({"t": t, **dict(zip(DISTURBANCE_KEYS, row[o_d : o_d + 3]))}))
             put(_finite_only({"t": t, "y_r": y_r, "y_r_dot": y_r_dot}))
         for log, data in zip(self._period_logs, datas):
             log(data, log_time=ns)
         if True in triggered:
             self._events(rec, triggered_arr)
         scene = self._scene
-        self._ch_tf.log(scene.transforms(ns, np.asarray(obs.y, dtype=float), y_r, rec.geom_xpos, rec.geom_xmat),
-                        log_time=ns)
+        self._ch_tf.log(
+            scene.transforms(ns, np.asarray(obs.y, dtype=float), y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns
+        )
         if self.n_written == 0:
             self._ch_scene.log(scene.scene(ns), log_time=ns)
         self.n_written += 1

@@ -98,8 +98,9 @@ def _eye(meta: RunMeta) -> rrb.EyeControls3D | None:
     reach = float(np.max(np.asarray(meta.extra.get("arm_length", 1.0), dtype=float)))
     centre = 0.5 * (lo + hi) - np.array([0.0, 0.0, 0.5 * reach])
     d = max(float(np.max(hi - lo)), 2.0 * reach) * 1.1 + 2.0 * reach
-    return rrb.EyeControls3D(position=centre + np.array([0.0, -d, 0.35 * d]), look_target=centre,
-                             eye_up=[0.0, 0.0, 1.0])
+    return rrb.EyeControls3D(
+        position=centre + np.array([0.0, -d, 0.35 * d]), look_target=centre, eye_up=[0.0, 0.0, 1.0]
+    )
 
 
 #: Above this many followers the recorder writes the *packed* entity tree: one entity per series
@@ -142,30 +143,49 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
     tabs = []
     # the weights the controller reports: norms, the identifier's ĥ beside the true h* (when logged),
     # and how active each RBF basis is (max_l S_l) — each group in its own view
-    groups = {"norms": [w for w in meta.weight_names if w.startswith(("W_", "gap_"))],
-              "identifier": [w for w in meta.weight_names if w.startswith(("h_hat_", "h_true_"))],
-              "basis": [w for w in meta.weight_names if w.startswith("S_max_")]}
+    groups = {
+        "norms": [w for w in meta.weight_names if w.startswith(("W_", "gap_"))],
+        "identifier": [w for w in meta.weight_names if w.startswith(("h_hat_", "h_true_"))],
+        "basis": [w for w in meta.weight_names if w.startswith("S_max_")],
+    }
     for i in range(1, meta.n_followers + 1):
         o = f"/followers/{i}"
         extra = []
         if groups["identifier"]:
-            extra.append(rrb.TimeSeriesView(name=f"{i}: identifier ĥ_k vs true h*_k", origin=f"{o}/weights",
-                                            contents=[f"$origin/{w}" for w in groups["identifier"]]))
+            extra.append(
+                rrb.TimeSeriesView(
+                    name=f"{i}: identifier ĥ_k vs true h*_k",
+                    origin=f"{o}/weights",
+                    contents=[f"$origin/{w}" for w in groups["identifier"]],
+                )
+            )
         if groups["basis"]:
-            extra.append(rrb.TimeSeriesView(name=f"{i}: RBF basis activation max S", origin=f"{o}/weights",
-                                            contents=[f"$origin/{w}" for w in groups["basis"]]))
+            extra.append(
+                rrb.TimeSeriesView(
+                    name=f"{i}: RBF basis activation max S",
+                    origin=f"{o}/weights",
+                    contents=[f"$origin/{w}" for w in groups["basis"]],
+                )
+            )
         tabs.append(
             rrb.Grid(
-                rrb.TimeSeriesView(name=f"{i}: tracking", origin=o,
-                                   contents=["$origin/y", "$origin/y_ref", "$origin/error"]),
-                rrb.TimeSeriesView(name=f"{i}: control & events", origin=o,
-                                   contents=["$origin/u", "$origin/kappa", "$origin/events"]),
-                rrb.TimeSeriesView(name=f"{i}: weights", origin=f"{o}/weights",
-                                   contents=[f"$origin/{w}" for w in groups["norms"]] or None),  # type: ignore[arg-type]
-                rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o,
-                                   contents=["$origin/inter_event", "$origin/K_u"]),
-                rrb.TimeSeriesView(name=f"{i}: applied torque, saturation", origin=o,
-                                   contents=["$origin/applied", "$origin/saturated"]),
+                rrb.TimeSeriesView(
+                    name=f"{i}: tracking", origin=o, contents=["$origin/y", "$origin/y_ref", "$origin/error"]
+                ),
+                rrb.TimeSeriesView(
+                    name=f"{i}: control & events", origin=o, contents=["$origin/u", "$origin/kappa", "$origin/events"]
+                ),
+                rrb.TimeSeriesView(
+                    name=f"{i}: weights",
+                    origin=f"{o}/weights",
+                    contents=[f"$origin/{w}" for w in groups["norms"]] or None,  # type: ignore[arg-type]
+                ),
+                rrb.TimeSeriesView(
+                    name=f"{i}: inter-event, K_u", origin=o, contents=["$origin/inter_event", "$origin/K_u"]
+                ),
+                rrb.TimeSeriesView(
+                    name=f"{i}: applied torque, saturation", origin=o, contents=["$origin/applied", "$origin/saturated"]
+                ),
                 *extra,
                 grid_columns=2,
                 name=f"follower {i}",
@@ -290,8 +310,11 @@ class RerunRecorder:
         for i in range(1, n + 1):
             o = f"/followers/{i}"
             if self._packed:  # only the event series stay per follower (their instants differ)
-                rec.log(f"{o}/events", rr.SeriesPoints(names=f"event {i}", colors=[_EVENT_COLOR], markers="circle",
-                                                       marker_sizes=3.0), static=True)
+                rec.log(
+                    f"{o}/events",
+                    rr.SeriesPoints(names=f"event {i}", colors=[_EVENT_COLOR], markers="circle", marker_sizes=3.0),
+                    static=True,
+                )
                 continue
             unit = "rad" if types[i - 1] == "hinge" else "m"
             rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[_Y_COLOR]), static=True)
@@ -299,10 +322,16 @@ class RerunRecorder:
             rec.log(f"{o}/error", rr.SeriesLines(names=f"e_{i} = y_{i} - y_r [{unit}]"), static=True)
             rec.log(f"{o}/u", rr.SeriesLines(names=f"u_{i} (held)", colors=[_U_COLOR]), static=True)
             rec.log(f"{o}/kappa", rr.SeriesLines(names=f"kappa_{i}", colors=[_KAPPA_COLOR]), static=True)
-            rec.log(f"{o}/events", rr.SeriesPoints(names="event", colors=[_EVENT_COLOR], markers="circle",
-                                                   marker_sizes=3.0), static=True)
-            rec.log(f"{o}/inter_event", rr.SeriesPoints(names="inter-event interval [s]", markers="diamond",
-                                                        marker_sizes=2.0), static=True)
+            rec.log(
+                f"{o}/events",
+                rr.SeriesPoints(names="event", colors=[_EVENT_COLOR], markers="circle", marker_sizes=3.0),
+                static=True,
+            )
+            rec.log(
+                f"{o}/inter_event",
+                rr.SeriesPoints(names="inter-event interval [s]", markers="diamond", marker_sizes=2.0),
+                static=True,
+            )
             rec.log(f"{o}/K_u", rr.SeriesLines(names=f"K_u,{i}"), static=True)
             force = "N·m" if types[i - 1] == "hinge" else "N"
             rec.log(f"{o}/applied", rr.SeriesLines(names=f"applied [{force}]"), static=True)
@@ -318,14 +347,21 @@ class RerunRecorder:
         n = meta.n_followers
         unit = [("rad" if t == "hinge" else "m") for t in types]
         rec.log("/followers/y", rr.SeriesLines(names=[f"y_{i + 1} [{unit[i]}]" for i in range(n)]), static=True)
-        rec.log("/followers/y_ref", rr.SeriesLines(names=f"y_r [{unit[0]}]", colors=[_REF_COLOR], widths=2.0),
-                static=True)
-        for key, label in (("error", "e_{}"), ("u", "u_{}"), ("kappa", "kappa_{}"), ("applied", "applied_{}"),
-                           ("saturated", "saturated_{}")):
+        rec.log(
+            "/followers/y_ref", rr.SeriesLines(names=f"y_r [{unit[0]}]", colors=[_REF_COLOR], widths=2.0), static=True
+        )
+        for key, label in (
+            ("error", "e_{}"),
+            ("u", "u_{}"),
+            ("kappa", "kappa_{}"),
+            ("applied", "applied_{}"),
+            ("saturated", "saturated_{}"),
+        ):
             rec.log(f"/followers/{key}", rr.SeriesLines(names=[label.format(i + 1) for i in range(n)]), static=True)
         for name in meta.weight_names:
-            rec.log(f"/followers/weights/{name}", rr.SeriesLines(names=[f"{name} ({i + 1})" for i in range(n)]),
-                    static=True)
+            rec.log(
+                f"/followers/weights/{name}", rr.SeriesLines(names=[f"{name} ({i + 1})" for i in range(n)]), static=True
+            )
 
     def record(self, rec: StepRecord) -> None:
         """Buffer one control period (copies every array it keeps)."""
@@ -343,8 +379,15 @@ class RerunRecorder:
             return
         self._t.append(float(rec.t))
         self._y_r.append(float(obs.y_r))
-        parts = (obs.y, out.u, out.kappa, rec.applied, rec.saturated, out.triggered,
-                 *(out.weights[name] for name in meta.weight_names))
+        parts = (
+            obs.y,
+            out.u,
+            out.kappa,
+            rec.applied,
+            rec.saturated,
+            out.triggered,
+            *(out.weights[name] for name in meta.weight_names),
+        )
         row = np.concatenate(parts, dtype=float, casting="unsafe")  # a copy; bools → 0/1
         if row.size != len(parts) * meta.n_followers:  # some part is not (N,): let stack say which
             row = np.stack([np.asarray(a, dtype=float) for a in parts]).reshape(-1)
@@ -362,9 +405,13 @@ class RerunRecorder:
         self._rec.set_time(TIMELINE, duration=t)
         for k, g in enumerate(self._meta.geoms):
             if g.follower == 0:
-                self._rec.log(self._geom_entities[k], rr.Transform3D(
-                    translation=np.asarray(xpos[k], dtype=float),
-                    mat3x3=np.asarray(xmat[k], dtype=float).reshape(3, 3)))
+                self._rec.log(
+                    self._geom_entities[k],
+                    rr.Transform3D(
+                        translation=np.asarray(xpos[k], dtype=float),
+                        mat3x3=np.asarray(xmat[k], dtype=float).reshape(3, 3),
+                    ),
+                )
         self._scene_logged = True
 
     def flush(self) -> None:
@@ -434,12 +481,23 @@ class RerunRecorder:
             n = meta.n_followers
 
             def multi(entity: str, values: np.ndarray) -> None:
-                rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(
-                    scalars=np.ascontiguousarray(values).reshape(-1)).partition([n] * len(t)))
+                rec.send_columns(
+                    entity,
+                    indexes=idx,
+                    columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values).reshape(-1)).partition(
+                        [n] * len(t)
+                    ),
+                )
 
             series("/followers/y_ref", y_r)
-            for key, values in (("y", y), ("error", y - y_r[:, None]), ("u", u), ("kappa", kappa),
-                                ("applied", applied), ("saturated", sat)):
+            for key, values in (
+                ("y", y),
+                ("error", y - y_r[:, None]),
+                ("u", u),
+                ("kappa", kappa),
+                ("applied", applied),
+                ("saturated", sat),
+            ):
                 multi(f"/followers/{key}", values)
             if w is not None:
                 for k, name in enumerate(meta.weight_names):
@@ -460,12 +518,18 @@ class RerunRecorder:
             xpos = np.stack(self._xpos)  # (T, G', 3)
             quat = mat_to_quat_xyzw(np.stack(self._xmat).reshape(len(self._t), -1, 3, 3))  # (T, G', 4)
             for ent, cols in self._kinds:  # packed: N instance poses per row and geom kind
-                rec.send_columns(ent, indexes=idx, columns=rr.InstancePoses3D.columns(
-                    translations=xpos[:, cols].reshape(-1, 3), quaternions=quat[:, cols].reshape(-1, 4),
-                ).partition([len(cols)] * len(t)))
+                rec.send_columns(
+                    ent,
+                    indexes=idx,
+                    columns=rr.InstancePoses3D.columns(
+                        translations=xpos[:, cols].reshape(-1, 3),
+                        quaternions=quat[:, cols].reshape(-1, 4),
+                    ).partition([len(cols)] * len(t)),
+                )
             for j, k in enumerate([] if self._packed else self._moving):
                 rec.send_columns(
-                    self._geom_entities[k], indexes=idx,
+                    self._geom_entities[k],
+                    indexes=idx,
                     columns=rr.Transform3D.columns(translation=xpos[:, j], quaternion=quat[:, j]),
                 )
         if self._target is not None:
@@ -473,9 +537,11 @@ class RerunRecorder:
             vectors = _target_vectors(y_r, pivots, axis, rest, _joint_types(meta))  # (T, N, 3)
             n_t, n = vectors.shape[:2]
             rec.send_columns(
-                "/world/leader_target", indexes=idx,
+                "/world/leader_target",
+                indexes=idx,
                 columns=rr.Arrows3D.columns(
-                    origins=np.broadcast_to(pivots, (n_t, n, 3)).reshape(-1, 3), vectors=vectors.reshape(-1, 3),
+                    origins=np.broadcast_to(pivots, (n_t, n, 3)).reshape(-1, 3),
+                    vectors=vectors.reshape(-1, 3),
                 ).partition([n] * n_t),
             )
         self._reset_buffers()
@@ -497,8 +563,7 @@ class RerunRecorder:
             raise ValueError(f"ku must have shape (T, N) = ({t.size}, {self._meta.n_followers}), got {ku.shape}")
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
         for i in range(ku.shape[1]):
-            self._rec.send_columns(f"/followers/{i + 1}/K_u", indexes=idx,
-                                   columns=rr.Scalars.columns(scalars=ku[:, i]))
+            self._rec.send_columns(f"/followers/{i + 1}/K_u", indexes=idx, columns=rr.Scalars.columns(scalars=ku[:, i]))
 
     def close(self, summary: dict | None = None) -> None:
         """Send what is buffered, log the summary (static) and finalize the file. Idempotent."""
@@ -511,9 +576,14 @@ class RerunRecorder:
         try:
             self._send_block()
             if summary is not None:
-                rec.log("/summary", rr.TextDocument(
-                    "```json\n" + json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n```",
-                    media_type="text/markdown"), static=True)
+                rec.log(
+                    "/summary",
+                    rr.TextDocument(
+                        "```json\n" + json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n```",
+                        media_type="text/markdown",
+                    ),
+                    static=True,
+                )
         finally:
             self._flush_sinks()
             rec.disconnect()  # writes the footer and closes the file
@@ -541,12 +611,15 @@ def mat_to_quat_xyzw(mat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     r10, r11, r12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     r20, r21, r22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
     # rows: candidate (x, y, z, w) for each pivot w, x, y, z, each scaled by 4·pivot
-    cand = np.stack([
-        np.stack([r21 - r12, r02 - r20, r10 - r01, 1 + r00 + r11 + r22], axis=-1),
-        np.stack([1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12], axis=-1),
-        np.stack([r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20], axis=-1),
-        np.stack([r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01], axis=-1),
-    ], axis=-2)  # (..., 4, 4)
+    cand = np.stack(
+        [
+            np.stack([r21 - r12, r02 - r20, r10 - r01, 1 + r00 + r11 + r22], axis=-1),
+            np.stack([1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12], axis=-1),
+            np.stack([r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20], axis=-1),
+            np.stack([r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01], axis=-1),
+        ],
+        axis=-2,
+    )  # (..., 4, 4)
     pivot = np.argmax(np.stack([r00 + r11 + r22, r00, r11, r22], axis=-1), axis=-1)
     q = np.take_along_axis(cand, pivot[..., None, None], axis=-2)[..., 0, :]
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -586,8 +659,9 @@ def _joint_types(meta: RunMeta) -> list[str]:
     return [meta.joint_type] * meta.n_followers
 
 
-def _target_vectors(y_r: np.ndarray, pivots: np.ndarray, axis: np.ndarray, rest: np.ndarray,
-                    joint_type: str | list[str]) -> np.ndarray:
+def _target_vectors(
+    y_r: np.ndarray, pivots: np.ndarray, axis: np.ndarray, rest: np.ndarray, joint_type: str | list[str]
+) -> np.ndarray:
     """Arrow vectors ``(T, N, 3)`` from each pivot to the tip position commanded by y_r.
 
     Hinge: Rodrigues' rotation of the rest vector r about the unit axis a by θ = y_r,

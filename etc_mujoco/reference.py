@@ -111,8 +111,10 @@ class Reference:
             return float(a)
         if self.cfg.shape == "paper":
             return 1.0
-        raise ValueError(f"leader.amplitude = {a!r} for shape {self.cfg.shape!r} is resolved from the model "
-                         "(etc_mujoco.nominal.resolve); pass the resolved amplitude")
+        raise ValueError(
+            f"leader.amplitude = {a!r} for shape {self.cfg.shape!r} is resolved from the model "
+            "(etc_mujoco.nominal.resolve); pass the resolved amplitude"
+        )
 
     def __call__(self, t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
         c = self.cfg

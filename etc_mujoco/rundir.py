@@ -37,10 +37,15 @@ def _versions_once() -> dict[str, str]:
     for pkg in ("mujoco", "dm-control", "numpy", "rerun-sdk", "mcap"):
         out[pkg] = _pkg_version(pkg)
     try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        commit = subprocess.run(
+            ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
         out["git"] = (commit + ("+dirty" if dirty else "")) if commit else "unknown"
     except (OSError, subprocess.SubprocessError):
         out["git"] = "unknown"
@@ -65,8 +70,9 @@ def new_run_dir(parent: Path, name: str) -> Path:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         _remove_empty(created)
-        raise ConfigError(f"--out {parent}: cannot create the folder for run directories: "
-                          f"{exc.strerror or exc}") from None
+        raise ConfigError(
+            f"--out {parent}: cannot create the folder for run directories: {exc.strerror or exc}"
+        ) from None
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     # the name comes from the config (controller.preset): one safe path component, never "../x",
     # and short enough for any file system (255 bytes per name)

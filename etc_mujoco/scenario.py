@@ -18,8 +18,9 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
     """defaults ← preset ← --config ← named flags ← --set."""
     overrides: dict[str, Any] = {}
     if args.model:
-        overrides["scene.model"] = str(Path(args.model).expanduser().resolve()) \
-            if config_mod._exists(Path(args.model)) else args.model
+        overrides["scene.model"] = (
+            str(Path(args.model).expanduser().resolve()) if config_mod._exists(Path(args.model)) else args.model
+        )
     if args.joint:
         overrides["scene.joint"] = args.joint
     if args.actuator:
@@ -46,8 +47,10 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
         overrides = _tile_per_follower(args, overrides, args.followers)
     cfg = config_mod.load(args.config, preset=args.controller, overrides=overrides or None)
     if cfg.sim.duration > config_mod.MAX_DURATION_WITHOUT_FORCE and not args.force:
-        raise ConfigError(f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "
-                          "pass --force to run it anyway")
+        raise ConfigError(
+            f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "
+            "pass --force to run it anyway"
+        )
     if getattr(args, "command", "") != "config":  # printing a config costs nothing; running it might
         config_mod.check_work(cfg, force=args.force)  # memory and physics steps, before any model is built
     return cfg

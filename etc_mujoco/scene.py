@@ -83,8 +83,23 @@ def _first_line(exc: BaseException) -> str:
 
 
 #: ``<option>`` fields that followers sharing one scene must agree on (MuJoCo has one per model).
-_SHARED_OPTIONS = ("timestep", "integrator", "gravity", "wind", "magnetic", "density", "viscosity", "cone",
-                   "jacobian", "solver", "iterations", "tolerance", "impratio", "disableflags", "enableflags")
+_SHARED_OPTIONS = (
+    "timestep",
+    "integrator",
+    "gravity",
+    "wind",
+    "magnetic",
+    "density",
+    "viscosity",
+    "cone",
+    "jacobian",
+    "solver",
+    "iterations",
+    "tolerance",
+    "impratio",
+    "disableflags",
+    "enableflags",
+)
 
 
 def _option_value(m: mujoco.MjModel, name: str) -> object:
@@ -168,7 +183,9 @@ class ReplicatedScene:
         """Parse the first chunk, attach the others at the world origin, compile."""
         spec = mujoco.MjSpec.from_string(self.chunks[0], assets=self.assets)
         for text in self.chunks[1:]:  # names there are "<i>/…": attach's prefix "f" makes them f<i>/…
-            spec.attach(mujoco.MjSpec.from_string(text, assets=self.assets), prefix="f", frame=spec.worldbody.add_frame())
+            spec.attach(
+                mujoco.MjSpec.from_string(text, assets=self.assets), prefix="f", frame=spec.worldbody.add_frame()
+            )
         return spec.compile()
 
 
@@ -185,12 +202,14 @@ def _rename(el, prefix: str, class_prefix: str) -> None:
         for key, value in node.attrib.items():
             if _TEMPLATE_PREFIX in value:
                 new = class_prefix if key in _CLASS_ATTRS else prefix
-                node.attrib[key] = " ".join(new + t[len(_TEMPLATE_PREFIX):] if t.startswith(_TEMPLATE_PREFIX) else t
-                                            for t in value.split(" "))
+                node.attrib[key] = " ".join(
+                    new + t[len(_TEMPLATE_PREFIX) :] if t.startswith(_TEMPLATE_PREFIX) else t for t in value.split(" ")
+                )
 
 
-def replicate_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0,
-                    period: int = 0) -> ReplicatedScene | None:
+def replicate_scene(
+    model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0, period: int = 0
+) -> ReplicatedScene | None:
     """:func:`attach_scene`'s MJCF written in linear time, or None when this cannot promise that.
 
     Each distinct file is composed alone once by :func:`attach_scene` (as follower 1, so the
@@ -305,15 +324,18 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
             alone = _compile_alone(path)
             ts = float(alone.opt.timestep)
             if physics_dt <= 0 and not (math.isfinite(ts) and ts > 0):
-                raise ModelError(f"model {path}: <option timestep> = {ts!r} must be a finite number > 0 "
-                                 "(or pass --physics-dt)")
+                raise ModelError(
+                    f"model {path}: <option timestep> = {ts!r} must be a finite number > 0 (or pass --physics-dt)"
+                )
             options[path] = {k: _option_value(alone, k) for k in _SHARED_OPTIONS if k != "timestep" or physics_dt <= 0}
             first = next(iter(options))
             for key, value in options[path].items():
                 if value != options[first][key]:
-                    raise ModelError(f"models {first} and {path} disagree on <option {key}>: {options[first][key]} "
-                                     f"vs {value}; followers in one scene share one <option> — make them equal"
-                                     + ("" if key != "timestep" else " or pass --physics-dt"))
+                    raise ModelError(
+                        f"models {first} and {path} disagree on <option {key}>: {options[first][key]} "
+                        f"vs {value}; followers in one scene share one <option> — make them equal"
+                        + ("" if key != "timestep" else " or pass --physics-dt")
+                    )
         if physics_dt > 0:
             follower.option.timestep = None  # the run's physics_dt replaces every model's own
         follower.model = f"f{i + 1}"
@@ -401,12 +423,13 @@ def names_by_prefix(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[in
     One pass over the model, so that resolving N followers is O(N) name lookups, not O(N²).
     """
     out: dict[str, tuple[list[int], list[int]]] = {}
-    for slot, (obj, count) in enumerate(((mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
-                                         (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu))):
+    for slot, (obj, count) in enumerate(
+        ((mujoco.mjtObj.mjOBJ_JOINT, model.njnt), (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu))
+    ):
         for k in range(count):
             name = object_name(model, obj, k)
             cut = name.find("/")
-            out.setdefault(name[:cut + 1] if cut >= 0 else "", ([], []))[slot].append(k)
+            out.setdefault(name[: cut + 1] if cut >= 0 else "", ([], []))[slot].append(k)
     return out
 
 
@@ -426,10 +449,10 @@ class _Candidates:
     joint_acts: dict[int, list[int]]  #: joint id → actuators whose transmission is that joint
 
     def jname(self, j: int) -> str:
-        return object_name(self.model, _JOINT, j)[len(self.prefix):]
+        return object_name(self.model, _JOINT, j)[len(self.prefix) :]
 
     def aname(self, a: int) -> str:
-        return object_name(self.model, _ACTUATOR, a)[len(self.prefix):]
+        return object_name(self.model, _ACTUATOR, a)[len(self.prefix) :]
 
     def kind(self, j: int) -> str:
         return mujoco.mjtJoint(self.model.jnt_type[j]).name.removeprefix("mjJNT_").lower()
@@ -447,8 +470,9 @@ class _Candidates:
         return ", ".join(f"{self.jname(j)} ({self.kind(j)})" for j in self.usable) or "none"
 
 
-def _candidates(model: mujoco.MjModel, prefix: str, source: str,
-                names: dict[str, tuple[list[int], list[int]]] | None) -> _Candidates:
+def _candidates(
+    model: mujoco.MjModel, prefix: str, source: str, names: dict[str, tuple[list[int], list[int]]] | None
+) -> _Candidates:
     if names is not None and prefix.count("/") == 1 and prefix.endswith("/"):
         joints, acts = names.get(prefix, ([], []))
     else:
@@ -467,21 +491,28 @@ def _pick_joint(c: _Candidates, joint: str) -> int:
     if joint:
         jid = mujoco.mj_name2id(model, _JOINT, c.prefix + joint)
         if jid < 0 or jid not in c.joints:
-            raise ModelError(f"joint {joint!r} not found{where}; actuated hinge/slide joints: {listing}; "
-                             f"all joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}")
+            raise ModelError(
+                f"joint {joint!r} not found{where}; actuated hinge/slide joints: {listing}; "
+                f"all joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}"
+            )
         if int(model.jnt_type[jid]) not in _FOLLOWER_JOINTS:
-            raise ModelError(f"joint {joint!r}{where} is a {c.kind(jid)} joint; only hinge and slide joints can be "
-                             f"followers (actuated hinge/slide joints: {listing})")
+            raise ModelError(
+                f"joint {joint!r}{where} is a {c.kind(jid)} joint; only hinge and slide joints can be "
+                f"followers (actuated hinge/slide joints: {listing})"
+            )
         return int(jid)
     if not c.actuated:
-        raise ModelError(f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint "
-                         f"(joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}; actuators: "
-                         f"{', '.join(c.aname(a) for a in c.acts) or 'none'})")
+        raise ModelError(
+            f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint "
+            f"(joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}; actuators: "
+            f"{', '.join(c.aname(a) for a in c.acts) or 'none'})"
+        )
     usable = c.usable
     if not usable:
         kinds = {c.kind(j) for j in c.actuated}
-        raise ModelError(f"the actuated joint{where} is {'/'.join(sorted(kinds))}; "
-                         "only hinge and slide joints can be followers")
+        raise ModelError(
+            f"the actuated joint{where} is {'/'.join(sorted(kinds))}; only hinge and slide joints can be followers"
+        )
     if len(usable) > 1:
         raise ModelError(f"several actuated joints{where}: {listing}; choose one with --joint")
     return usable[0]
@@ -500,23 +531,34 @@ def _pick_actuator(c: _Candidates, jid: int, actuator: str) -> int:
     else:
         cands = c.joint_acts.get(jid, [])
         if not cands:
-            raise ModelError(f"joint {c.jname(jid)!r}{where} has no actuator; actuated hinge/slide joints: "
-                             f"{c.listing}")
+            raise ModelError(f"joint {c.jname(jid)!r}{where} has no actuator; actuated hinge/slide joints: {c.listing}")
         if len(cands) > 1:
-            raise ModelError(f"several actuators drive the joint{where}: {', '.join(c.aname(a) for a in cands)}; "
-                             "choose one with --actuator")
+            raise ModelError(
+                f"several actuators drive the joint{where}: {', '.join(c.aname(a) for a in cands)}; "
+                "choose one with --actuator"
+            )
         aid = cands[0]
-    if (int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-            or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
-            or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)):
-        raise ModelError(f"actuator {c.aname(aid)!r}{where} is not a "
-                         "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force")
+    if (
+        int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
+        or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
+        or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)
+    ):
+        raise ModelError(
+            f"actuator {c.aname(aid)!r}{where} is not a "
+            "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force"
+        )
     return int(aid)
 
 
-def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuator: str = "",
-                     source: str = "", *, names: dict[str, tuple[list[int], list[int]]] | None = None
-                     ) -> tuple[int, int]:
+def resolve_follower(
+    model: mujoco.MjModel,
+    prefix: str,
+    joint: str = "",
+    actuator: str = "",
+    source: str = "",
+    *,
+    names: dict[str, tuple[list[int], list[int]]] | None = None,
+) -> tuple[int, int]:
     """(joint id, actuator id) of the follower whose names start with ``prefix``.
 
     With ``joint`` empty the follower must have exactly one actuated hinge or slide joint; with
@@ -530,5 +572,15 @@ def resolve_follower(model: mujoco.MjModel, prefix: str, joint: str = "", actuat
     return jid, _pick_actuator(c, jid, actuator)
 
 
-__all__ = ["compose_scene", "compile_scene", "model_file", "is_paper_arm", "FollowerIndex", "names_by_prefix",
-           "resolve_follower", "object_name", "PAPER_ARM", "quiet_mujoco_log"]
+__all__ = [
+    "compose_scene",
+    "compile_scene",
+    "model_file",
+    "is_paper_arm",
+    "FollowerIndex",
+    "names_by_prefix",
+    "resolve_follower",
+    "object_name",
+    "PAPER_ARM",
+    "quiet_mujoco_log",
+]

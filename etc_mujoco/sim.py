@@ -81,14 +81,34 @@ class Trajectory:
     @classmethod
     def empty(cls, k: int, n: int, order: int, weight_names: tuple[str, ...]) -> "Trajectory":
         z = lambda: np.zeros((k, n))  # noqa: E731
-        return cls(t=np.zeros(k), y=z(), y_dot=z(), y_r=np.zeros(k), y_r_dot=np.zeros(k), u=z(), torque=z(),
-                   applied=z(), u_star=z(), kappa=z(), u_f=z(), z=np.zeros((k, n, order)),
-                   triggered=np.zeros((k, n), bool), mode=np.zeros((k, n), np.int8),
-                   saturated=np.zeros((k, n), bool), weights={w: z() for w in weight_names},
-                   disturbance={d: z() for d in ("deterministic", "fault", "noise")})
+        return cls(
+            t=np.zeros(k),
+            y=z(),
+            y_dot=z(),
+            y_r=np.zeros(k),
+            y_r_dot=np.zeros(k),
+            u=z(),
+            torque=z(),
+            applied=z(),
+            u_star=z(),
+            kappa=z(),
+            u_f=z(),
+            z=np.zeros((k, n, order)),
+            triggered=np.zeros((k, n), bool),
+            mode=np.zeros((k, n), np.int8),
+            saturated=np.zeros((k, n), bool),
+            weights={w: z() for w in weight_names},
+            disturbance={d: z() for d in ("deterministic", "fault", "noise")},
+        )
 
-    def store(self, k: int, obs: Observation, out: ControlOutput, dist: dict[str, FloatArray],
-              saturated: npt.NDArray[np.bool_] | None) -> None:
+    def store(
+        self,
+        k: int,
+        obs: Observation,
+        out: ControlOutput,
+        dist: dict[str, FloatArray],
+        saturated: npt.NDArray[np.bool_] | None,
+    ) -> None:
         """Fill row ``k`` (``saturated=None``: left for the caller to fill in bulk)."""
         self.t[k] = obs.t
         self.y[k], self.y_dot[k] = obs.y, obs.y_dot
@@ -109,9 +129,19 @@ class Trajectory:
         """A view holding only the filled rows."""
         k = self.length
         cut = lambda a: a[:k]  # noqa: E731
-        return Trajectory(**{name: (cut(v) if isinstance(v, np.ndarray) else  # type: ignore[arg-type]
-                                    {kk: cut(vv) for kk, vv in v.items()} if isinstance(v, dict) else v)
-                             for name, v in self.__dict__.items()})
+        return Trajectory(
+            **{
+                name: (
+                    cut(v)
+                    if isinstance(v, np.ndarray)
+                    # type: ignore[arg-type]
+                    else {kk: cut(vv) for kk, vv in v.items()}
+                    if isinstance(v, dict)
+                    else v
+                )
+                for name, v in self.__dict__.items()
+            }
+        )
 
     def error(self, kind: str = "y") -> FloatArray:
         """Tracking error e_i: ``"y"`` → y_i − y_r; ``"z1"`` → z_{i,1} (docs/paper-map.md#error-metric)."""
@@ -140,8 +170,15 @@ def make_graph(cfg: RunConfig, base: Path | None = None) -> Graph:
     file = g.file
     if file and not Path(file).is_absolute() and base is not None:
         file = str(base / file)
-    return build_graph(g.kind, cfg.scene.n_followers, adjacency=g.adjacency, pinning=g.pinning, file=file,
-                       pinned=g.pinned, rng=np.random.default_rng([cfg.sim.seed, 1]))
+    return build_graph(
+        g.kind,
+        cfg.scene.n_followers,
+        adjacency=g.adjacency,
+        pinning=g.pinning,
+        file=file,
+        pinned=g.pinned,
+        rng=np.random.default_rng([cfg.sim.seed, 1]),
+    )
 
 
 def initial_positions(cfg: RunConfig) -> FloatArray:
@@ -156,8 +193,9 @@ def initial_positions(cfg: RunConfig) -> FloatArray:
     return y0
 
 
-def build_controller(cfg: RunConfig, graph: Graph, plant: Plant | None = None,
-                     resolution: "Resolution | None" = None) -> Controller:
+def build_controller(
+    cfg: RunConfig, graph: Graph, plant: Plant | None = None, resolution: "Resolution | None" = None
+) -> Controller:
     """The controller ``cfg.controller`` describes, for ``graph``; with ``rbf_inputs = "scaled"`` its
     input ranges come from the run's leader, and ``record.identifier_target`` wraps it so that it
     also reports the true h* (:mod:`etc_mujoco.identifier_target`; needs ``plant``). ``resolution``
@@ -167,11 +205,18 @@ def build_controller(cfg: RunConfig, graph: Graph, plant: Plant | None = None,
     from .control.scaling import run_input_ranges
     from .identifier_target import wrap_for_target
 
-    ref = None if resolution is None else Reference(cfg.leader, amplitude=resolution.amplitude,
-                                                    offset=resolution.offset)
+    ref = (
+        None if resolution is None else Reference(cfg.leader, amplitude=resolution.amplitude, offset=resolution.offset)
+    )
     ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
-    ctrl = make_controller(cfg.controller, graph.adjacency, graph.pinning, cfg.sim.control_dt, ranges=ranges,
-                           nominal=nominal_model(resolution))
+    ctrl = make_controller(
+        cfg.controller,
+        graph.adjacency,
+        graph.pinning,
+        cfg.sim.control_dt,
+        ranges=ranges,
+        nominal=nominal_model(resolution),
+    )
     return wrap_for_target(cfg, ctrl, plant)
 
 
@@ -179,9 +224,16 @@ def nominal_model(resolution: "Resolution | None") -> "NominalModel | None":
     """What the controller gets of :func:`prepare`'s result (numpy arrays only)."""
     from .control import NominalModel
 
-    return None if resolution is None else NominalModel(
-        inertia=resolution.inertia0, force_limit=resolution.force_limit, required_force=resolution.required,
-        amplitude=resolution.amplitude)
+    return (
+        None
+        if resolution is None
+        else NominalModel(
+            inertia=resolution.inertia0,
+            force_limit=resolution.force_limit,
+            required_force=resolution.required,
+            amplitude=resolution.amplitude,
+        )
+    )
 
 
 def prepare(cfg: RunConfig, plant: Plant) -> "Resolution":
@@ -224,9 +276,16 @@ class RunParts:
     resolution: "Resolution"
 
 
-def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
-              controller: Controller | None = None, plant: Plant | None = None, force: bool = False,
-              resolution: "Resolution | None" = None) -> RunParts:
+def build_run(
+    cfg: RunConfig,
+    *,
+    base: Path | None = None,
+    strict: bool = False,
+    controller: Controller | None = None,
+    plant: Plant | None = None,
+    force: bool = False,
+    resolution: "Resolution | None" = None,
+) -> RunParts:
     """Plant, graph and controller of ``cfg``, every input checked (model, graph, controller).
 
     With ``strict`` a broken parameter condition raises :class:`ConfigError`. A given
@@ -248,10 +307,18 @@ def build_run(cfg: RunConfig, *, base: Path | None = None, strict: bool = False,
 # --------------------------------------------------------------------------------------------
 
 
-def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | None" = None,
-             controller: Controller | None = None, strict: bool = False,
-             progress: Callable[[float, float], None] | None = None,
-             plant: Plant | None = None, force: bool = False, resolution: "Resolution | None" = None) -> RunResult:
+def simulate(
+    cfg: RunConfig,
+    *,
+    base: Path | None = None,
+    recorder: "Recorder | None" = None,
+    controller: Controller | None = None,
+    strict: bool = False,
+    progress: Callable[[float, float], None] | None = None,
+    plant: Plant | None = None,
+    force: bool = False,
+    resolution: "Resolution | None" = None,
+) -> RunResult:
     """Run ``cfg`` in memory.
 
     Args:
@@ -270,8 +337,9 @@ def simulate(cfg: RunConfig, *, base: Path | None = None, recorder: "Recorder | 
     non-finite or huge joint state, MuJoCo's warnings) and Ctrl-C stop the loop; the partial trajectory and a summary with
     ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
     """
-    parts = build_run(cfg, base=base, strict=strict, controller=controller, plant=plant, force=force,
-                      resolution=resolution)
+    parts = build_run(
+        cfg, base=base, strict=strict, controller=controller, plant=plant, force=force, resolution=resolution
+    )
     for w in parts.warnings:
         warnings.warn(w, ParameterConditionWarning, stacklevel=2)
     return run_loop(cfg, parts, recorder=recorder, progress=progress)
@@ -345,13 +413,26 @@ class _Observer:
     def __call__(self, k: int, t: float) -> Observation:
         y, yd = self.plant.observe()
         inertia, bias = self.plant.nominal_terms() if (self.inertia_period or self.bias_on) else (None, None)
-        return Observation(t=t, y=y, y_dot=yd, y_r=self.yr[k], y_r_dot=self.yrd[k], y_r_ddot=self.yrdd[k],
-                           inertia=inertia if self.inertia_period else self.inertia_const,
-                           bias=bias if self.bias_on else None, y_r_dddot=self.yrddd[k])
+        return Observation(
+            t=t,
+            y=y,
+            y_dot=yd,
+            y_r=self.yr[k],
+            y_r_dot=self.yrd[k],
+            y_r_ddot=self.yrdd[k],
+            inertia=inertia if self.inertia_period else self.inertia_const,
+            bias=bias if self.bias_on else None,
+            y_r_dddot=self.yrddd[k],
+        )
 
 
-def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = None,
-             progress: Callable[[float, float], None] | None = None) -> RunResult:
+def run_loop(
+    cfg: RunConfig,
+    parts: RunParts,
+    *,
+    recorder: "Recorder | None" = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> RunResult:
     """The loop of :func:`simulate` and :func:`run`: observe → control → actuate → step → record."""
     plant, ctrl = parts.plant, parts.controller
     plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
@@ -388,8 +469,18 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
                 sat = saturated(dist["applied"], out.torque)
                 traj.store(k, obs, out, dist, sat)
                 stop.shield += 1  # a second Ctrl-C waits until the period is recorded whole
-                recorder.record(StepRecord(t=t, obs=obs, out=out, disturbance=dist, applied=dist["applied"],
-                                           saturated=sat, geom_xpos=gpos, geom_xmat=gmat))
+                recorder.record(
+                    StepRecord(
+                        t=t,
+                        obs=obs,
+                        out=out,
+                        disturbance=dist,
+                        applied=dist["applied"],
+                        saturated=sat,
+                        geom_xpos=gpos,
+                        geom_xmat=gmat,
+                    )
+                )
                 if flush.due(k):
                     recorder.flush()
                     flush.flushed()
@@ -400,8 +491,7 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:
-        cause = "" if exc.quantity == "control torque" else divergence_cause(traj, exc.follower,
-                                                                              plant.index.joint_type)
+        cause = "" if exc.quantity == "control torque" else divergence_cause(traj, exc.follower, plant.index.joint_type)
         status, error = "diverged", str(exc) + cause
         divergence = {"t": exc.t, "follower": exc.follower, "quantity": exc.quantity, "value": exc.value}
     except KeyboardInterrupt:
@@ -414,20 +504,38 @@ def run_loop(cfg: RunConfig, parts: RunParts, *, recorder: "Recorder | None" = N
     traj = traj.trimmed()
     if recorder is None:
         traj.saturated[:] = saturated(traj.applied, traj.torque)
-    summary = summarize(cfg, traj, ctrl, plant, status=status, error=error,
-                        warnings=res.notes + res.messages + parts.warnings, wall=wall, resolution=res)
+    summary = summarize(
+        cfg,
+        traj,
+        ctrl,
+        plant,
+        status=status,
+        error=error,
+        warnings=res.notes + res.messages + parts.warnings,
+        wall=wall,
+        resolution=res,
+    )
     if divergence is not None:
         summary["divergence"] = divergence  # t [s], 1-based follower, quantity, value
     return RunResult(config=cfg, trajectory=traj, summary=summary, status=status, error=error)
 
 
-def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, *, status: str, error: str,
-              warnings: list[str], wall: float, resolution: "Resolution | None" = None) -> dict:
+def summarize(
+    cfg: RunConfig,
+    traj: Trajectory,
+    ctrl: Controller,
+    plant: Plant,
+    *,
+    status: str,
+    error: str,
+    warnings: list[str],
+    wall: float,
+    resolution: "Resolution | None" = None,
+) -> dict:
     """The machine-readable result of a run (documented in README § summary.json)."""
     dt = cfg.sim.control_dt
     e = traj.error(cfg.metrics.error)
-    per = metrics.per_follower(traj.t, e, traj.u, dt=dt, settle_after=cfg.metrics.settle_after,
-                               band=cfg.metrics.band)
+    per = metrics.per_follower(traj.t, e, traj.u, dt=dt, settle_after=cfg.metrics.settle_after, band=cfg.metrics.band)
     per["saturated_time"] = (traj.saturated.sum(axis=0) * dt).tolist()
     per["max_abs_torque"] = (np.abs(traj.applied).max(axis=0) if traj.length else np.zeros(plant.n)).tolist()
     ctrl_summary = ctrl.summary()
@@ -439,8 +547,11 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
                 row[key] = val[i]
         row["follower"] = i + 1
         followers.append(row)
-    sat_warn = [f"follower {i + 1} was saturated {s:.2f} s ({100 * s / max(traj.length * dt, dt):.0f} % of the run)"
-                for i, s in enumerate(per["saturated_time"]) if s > 0.05 * max(traj.length * dt, dt)]
+    sat_warn = [
+        f"follower {i + 1} was saturated {s:.2f} s ({100 * s / max(traj.length * dt, dt):.0f} % of the run)"
+        for i, s in enumerate(per["saturated_time"])
+        if s > 0.05 * max(traj.length * dt, dt)
+    ]
     verdict = tracking(cfg, traj, per, status, plant, resolution)
     for i, row in enumerate(followers):
         row.update({k: v[i] for k, v in verdict.items() if isinstance(v, list)})
@@ -451,8 +562,7 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
         "duration": cfg.sim.duration,
         "seed": cfg.sim.seed,
         "config_hash": cfg.digest(),
-        "controller": {"preset": cfg.controller.preset, "kind": cfg.controller.kind,
-                       "trigger": cfg.controller.trigger},
+        "controller": {"preset": cfg.controller.preset, "kind": cfg.controller.kind, "trigger": cfg.controller.trigger},
         "n_followers": plant.n,
         "joint_type": plant.index.joint_type,
         "control_dt": dt,
@@ -471,8 +581,9 @@ def summarize(cfg: RunConfig, traj: Trajectory, ctrl: Controller, plant: Plant, 
     }
 
 
-def tracking(cfg: RunConfig, traj: Trajectory, per: dict, status: str, plant: Plant,
-             resolution: "Resolution | None" = None) -> dict:
+def tracking(
+    cfg: RunConfig, traj: Trajectory, per: dict, status: str, plant: Plant, resolution: "Resolution | None" = None
+) -> dict:
     """Per follower ``tracked``, ``saturated_share``, ``disturbance_share``, ``control_share`` and the closing line
     (``metrics.tracked_band``; README § summary.json). ``tracked`` is ``None`` for a run stopped
     before ``metrics.settle_after``."""
@@ -496,27 +607,44 @@ def tracking(cfg: RunConfig, traj: Trajectory, per: dict, status: str, plant: Pl
     c_share = np.where(ok_need, u_peak / safe, np.nan)
     unit = {"hinge": "rad", "slide": "m"}.get(plant.index.joint_type, "rad or m")
     if early:
-        line = (f"tracking not judged: the run reached {t_reached:g} s, and RMS e is taken after metrics.settle_after "
-                f"= {m.settle_after:g} s")
+        line = (
+            f"tracking not judged: the run reached {t_reached:g} s, and RMS e is taken after metrics.settle_after "
+            f"= {m.settle_after:g} s"
+        )
     elif not bad:
         line = f"every follower tracked: RMS e after {m.settle_after:g} s within {band:.3g} {unit}"
     else:
         causes: dict[str, list[tuple[int, float]]] = {}
         for i in bad:
-            kind, value = metrics.likely_cause(float(sat[i]), float(np.nan_to_num(d_share[i])),
-                                               float(np.nan_to_num(c_share[i], nan=1.0)), bool(diverged[i]))
+            kind, value = metrics.likely_cause(
+                float(sat[i]),
+                float(np.nan_to_num(d_share[i])),
+                float(np.nan_to_num(c_share[i], nan=1.0)),
+                bool(diverged[i]),
+            )
             causes.setdefault(kind, []).append((i + 1, value))
-        shown = "; ".join(f"{_who([i for i, _ in got])}: {metrics.say_cause(kind, [v for _, v in got])}"
-                          for kind, got in causes.items())
-        line = (f"not tracked (RMS e after {m.settle_after:g} s above {band:.3g} {unit} = {m.tracked_band:g} × "
-                f"amplitude {amplitude:.3g}): {shown}")
+        shown = "; ".join(
+            f"{_who([i for i, _ in got])}: {metrics.say_cause(kind, [v for _, v in got])}"
+            for kind, got in causes.items()
+        )
+        line = (
+            f"not tracked (RMS e after {m.settle_after:g} s above {band:.3g} {unit} = {m.tracked_band:g} × "
+            f"amplitude {amplitude:.3g}): {shown}"
+        )
         if cfg.controller.preset == "paper" and bool(np.all(plant.is_paper_arm)):
-            line += ("; the published parameters do not track this arm (u is read as the motor torque): "
-                     "--controller tuned does")
-    return {"tracked": [None if early else x for x in tracked], "saturated_share": sat.tolist(),
-            "disturbance_share": [float(x) if np.isfinite(x) else None for x in d_share],
-            "control_share": [float(x) if np.isfinite(x) else None for x in c_share],
-            "band": band, "amplitude": amplitude, "line": line}
+            line += (
+                "; the published parameters do not track this arm (u is read as the motor torque): "
+                "--controller tuned does"
+            )
+    return {
+        "tracked": [None if early else x for x in tracked],
+        "saturated_share": sat.tolist(),
+        "disturbance_share": [float(x) if np.isfinite(x) else None for x in d_share],
+        "control_share": [float(x) if np.isfinite(x) else None for x in c_share],
+        "band": band,
+        "amplitude": amplitude,
+        "line": line,
+    }
 
 
 def _who(ids: list[int]) -> str:
@@ -533,29 +661,47 @@ def divergence_cause(traj: Trajectory, follower: int | None, joint_type: str) ->
     if traj.length == 0 or follower is None:
         return ""
     k, i = traj.length - 1, follower - 1
-    parts = {"noise": traj.disturbance["noise"][k, i], "fault": traj.disturbance["fault"][k, i],
-             "f": traj.disturbance["deterministic"][k, i], "control": traj.applied[k, i]}
+    parts = {
+        "noise": traj.disturbance["noise"][k, i],
+        "fault": traj.disturbance["fault"][k, i],
+        "f": traj.disturbance["deterministic"][k, i],
+        "control": traj.applied[k, i],
+    }
     name, value = max(parts.items(), key=lambda kv: abs(kv[1]) if np.isfinite(kv[1]) else np.inf)
     if not abs(value) > 0:
         return ""
     force = "N" if joint_type == "slide" else "N·m"
-    fix = {"noise": "--set disturbance.wiener_intensity=auto (relative to the actuator), a smaller number, or "
-                    "--no-noise",
-           "fault": "--set disturbance.fault=false",
-           "f": "--set disturbance.paper_terms=off",
-           "control": "smaller gains (controller.zeta) or --controller generic"}[name]
+    fix = {
+        "noise": "--set disturbance.wiener_intensity=auto (relative to the actuator), a smaller number, or --no-noise",
+        "fault": "--set disturbance.fault=false",
+        "f": "--set disturbance.paper_terms=off",
+        "control": "smaller gains (controller.zeta) or --controller generic",
+    }[name]
     others = ", ".join(f"{k} {abs(v):.3g}" for k, v in parts.items() if k != name)
-    return (f"; the largest torque on follower {follower} in the last period was {name} {abs(value):.3g} {force} "
-            f"({others}): {fix}")
+    return (
+        f"; the largest torque on follower {follower} in the last period was {name} {abs(value):.3g} {force} "
+        f"({others}): {fix}"
+    )
 
 
 def run_meta(cfg: RunConfig, plant: Plant, graph: Graph, ctrl: Controller) -> RunMeta:
     """What the recorders are told about a run before its first period."""
-    return RunMeta(config_toml=cfg.to_toml(), config_hash=cfg.digest(), versions=versions(),
-                   n_followers=plant.n, order=ctrl.order, weight_names=tuple(ctrl.weight_names),
-                   control_dt=cfg.sim.control_dt, duration=cfg.sim.duration, joint_type=plant.index.joint_type,
-                   geoms=plant.geoms, adjacency=graph.adjacency, pinning=graph.pinning,
-                   extra=plant.drawing_extra(), record_every=cfg.record.every)
+    return RunMeta(
+        config_toml=cfg.to_toml(),
+        config_hash=cfg.digest(),
+        versions=versions(),
+        n_followers=plant.n,
+        order=ctrl.order,
+        weight_names=tuple(ctrl.weight_names),
+        control_dt=cfg.sim.control_dt,
+        duration=cfg.sim.duration,
+        joint_type=plant.index.joint_type,
+        geoms=plant.geoms,
+        adjacency=graph.adjacency,
+        pinning=graph.pinning,
+        extra=plant.drawing_extra(),
+        record_every=cfg.record.every,
+    )
 
 
 class _Counting:
@@ -583,10 +729,18 @@ class _Counting:
         self.inner.close(summary)
 
 
-def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, strict: bool = False,
-        name: str | None = None, progress: Callable[[float, float], None] | None = None,
-        live: Live | None = None, force: bool = False,
-        on_start: Callable[[Path, list[str]], None] | None = None) -> RunResult:
+def run(
+    cfg: RunConfig,
+    *,
+    out: Path | None = None,
+    base: Path | None = None,
+    strict: bool = False,
+    name: str | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    live: Live | None = None,
+    force: bool = False,
+    on_start: Callable[[Path, list[str]], None] | None = None,
+) -> RunResult:
     """Run ``cfg`` into a new run directory under ``out`` (default :func:`~etc_mujoco.config.default_logs_dir`).
 
     Everything that can be checked is checked before the directory exists (config, graph, model,
@@ -615,8 +769,9 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
             (run_dir / "config.toml").write_text(toml)
             if on_start is not None:  # before anything runs: where, and what the pre-run check found
                 on_start(run_dir, parts.resolution.notes + parts.resolution.messages)
-            recorders = _Counting(make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live),
-                                  disk)
+            recorders = _Counting(
+                make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live), disk
+            )
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
             result = run_loop(cfg, parts, recorder=recorders, progress=progress)  # type: ignore[arg-type]
@@ -624,22 +779,41 @@ def run(cfg: RunConfig, *, out: Path | None = None, base: Path | None = None, st
             if disk.full:  # the MCAP sink lost messages to a full disk without raising
                 disk.check()
         except BaseException as exc:
-            reached = result.summary["t_reached"] if result else (recorders.periods * cfg.sim.control_dt
-                                                                  if recorders else 0.0)
+            reached = (
+                result.summary["t_reached"]
+                if result
+                else (recorders.periods * cfg.sim.control_dt if recorders else 0.0)
+            )
             if isinstance(exc, KeyboardInterrupt):
                 how = f"{stop.signal or 'KeyboardInterrupt'}, then another signal"
-                status, error = "interrupted", (f"interrupted while closing the recordings ({how})" if result is not None
-                                                else f"interrupted at t = {reached:.4f} s ({how}; no metrics)")
+                status, error = (
+                    "interrupted",
+                    (
+                        f"interrupted while closing the recordings ({how})"
+                        if result is not None
+                        else f"interrupted at t = {reached:.4f} s ({how}; no metrics)"
+                    ),
+                )
             else:
                 status = "failed"
                 error = str(exc) if isinstance(exc, EtcError) else f"{type(exc).__name__}: {exc}"
             stop.shield += 1  # the summary is written whole: further signals wait for it
             try:
-                finish_failed(run_dir, recorders, {
-                    "status": status, "error": error, "t_reached": reached,
-                    "duration": cfg.sim.duration, "seed": cfg.sim.seed, "config_hash": meta.config_hash,
-                    "versions": meta.versions, "written": datetime.now(timezone.utc).isoformat(timespec="seconds")},
-                    disk=disk)
+                finish_failed(
+                    run_dir,
+                    recorders,
+                    {
+                        "status": status,
+                        "error": error,
+                        "t_reached": reached,
+                        "duration": cfg.sim.duration,
+                        "seed": cfg.sim.seed,
+                        "config_hash": meta.config_hash,
+                        "versions": meta.versions,
+                        "written": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                    },
+                    disk=disk,
+                )
             except OSError as summary_exc:  # a full disk may refuse summary.json too: say so, keep the cause
                 error += f"; summary.json could not be written: {summary_exc.strerror or summary_exc}"
             finally:

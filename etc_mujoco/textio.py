@@ -21,14 +21,71 @@ from typing import TextIO
 
 #: ASCII spellings of the non-ASCII symbols etc-mujoco prints (the rest: their Unicode name).
 ASCII = {
-    "τ": "tau", "Δ": "D", "·": "*", "θ": "theta", "η": "eta", "λ": "lambda", "ϱ": "rho", "φ": "phi",
-    "ζ": "zeta", "κ": "kappa", "ε": "eps", "Υ": "Upsilon", "ξ": "xi", "μ": "mu", "σ": "sigma", "ω": "omega",
-    "δ": "delta", "π": "pi", "χ": "chi", "γ": "gamma", "α": "alpha", "β": "beta", "ρ": "rho",
-    "−": "-", "–": "-", "—": "--", "…": "...", "≥": ">=", "≤": "<=", "≠": "!=", "±": "+-", "≈": "~",
-    "×": "x", "→": "->", "←": "<-", "√": "sqrt", "∞": "inf", "²": "^2", "³": "^3", "½": "^1/2",
-    "⁻": "^-", "¹": "^1", "°": "deg", "’": "'", "‘": "'", "“": '"', "”": '"', "\u0304": "_bar", "\u0307": "_dot",
-    "\u0302": "_hat", "Ê": "E", "𝓗": "H", "𝓘": "I", "ℒ": "L", "ℬ": "B", "𝒜": "A", "𝒟": "D",
-    "𝒥": "J", "𝒢": "G", "Σ": "Sum", "∈": " in ", "‖": "||", "ŵ": "w_hat", "Ŵ": "W_hat", "û": "u_hat",
+    "τ": "tau",
+    "Δ": "D",
+    "·": "*",
+    "θ": "theta",
+    "η": "eta",
+    "λ": "lambda",
+    "ϱ": "rho",
+    "φ": "phi",
+    "ζ": "zeta",
+    "κ": "kappa",
+    "ε": "eps",
+    "Υ": "Upsilon",
+    "ξ": "xi",
+    "μ": "mu",
+    "σ": "sigma",
+    "ω": "omega",
+    "δ": "delta",
+    "π": "pi",
+    "χ": "chi",
+    "γ": "gamma",
+    "α": "alpha",
+    "β": "beta",
+    "ρ": "rho",
+    "−": "-",
+    "–": "-",
+    "—": "--",
+    "…": "...",
+    "≥": ">=",
+    "≤": "<=",
+    "≠": "!=",
+    "±": "+-",
+    "≈": "~",
+    "×": "x",
+    "→": "->",
+    "←": "<-",
+    "√": "sqrt",
+    "∞": "inf",
+    "²": "^2",
+    "³": "^3",
+    "½": "^1/2",
+    "⁻": "^-",
+    "¹": "^1",
+    "°": "deg",
+    "’": "'",
+    "‘": "'",
+    "“": '"',
+    "”": '"',
+    "\u0304": "_bar",
+    "\u0307": "_dot",
+    "\u0302": "_hat",
+    "Ê": "E",
+    "𝓗": "H",
+    "𝓘": "I",
+    "ℒ": "L",
+    "ℬ": "B",
+    "𝒜": "A",
+    "𝒟": "D",
+    "𝒥": "J",
+    "𝒢": "G",
+    "Σ": "Sum",
+    "∈": " in ",
+    "‖": "||",
+    "ŵ": "w_hat",
+    "Ŵ": "W_hat",
+    "û": "u_hat",
 }
 
 _HANDLER = "etc_mujoco_ascii"
@@ -38,7 +95,7 @@ def _ascii_replace(err: UnicodeError) -> tuple[str, int]:
     if not isinstance(err, UnicodeEncodeError):
         raise err
     out = []
-    for ch in err.object[err.start:err.end]:
+    for ch in err.object[err.start : err.end]:
         if ch in ASCII:
             out.append(ASCII[ch])
             continue
@@ -103,8 +160,11 @@ def describe_os_error(exc: OSError) -> str:
     tail = ""
     if run_dir:
         summary = Path(run_dir) / "summary.json"
-        tail = (f"; {summary} says status failed" if summary.exists() else
-                f"; {run_dir} has no summary.json (no room for it)")
+        tail = (
+            f"; {summary} says status failed"
+            if summary.exists()
+            else f"; {run_dir} has no summary.json (no room for it)"
+        )
         partial = sorted(p.name for p in Path(run_dir).glob("*.partial"))
         if partial:
             tail += f"; unfinished recordings kept as {', '.join(partial)}"

@@ -29,8 +29,17 @@ class ScriptedTorque:
         n = obs.y.shape[0]
         tau = np.broadcast_to(np.asarray(self.torque_of_t(obs.t), dtype=float), (n,)).copy()
         zero = np.zeros(n)
-        return ControlOutput(u=tau, torque=tau, u_star=zero, kappa=tau, u_f=tau, z=np.zeros((n, 2)),
-                             triggered=np.ones(n, bool), mode=np.full(n, 2, np.int8), weights={})
+        return ControlOutput(
+            u=tau,
+            torque=tau,
+            u_star=zero,
+            kappa=tau,
+            u_f=tau,
+            z=np.zeros((n, 2)),
+            triggered=np.ones(n, bool),
+            mode=np.full(n, 2, np.int8),
+            weights={},
+        )
 
     def summary(self) -> dict:
         return {}

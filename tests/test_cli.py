@@ -30,13 +30,32 @@ def test_explicit_wrong_length_is_still_an_error():
 def test_paper_graph_needs_three_followers_and_says_what_to_use():
     with pytest.raises(ConfigError, match="paper's 3-follower graph.*star, chain"):
         from etc_mujoco.sim import make_graph
+
         make_graph(_cfg("--followers", "4"))
 
 
 def test_run_many_followers_from_the_command_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "etc_mujoco", "run", "--followers", "30", "--graph", "tree",
-                           "--duration", "0.5", "--no-rerun", "--out", str(tmp_path), "--quiet"],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "etc_mujoco",
+            "run",
+            "--followers",
+            "30",
+            "--graph",
+            "tree",
+            "--duration",
+            "0.5",
+            "--no-rerun",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     run_dir = proc.stdout.strip().splitlines()[-1]
     summary = json.loads((tmp_path / run_dir.split("/")[-1] / "summary.json").read_text())

@@ -23,8 +23,18 @@ def test_paper_preset_completes_and_reports_every_number(paper_run):
     assert s["status"] == "ok" and s["t_reached"] == pytest.approx(15.0)
     assert s["continuous_count"] == 1500 and len(s["followers"]) == 3
     for row in s["followers"]:
-        for key in ("static_events", "dynamic_events", "events", "continuous_count", "rate", "min_inter_event",
-                    "rms_error_after", "int_e2", "int_u2", "max_abs_u"):
+        for key in (
+            "static_events",
+            "dynamic_events",
+            "events",
+            "continuous_count",
+            "rate",
+            "min_inter_event",
+            "rms_error_after",
+            "int_e2",
+            "int_u2",
+            "max_abs_u",
+        ):
             assert key in row, key
         assert row["events"] == row["static_events"] + row["dynamic_events"] >= 1
         assert row["continuous_count"] == 1500

@@ -26,8 +26,23 @@ def test_paper_preset_equals_defaults():
     cfg = C.load()
     assert cfg.controller.preset == "paper"
     base = C.RunConfig().controller
-    for name in ("zeta", "phi_u", "phi_c", "delta", "sigma", "H_g", "rho", "rho_bar", "upsilon", "lam",
-                 "lam_bar", "lam_star", "trigger", "switch", "kind"):
+    for name in (
+        "zeta",
+        "phi_u",
+        "phi_c",
+        "delta",
+        "sigma",
+        "H_g",
+        "rho",
+        "rho_bar",
+        "upsilon",
+        "lam",
+        "lam_bar",
+        "lam_star",
+        "trigger",
+        "switch",
+        "kind",
+    ):
         assert getattr(cfg.controller, name) == getattr(base, name), name
 
 
@@ -38,18 +53,21 @@ def test_unknown_key_is_named():
         C.from_dict({"simm": {}})
 
 
-@pytest.mark.parametrize("key,value,match", [
-    ("sim.duration", -1.0, r"sim\.duration must be > 0, got -1\.0"),
-    ("sim.duration", "long", r"sim\.duration must be a number, got 'long'"),
-    ("sim.control_dt", 0.0, r"sim\.control_dt must be > 0"),
-    ("sim.physics_dt", 0.003, r"not a whole multiple"),
-    ("sim.seed", 1.5, r"sim\.seed must be an integer, got 1\.5"),
-    ("controller.trigger", "sometimes", r"controller\.trigger must be one of"),
-    ("controller.upsilon", math.nan, r"controller\.upsilon must be finite, got nan"),
-    ("controller.lam", math.inf, r"controller\.lam must be finite, got inf"),
-    ("disturbance.noise", 1, r"disturbance\.noise must be true or false"),
-    ("scene.theta0", [0.0, 1.0], r"scene\.theta0 must have 1 or scene\.n_followers = 3 entries, got 2"),
-])
+@pytest.mark.parametrize(
+    "key,value,match",
+    [
+        ("sim.duration", -1.0, r"sim\.duration must be > 0, got -1\.0"),
+        ("sim.duration", "long", r"sim\.duration must be a number, got 'long'"),
+        ("sim.control_dt", 0.0, r"sim\.control_dt must be > 0"),
+        ("sim.physics_dt", 0.003, r"not a whole multiple"),
+        ("sim.seed", 1.5, r"sim\.seed must be an integer, got 1\.5"),
+        ("controller.trigger", "sometimes", r"controller\.trigger must be one of"),
+        ("controller.upsilon", math.nan, r"controller\.upsilon must be finite, got nan"),
+        ("controller.lam", math.inf, r"controller\.lam must be finite, got inf"),
+        ("disturbance.noise", 1, r"disturbance\.noise must be true or false"),
+        ("scene.theta0", [0.0, 1.0], r"scene\.theta0 must have 1 or scene\.n_followers = 3 entries, got 2"),
+    ],
+)
 def test_bad_values_are_named(key, value, match):
     with pytest.raises(ConfigError, match=match):
         C.RunConfig().with_overrides({key: value})
@@ -65,7 +83,10 @@ def test_toml_round_trip(tmp_path):
 
 def test_set_parsing():
     assert C.parse_overrides(["sim.seed=3", "controller.zeta=[1.0, 2.0]", "controller.trigger=fixed"]) == {
-        "sim.seed": 3, "controller.zeta": [1.0, 2.0], "controller.trigger": "fixed"}
+        "sim.seed": 3,
+        "controller.zeta": [1.0, 2.0],
+        "controller.trigger": "fixed",
+    }
     with pytest.raises(ConfigError, match="section.key=value"):
         C.parse_overrides(["novalue"])
 
@@ -95,10 +116,22 @@ finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
 @settings(max_examples=150, deadline=None)
-@given(section_key=st.sampled_from(["sim.duration", "sim.control_dt", "controller.upsilon", "controller.delta",
-                                    "controller.lam", "disturbance.wiener_intensity", "leader.time_scale"]),
-       value=st.one_of(st.floats(width=64), st.text(max_size=5), st.booleans(), st.integers(-5, 5),
-                       st.lists(finite, max_size=2)))
+@given(
+    section_key=st.sampled_from(
+        [
+            "sim.duration",
+            "sim.control_dt",
+            "controller.upsilon",
+            "controller.delta",
+            "controller.lam",
+            "disturbance.wiener_intensity",
+            "leader.time_scale",
+        ]
+    ),
+    value=st.one_of(
+        st.floats(width=64), st.text(max_size=5), st.booleans(), st.integers(-5, 5), st.lists(finite, max_size=2)
+    ),
+)
 def test_validator_never_accepts_garbage(section_key, value):
     """Property: any value is either accepted as a finite number in range, or refused with its key named."""
     try:
@@ -146,7 +179,7 @@ def test_controller_flag_replaces_the_files_controller_table(tmp_path):
 
 def test_run_config_with_a_preset_file_reloads_even_without_the_file(tmp_path):
     preset = tmp_path / "mine.toml"
-    preset.write_text('[controller]\nzeta = [7.0]\n')
+    preset.write_text("[controller]\nzeta = [7.0]\n")
     cfg = C.load(preset=str(preset))
     assert cfg.controller.preset == str(preset.resolve()) and cfg.controller.zeta == (7.0,)
     saved = tmp_path / "config.toml"

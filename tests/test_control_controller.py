@@ -87,8 +87,9 @@ def reference_run(cfg: ControllerConfig, obs_seq, A, b):
                 us += vdot - zeta[0] * (o.y_dot[i] - v)
             dyn = abs(u_held[i]) >= cfg.H_g
             if dyn:
-                kap = -(1 + cfg.rho) * (us * math.tanh(us * z2 / cfg.upsilon)
-                                        + cfg.rho_bar * math.tanh(cfg.rho_bar * z2 / cfg.upsilon))
+                kap = -(1 + cfg.rho) * (
+                    us * math.tanh(us * z2 / cfg.upsilon) + cfg.rho_bar * math.tanh(cfg.rho_bar * z2 / cfg.upsilon)
+                )
                 thr = cfg.rho * abs(u_held[i]) + cfg.lam_star
             else:
                 kap = us - cfg.lam_bar * math.tanh(cfg.lam_bar * z2 / cfg.upsilon)
@@ -116,12 +117,15 @@ def reference_run(cfg: ControllerConfig, obs_seq, A, b):
     return np.array(out)
 
 
-@pytest.mark.parametrize("overrides", [
-    {},
-    {"kind": "non-optimal"},
-    {"feedforward": "known", "input_gain": "inertia", "zeta": (6.0, 4.0)},
-    {"rbf_nodes": 5, "rbf_width": 2.0, "w_identifier0": 0.1, "H_g": 0.5},
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"kind": "non-optimal"},
+        {"feedforward": "known", "input_gain": "inertia", "zeta": (6.0, 4.0)},
+        {"rbf_nodes": 5, "rbf_width": 2.0, "w_identifier0": 0.1, "H_g": 0.5},
+    ],
+)
 def test_vectorized_step_equals_per_follower_reference(overrides):
     cfg = dataclasses.replace(ControllerConfig(), **overrides)
     A = np.array([[0, 1, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]], float)
@@ -180,8 +184,16 @@ def test_outputs_shapes_names_and_summary():
     assert o.z.shape == (3, 2)
     assert outs[0].triggered.all()  # t = 0 always fires
     s = ctl.summary()
-    for key in ("static_events", "dynamic_events", "events", "continuous_count", "rate", "min_inter_event",
-                "event_times", "conditions"):
+    for key in (
+        "static_events",
+        "dynamic_events",
+        "events",
+        "continuous_count",
+        "rate",
+        "min_inter_event",
+        "event_times",
+        "conditions",
+    ):
         assert key in s
     assert s["continuous_count"] == [100] * 3
     assert s["events"] == [int(sum(o.triggered[i] for o in outs)) for i in range(3)]
@@ -260,5 +272,12 @@ def test_paper_preset_is_the_published_numbers():
         cfg = from_dict({"controller": tomllib.load(fh)["controller"]}).controller
     assert (cfg.zeta, cfg.phi_u, cfg.phi_c, cfg.delta, cfg.sigma) == ((1.2,), 13.0, 15.0, 1.5, 1.5)
     assert (cfg.H_g, cfg.rho, cfg.rho_bar, cfg.upsilon, cfg.lam, cfg.lam_bar, cfg.lam_star) == (
-        6.0, 0.28, 3.0, 0.3, 5.2, 3.0, 3.2)
+        6.0,
+        0.28,
+        3.0,
+        0.3,
+        5.2,
+        3.0,
+        3.2,
+    )
     assert (cfg.kind, cfg.trigger, cfg.switch, cfg.dynamic_law) == ("optimal", "hybrid", "equations", "literal")

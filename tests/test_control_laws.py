@@ -70,8 +70,10 @@ def test_kappa_formulas_by_hand():
     expect18 = [2.0 - 3.0 * math.tanh(3.0 * 0.1 / 0.3), -3.0 - 3.0 * math.tanh(3.0 * 0.2 / 0.3)]
     np.testing.assert_allclose(laws.kappa_static(u_star, z, lam_bar, ups), expect18, atol=EXACT)
     # eq. (19): −(1+ϱ)(u* tanh(u* z/Υ) + ϱ̄ tanh(ϱ̄ z/Υ))
-    expect19 = [-1.28 * (2.0 * math.tanh(2.0 * 0.1 / 0.3) + 3.0 * math.tanh(1.0)),
-                -1.28 * (-3.0 * math.tanh(-3.0 * 0.2 / 0.3) + 3.0 * math.tanh(2.0))]
+    expect19 = [
+        -1.28 * (2.0 * math.tanh(2.0 * 0.1 / 0.3) + 3.0 * math.tanh(1.0)),
+        -1.28 * (-3.0 * math.tanh(-3.0 * 0.2 / 0.3) + 3.0 * math.tanh(2.0)),
+    ]
     np.testing.assert_allclose(laws.kappa_dynamic(u_star, z, rho, rho_bar, ups), expect19, atol=EXACT)
     # signed reading: (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z/Υ))
     expect_s = [1.28 * (2.0 - 3.0 * math.tanh(1.0)), 1.28 * (-3.0 - 3.0 * math.tanh(2.0))]
@@ -152,8 +154,9 @@ def test_flows_match_fine_integration_of_the_rates():
     np.testing.assert_allclose(np.concatenate([W_u1, W_c1]), ref, rtol=FLOW, atol=FLOW)
     ref_h = _rk4(lambda W: laws.identifier_rate(W, Q_h, z, delta, sigma), W_h, dt, 2000)
     np.testing.assert_allclose(laws.identifier_flow(W_h, Q_h, z, delta, sigma, dt), ref_h, rtol=FLOW, atol=FLOW)
-    np.testing.assert_allclose(laws.identifier_flow(W_h, Q_h, z, delta, 0.0, dt), W_h + dt * delta * Q_h * z[:, None] ** 3,
-                               atol=EXACT)
+    np.testing.assert_allclose(
+        laws.identifier_flow(W_h, Q_h, z, delta, 0.0, dt), W_h + dt * delta * Q_h * z[:, None] ** 3, atol=EXACT
+    )
     u_f, u = np.array([0.0, 1.0, -2.0]), np.array([3.0, 1.0, 4.0])
     ref_f = _rk4(lambda x: laws.lowpass_rate(x, u, 50.0), u_f, dt, 2000)
     np.testing.assert_allclose(laws.lowpass_flow(u_f, u, 50.0, dt), ref_f, rtol=FLOW, atol=FLOW)
@@ -184,8 +187,10 @@ def test_flows_bounded_with_many_nodes_where_euler_blows_up():
     for _ in range(100):
         W_u, W_c = laws.actor_critic_flow(W_u, W_c, Q, 13.0, 15.0, dt)
         W_h = laws.identifier_flow(W_h, Q, z, 1.5, 1.5, dt)
-        W_u_e, W_c_e = (laws.euler_step(W_u_e, laws.actor_rate(W_u_e, W_c_e, Q, 13.0, 15.0), dt),
-                        laws.euler_step(W_c_e, laws.critic_rate(W_c_e, Q, 15.0), dt))
+        W_u_e, W_c_e = (
+            laws.euler_step(W_u_e, laws.actor_rate(W_u_e, W_c_e, Q, 13.0, 15.0), dt),
+            laws.euler_step(W_c_e, laws.critic_rate(W_c_e, Q, 15.0), dt),
+        )
         W_h_e = laws.euler_step(W_h_e, laws.identifier_rate(W_h_e, Q, z, 1.5, 1.5), dt)
     assert np.all(np.isfinite(W_u)) and np.max(np.abs(W_u)) <= 0.5 and np.max(np.abs(W_c)) <= 0.5
     # identifier bounded by its equilibrium |Q z³|/σ
@@ -236,10 +241,12 @@ def test_edge_list_neighbour_sums_equal_dense_matrix():
         np.testing.assert_allclose(nb.sum(y), A @ y, rtol=0, atol=EXACT)
         np.testing.assert_allclose(laws.in_degree_plus_pinning(nb, b), laws.in_degree_plus_pinning(A, b), atol=EXACT)
         eta = laws.in_degree_plus_pinning(A, b)
-        np.testing.assert_allclose(laws.consensus_error(y, 0.3, nb, b, eta), laws.consensus_error(y, 0.3, A, b),
-                                   atol=EXACT)
-        np.testing.assert_allclose(laws.neighbourhood_velocity(y_dot, -0.2, nb, b),
-                                   laws.neighbourhood_velocity(y_dot, -0.2, A, b), atol=EXACT)
+        np.testing.assert_allclose(
+            laws.consensus_error(y, 0.3, nb, b, eta), laws.consensus_error(y, 0.3, A, b), atol=EXACT
+        )
+        np.testing.assert_allclose(
+            laws.neighbourhood_velocity(y_dot, -0.2, nb, b), laws.neighbourhood_velocity(y_dot, -0.2, A, b), atol=EXACT
+        )
 
 
 def test_fused_rbf_bases_equal_separate_calls_bit_for_bit():

@@ -91,6 +91,7 @@ def test_prose_switch_flips_regimes():
     eq = TriggerParams(H_g=5.0, switch="equations")
     pr = TriggerParams(H_g=5.0, switch="prose")
     from etc_mujoco.control.trigger import regime
+
     u = np.array([0.0, 4.9, 5.0, -7.0])
     np.testing.assert_array_equal(regime(u, eq), [False, False, True, True])
     np.testing.assert_array_equal(regime(u, pr), [True, True, False, False])
@@ -116,6 +117,7 @@ def test_continuous_one_event_per_period_same_kappa_law():
     assert np.all(np.array(s["static_events"]) + np.array(s["dynamic_events"]) == 50)
     # the κ law is the hybrid one: regime from the held u (= previous κ)
     from etc_mujoco.control.trigger import candidate, regime
+
     u_prev = np.zeros(3)
     for k in range(50):
         expect = candidate(u_star[k], z[k], regime(u_prev, ph), ph)

@@ -62,12 +62,14 @@ def test_dynamic_rule_large_theta_is_the_static_rule_and_eta_stays_nonnegative()
     rng = np.random.default_rng(3)
     kappa = np.cumsum(rng.normal(0, 0.6, (400, 4)), axis=0)
     u_st, f_st, _ = script(TriggerParams(H_g=1e9, lam=1.0), kappa, 0.01)
-    u_dy, f_dy, trig = script(TriggerParams(mode="dynamic", H_g=1e9, lam=1.0, dyn_beta=5.0, dyn_theta=1e12),
-                              kappa, 0.01)
+    u_dy, f_dy, trig = script(
+        TriggerParams(mode="dynamic", H_g=1e9, lam=1.0, dyn_beta=5.0, dyn_theta=1e12), kappa, 0.01
+    )
     assert np.array_equal(f_st, f_dy) and np.array_equal(u_st, u_dy)
     # a small θ banks margin: strictly fewer events on the same sequence, η ≥ 0 throughout (asserted inside)
-    _, f_small, trig = script(TriggerParams(mode="dynamic", H_g=1e9, lam=1.0, dyn_beta=5.0, dyn_theta=0.05),
-                              kappa, 0.01)
+    _, f_small, trig = script(
+        TriggerParams(mode="dynamic", H_g=1e9, lam=1.0, dyn_beta=5.0, dyn_theta=0.05), kappa, 0.01
+    )
     assert (f_small.sum(axis=0) < f_st.sum(axis=0)).all()
     assert (trig.eta_d >= 0).all()
 
@@ -77,7 +79,9 @@ def test_dynamic_rule_refuses_parameters_that_let_eta_go_negative():
     cfg = C.ControllerConfig(trigger="dynamic", dyn_theta=0.009, dyn_beta=1.0)
     with pytest.raises(ConfigError, match=r"dyn_theta.*h = 0.01"):
         make_trigger(cfg, 3, 0.01)
-    make_trigger(C.ControllerConfig(trigger="dynamic", dyn_theta=0.0102, dyn_beta=1.0), 3, 0.01)  # 0.0102·e^−0.01 ≥ 0.01
+    make_trigger(
+        C.ControllerConfig(trigger="dynamic", dyn_theta=0.0102, dyn_beta=1.0), 3, 0.01
+    )  # 0.0102·e^−0.01 ≥ 0.01
 
 
 # ------------------------------------------------------------------------------------------
@@ -156,8 +160,9 @@ def test_self_triggered_first_order_hold_and_minimum_inter_event_time():
 # ------------------------------------------------------------------------------------------
 
 
-def reference_trigger(kappa: list[float], *, lam: float, hold: str, mode: str, beta: float, theta: float,
-                      dt: float) -> tuple[list[float], list[bool]]:
+def reference_trigger(
+    kappa: list[float], *, lam: float, hold: str, mode: str, beta: float, theta: float, dt: float
+) -> tuple[list[float], list[bool]]:
     """One follower, static regime, written with Python floats from the docstring's equations."""
     u = ks = ss = ts = 0.0
     eta = 0.0
@@ -186,8 +191,9 @@ def reference_trigger(kappa: list[float], *, lam: float, hold: str, mode: str, b
     return us, fired
 
 
-@pytest.mark.parametrize("mode,hold", [("hybrid", "zero"), ("hybrid", "first-order"), ("dynamic", "zero"),
-                                       ("dynamic", "first-order")])
+@pytest.mark.parametrize(
+    "mode,hold", [("hybrid", "zero"), ("hybrid", "first-order"), ("dynamic", "zero"), ("dynamic", "first-order")]
+)
 def test_vectorized_per_follower_equals_scalar_reference(mode, hold):
     rng = np.random.default_rng(7)
     t = np.arange(300) * 0.01
@@ -196,8 +202,9 @@ def test_vectorized_per_follower_equals_scalar_reference(mode, hold):
     p = TriggerParams(mode=mode, hold=hold, H_g=1e9, lam=lam, dyn_beta=beta, dyn_theta=theta)
     u, f, _ = script(p, kappa, 0.01)
     for i in range(3):
-        ru, rf = reference_trigger(kappa[:, i].tolist(), lam=lam[i], hold=hold, mode=mode, beta=beta[i],
-                                   theta=theta[i], dt=0.01)
+        ru, rf = reference_trigger(
+            kappa[:, i].tolist(), lam=lam[i], hold=hold, mode=mode, beta=beta[i], theta=theta[i], dt=0.01
+        )
         assert f[:, i].tolist() == rf
         np.testing.assert_allclose(u[:, i], ru, rtol=0, atol=1e-9)
     assert len({int(n) for n in f.sum(axis=0)}) >= 2  # the followers' constants really differ
@@ -225,7 +232,11 @@ def test_equal_per_follower_values_give_the_scalar_run_bit_for_bit():
 
     over = {"sim.duration": 1.0, "record.mcap": False, "record.rerun": False}
     a = sim.simulate(C.load(preset="tuned", overrides=over)).trajectory
-    b = sim.simulate(C.load(preset="tuned", overrides={**over, "controller.lam": [15.0, 15.0, 15.0],
-                                                       "controller.H_g": [30.0, 30.0, 30.0]})).trajectory
+    b = sim.simulate(
+        C.load(
+            preset="tuned",
+            overrides={**over, "controller.lam": [15.0, 15.0, 15.0], "controller.H_g": [30.0, 30.0, 30.0]},
+        )
+    ).trajectory
     assert a.triggered.sum() > 20
     assert np.array_equal(a.u, b.u) and np.array_equal(a.y, b.y)

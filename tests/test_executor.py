@@ -40,8 +40,7 @@ def local_ray():
 
 
 def _cfg(**over):
-    o = {"sim.duration": 0.6, "sim.seed": 20, "metrics.settle_after": 0.2, "record.mcap": False,
-         "record.rerun": False}
+    o = {"sim.duration": 0.6, "sim.seed": 20, "metrics.settle_after": 0.2, "record.mcap": False, "record.rerun": False}
     o.update(over)
     return C.load(None, preset="paper", overrides=o)
 
@@ -53,9 +52,11 @@ def test_montecarlo_replicas_identical_on_every_executor(local_ray):
     """Same bits from one process, two pool processes and Ray tasks, with three batchings."""
     cfg = _cfg()
     one = run_replicas(cfg, 4, workers=1)  # one batch of 4, in this process
-    runs = {"pool, 2 workers, batches of 2": run_replicas(cfg, 4, executor=LocalExecutor(2), batch=2),
-            "ray, batches of 1": run_replicas(cfg, 4, executor=RayExecutor(quiet=True), batch=1),
-            "ray, 1 worker, batches of 3": run_replicas(cfg, 4, executor=RayExecutor(workers=1, quiet=True), batch=3)}
+    runs = {
+        "pool, 2 workers, batches of 2": run_replicas(cfg, 4, executor=LocalExecutor(2), batch=2),
+        "ray, batches of 1": run_replicas(cfg, 4, executor=RayExecutor(quiet=True), batch=1),
+        "ray, 1 worker, batches of 3": run_replicas(cfg, 4, executor=RayExecutor(workers=1, quiet=True), batch=3),
+    }
     assert np.all(np.isfinite(one.rms)) and np.all(one.max_e > 0)
     for name, other in runs.items():
         for f in FIELDS:
@@ -64,11 +65,25 @@ def test_montecarlo_replicas_identical_on_every_executor(local_ray):
 
 def test_montecarlo_csv_bytes_identical_local_and_ray(local_ray, tmp_path):
     """The done-when check, small: ``montecarlo --executor ray`` writes the local pool's CSV bytes."""
-    common = ["montecarlo", "--seeds", "5", "--duration", "0.6", "--seed", "3", "--quiet",
-              "--set", "metrics.settle_after=0.2"]
+    common = [
+        "montecarlo",
+        "--seeds",
+        "5",
+        "--duration",
+        "0.6",
+        "--seed",
+        "3",
+        "--quiet",
+        "--set",
+        "metrics.settle_after=0.2",
+    ]
     assert cli.main([*common, "--workers", "2", "--out", str(tmp_path / "local")]) == 0
-    assert cli.main([*common, "--executor", "ray", "--ray-address", local_ray, "--batch", "1",
-                     "--out", str(tmp_path / "ray")]) == 0
+    assert (
+        cli.main(
+            [*common, "--executor", "ray", "--ray-address", local_ray, "--batch", "1", "--out", str(tmp_path / "ray")]
+        )
+        == 0
+    )
     (a,), (b,) = (tmp_path / "local").iterdir(), (tmp_path / "ray").iterdir()
     for f in ("montecarlo.csv", "followers.csv"):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
@@ -131,10 +146,30 @@ def test_job_exception_reaches_the_caller_as_itself(local_ray):
 def test_ctrl_c_cancels_ray_tasks_and_exits_130(local_ray, tmp_path):
     """SIGINT to an ``etc-mujoco montecarlo --executor ray`` on the shared local Ray: exit 130 and
     the cluster's CPUs are free again (its tasks were cancelled, not left running 120 s runs)."""
-    proc = subprocess.Popen([sys.executable, "-m", "etc_mujoco", "montecarlo", "--seeds", "4", "--batch", "2",
-                             "--duration", "120", "--executor", "ray", "--ray-address", local_ray,
-                             "--out", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "etc_mujoco",
+            "montecarlo",
+            "--seeds",
+            "4",
+            "--batch",
+            "2",
+            "--duration",
+            "120",
+            "--executor",
+            "ray",
+            "--ray-address",
+            local_ray,
+            "--out",
+            str(tmp_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and ray.available_resources().get("CPU", 0) > 0:
         time.sleep(0.3)  # wait until both tasks hold a CPU
@@ -155,11 +190,14 @@ def test_ctrl_c_cancels_ray_tasks_and_exits_130(local_ray, tmp_path):
     assert not list(tmp_path.iterdir()), "an interrupted Monte Carlo wrote a result directory"
 
 
-@pytest.mark.parametrize("argv,msg", [
-    (["--ray-address", "auto"], "--ray-address 'auto' needs --executor ray"),
-    (["--workers", "0"], "--workers must be >= 1, got 0"),
-    (["--executor", "ray", "--ray-address", " "], "--ray-address must not be empty"),
-])
+@pytest.mark.parametrize(
+    "argv,msg",
+    [
+        (["--ray-address", "auto"], "--ray-address 'auto' needs --executor ray"),
+        (["--workers", "0"], "--workers must be >= 1, got 0"),
+        (["--executor", "ray", "--ray-address", " "], "--ray-address must not be empty"),
+    ],
+)
 def test_bad_executor_flags_are_one_line_exit_2(tmp_path, capsys, argv, msg):
     rc = cli.main(["montecarlo", "--seeds", "2", "--duration", "0.2", "--out", str(tmp_path), *argv])
     err = capsys.readouterr().err.strip()

@@ -30,12 +30,15 @@ def test_unreachable_follower_is_an_error():
         G.Graph(a, np.array([1.0, 0, 0]))
 
 
-@pytest.mark.parametrize("a,b,match", [
-    (np.zeros((2, 3)), np.zeros(2), "square"),
-    (np.array([[1.0, 0], [1, 0]]), np.array([1.0, 0]), "self-loop at follower 1"),
-    (np.array([[0.0, -1], [1, 0]]), np.array([1.0, 0]), r"adjacency\[0\]\[1\] must be >= 0"),
-    (np.zeros((2, 2)), np.zeros(3), "pinning must have 2 entries"),
-])
+@pytest.mark.parametrize(
+    "a,b,match",
+    [
+        (np.zeros((2, 3)), np.zeros(2), "square"),
+        (np.array([[1.0, 0], [1, 0]]), np.array([1.0, 0]), "self-loop at follower 1"),
+        (np.array([[0.0, -1], [1, 0]]), np.array([1.0, 0]), r"adjacency\[0\]\[1\] must be >= 0"),
+        (np.zeros((2, 2)), np.zeros(3), "pinning must have 2 entries"),
+    ],
+)
 def test_malformed_graphs(a, b, match):
     with pytest.raises(ConfigError, match=match):
         G.validate(a, b)
@@ -46,8 +49,9 @@ def test_malformed_graphs(a, b, match):
 def test_validator_agrees_with_matrix_criterion(n, data):
     """Property: the graph is accepted iff every follower is reachable, iff ℒ + ℬ is non-singular
     with an M-matrix structure (for 0/1 weights: iff reachable)."""
-    a = np.array(data.draw(st.lists(st.lists(st.sampled_from([0.0, 1.0]), min_size=n, max_size=n),
-                                    min_size=n, max_size=n)))
+    a = np.array(
+        data.draw(st.lists(st.lists(st.sampled_from([0.0, 1.0]), min_size=n, max_size=n), min_size=n, max_size=n))
+    )
     np.fill_diagonal(a, 0.0)
     b = np.array(data.draw(st.lists(st.sampled_from([0.0, 1.0]), min_size=n, max_size=n)))
     lap = np.diag(a.sum(1)) - a
@@ -66,9 +70,15 @@ def test_validator_agrees_with_matrix_criterion(n, data):
         assert abs(np.linalg.det(lap + np.diag(b))) > 1e-9
 
 
-@pytest.mark.parametrize("cfg", [LeaderConfig(), LeaderConfig(shape="sine", amplitude=0.4, frequency=2.0),
-                                 LeaderConfig(shape="chirp", amplitude=1.0, frequency=0.5, time_scale=2.0, offset=0.3),
-                                 LeaderConfig(shape="constant", amplitude=0.5)])
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        LeaderConfig(),
+        LeaderConfig(shape="sine", amplitude=0.4, frequency=2.0),
+        LeaderConfig(shape="chirp", amplitude=1.0, frequency=0.5, time_scale=2.0, offset=0.3),
+        LeaderConfig(shape="constant", amplitude=0.5),
+    ],
+)
 def test_reference_derivatives_match_finite_differences(cfg):
     ref = Reference(cfg)
     t = np.linspace(0.0, 15.0, 3001)

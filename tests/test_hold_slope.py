@@ -60,8 +60,7 @@ def test_feedforward_slope_hand_computed():
 
 def test_feedforward_slope_follows_the_regime_formula():
     """Signed eq. (19), z_n = 0: κ = (1 + ϱ)u*, so s = (1 + ϱ)ḟ = 1.5 · 4 = 6; ḟ is required."""
-    p = TriggerParams(H_g=0.0, rho=0.5, rho_bar=1.0, dynamic_law="signed", hold="first-order",
-                      hold_slope="feedforward")
+    p = TriggerParams(H_g=0.0, rho=0.5, rho_bar=1.0, dynamic_law="signed", hold="first-order", hold_slope="feedforward")
     trig = HybridTrigger(p, 1, H)
     trig.step(0.0, np.array([1.0]), np.zeros(1), np.array([4.0]))
     assert trig.slope_s[0] == 6.0 and trig.kappa_s[0] == 1.5
@@ -70,8 +69,14 @@ def test_feedforward_slope_follows_the_regime_formula():
 
 
 def _controller(terms: str, gain: str = "inertia"):
-    cfg = C.ControllerConfig(feedforward="known", hold="first-order", hold_slope="feedforward",
-                             hold_slope_terms=terms, input_gain=gain, zeta=(2.0,))
+    cfg = C.ControllerConfig(
+        feedforward="known",
+        hold="first-order",
+        hold_slope="feedforward",
+        hold_slope_terms=terms,
+        input_gain=gain,
+        zeta=(2.0,),
+    )
     A = np.array([[0.0, 0.0], [1.0, 0.0]])  # follower 2 hears follower 1
     return make_controller(cfg, A, np.array([1.0, 0.0]), 0.5)
 
@@ -79,8 +84,11 @@ def _controller(terms: str, gain: str = "inertia"):
 def _run(ctrl, velocities):
     out = []
     for k, yd in enumerate(velocities):
-        ctrl.step(Observation(t=0.5 * k, y=np.zeros(2), y_dot=np.array(yd, float), y_r=0.0, y_r_dot=0.0,
-                              y_r_ddot=1.0, y_r_dddot=10.0))
+        ctrl.step(
+            Observation(
+                t=0.5 * k, y=np.zeros(2), y_dot=np.array(yd, float), y_r=0.0, y_r_dot=0.0, y_r_ddot=1.0, y_r_dddot=10.0
+            )
+        )
         out.append(ctrl.ff_rate.copy())
     return out
 
@@ -99,12 +107,16 @@ def test_controller_feedforward_rate_hand_computed():
     assert _run(_controller("all", "torque"), [(0, 0), (1, 2), (3, 3)])[2].tolist() == [42.0, 84.0]
 
 
-@pytest.mark.parametrize("kw", [dict(hold="zero", feedforward="known", hold_slope="feedforward"),
-                                dict(hold="first-order", feedforward="none", hold_slope="feedforward"),
-                                dict(hold="first-order", feedforward="known", hold_slope="feedforward",
-                                     trigger="self"),
-                                dict(hold="first-order", feedforward="known", hold_slope_terms="leader"),
-                                dict(hold_slope="smooth")])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(hold="zero", feedforward="known", hold_slope="feedforward"),
+        dict(hold="first-order", feedforward="none", hold_slope="feedforward"),
+        dict(hold="first-order", feedforward="known", hold_slope="feedforward", trigger="self"),
+        dict(hold="first-order", feedforward="known", hold_slope_terms="leader"),
+        dict(hold_slope="smooth"),
+    ],
+)
 def test_feedforward_slope_config_errors(kw):
     with pytest.raises(ConfigError, match="controller.hold_slope"):
         C.ControllerConfig(**kw)
@@ -115,6 +127,7 @@ def test_zero_feedforward_rate_is_the_zero_hold():
     u_star = [0, 1, 2, 3, 4, 4, 4, 4, 1, 0]
     zero = [0.0] * len(u_star)
     u_z, f_z, _ = script(TriggerParams(H_g=1e9, lam=2.5, lam_bar=0.0), u_star, zero)
-    u_f, f_f, _ = script(TriggerParams(H_g=1e9, lam=2.5, lam_bar=0.0, hold="first-order", hold_slope="feedforward"),
-                         u_star, zero)
+    u_f, f_f, _ = script(
+        TriggerParams(H_g=1e9, lam=2.5, lam_bar=0.0, hold="first-order", hold_slope="feedforward"), u_star, zero
+    )
     assert u_f == u_z and f_f == f_z and [k for k, f in enumerate(f_z) if f] == [0, 3, 9]

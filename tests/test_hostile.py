@@ -34,15 +34,31 @@ def _child_default_sigint() -> None:  # a parent started with SIGINT ignored wou
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def etc(*args: str, cwd: Path | None = None, env: dict | None = None, stdout=subprocess.PIPE,
-        timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "etc_mujoco", *args], cwd=cwd, env=env, stdout=stdout,
-                          stderr=subprocess.PIPE, text=True, timeout=timeout, preexec_fn=_child_default_sigint)
+def etc(
+    *args: str, cwd: Path | None = None, env: dict | None = None, stdout=subprocess.PIPE, timeout: float = 120
+) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "etc_mujoco", *args],
+        cwd=cwd,
+        env=env,
+        stdout=stdout,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=timeout,
+        preexec_fn=_child_default_sigint,
+    )
 
 
 def popen(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env, preexec_fn=_child_default_sigint, **kw)
+    return subprocess.Popen(
+        [sys.executable, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=_child_default_sigint,
+        **kw,
+    )
 
 
 def one_line(stderr: str) -> str:
@@ -102,32 +118,69 @@ DEEP_TABLE = "{a=" * 3000 + "1" + "}" * 3000
 #: (case id, arguments, environment overrides, text the one line must contain). ``{dir}`` in an
 #: argument is the test's scratch folder, where FILES have been written.
 REFUSED = [
-    ("1 pinning 1e160", [*CUSTOM, "--set", "graph.pinning=[1e160,0,0]"], {}, "graph.pinning[0] = 1e+160 is out of range"),
+    (
+        "1 pinning 1e160",
+        [*CUSTOM, "--set", "graph.pinning=[1e160,0,0]"],
+        {},
+        "graph.pinning[0] = 1e+160 is out of range",
+    ),
     ("1 graph file weight 1e154", ["--graph", "file:{dir}/big.toml"], {}, "adjacency[1][0] = 1e+154 is out of range"),
     ("5 physics-dt 1e-9", ["--physics-dt", "1e-9"], {}, "physics steps x followers"),
     ("5 physics-dt 1e-11", ["--physics-dt", "1e-11"], {}, "GiB of memory"),
     ("5 followers 100000", ["--followers", "100000", "--graph", "chain"], {}, "GiB of memory"),
-    ("7 leader.time_scale 1e300", ["--set", "leader.time_scale=1e300"], {}, "leader.time_scale = 1e+300 is out of range"),
-    ("7 controller.rbf_width 1e300", ["--set", "controller.rbf_width=1e300"], {},
-     "controller.rbf_width = 1e+300 is out of range"),
+    (
+        "7 leader.time_scale 1e300",
+        ["--set", "leader.time_scale=1e300"],
+        {},
+        "leader.time_scale = 1e+300 is out of range",
+    ),
+    (
+        "7 controller.rbf_width 1e300",
+        ["--set", "controller.rbf_width=1e300"],
+        {},
+        "controller.rbf_width = 1e+300 is out of range",
+    ),
     ("7 controller name 300 chars", ["--controller", LONG], {}, "unknown controller preset 'aaaa"),
-    ("7 controller.preset 300 chars in a config", ["--config", "{dir}/longpreset.toml"], {},
-     "unknown controller preset 'aaaa"),
+    (
+        "7 controller.preset 300 chars in a config",
+        ["--config", "{dir}/longpreset.toml"],
+        {},
+        "unknown controller preset 'aaaa",
+    ),
     ("7 reference name 300 chars", ["--reference", LONG], {}, "unknown reference preset 'aaaa"),
     ("7 model path 300 chars", ["--model", LONG + ".xml"], {}, "model file not found"),
     ("7 config 5000-deep arrays", ["--config", "{dir}/deep_array.toml"], {}, "5000 levels deep"),
     ("7 config 3000-deep inline tables", ["--config", "{dir}/deep_table.toml"], {}, "3000 levels deep"),
-    ("7 --set 5000-deep arrays", ["--set", "scene.theta0=" + DEEP_ARRAY], {}, "--set scene.theta0: the value is nested 5000"),
-    ("7 --set 3000-deep inline tables", ["--set", "scene.theta0=" + DEEP_TABLE], {},
-     "--set scene.theta0: the value is nested 3000"),
+    (
+        "7 --set 5000-deep arrays",
+        ["--set", "scene.theta0=" + DEEP_ARRAY],
+        {},
+        "--set scene.theta0: the value is nested 5000",
+    ),
+    (
+        "7 --set 3000-deep inline tables",
+        ["--set", "scene.theta0=" + DEEP_TABLE],
+        {},
+        "--set scene.theta0: the value is nested 3000",
+    ),
     ("7 MUJOCO_GL=nonsense", [], {"MUJOCO_GL": "nonsense"}, "MUJOCO_GL = 'nonsense'"),
     ("7 PYOPENGL_PLATFORM=nonsense", [], {"PYOPENGL_PLATFORM": "nonsense"}, "PYOPENGL_PLATFORM = 'nonsense'"),
     ("8 --seed 300 digits", ["--seed", "9" * 300], {}, "sim.seed must be in 0 .. 2**64 - 1"),
     ("8 --set smuggling a table", ["--set", "sim.seed=1\n[bogus]\nx=1"], {}, "--set sim.seed: the value must be one"),
     ("8 graph file unknown key", ["--graph", "file:{dir}/unknown_key.toml"], {}, "unknown key 'bogus'"),
-    ("8 graph file boolean weight", ["--graph", "file:{dir}/bool_weight.toml"], {}, "adjacency[1][0] must be a number, got True"),
+    (
+        "8 graph file boolean weight",
+        ["--graph", "file:{dir}/bool_weight.toml"],
+        {},
+        "adjacency[1][0] must be a number, got True",
+    ),
     ("8 MJCF timestep nan", ["--model", "{dir}/nan.xml"], {}, "<option timestep> = nan must be a finite number > 0"),
-    ("8 MJCF timestep negative", ["--model", "{dir}/neg.xml"], {}, "<option timestep> = -0.002 must be a finite number > 0"),
+    (
+        "8 MJCF timestep negative",
+        ["--model", "{dir}/neg.xml"],
+        {},
+        "<option timestep> = -0.002 must be a finite number > 0",
+    ),
 ]
 
 GRAPH_ROWS = "adjacency = [[0.0, 0, 0], [{w}, 0, 0], [1.0, 0, 0]]\npinning = [1.0, 0, 0]\n"
@@ -169,8 +222,10 @@ def test_hostile_input_is_refused_with_one_line_and_nothing_written(tmp_path, ca
 
 def test_force_lifts_the_work_limits():
     """Case 5, in process: --force (``force=True``) skips both limits; without it they refuse."""
-    for overrides in ({"sim.physics_dt": 1e-9},
-                      {"scene.n_followers": 100000, "graph.kind": "chain", "scene.theta0": [0.0]}):
+    for overrides in (
+        {"sim.physics_dt": 1e-9},
+        {"scene.n_followers": 100000, "graph.kind": "chain", "scene.theta0": [0.0]},
+    ):
         cfg = C.load(overrides=overrides)
         with pytest.raises(C.ConfigError, match="pass --force"):
             C.check_work(cfg)
@@ -185,8 +240,19 @@ def test_one_sigterm_stops_a_long_control_period_at_once(tmp_path):
     finished files, t_reached 0 and no period recorded (waiting for the period boundary would
     have recorded period 0 and said t = 0.0100 s)."""
     out = tmp_path / "out"
-    proc = popen("-m", "etc_mujoco", "run", "--physics-dt", "1e-8", "--duration", "0.02", "--no-rerun",
-                 "--out", str(out), "--quiet")
+    proc = popen(
+        "-m",
+        "etc_mujoco",
+        "run",
+        "--physics-dt",
+        "1e-8",
+        "--duration",
+        "0.02",
+        "--no-rerun",
+        "--out",
+        str(out),
+        "--quiet",
+    )
     try:
         wait_for(lambda: bool(list(out.glob("*/config.toml"))), proc, "the run directory")
         time.sleep(0.3)  # inside the first control period
@@ -208,8 +274,22 @@ def test_sigterm_during_scene_composition_exits_130_at_once(tmp_path):
     """Case 5: composing 2000 followers takes many seconds; SIGTERM during it ends the process at
     once with one line, before any run directory exists."""
     out = tmp_path / "out"
-    proc = popen("-X", "importtime", "-m", "etc_mujoco", "run", "--followers", "2000", "--graph", "chain",
-                 "--duration", "0.01", "--no-rerun", "--out", str(out))
+    proc = popen(
+        "-X",
+        "importtime",
+        "-m",
+        "etc_mujoco",
+        "run",
+        "--followers",
+        "2000",
+        "--graph",
+        "chain",
+        "--duration",
+        "0.01",
+        "--no-rerun",
+        "--out",
+        str(out),
+    )
     watch = StderrWatch(proc, r"\|\s+etc_mujoco\.cli$")  # -X importtime: the CLI is imported
     try:
         watch.seen.wait(60)
@@ -267,8 +347,17 @@ class _NanKappa:
         n = obs.y.shape[0]
         bad = np.where(np.arange(n) == 2, math.nan if obs.t >= 0.05 else 0.0, 0.0)
         zero = np.zeros(n)
-        return ControlOutput(u=zero, torque=zero, u_star=zero, kappa=bad, u_f=zero, z=np.zeros((n, 2)),
-                             triggered=np.zeros(n, bool), mode=np.zeros(n, np.int8), weights={"W_h_1": bad})
+        return ControlOutput(
+            u=zero,
+            torque=zero,
+            u_star=zero,
+            kappa=bad,
+            u_f=zero,
+            z=np.zeros((n, 2)),
+            triggered=np.zeros(n, bool),
+            mode=np.zeros(n, np.int8),
+            weights={"W_h_1": bad},
+        )
 
     def summary(self):
         return {}
@@ -289,11 +378,18 @@ def test_non_finite_controller_state_is_a_divergence():
 # --------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("env", [{"PYTHONIOENCODING": "ascii"}, {"LANG": "C", "LC_ALL": "C", "PYTHONUTF8": "0"}],
-                         ids=["PYTHONIOENCODING=ascii", "LANG=C"])
+@pytest.mark.parametrize(
+    "env",
+    [{"PYTHONIOENCODING": "ascii"}, {"LANG": "C", "LC_ALL": "C", "PYTHONUTF8": "0"}],
+    ids=["PYTHONIOENCODING=ascii", "LANG=C"],
+)
 def test_a_stream_that_cannot_encode_gets_ascii(tmp_path, env):
-    r = subprocess.run([sys.executable, "-m", "etc_mujoco", "run", "--duration", "0.1", "--no-rerun", "--out",
-                        str(tmp_path / "out")], capture_output=True, env={**os.environ, **env}, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "etc_mujoco", "run", "--duration", "0.1", "--no-rerun", "--out", str(tmp_path / "out")],
+        capture_output=True,
+        env={**os.environ, **env},
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr.decode(errors="replace")
     text = r.stdout.decode("ascii")  # strictly ASCII
     assert "status: ok" in text and "max|tau|" in text and "N*m" in text
@@ -303,8 +399,16 @@ def test_a_stream_that_cannot_encode_gets_ascii(tmp_path, env):
 @pytest.mark.parametrize("quiet", [False, True], ids=["table", "quiet"])
 def test_stdout_to_dev_full_does_not_turn_a_finished_run_into_a_crash(tmp_path, quiet):
     with open("/dev/full", "w") as full:
-        r = etc("run", "--duration", "0.1", "--no-rerun", "--out", str(tmp_path / "out"),
-                *(["--quiet"] if quiet else []), stdout=full)
+        r = etc(
+            "run",
+            "--duration",
+            "0.1",
+            "--no-rerun",
+            "--out",
+            str(tmp_path / "out"),
+            *(["--quiet"] if quiet else []),
+            stdout=full,
+        )
     assert r.returncode == 0, r.stderr
     line = one_line(r.stderr)
     assert "cannot write to stdout" in line and "No space left on device" in line

@@ -25,16 +25,24 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-@pytest.mark.parametrize("argv,workers", [
-    (["montecarlo", "--seeds", "8", "--batch", "2", "--workers", "2"], 2),
-    (["montecarlo", "--seeds", "4", "--batch", "2", "--workers", "1"], 0),
-    (["reproduce", "--presets", "paper", "--workers", "2"], 2),
-    (["reproduce", "--presets", "paper", "--workers", "1"], 0),
-])
+@pytest.mark.parametrize(
+    "argv,workers",
+    [
+        (["montecarlo", "--seeds", "8", "--batch", "2", "--workers", "2"], 2),
+        (["montecarlo", "--seeds", "4", "--batch", "2", "--workers", "1"], 0),
+        (["reproduce", "--presets", "paper", "--workers", "2"], 2),
+        (["reproduce", "--presets", "paper", "--workers", "1"], 0),
+    ],
+)
 def test_ctrl_c_stops_parallel_commands(tmp_path, argv, workers):
     """SIGINT to the whole process group (what a terminal's Ctrl-C does) while runs are going."""
-    proc = subprocess.Popen([sys.executable, "-m", "etc_mujoco", *argv, "--duration", "120", "--out", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "etc_mujoco", *argv, "--duration", "120", "--out", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     deadline = time.monotonic() + 60
     kids: list[int] = []
     while time.monotonic() < deadline:  # wait until the work has really started

@@ -63,8 +63,12 @@ def test_raw_is_the_default_and_unchanged():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         plain = simulate(cfg)
-        given = simulate(cfg, controller=make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt,
-                                                         ranges=run_input_ranges(cfg)))
+        given = simulate(
+            cfg,
+            controller=make_controller(
+                cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt, ranges=run_input_ranges(cfg)
+            ),
+        )
     assert np.array_equal(plain.trajectory.u, given.trajectory.u)
     assert np.array_equal(plain.trajectory.y, given.trajectory.y)
 
@@ -94,8 +98,10 @@ def test_scaled_without_ranges_is_a_config_error():
 def _target_run(**over):
     from etc_mujoco.identifier_target import ArmTerms, IdentifierTarget
 
-    cfg = C.load(preset="tuned", overrides={"sim.duration": 2.0, "disturbance.noise": False,
-                                            "controller.kind": "non-optimal", **over})
+    cfg = C.load(
+        preset="tuned",
+        overrides={"sim.duration": 2.0, "disturbance.noise": False, "controller.kind": "non-optimal", **over},
+    )
     g = make_graph(cfg)
     ctrl = make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt, ranges=run_input_ranges(cfg))
     with warnings.catch_warnings():
@@ -146,8 +152,15 @@ def test_run_logs_h_hat_beside_h_true_in_the_mcap(tmp_path):
 
     from etc_mujoco import sim
 
-    cfg = C.load(preset="tuned", overrides={"sim.duration": 0.5, "record.identifier_target": True,
-                                            "record.rerun": False, "controller.rbf_inputs": "scaled"})
+    cfg = C.load(
+        preset="tuned",
+        overrides={
+            "sim.duration": 0.5,
+            "record.identifier_target": True,
+            "record.rerun": False,
+            "controller.rbf_inputs": "scaled",
+        },
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = sim.run(cfg, out=tmp_path)
@@ -193,9 +206,21 @@ def test_no_tracked_file_refers_outside_the_repository():
         hits += [f"{name}: {b}" for b in banned if b in text]
     assert not hits
     anchors = (root / "docs" / "paper-map.md").read_text()
-    for anchor in ("rbf-inputs", "identifier-target", "learning-ablation", "lowpass", "rbf", "feedforward",
-                   "integration", "counting", "error-metric", "conditions", "disturbance", "feasibility",
-                   "interpretation"):
+    for anchor in (
+        "rbf-inputs",
+        "identifier-target",
+        "learning-ablation",
+        "lowpass",
+        "rbf",
+        "feedforward",
+        "integration",
+        "counting",
+        "error-metric",
+        "conditions",
+        "disturbance",
+        "feasibility",
+        "interpretation",
+    ):
         assert f'<a id="{anchor}"></a>' in anchors, anchor
 
 
@@ -207,8 +232,9 @@ def test_ablation_entries_equal_the_single_runs():
 
     base = C.load(overrides={"sim.duration": 3.0, "disturbance.fault_t0": [2.5], "scene.spacing": 0.0})
     entries, series = A.run_ablation(base, seeds=2)
-    assert {(e["variant"], e["scenario"]) for e in entries} == {(v.name, s) for v in A.ABLATION_VARIANTS
-                                                               for s, _ in A.SCENARIOS}
+    assert {(e["variant"], e["scenario"]) for e in entries} == {
+        (v.name, s) for v in A.ABLATION_VARIANTS for s, _ in A.SCENARIOS
+    }
     by = {(e["variant"], e["scenario"]): e for e in entries}
     scen, ratio = A.SCENARIOS[0]
     nl = next(v for v in A.ABLATION_VARIANTS if v.name == "no-learning")

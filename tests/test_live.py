@@ -31,8 +31,13 @@ def _free_port() -> int:
 
 
 def _cli(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "etc_mujoco", "run", *args], cwd=ROOT, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return subprocess.Popen(
+        [sys.executable, "-m", "etc_mujoco", "run", *args],
+        cwd=ROOT,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
 
 
 def _stderr_line(proc: subprocess.Popen, prefix: str, timeout: float = 60) -> str:
@@ -52,8 +57,9 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
     from websockets.asyncio.client import connect
 
     # long enough never to end by itself (a 120 s run takes only ~5 s of wall time): SIGINT stops it
-    proc = _cli("--duration", "3000", "--force", "--live", "foxglove:0", "--no-rerun", "--out", str(tmp_path),
-                "--quiet")
+    proc = _cli(
+        "--duration", "3000", "--force", "--live", "foxglove:0", "--no-rerun", "--out", str(tmp_path), "--quiet"
+    )
     try:
         line = _stderr_line(proc, "live: Foxglove WebSocket server on ")
         url = line.split(" on ", 1)[1].split()[0]
@@ -62,8 +68,11 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
         async def client() -> tuple[dict, dict[int, list[tuple[int, bytes]]]]:
             # the protocol of foxglove.websocket.v1, which foxglove-sdk 0.30 serves under the name
             # foxglove.sdk.v1: offer both, as the Foxglove app does
-            async with connect(url, subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"],  # type: ignore[list-item]
-                               max_size=None) as ws:
+            async with connect(
+                url,
+                subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"],  # type: ignore[list-item]
+                max_size=None,
+            ) as ws:
                 assert ws.subprotocol in ("foxglove.websocket.v1", "foxglove.sdk.v1")
                 channels: dict[str, dict] = {}
                 info: dict = {}
@@ -74,8 +83,14 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
                     elif msg["op"] == "advertise":
                         channels.update({c["topic"]: c for c in msg["channels"]})
                 subs = {1: "/follower/1/state", 2: "/tf"}
-                await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                    {"id": k, "channelId": channels[t]["id"]} for k, t in subs.items()]}))
+                await ws.send(
+                    json.dumps(
+                        {
+                            "op": "subscribe",
+                            "subscriptions": [{"id": k, "channelId": channels[t]["id"]} for k, t in subs.items()],
+                        }
+                    )
+                )
                 got: dict[int, list[tuple[int, bytes]]] = {1: [], 2: []}
                 while min(len(v) for v in got.values()) < 30:
                     frame = await ws.recv()
@@ -95,8 +110,10 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
     assert meta["channels"]["/tf"]["schemaName"] == "foxglove.FrameTransforms"
     run_dir = Path(out.strip())
     with open(run_dir / "run.mcap", "rb") as f:
-        file_msgs = {(c.topic, m.log_time): bytes(m.data)
-                     for _, c, m in make_reader(f).iter_messages(topics=["/follower/1/state", "/tf"])}
+        file_msgs = {
+            (c.topic, m.log_time): bytes(m.data)
+            for _, c, m in make_reader(f).iter_messages(topics=["/follower/1/state", "/tf"])
+        }
     for sub, topic in ((1, "/follower/1/state"), (2, "/tf")):
         times = [ts for ts, _ in got[sub]]
         assert times == sorted(times) and len(set(times)) == len(times)
@@ -114,8 +131,16 @@ def test_live_rerun_grpc_server_receives_the_rrd_content(tmp_path: Path) -> None
     port = _free_port()
     holder = rr.RecordingStream("test-holder")
     url = holder.serve_grpc(grpc_port=port)
-    proc = _cli("--duration", "0.5", "--live", f"rerun+grpc://127.0.0.1:{port}", "--no-mcap",
-                "--out", str(tmp_path / "out"), "--quiet")
+    proc = _cli(
+        "--duration",
+        "0.5",
+        "--live",
+        f"rerun+grpc://127.0.0.1:{port}",
+        "--no-mcap",
+        "--out",
+        str(tmp_path / "out"),
+        "--quiet",
+    )
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert f"live: rerun stream to rerun+http://127.0.0.1:{port}/proxy" in err
@@ -123,16 +148,25 @@ def test_live_rerun_grpc_server_receives_the_rrd_content(tmp_path: Path) -> None
 
     saved = tmp_path / "received.rrd"
     exe = Path(sys.executable).parent / "rerun"
-    client = subprocess.Popen([str(exe) if exe.exists() else "rerun", "--save", str(saved), url],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    client = subprocess.Popen(
+        [str(exe) if exe.exists() else "rerun", "--save", str(saved), url],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
     def y_rows(path: Path) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the client's file has no footer while it runs
             reader = rr.chunk.RrdReader(path)
-            rows = [(t, v[0]) for c in reader.stream() if c.entity_path == "/followers/1/y" and not c.is_static
-                    for t, v in zip(c.to_record_batch().column("sim_time").to_pylist(),
-                                    c.to_record_batch().column("Scalars:scalars").to_pylist())]
+            rows = [
+                (t, v[0])
+                for c in reader.stream()
+                if c.entity_path == "/followers/1/y" and not c.is_static
+                for t, v in zip(
+                    c.to_record_batch().column("sim_time").to_pylist(),
+                    c.to_record_batch().column("Scalars:scalars").to_pylist(),
+                )
+            ]
         return np.array(sorted(rows), dtype=object)
 
     try:
@@ -168,8 +202,14 @@ def test_live_targets_are_checked_before_anything_is_written(tmp_path: Path) -> 
         (["--live", "foxglove:99999"], 2, "0..65535"),
         (["--live", f"rerun+grpc://127.0.0.1:{_free_port()}"], 1, "no rerun viewer listening"),
     ):
-        r = subprocess.run([sys.executable, "-m", "etc_mujoco", "run", "--duration", "0.1", *args, "--out", str(out)],
-                           cwd=ROOT, capture_output=True, text=True, timeout=60, env=env)
+        r = subprocess.run(
+            [sys.executable, "-m", "etc_mujoco", "run", "--duration", "0.1", *args, "--out", str(out)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+        )
         assert r.returncode == code, (args, r.stderr)
         assert text in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
         assert not out.exists()

@@ -30,28 +30,47 @@ def test_integrals_of_constants_and_ramps():
 
 def test_k_terms_known_values():
     # ETC: 300 of 1500 events, ∫e² twice the benchmark's, ∫u² half of it.
-    k = metrics.k_terms(events=300, continuous=1500, int_e2=2.0, int_e2_continuous=1.0, int_u2=5.0,
-                        int_u2_continuous=10.0, alpha=0.3, beta=0.6, gamma=0.1)
+    k = metrics.k_terms(
+        events=300,
+        continuous=1500,
+        int_e2=2.0,
+        int_e2_continuous=1.0,
+        int_u2=5.0,
+        int_u2_continuous=10.0,
+        alpha=0.3,
+        beta=0.6,
+        gamma=0.1,
+    )
     assert_allclose(k["K_trigger"], 0.8, rtol=TOL)
     assert_allclose(k["K_track"], 2.0, rtol=TOL)
     assert_allclose(k["K_control"], 0.5, rtol=TOL)
     assert_allclose(k["K_u"], 0.3 * 0.8 + 0.6 * 2.0 + 0.1 * 0.5, rtol=TOL)
-    z = metrics.k_terms(events=1, continuous=1, int_e2=1.0, int_e2_continuous=0.0, int_u2=1.0,
-                        int_u2_continuous=1.0, alpha=0.3, beta=0.6, gamma=0.1)
+    z = metrics.k_terms(
+        events=1,
+        continuous=1,
+        int_e2=1.0,
+        int_e2_continuous=0.0,
+        int_u2=1.0,
+        int_u2_continuous=1.0,
+        alpha=0.3,
+        beta=0.6,
+        gamma=0.1,
+    )
     assert np.isnan(z["K_track"]) and np.isnan(z["K_u"])
 
 
 def test_k_u_series_step_by_step_and_final_equals_totals():
     dt, k = 0.1, 10
     trig = np.zeros((k, 2), bool)
-    trig[::2, 0] = True           # follower 1: every other period
-    trig[0, 1] = True             # follower 2: once
+    trig[::2, 0] = True  # follower 1: every other period
+    trig[0, 1] = True  # follower 2: once
     e = np.ones((k, 2))
-    e_c = np.full((k, 2), 0.5)    # K_track = 1 / 0.25 = 4 at every t
+    e_c = np.full((k, 2), 0.5)  # K_track = 1 / 0.25 = 4 at every t
     u = np.full((k, 2), 3.0)
-    u_c = np.full((k, 2), 3.0)    # K_control = 1
-    s = metrics.k_u_series(triggered=trig, e=e, u=u, e_continuous=e_c, u_continuous=u_c, dt=dt,
-                           alpha=0.3, beta=0.6, gamma=0.1)
+    u_c = np.full((k, 2), 3.0)  # K_control = 1
+    s = metrics.k_u_series(
+        triggered=trig, e=e, u=u, e_continuous=e_c, u_continuous=u_c, dt=dt, alpha=0.3, beta=0.6, gamma=0.1
+    )
     n = np.arange(1, k + 1)
     expected_trig_1 = (n - np.cumsum(trig[:, 0])) / n
     assert_allclose(s["K_trigger"][:, 0], expected_trig_1, rtol=TOL)
@@ -59,14 +78,32 @@ def test_k_u_series_step_by_step_and_final_equals_totals():
     assert_allclose(s["K_track"], 4.0, rtol=TOL)
     assert_allclose(s["K_control"], 1.0, rtol=TOL)
     assert_allclose(s["K_u"], 0.3 * s["K_trigger"] + 0.6 * 4.0 + 0.1, rtol=TOL)
-    tot = metrics.k_terms(events=trig.sum(0), continuous=k, int_e2=metrics.integral_sq(e, dt),
-                          int_e2_continuous=metrics.integral_sq(e_c, dt), int_u2=metrics.integral_sq(u, dt),
-                          int_u2_continuous=metrics.integral_sq(u_c, dt), alpha=0.3, beta=0.6, gamma=0.1)
+    tot = metrics.k_terms(
+        events=trig.sum(0),
+        continuous=k,
+        int_e2=metrics.integral_sq(e, dt),
+        int_e2_continuous=metrics.integral_sq(e_c, dt),
+        int_u2=metrics.integral_sq(u, dt),
+        int_u2_continuous=metrics.integral_sq(u_c, dt),
+        alpha=0.3,
+        beta=0.6,
+        gamma=0.1,
+    )
     for key in tot:
         assert_allclose(s[key][-1], tot[key], rtol=TOL)
     # an explicit benchmark count gives the same answer when the benchmark fires every period
-    s2 = metrics.k_u_series(triggered=trig, e=e, u=u, e_continuous=e_c, u_continuous=u_c, dt=dt,
-                            alpha=0.3, beta=0.6, gamma=0.1, triggered_continuous=np.ones((k, 2), bool))
+    s2 = metrics.k_u_series(
+        triggered=trig,
+        e=e,
+        u=u,
+        e_continuous=e_c,
+        u_continuous=u_c,
+        dt=dt,
+        alpha=0.3,
+        beta=0.6,
+        gamma=0.1,
+        triggered_continuous=np.ones((k, 2), bool),
+    )
     assert_allclose(s2["K_u"], s["K_u"], rtol=TOL)
 
 
@@ -87,10 +124,12 @@ def test_inter_event_stats():
 
 def test_settling_and_errors_after_it():
     t = np.arange(0, 5, 0.5)  # 10 samples
-    e = np.column_stack([
-        np.array([1.0, 0.5, 0.2, 0.04, 0.03, 0.02, 0.01, 0.0, 0.0, 0.0]),  # settles at t = 1.5
-        np.full(10, 0.2),                                                # never within 0.05
-    ])
+    e = np.column_stack(
+        [
+            np.array([1.0, 0.5, 0.2, 0.04, 0.03, 0.02, 0.01, 0.0, 0.0, 0.0]),  # settles at t = 1.5
+            np.full(10, 0.2),  # never within 0.05
+        ]
+    )
     out = metrics.errors_after_settling(t, e, band=0.05)
     assert_allclose(out["settling_time"][0], 1.5)
     assert_allclose(out["max_after_settling"][0], 0.04)

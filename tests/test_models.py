@@ -26,20 +26,25 @@ from tests.conftest import ScriptedTorque
 MODELS = C.MODELS_DIR
 ETC = [sys.executable, "-m", "etc_mujoco"]
 
-OPTION = ('<compiler angle="radian" autolimits="true"/>'
-          '<option timestep="0.002" gravity="0 0 -9.8" integrator="Euler"><flag contact="disable"/></option>')
+OPTION = (
+    '<compiler angle="radian" autolimits="true"/>'
+    '<option timestep="0.002" gravity="0 0 -9.8" integrator="Euler"><flag contact="disable"/></option>'
+)
 
 
 def mjcf(body: str, actuators: str = "", *, name: str = "m", option: str = OPTION, extra: str = "") -> str:
     """A one-file MJCF: ``body`` inside <worldbody>, ``actuators`` inside <actuator>."""
-    return (f'<mujoco model="{name}">{option}{extra}<worldbody>{body}</worldbody>'
-            f'<actuator>{actuators}</actuator></mujoco>')
+    return (
+        f'<mujoco model="{name}">{option}{extra}<worldbody>{body}</worldbody><actuator>{actuators}</actuator></mujoco>'
+    )
 
 
 SLIDER = '<body name="b"><joint name="x" type="slide" axis="1 0 0" damping="1"/><geom size="0.1" mass="1"/></body>'
-TWO_ACTUATED = ('<body name="l1"><joint name="j1" axis="0 1 0" damping="1"/><geom size="0.1" mass="1"/>'
-                '<body name="l2" pos="0 0 -1"><joint name="j2" axis="0 1 0" damping="1"/>'
-                '<geom size="0.1" mass="1"/></body></body>')
+TWO_ACTUATED = (
+    '<body name="l1"><joint name="j1" axis="0 1 0" damping="1"/><geom size="0.1" mass="1"/>'
+    '<body name="l2" pos="0 0 -1"><joint name="j2" axis="0 1 0" damping="1"/>'
+    '<geom size="0.1" mass="1"/></body></body>'
+)
 
 
 def write(path: Path, text: str) -> Path:
@@ -50,8 +55,11 @@ def write(path: Path, text: str) -> Path:
 
 def scene(model: Path | str, n: int = 1, **kw) -> RunConfig:
     theta = kw.pop("theta0", (0.0,))
-    return RunConfig(scene=SceneConfig(model=str(model), n_followers=n, theta0=theta, **kw),
-                     sim=SimConfig(duration=kw.pop("duration", 0.2)), disturbance=DisturbanceConfig(noise=False))
+    return RunConfig(
+        scene=SceneConfig(model=str(model), n_followers=n, theta0=theta, **kw),
+        sim=SimConfig(duration=kw.pop("duration", 0.2)),
+        disturbance=DisturbanceConfig(noise=False),
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -61,8 +69,8 @@ def scene(model: Path | str, n: int = 1, **kw) -> RunConfig:
 # (model, controller preset, reference preset, duration [s], measured RMS e after 2 s per follower,
 # bound). Measured at 6 s, seed 0, no noise; bounds are 1.5× the worst follower.
 TRACKING = [
-    ("arm", "tuned", "arm", 6.0, (0.0188, 0.0336, 0.0336), 0.050),               # rad
-    ("cart", "cart", "cart", 6.0, (0.0093, 0.0184, 0.0184), 0.028),              # m
+    ("arm", "tuned", "arm", 6.0, (0.0188, 0.0336, 0.0336), 0.050),  # rad
+    ("cart", "cart", "cart", 6.0, (0.0093, 0.0184, 0.0184), 0.028),  # m
     ("two_link", "two_link", "two_link", 6.0, (0.0094, 0.0163, 0.0163), 0.025),  # rad
 ]
 
@@ -70,8 +78,15 @@ TRACKING = [
 @pytest.mark.parametrize("model,preset,reference,duration,measured,bound", TRACKING, ids=[t[0] for t in TRACKING])
 def test_shipped_model_tracks_its_preset(model, preset, reference, duration, measured, bound):
     leader = {f"leader.{k}": v for k, v in C.LeaderConfig.preset_table(reference).items()}
-    cfg = C.load(preset=preset, overrides={"scene.model": f"models/{model}.xml", "sim.duration": duration,
-                                           "disturbance.noise": False, **leader})
+    cfg = C.load(
+        preset=preset,
+        overrides={
+            "scene.model": f"models/{model}.xml",
+            "sim.duration": duration,
+            "disturbance.noise": False,
+            **leader,
+        },
+    )
     assert cfg.controller.kind == "optimal"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -95,6 +110,7 @@ def test_reference_presets_exist_for_every_shipped_model():
 def test_reference_flag_sets_the_leader():
     from etc_mujoco.cli import build_parser
     from etc_mujoco.scenario import config_from_args
+
     args = build_parser().parse_args(["config", "--model", "models/cart.xml", "--reference", "cart"])
     cfg = config_from_args(args)
     assert (cfg.leader.shape, cfg.leader.amplitude, cfg.leader.offset, cfg.leader.frequency) == ("sine", 0.3, 0.1, 2.0)
@@ -122,8 +138,11 @@ def test_single_actuated_joint_is_found_and_others_stay_passive():
 
 def test_several_actuated_joints_need_joint_and_joint_picks(tmp_path):
     path = write(tmp_path / "two.xml", mjcf(TWO_ACTUATED, '<motor name="m1" joint="j1"/><motor name="m2" joint="j2"/>'))
-    with pytest.raises(ModelError, match=r"several actuated joints in .*two\.xml: j1 \(hinge\), j2 \(hinge\); "
-                                         r"choose one with --joint"):
+    with pytest.raises(
+        ModelError,
+        match=r"several actuated joints in .*two\.xml: j1 \(hinge\), j2 \(hinge\); "
+        r"choose one with --joint",
+    ):
         Plant(scene(path), np.random.default_rng(0))
     plant = Plant(scene(path, joint="j2"), np.random.default_rng(0))
     assert plant.index.joint_names == ("f1/j2",) and plant.index.actuator_names == ("f1/m2",)
@@ -144,8 +163,11 @@ def test_joint_without_actuator_and_wrong_actuator(tmp_path):
 
 def test_heterogeneous_followers_one_scene():
     models = tuple(str(MODELS / f"{m}.xml") for m in ("arm", "cart", "two_link"))
-    cfg = RunConfig(scene=SceneConfig(models=models, n_followers=3, joints=("hinge", "slider", "shoulder")),
-                    sim=SimConfig(duration=0.3), disturbance=DisturbanceConfig(noise=False, fault_t0=(0.1,)))
+    cfg = RunConfig(
+        scene=SceneConfig(models=models, n_followers=3, joints=("hinge", "slider", "shoulder")),
+        sim=SimConfig(duration=0.3),
+        disturbance=DisturbanceConfig(noise=False, fault_t0=(0.1,)),
+    )
     plant = Plant(cfg, np.random.default_rng(0))
     assert plant.index.joint_types == ("hinge", "slide", "hinge") and plant.index.joint_type == "mixed"
     assert plant.index.joint_names == ("f1/hinge", "f2/slider", "f3/shoulder")
@@ -170,14 +192,21 @@ def test_scene_lists_must_match_follower_count():
 
 
 def test_conflicting_options_between_models_are_named(tmp_path):
-    rk4 = write(tmp_path / "rk4.xml", mjcf(SLIDER, '<motor joint="x"/>', name="rk4",
-                                           option='<option timestep="0.002" integrator="RK4"/>'))
+    rk4 = write(
+        tmp_path / "rk4.xml",
+        mjcf(SLIDER, '<motor joint="x"/>', name="rk4", option='<option timestep="0.002" integrator="RK4"/>'),
+    )
     cfg = RunConfig(scene=SceneConfig(models=(str(MODELS / "cart.xml"), str(rk4)), n_followers=2, theta0=(0.0,)))
-    with pytest.raises(ModelError, match=r"models .*cart\.xml and .*rk4\.xml disagree on <option integrator>: "
-                                         r"EULER vs RK4"):
+    with pytest.raises(
+        ModelError,
+        match=r"models .*cart\.xml and .*rk4\.xml disagree on <option integrator>: "
+        r"EULER vs RK4",
+    ):
         Plant(cfg, np.random.default_rng(0))
-    fast = write(tmp_path / "fast.xml", mjcf(SLIDER, '<motor joint="x"/>', name="fast",
-                                             option=OPTION.replace('timestep="0.002"', 'timestep="0.001"')))
+    fast = write(
+        tmp_path / "fast.xml",
+        mjcf(SLIDER, '<motor joint="x"/>', name="fast", option=OPTION.replace('timestep="0.002"', 'timestep="0.001"')),
+    )
     cfg = RunConfig(scene=SceneConfig(models=(str(MODELS / "cart.xml"), str(fast)), n_followers=2, theta0=(0.0,)))
     with pytest.raises(ModelError, match=r"disagree on <option timestep>: 0\.002 vs 0\.001.* or pass --physics-dt"):
         Plant(cfg, np.random.default_rng(0))
@@ -193,8 +222,11 @@ def test_model_options_are_kept_and_timestep_must_divide(tmp_path):
     assert plant.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     np.testing.assert_array_equal(plant.model.opt.gravity, [0, 0, -3])
     odd = write(tmp_path / "odd.xml", mjcf(SLIDER, '<motor joint="x"/>', option='<option timestep="0.003"/>'))
-    with pytest.raises(ConfigError, match=r"sim\.control_dt = 0\.01 s is not a whole multiple of the physics time "
-                                          r"step 0\.003 s \(<option timestep> of .*odd\.xml\)"):
+    with pytest.raises(
+        ConfigError,
+        match=r"sim\.control_dt = 0\.01 s is not a whole multiple of the physics time "
+        r"step 0\.003 s \(<option timestep> of .*odd\.xml\)",
+    ):
         Plant(scene(odd), np.random.default_rng(0))
     plant = Plant(scene(odd).replace(sim=SimConfig(physics_dt=0.002)), np.random.default_rng(0))
     assert plant.n_substeps == 5
@@ -213,26 +245,39 @@ def _binary_stl(path: Path) -> None:
 
 def _png(path: Path) -> None:
     """A 2×2 RGB PNG, written with zlib."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
     raw = b"".join(b"\0" + bytes([255, 0, 0, 0, 255, 0]) for _ in range(2))
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0))
-                     + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(raw))
+        + chunk(b"IEND", b"")
+    )
 
 
 def test_include_mesh_and_texture_resolve_relative_to_the_model(tmp_path, monkeypatch):
     model_dir = tmp_path / "robot"
     _binary_stl(model_dir / "meshes" / "tet.stl")
     _png(model_dir / "tex.png")
-    write(model_dir / "parts" / "body.xml",
-          '<mujoco><worldbody><body name="b"><joint name="x" type="slide" axis="1 0 0" damping="1"/>'
-          '<geom type="mesh" mesh="tet" material="red" mass="1"/></body></worldbody></mujoco>')
-    path = write(model_dir / "robot.xml", mjcf(
-        "", '<motor joint="x"/>', name="robot",
-        option='<compiler meshdir="meshes"/><option timestep="0.002"/>',
-        extra='<asset><mesh name="tet" file="tet.stl"/><texture name="t" type="2d" file="tex.png"/>'
-              '<material name="red" texture="t"/></asset>').replace(
-        "<worldbody></worldbody>", '<include file="parts/body.xml"/>'))
+    write(
+        model_dir / "parts" / "body.xml",
+        '<mujoco><worldbody><body name="b"><joint name="x" type="slide" axis="1 0 0" damping="1"/>'
+        '<geom type="mesh" mesh="tet" material="red" mass="1"/></body></worldbody></mujoco>',
+    )
+    path = write(
+        model_dir / "robot.xml",
+        mjcf(
+            "",
+            '<motor joint="x"/>',
+            name="robot",
+            option='<compiler meshdir="meshes"/><option timestep="0.002"/>',
+            extra='<asset><mesh name="tet" file="tet.stl"/><texture name="t" type="2d" file="tex.png"/>'
+            '<material name="red" texture="t"/></asset>',
+        ).replace("<worldbody></worldbody>", '<include file="parts/body.xml"/>'),
+    )
     elsewhere = tmp_path / "cwd"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
@@ -247,7 +292,7 @@ def test_include_mesh_and_texture_resolve_relative_to_the_model(tmp_path, monkey
 # Actuator limits and gear
 # --------------------------------------------------------------------------------------------
 
-LIMITED = ('<motor name="m" joint="x" gear="2" ctrlrange="-3 3" forcelimited="true" forcerange="-2.5 4"/>')
+LIMITED = '<motor name="m" joint="x" gear="2" ctrlrange="-3 3" forcelimited="true" forcerange="-2.5 4"/>'
 
 
 def test_applied_force_mirrors_mujoco_clipping(tmp_path):
@@ -266,8 +311,11 @@ def test_applied_force_mirrors_mujoco_clipping(tmp_path):
         # by hand: ctrl = τ/2 clipped to ±3, force = ctrl clipped to [-2.5, 4], ×2, joint clip [-4.5, 7]
         expect = np.clip(2.0 * np.clip(np.clip(torque / 2.0, -3, 3), -2.5, 4), -4.5, 7)
         np.testing.assert_allclose(out["applied"], expect, rtol=1e-15)
-        np.testing.assert_allclose(plant.data.actuator_force[plant.index.actuator_id], np.clip(
-            np.clip(torque / 2.0, -3, 3), -2.5, 4), rtol=1e-15)
+        np.testing.assert_allclose(
+            plant.data.actuator_force[plant.index.actuator_id],
+            np.clip(np.clip(torque / 2.0, -3, 3), -2.5, 4),
+            rtol=1e-15,
+        )
 
 
 def test_tight_ctrlrange_reports_saturation_and_never_exceeds_it(tmp_path):
@@ -292,8 +340,10 @@ def test_tight_ctrlrange_reports_saturation_and_never_exceeds_it(tmp_path):
 @pytest.mark.parametrize("mode,arm_on,cart_on", [("auto", True, False), ("on", True, True), ("off", False, False)])
 def test_paper_terms_auto_on_off(mode, arm_on, cart_on):
     models = (str(MODELS / "arm.xml"), str(MODELS / "cart.xml"))
-    cfg = RunConfig(scene=SceneConfig(models=models, n_followers=2, theta0=(0.0,)),
-                    disturbance=DisturbanceConfig(paper_terms=mode, noise=False, fault_t0=(0.0,)))
+    cfg = RunConfig(
+        scene=SceneConfig(models=models, n_followers=2, theta0=(0.0,)),
+        disturbance=DisturbanceConfig(paper_terms=mode, noise=False, fault_t0=(0.0,)),
+    )
     plant = Plant(cfg, np.random.default_rng(0))
     y = np.array([0.3, 0.3])
     det, fault, _ = plant.disturbance(1.0, y, y, y)
@@ -314,28 +364,48 @@ def test_paper_terms_is_validated():
 
 BAD = {
     "no_actuator": (mjcf(SLIDER), [], r"no actuated joint in .*no_actuator\.xml"),
-    "ball": (mjcf('<body><joint name="q" type="ball"/><geom size="0.1" mass="1"/></body>',
-                  '<motor joint="q" gear="1 0 0"/>'), [], r"actuated joint in .*ball\.xml is ball; only hinge and slide"),
-    "bad_joint": (mjcf(SLIDER, '<motor joint="x"/>'), ["--joint", "nope"],
-                  r"joint 'nope' not found in .*bad_joint\.xml; actuated hinge/slide joints: x \(slide\)"),
-    "malformed": ('<mujoco><worldbody><body>', [], r"model .*malformed\.xml cannot be parsed"),
+    "ball": (
+        mjcf(
+            '<body><joint name="q" type="ball"/><geom size="0.1" mass="1"/></body>', '<motor joint="q" gear="1 0 0"/>'
+        ),
+        [],
+        r"actuated joint in .*ball\.xml is ball; only hinge and slide",
+    ),
+    "bad_joint": (
+        mjcf(SLIDER, '<motor joint="x"/>'),
+        ["--joint", "nope"],
+        r"joint 'nope' not found in .*bad_joint\.xml; actuated hinge/slide joints: x \(slide\)",
+    ),
+    "malformed": ("<mujoco><worldbody><body>", [], r"model .*malformed\.xml cannot be parsed"),
     "missing": (None, [], r"model file not found: .*missing\.xml"),
-    "include": (mjcf(SLIDER, '<motor joint="x"/>').replace("<worldbody>", '<include file="gone.xml"/><worldbody>'), [],
-                r"model .*include\.xml: a file it refers to cannot be found: .*gone\.xml"),
+    "include": (
+        mjcf(SLIDER, '<motor joint="x"/>').replace("<worldbody>", '<include file="gone.xml"/><worldbody>'),
+        [],
+        r"model .*include\.xml: a file it refers to cannot be found: .*gone\.xml",
+    ),
 }
 
 
 def test_bad_models_exit_2_with_one_line_and_no_run_dir(tmp_path):
     import re
+
     procs = {}
     for name, (text, flags, _) in BAD.items():
         path = tmp_path / f"{name}.xml"
         if text is not None:
             path.write_text(text)
         out = tmp_path / f"out_{name}"
-        procs[name] = (out, subprocess.Popen(
-            ETC + ["run", "--model", str(path), *flags, "--duration", "0.1", "--out", str(out), "--controller", "pd"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path))
+        procs[name] = (
+            out,
+            subprocess.Popen(
+                ETC
+                + ["run", "--model", str(path), *flags, "--duration", "0.1", "--out", str(out), "--controller", "pd"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                cwd=tmp_path,
+            ),
+        )
     for name, (out, proc) in procs.items():
         stdout, stderr = proc.communicate(timeout=60)
         lines = stderr.strip().splitlines()

@@ -50,8 +50,11 @@ def test_data_and_logs_of_a_checkout():
     assert C.default_logs_dir() == ROOT / "logs"
 
 
-@pytest.mark.skipif(not _can_build_wheels(), reason="this Python's setuptools cannot build wheels offline "
-                    "(setuptools >= 70.1 or the wheel package; pip install '.[test]' brings it)")
+@pytest.mark.skipif(
+    not _can_build_wheels(),
+    reason="this Python's setuptools cannot build wheels offline "
+    "(setuptools >= 70.1 or the wheel package; pip install '.[test]' brings it)",
+)
 def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
@@ -61,13 +64,46 @@ def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
     for name in ("etc_mujoco", "models", "controllers"):
         shutil.copytree(ROOT / name, src / name, ignore=ignore)
     wheels = tmp_path / "wheels"
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
-                            "--no-index", str(src), "-w", str(wheels)], capture_output=True, text=True, check=False, timeout=300)
+    build = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--quiet",
+            "--no-index",
+            str(src),
+            "-w",
+            str(wheels),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
     assert build.returncode == 0, build.stderr[-2000:]
     (wheel,) = wheels.glob("etc_mujoco-*.whl")
     target = tmp_path / "site"
-    inst = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "--quiet",
-                           "--target", str(target), str(wheel)], capture_output=True, text=True, check=False, timeout=300)
+    inst = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-index",
+            "--quiet",
+            "--target",
+            str(target),
+            str(wheel),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
     assert inst.returncode == 0, inst.stderr[-2000:]
     assert (target / "etc_mujoco" / "models" / "arm.xml").is_file()
     assert (target / "etc_mujoco" / "controllers" / "generic.toml").is_file()
@@ -76,12 +112,40 @@ def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     env = {**os.environ, "PYTHONPATH": str(target), "MUJOCO_GL": "egl"}
-    version = subprocess.run([sys.executable, "-m", "etc_mujoco", "--version"], cwd=empty, env=env,
-                             capture_output=True, text=True, check=False, timeout=60)
+    version = subprocess.run(
+        [sys.executable, "-m", "etc_mujoco", "--version"],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=60,
+    )
     assert version.returncode == 0 and version.stdout.strip() == "etc-mujoco 0.1.0", version
-    run = subprocess.run([sys.executable, "-m", "etc_mujoco", "run", "--model", "models/cart.xml", "--controller",
-                          "generic", "--set", "leader.shape=sine", "--duration", "1", "--no-rerun", "--quiet"],
-                         cwd=empty, env=env, capture_output=True, text=True, check=False, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "etc_mujoco",
+            "run",
+            "--model",
+            "models/cart.xml",
+            "--controller",
+            "generic",
+            "--set",
+            "leader.shape=sine",
+            "--duration",
+            "1",
+            "--no-rerun",
+            "--quiet",
+        ],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     run_dir = Path(run.stdout.strip().splitlines()[-1])
     assert run_dir.parent == empty / "logs", run_dir  # ./logs of the working directory
@@ -90,9 +154,9 @@ def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
     config = (run_dir / "config.toml").read_text()
     assert str(ROOT) not in config  # nothing of this checkout was used
     # the models and presets are the installed package's own
-    probe = ("from etc_mujoco import config as C; print(C.MODELS_DIR); print(C.CONTROLLERS_DIR); "
-             "print(C.is_checkout())")
-    where = subprocess.run([sys.executable, "-c", probe],
-                           cwd=empty, env=env, capture_output=True, text=True, check=False, timeout=60).stdout.split()
+    probe = "from etc_mujoco import config as C; print(C.MODELS_DIR); print(C.CONTROLLERS_DIR); print(C.is_checkout())"
+    where = subprocess.run(
+        [sys.executable, "-c", probe], cwd=empty, env=env, capture_output=True, text=True, check=False, timeout=60
+    ).stdout.split()
     assert where == [str(target / "etc_mujoco" / "models"), str(target / "etc_mujoco" / "controllers"), "False"]
     assert sorted(p.name for p in empty.iterdir()) == ["logs"]  # nothing else was written

@@ -29,6 +29,7 @@ def paper_rhs(with_fault: bool, mu=15.0, t0=10.0):
         c = (1.0 - np.exp(-mu * (t - t0))) if (with_fault and t >= t0) else 0.0
         xi = 10.0 * (th * om + np.sin(u)) + 8.0
         return [om, (u - Q * om - M * G * K * np.sin(th) - f - c * xi) / I]
+
     return rhs
 
 
@@ -45,9 +46,12 @@ def ode_solution(theta0, duration, with_fault):
 
 
 def run_plant(physics_dt, duration, fault):
-    cfg = RunConfig(sim=SimConfig(duration=duration, physics_dt=physics_dt),
-                    disturbance=DisturbanceConfig(noise=False, fault=fault, fault_t0=(0.5,)))
+    cfg = RunConfig(
+        sim=SimConfig(duration=duration, physics_dt=physics_dt),
+        disturbance=DisturbanceConfig(noise=False, fault=fault, fault_t0=(0.5,)),
+    )
     from tests.conftest import ScriptedTorque
+
     res = simulate(cfg, controller=ScriptedTorque(torque_seq))
     return res.trajectory
 
@@ -72,6 +76,7 @@ def test_arm_matches_paper_equation(physics_dt, tol):
 def test_arm_with_fault_matches_paper_equation():
     """The fault c(t) ξ(θ, θ̇, u) injected per physics step matches the ODE (onset moved to 0.5 s)."""
     from scipy.integrate import solve_ivp  # noqa: F401
+
     cfg_t0 = 0.5
     traj = run_plant(0.0001, 1.5, fault=True)
 
@@ -106,6 +111,7 @@ def test_mass_matrix_and_damping_read_back():
 
 def test_gravity_torque_is_MgK_sin_theta():
     import mujoco
+
     plant = Plant(RunConfig(), np.random.default_rng(0))
     plant.reset([0.3, -1.0, 2.0], [0.0, 0.0, 0.0])
     bias = plant.data.qfrc_bias[plant.index.dof_adr]
@@ -116,8 +122,11 @@ def test_gravity_torque_is_MgK_sin_theta():
 def test_wiener_increment_variance_scales_with_step():
     """σ_w ΔW/Δt per step: the torque's variance is σ_w²/Δt, so the velocity kick has variance ∝ Δt."""
     for dt in (0.002, 0.0005):
-        cfg = RunConfig(sim=SimConfig(physics_dt=dt), scene=SceneConfig(n_followers=3),
-                        disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=2.0))
+        cfg = RunConfig(
+            sim=SimConfig(physics_dt=dt),
+            scene=SceneConfig(n_followers=3),
+            disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=2.0),
+        )
         plant = Plant(cfg, np.random.default_rng(1))
         z = np.zeros(3)
         samples = np.array([plant.disturbance(0.0, z, z, z)[2] for _ in range(20000)])
@@ -129,6 +138,7 @@ def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
     """A control MuJoCo refuses (|ctrl| > 1e10) makes MuJoCo warn; the warning must not become a
     MUJOCO_LOG.TXT in the working directory, and the run must stop instead of going on unactuated."""
     from etc_mujoco.errors import DivergenceError
+
     monkeypatch.chdir(tmp_path)
     plant = Plant(RunConfig(), np.random.default_rng(0))
     plant.reset([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
@@ -136,12 +146,14 @@ def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
     with pytest.raises(DivergenceError, match="BADCTRL"):
         plant.step_period(0.0)
     import mujoco
+
     assert plant.data.warning[mujoco.mjtWarning.mjWARN_BADCTRL].number > 0  # MuJoCo did warn
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
 def _noisy(seed):
     from tests.conftest import ScriptedTorque
+
     cfg = RunConfig(sim=SimConfig(duration=1.0, seed=seed))
     return simulate(cfg, controller=ScriptedTorque(torque_seq)).trajectory
 
@@ -157,14 +169,21 @@ def test_same_seed_bit_identical_different_seed_differs():
 
 def test_no_noise_switch_is_deterministic_across_seeds():
     from tests.conftest import ScriptedTorque
-    runs = [simulate(RunConfig(sim=SimConfig(duration=0.5, seed=s), disturbance=DisturbanceConfig(noise=False)),
-                     controller=ScriptedTorque(torque_seq)).trajectory for s in (1, 2)]
+
+    runs = [
+        simulate(
+            RunConfig(sim=SimConfig(duration=0.5, seed=s), disturbance=DisturbanceConfig(noise=False)),
+            controller=ScriptedTorque(torque_seq),
+        ).trajectory
+        for s in (1, 2)
+    ]
     np.testing.assert_array_equal(runs[0].y, runs[1].y)
     assert np.all(runs[0].disturbance["noise"] == 0)
 
 
 def test_divergence_stops_the_run_with_time_and_follower():
     from tests.conftest import ScriptedTorque
+
     res = simulate(RunConfig(sim=SimConfig(duration=1.0)), controller=ScriptedTorque(lambda t: np.nan))
     assert res.status == "diverged" and "control torque of follower 1" in res.error
     assert res.trajectory.length == 0
@@ -173,6 +192,7 @@ def test_divergence_stops_the_run_with_time_and_follower():
 def test_chunked_normal_draws_equal_step_by_step_draws():
     """NormalSource's chunked stream is the Generator's own stream, block by block."""
     from etc_mujoco.noise import NormalSource
+
     src = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
     got = np.array([src.draw().copy() for _ in range(30)])
     a = np.random.default_rng(4).standard_normal((35, 2))[:30]
@@ -183,6 +203,7 @@ def test_chunked_normal_draws_equal_step_by_step_draws():
 def test_chunked_block_draws_equal_step_by_step_draws():
     """NormalSource.draw_block(k) gives the same numbers as k draws, also across chunk ends."""
     from etc_mujoco.noise import NormalSource
+
     a = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
     b = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
     got = np.vstack([a.draw_block(5).copy() for _ in range(9)])  # 45 rows: blocks straddle chunk ends
@@ -193,6 +214,7 @@ def test_chunked_block_draws_equal_step_by_step_draws():
 def _reference_step_period(plant, t0):
     """Plant.step_period written the plain way: Plant.disturbance at every physics step."""
     import mujoco
+
     dta, idx = plant.data, plant.index
     acc = np.zeros((3, plant.n))
     applied = plant._applied_force()
@@ -205,19 +227,26 @@ def _reference_step_period(plant, t0):
     return dict(zip(("deterministic", "fault", "noise"), acc / plant.n_substeps))
 
 
-@pytest.mark.parametrize("over", [
-    {},  # the paper's arm: f, the fault (onset inside the run) and the Wiener torque
-    {"f_mode": "diffusion"},
-    {"f_mode": "wiener", "fault": False},
-    {"f_mode": "off", "wiener_intensity": 0.0},
-])
+@pytest.mark.parametrize(
+    "over",
+    [
+        {},  # the paper's arm: f, the fault (onset inside the run) and the Wiener torque
+        {"f_mode": "diffusion"},
+        {"f_mode": "wiener", "fault": False},
+        {"f_mode": "off", "wiener_intensity": 0.0},
+    ],
+)
 @pytest.mark.parametrize("models", [None, ("models/arm.xml", "models/cart.xml")])
 def test_fast_step_period_equals_per_step_disturbance(over, models):
     """step_period's per-period shortcuts (views, sin t and c(t) per period, block draws, the
     all-paper-arm path) give the trajectory of Plant.disturbance evaluated at every physics step."""
     from etc_mujoco.config import ROOT
-    sc = SceneConfig() if models is None else SceneConfig(models=tuple(str(ROOT / m) for m in models),
-                                                          n_followers=2, theta0=(0.1, -0.2))
+
+    sc = (
+        SceneConfig()
+        if models is None
+        else SceneConfig(models=tuple(str(ROOT / m) for m in models), n_followers=2, theta0=(0.1, -0.2))
+    )
     cfg = RunConfig(scene=sc, disturbance=DisturbanceConfig(fault_t0=(0.2,), **over))
     fast, ref = Plant(cfg, np.random.default_rng(7)), Plant(cfg, np.random.default_rng(7))
     for p in (fast, ref):
@@ -244,9 +273,11 @@ def test_wiener_velocity_variance_matches_ou_theory_at_two_steps():
     t_end, sigma = 0.2, 1.0
     theory = sigma**2 / (2 * I * Q) * (1 - np.exp(-2 * Q * t_end / I))  # ≈ 1.07e-3 (rad/s)²
     for dt in (0.002, 0.0005):
-        cfg = RunConfig(sim=SimConfig(duration=t_end, physics_dt=dt),
-                        scene=SceneConfig(n_followers=300, theta0=(0.0,), spacing=0.0),
-                        disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=sigma))
+        cfg = RunConfig(
+            sim=SimConfig(duration=t_end, physics_dt=dt),
+            scene=SceneConfig(n_followers=300, theta0=(0.0,), spacing=0.0),
+            disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=sigma),
+        )
         plant = Plant(cfg, np.random.default_rng(0))
         finals = []
         for seed in range(4):

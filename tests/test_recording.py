@@ -43,7 +43,7 @@ def make_meta(n: int = N, extra: dict[str, object] | None = None) -> RunMeta:
     if extra is None:
         extra = {"pivots": [[0.5 * i, 0.0, 1.0] for i in range(n)], "arm_length": 0.5}
     return RunMeta(
-        config_toml='[sim]\ncontrol_dt = 0.01\n',
+        config_toml="[sim]\ncontrol_dt = 0.01\n",
         config_hash="0" * 64,
         versions={"mujoco": "4.0.1", "git": "abc123"},
         n_followers=n,
@@ -76,7 +76,7 @@ class FakeRun:
         i = np.arange(n)
         y = np.sin(t + i)
         kappa = np.cos(3 * t + i)
-        triggered = ((k + i) % (7 + i) == 0)
+        triggered = (k + i) % (7 + i) == 0
         self.held = np.where(triggered, kappa, self.held)
         self.u[:] = self.held  # reused buffer
         mode = np.array([k % 3, (k + 1) % 3][:n] + [0] * max(0, n - 2), dtype=np.int8)
@@ -85,17 +85,26 @@ class FakeRun:
         c, s = np.cos(t), np.sin(t)
         self.xmat[:] = np.array([c, 0, s, 0, 1, 0, -s, 0, c])
         out = ControlOutput(
-            u=self.u, torque=2 * self.u, u_star=0.5 * kappa, kappa=kappa, u_f=0.9 * self.u,
+            u=self.u,
+            torque=2 * self.u,
+            u_star=0.5 * kappa,
+            kappa=kappa,
+            u_f=0.9 * self.u,
             z=np.stack([y - np.sin(t), np.cos(t + i)], axis=1),
-            triggered=triggered, mode=mode,
+            triggered=triggered,
+            mode=mode,
             weights={w: (j + 1) * (1 + t) + i for j, w in enumerate(WEIGHTS)},
         )
         obs = Observation(t=t, y=y, y_dot=np.cos(t + i), y_r=np.sin(t), y_r_dot=np.cos(t), y_r_ddot=-np.sin(t))
         return StepRecord(
-            t=t, obs=obs, out=out,
+            t=t,
+            obs=obs,
+            out=out,
             disturbance={"deterministic": 0.1 * y, "fault": 0.01 * i + t, "noise": 0.001 * kappa},
-            applied=np.clip(2 * self.u, -1.5, 1.5), saturated=np.abs(2 * self.u) > 1.5,
-            geom_xpos=self.xpos, geom_xmat=self.xmat,
+            applied=np.clip(2 * self.u, -1.5, 1.5),
+            saturated=np.abs(2 * self.u) > 1.5,
+            geom_xpos=self.xpos,
+            geom_xmat=self.xmat,
         )
 
 
@@ -105,18 +114,34 @@ def expected(meta: RunMeta, steps: int = STEPS) -> list[StepRecord]:
     out = []
     for k in range(steps):
         r = run.record(k)
-        out.append(StepRecord(
-            t=r.t, obs=r.obs,
-            out=ControlOutput(u=r.out.u.copy(), torque=r.out.torque.copy(), u_star=r.out.u_star, kappa=r.out.kappa,
-                              u_f=r.out.u_f.copy(), z=r.out.z, triggered=r.out.triggered, mode=r.out.mode,
-                              weights=r.out.weights),
-            disturbance=r.disturbance, applied=r.applied, saturated=r.saturated,
-            geom_xpos=r.geom_xpos.copy(), geom_xmat=r.geom_xmat.copy()))
+        out.append(
+            StepRecord(
+                t=r.t,
+                obs=r.obs,
+                out=ControlOutput(
+                    u=r.out.u.copy(),
+                    torque=r.out.torque.copy(),
+                    u_star=r.out.u_star,
+                    kappa=r.out.kappa,
+                    u_f=r.out.u_f.copy(),
+                    z=r.out.z,
+                    triggered=r.out.triggered,
+                    mode=r.out.mode,
+                    weights=r.out.weights,
+                ),
+                disturbance=r.disturbance,
+                applied=r.applied,
+                saturated=r.saturated,
+                geom_xpos=r.geom_xpos.copy(),
+                geom_xmat=r.geom_xmat.copy(),
+            )
+        )
     return out
 
 
-def write_run(recorder: Any, run_dir: Path, meta: RunMeta, steps: int = STEPS, flush_every: int = 50,
-              summary: dict | None = None) -> None:
+def write_run(
+    recorder: Any, run_dir: Path, meta: RunMeta, steps: int = STEPS, flush_every: int = 50, summary: dict | None = None
+) -> None:
     run = FakeRun(meta)
     with recorder:
         recorder.open(run_dir, meta)
@@ -137,8 +162,20 @@ _TYPES = {
     "object": lambda v: isinstance(v, dict),
     "null": lambda v: v is None,
 }
-_KNOWN = {"$schema", "title", "description", "type", "properties", "required", "additionalProperties",
-          "items", "minItems", "maxItems", "enum", "minimum"}
+_KNOWN = {
+    "$schema",
+    "title",
+    "description",
+    "type",
+    "properties",
+    "required",
+    "additionalProperties",
+    "items",
+    "minItems",
+    "maxItems",
+    "enum",
+    "minimum",
+}
 
 
 def validate(value: Any, schema: dict[str, Any], where: str = "$") -> None:
@@ -253,8 +290,14 @@ def test_mcap_round_trip(tmp_path: Path) -> None:
             if r.out.triggered[i]:
                 lt, e = next(ev)
                 assert lt == round(r.t * 1e9)
-                assert e == {"t": r.t, "follower": i + 1, "mode": MODE_NAMES[r.out.mode[i]],
-                             "kappa": r.out.kappa[i], "u_before": held[i], "pi": r.out.kappa[i] - held[i]}
+                assert e == {
+                    "t": r.t,
+                    "follower": i + 1,
+                    "mode": MODE_NAMES[r.out.mode[i]],
+                    "kappa": r.out.kappa[i],
+                    "u_before": held[i],
+                    "pi": r.out.kappa[i] - held[i],
+                }
         held = r.out.u.copy()
     assert next(ev, None) is None
     assert msgs["/events"][0][1]["u_before"] == 0.0  # t = 0 event of follower 1
@@ -284,8 +327,14 @@ def test_mcap_non_finite_values_are_omitted_and_named(tmp_path: Path) -> None:
     assert all("non_finite" not in m for _, m in msgs["/follower/1/weights"])
 
 
-def _write_fake(path: Path, meta: RunMeta, *, chunk_size: int = 5000,
-                after_open: Callable[[McapRecorder], None] | None = None, **kw: Any) -> McapRecorder:
+def _write_fake(
+    path: Path,
+    meta: RunMeta,
+    *,
+    chunk_size: int = 5000,
+    after_open: Callable[[McapRecorder], None] | None = None,
+    **kw: Any,
+) -> McapRecorder:
     """A fake run through a McapRecorder: NaN/inf values at two periods, a flush every 37 periods."""
     run = FakeRun(meta)
     rec = McapRecorder(path, chunk_size=chunk_size, **kw)
@@ -554,8 +603,9 @@ def test_sigkill_leaves_flushed_data_readable(tmp_path: Path) -> None:
     import rerun as rr
 
     code = _KILLED_CHILD.format(tests=str(Path(__file__).parent), run_dir=str(tmp_path))
-    proc = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[1], timeout=60,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=Path(__file__).parents[1], timeout=60, capture_output=True, text=True
+    )
     assert proc.returncode == -9, proc.stderr
     leader = [d["t"] for topic, _, d in read_mcap_recovering(tmp_path / "run.mcap") if topic == "/leader"]
     assert 100 <= len(leader) <= 120 and leader[:100] == [k * DT for k in range(100)]
@@ -584,8 +634,9 @@ def test_leader_target_points_where_y_r_puts_the_tip() -> None:
     from etc_mujoco.recording_rerun import _leader_target_geometry, _target_vectors
 
     # the keys plant.drawing_extra() writes: pivots, axes, arm_length (per follower)
-    meta = make_meta(extra={"pivots": [[0, 0, 1], [1, 0, 1]], "axes": [[0, 1, 0], [0, 1, 0]],
-                            "arm_length": [0.5, 0.25]})
+    meta = make_meta(
+        extra={"pivots": [[0, 0, 1], [1, 0, 1]], "axes": [[0, 1, 0], [0, 1, 0]], "arm_length": [0.5, 0.25]}
+    )
     geometry = _leader_target_geometry(meta)
     assert geometry is not None
     v = _target_vectors(np.array([0.0, np.pi / 2]), *geometry, joint_type="hinge")  # (T, N, 3)
@@ -665,7 +716,7 @@ def test_foxglove_frames_follow_the_recorded_joint_angle(paper_run: Path) -> Non
     assert set(first) == {f"follower{i}/{f}" for i in (1, 2, 3) for f in ("pivot", "joint", "target")}
     assert len(tf[5][3].transforms) == 6  # later periods: joints and targets only
 
-    (_, log_time, _, scene), = _decoded(paper_run / "run.mcap", ["/scene"])
+    ((_, log_time, _, scene),) = _decoded(paper_run / "run.mcap", ["/scene"])
     assert log_time == 0
     ents = {e.id: e for e in scene.entities}
     assert {f"leader_target/{i}" for i in (1, 2, 3)} <= set(ents)
@@ -701,12 +752,18 @@ def test_foxglove_layout_loads_and_names_only_recorded_topics(paper_run: Path) -
     assert len(paths) >= 3 * 7 and named <= topics, named - topics
     assert "/scene" in text
     with open(paper_run / "run.mcap", "rb") as f:
-        props = {s.name: set(json.loads(s.data)["properties"]) for s in make_reader(f).get_summary().schemas.values()
-                 if s.encoding == "jsonschema"}
+        props = {
+            s.name: set(json.loads(s.data)["properties"])
+            for s in make_reader(f).get_summary().schemas.values()
+            if s.encoding == "jsonschema"
+        }
     for p in paths:  # the field after the topic exists in that topic's schema
         topic, field = re.match(r"(/[^.{]+)(?:\{[^}]*\})?\.(\w+)", p).groups()  # type: ignore[union-attr]
-        schema = {"state": "etc_mujoco.FollowerState", "weights": "etc_mujoco.FollowerWeights",
-                  "events": "etc_mujoco.Event"}[topic.rsplit("/", 1)[-1]]
+        schema = {
+            "state": "etc_mujoco.FollowerState",
+            "weights": "etc_mujoco.FollowerWeights",
+            "events": "etc_mujoco.Event",
+        }[topic.rsplit("/", 1)[-1]]
         assert field in props[schema], p
 
 
@@ -774,8 +831,14 @@ def test_foxglove_typescript_reader_reads_the_run(paper_run: Path) -> None:
     if node is None or not (modules / "@mcap" / "core").is_dir() or not (modules / "fzstd").is_dir():
         pytest.skip("node or the npm packages @mcap/core + fzstd are absent (.ci/run installs them)")
     script = Path(__file__).parent / "node" / "read_mcap.cjs"
-    r = subprocess.run([node, str(script), str(paper_run / "run.mcap")], capture_output=True, text=True,
-                       timeout=120, env={**os.environ, "NODE_PATH": str(modules)}, check=False)
+    r = subprocess.run(
+        [node, str(script), str(paper_run / "run.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "NODE_PATH": str(modules)},
+        check=False,
+    )
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout)
     msgs, metadata, _ = read_all(paper_run / "run.mcap")

@@ -48,9 +48,18 @@ def _child_default_sigint() -> None:  # a parent started with SIGINT ignored wou
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def etc(*args: str, cwd: Path | None = None, env: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "etc_mujoco", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout, preexec_fn=_child_default_sigint)
+def etc(
+    *args: str, cwd: Path | None = None, env: dict | None = None, timeout: float = 120
+) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "etc_mujoco", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=_child_default_sigint,
+    )
 
 
 def only_run_dir(out: Path) -> Path:
@@ -101,14 +110,50 @@ BAD_INPUTS = [
     (["--duration", "nan"], "sim.duration must be finite"),
     (["--set", "controller.lam=inf"], "controller.lam must be finite, got inf"),
     (["--set", "scene.theta0=[0.0, nan, 0.0]"], "scene.theta0[1] must be finite"),
-    (["--set", "graph.kind=custom", "--set", "graph.adjacency=[[0.0,1.0],[1.0,0.0],[1.0,0.0]]",
-      "--set", "graph.pinning=[1.0,0.0,0.0]"], "must be square, got shape (3, 2)"),
-    (["--set", "graph.kind=custom", "--set", "graph.adjacency=[[1.0,0,0],[1.0,0,0],[1.0,0,0]]",
-      "--set", "graph.pinning=[1.0,0.0,0.0]"], "self-loop at follower 1"),
-    (["--set", "graph.kind=custom", "--set", "graph.adjacency=[[0.0,0,0],[1.0,0,0],[1.0,0,0]]",
-      "--set", "graph.pinning=[1.0,0.0]"], "pinning must have 3 entries"),
-    (["--set", "graph.kind=custom", "--set", "graph.adjacency=[[0.0,0,0],[1.0,0,0],[0.0,0,0]]",
-      "--set", "graph.pinning=[1.0,0.0,0.0]"], "followers 3 cannot be reached"),
+    (
+        [
+            "--set",
+            "graph.kind=custom",
+            "--set",
+            "graph.adjacency=[[0.0,1.0],[1.0,0.0],[1.0,0.0]]",
+            "--set",
+            "graph.pinning=[1.0,0.0,0.0]",
+        ],
+        "must be square, got shape (3, 2)",
+    ),
+    (
+        [
+            "--set",
+            "graph.kind=custom",
+            "--set",
+            "graph.adjacency=[[1.0,0,0],[1.0,0,0],[1.0,0,0]]",
+            "--set",
+            "graph.pinning=[1.0,0.0,0.0]",
+        ],
+        "self-loop at follower 1",
+    ),
+    (
+        [
+            "--set",
+            "graph.kind=custom",
+            "--set",
+            "graph.adjacency=[[0.0,0,0],[1.0,0,0],[1.0,0,0]]",
+            "--set",
+            "graph.pinning=[1.0,0.0]",
+        ],
+        "pinning must have 3 entries",
+    ),
+    (
+        [
+            "--set",
+            "graph.kind=custom",
+            "--set",
+            "graph.adjacency=[[0.0,0,0],[1.0,0,0],[0.0,0,0]]",
+            "--set",
+            "graph.pinning=[1.0,0.0,0.0]",
+        ],
+        "followers 3 cannot be reached",
+    ),
     (["--duration", "3600.5"], "sim.duration = 3600.5 s is more than an hour"),
     (["--model", "/nonexistent/arm.xml"], "model file not found: /nonexistent/arm.xml"),
     (["--controller", "nope"], "unknown controller preset 'nope'"),
@@ -118,8 +163,11 @@ BAD_INPUTS = [
 @pytest.mark.parametrize("args,needle", BAD_INPUTS, ids=[" ".join(a)[:40] for a, _ in BAD_INPUTS])
 def test_bad_input_exits_2_with_one_line_and_no_run_directory(tmp_path, args, needle):
     out = tmp_path / "out"
-    r = etc("run", "--out", str(out), "--duration", "0.5", *args) if "--duration" not in args \
+    r = (
+        etc("run", "--out", str(out), "--duration", "0.5", *args)
+        if "--duration" not in args
         else etc("run", "--out", str(out), *args)
+    )
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
@@ -155,7 +203,7 @@ def test_out_that_is_a_file_is_a_usage_error(tmp_path):
 # --------------------------------------------------------------------------------------------
 
 FIELDS = {name: [f.name for f in C.dataclasses.fields(cls)] for name, cls in C._SECTION_TYPES.items()}
-scalars = st.one_of(st.floats(width=64), st.integers(-10**6, 10**6), st.booleans(), st.text(max_size=6))
+scalars = st.one_of(st.floats(width=64), st.integers(-(10**6), 10**6), st.booleans(), st.text(max_size=6))
 values = st.recursive(scalars, lambda inner: st.lists(inner, max_size=4), max_leaves=8)
 
 
@@ -206,8 +254,7 @@ cells = st.one_of(st.sampled_from([0.0, 1.0, 2.0, -1.0, math.nan, math.inf]), st
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(n=st.integers(1, 4), rows=st.lists(st.lists(cells, max_size=5), max_size=5),
-       pinning=st.lists(cells, max_size=5))
+@given(n=st.integers(1, 4), rows=st.lists(st.lists(cells, max_size=5), max_size=5), pinning=st.lists(cells, max_size=5))
 def test_graph_build_refuses_malformed_input_with_config_error_only(n, rows, pinning):
     """Property: ragged, non-square, self-looped, negative, non-finite or unreachable graphs raise
     ConfigError; what is accepted is an N×N graph with L + B non-singular."""
@@ -281,20 +328,38 @@ class _Feedback:
         n = obs.y.shape[0]
         tau = np.broadcast_to(np.asarray(self.law(obs.t, obs.y), dtype=float), (n,)).copy()
         zero = np.zeros(n)
-        return ControlOutput(u=tau, torque=tau, u_star=zero, kappa=tau, u_f=tau, z=np.zeros((n, 2)),
-                             triggered=np.zeros(n, bool), mode=np.zeros(n, np.int8), weights={})
+        return ControlOutput(
+            u=tau,
+            torque=tau,
+            u_star=zero,
+            kappa=tau,
+            u_f=tau,
+            z=np.zeros((n, 2)),
+            triggered=np.zeros(n, bool),
+            mode=np.zeros(n, np.int8),
+            weights={},
+        )
 
     def summary(self):
         return {}
 
 
-@pytest.mark.parametrize("law,quantity,follower", [
-    (lambda t, y: np.where(np.arange(y.size) == 1, math.nan if t >= 0.05 else 0.0, 0.0), "control torque", 2),
-    (lambda t, y: 5e8 * (t >= 0.05), "qvel", 1),  # finite torque, exploding state
-])
+@pytest.mark.parametrize(
+    "law,quantity,follower",
+    [
+        (lambda t, y: np.where(np.arange(y.size) == 1, math.nan if t >= 0.05 else 0.0, 0.0), "control torque", 2),
+        (lambda t, y: 5e8 * (t >= 0.05), "qvel", 1),  # finite torque, exploding state
+    ],
+)
 def test_custom_controller_divergence_names_time_follower_quantity(law, quantity, follower):
-    cfg = C.load(overrides={"sim.duration": 1.0, "disturbance.noise": False, "disturbance.f_mode": "off",
-                            "disturbance.fault": False})
+    cfg = C.load(
+        overrides={
+            "sim.duration": 1.0,
+            "disturbance.noise": False,
+            "disturbance.f_mode": "off",
+            "disturbance.fault": False,
+        }
+    )
     result = sim.simulate(cfg, controller=_Feedback(law))
     assert result.status == "diverged"
     d = result.summary["divergence"]
@@ -312,9 +377,13 @@ def test_custom_controller_divergence_names_time_follower_quantity(law, quantity
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_mid_run_finishes_files_and_exits_130(tmp_path, sig):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "etc_mujoco", "run", "--duration", "600", "--force", "--out",
-                             str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_child_default_sigint)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "etc_mujoco", "run", "--duration", "600", "--force", "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_child_default_sigint,
+    )
     try:
         deadline = time.monotonic() + 60
         while True:  # wait until run.mcap exists and has grown past its header
@@ -402,8 +471,11 @@ def test_failed_run_leaves_a_complete_directory_marked_failed(tmp_path, monkeypa
                 raise RuntimeError("disk on fire")
             super().record(rec)
 
-    monkeypatch.setattr(recording, "make_recorders",
-                        lambda run_dir, mcap, rerun, **kw: Breaking(real(run_dir, mcap, rerun, **kw).recorders))
+    monkeypatch.setattr(
+        recording,
+        "make_recorders",
+        lambda run_dir, mcap, rerun, **kw: Breaking(real(run_dir, mcap, rerun, **kw).recorders),
+    )
     cfg = C.load(overrides={"sim.duration": 0.5, "record.rerun": False})
     with pytest.raises(RuntimeError, match="disk on fire"):
         sim.run(cfg, out=tmp_path)
@@ -431,8 +503,16 @@ def test_same_seed_gives_identical_bytes_and_config_toml_reproduces(tmp_path):
         r = etc(*args, "--out", str(tmp_path / f"out{k}"))
         assert r.returncode == 0, r.stderr
         runs.append(Path(r.stdout.strip()))
-    r = etc("run", "--config", str(runs[0] / "config.toml"), "--no-rerun", "--quiet", "--out", str(tmp_path / "out2"),
-            cwd=tmp_path)
+    r = etc(
+        "run",
+        "--config",
+        str(runs[0] / "config.toml"),
+        "--no-rerun",
+        "--quiet",
+        "--out",
+        str(tmp_path / "out2"),
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     runs.append(Path(r.stdout.strip()))
     msgs = [mcap_messages(d / "run.mcap") for d in runs]
@@ -460,8 +540,10 @@ def test_paths_in_a_config_resolve_relative_to_the_config_file(tmp_path):
     cwd.mkdir()
     (cfg_dir / "sub" / "tiny.xml").write_text(TINY_MJCF)
     (cfg_dir / "ring.toml").write_text("adjacency = [[0.0, 0, 1], [1.0, 0, 0], [0.0, 1, 0]]\npinning = [1.0, 0, 0]\n")
-    (cfg_dir / "run.toml").write_text('[scene]\nmodel = "sub/tiny.xml"\n[graph]\nkind = "file"\nfile = "ring.toml"\n'
-                                      '[sim]\nduration = 0.2\n[controller]\npreset = "pd"\n')
+    (cfg_dir / "run.toml").write_text(
+        '[scene]\nmodel = "sub/tiny.xml"\n[graph]\nkind = "file"\nfile = "ring.toml"\n'
+        '[sim]\nduration = 0.2\n[controller]\npreset = "pd"\n'
+    )
     r = etc("config", "--config", str(cfg_dir / "run.toml"), cwd=cwd)
     assert r.returncode == 0, r.stderr
     assert f'model = "{(cfg_dir / "sub" / "tiny.xml").resolve()}"' in r.stdout
@@ -484,11 +566,23 @@ def test_nothing_is_written_outside_the_run_directory(tmp_path):
     before = files_under(tmp_path)
     env = {**os.environ, "HOME": str(home)}
     model = str(model_dir / "tiny.xml")
-    bad = etc("run", "--model", model, "--controller", "pd", "--set", "controller.kp=1e9", "--duration", "1",
-              "--out", str(out), cwd=cwd, env=env)
+    bad = etc(
+        "run",
+        "--model",
+        model,
+        "--controller",
+        "pd",
+        "--set",
+        "controller.kp=1e9",
+        "--duration",
+        "1",
+        "--out",
+        str(out),
+        cwd=cwd,
+        env=env,
+    )
     assert bad.returncode == 3 and "BADQACC" in bad.stderr, bad.stderr
-    ok = etc("run", "--model", "../model/arm.xml", "--duration", "0.3", "--out", str(out),
-             cwd=cwd, env=env)
+    ok = etc("run", "--model", "../model/arm.xml", "--duration", "0.3", "--out", str(out), cwd=cwd, env=env)
     assert ok.returncode == 0, ok.stderr
     new = {p for p in files_under(tmp_path) - before if out not in p.parents and p != out}
     assert not new, f"files written outside the run directory: {sorted(map(str, new))}"

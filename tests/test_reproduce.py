@@ -16,8 +16,24 @@ DURATION = 2.0
 @pytest.fixture(scope="module")
 def repro(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro")
-    rc = cli.main(["reproduce", "--duration", str(DURATION), "--presets", "tuned", "--seed", "3", "--out", str(out),
-                   "--quiet", "--workers", "2", "--ablation-seeds", "2"])
+    rc = cli.main(
+        [
+            "reproduce",
+            "--duration",
+            str(DURATION),
+            "--presets",
+            "tuned",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--quiet",
+            "--workers",
+            "2",
+            "--ablation-seeds",
+            "2",
+        ]
+    )
     assert rc == 0
     (d,) = list(out.iterdir())
     return d
@@ -35,14 +51,31 @@ def test_report_and_every_figure_exist(repro):
     report = (repro / "report.md").read_text()
     figs = sorted((repro / "figures").glob("*.png"))
     names = {f.name for f in figs}
-    for stem in ("fig2_tracking", "fig3_weights", "fig4_control", "fig5_intervals", "fig5b_interval_hist", "fig6_ku",
-                 "fig7_tracking_opt_vs_nonopt", "fig8_errors_opt_vs_nonopt", "fig10_identifier"):
+    for stem in (
+        "fig2_tracking",
+        "fig3_weights",
+        "fig4_control",
+        "fig5_intervals",
+        "fig5b_interval_hist",
+        "fig6_ku",
+        "fig7_tracking_opt_vs_nonopt",
+        "fig8_errors_opt_vs_nonopt",
+        "fig10_identifier",
+    ):
         assert f"{stem}_tuned.png" in names
     assert "fig9_tradeoff.png" in names
     for f in figs:
         assert f"figures/{f.name}" in report  # every figure is in the report
-    for needed in ("Table I", "K_u", "verdict", "Interpretation choices", "etc-mujoco reproduce --seed 3",
-                   "input_gain", "f_mode", "Versions"):
+    for needed in (
+        "Table I",
+        "K_u",
+        "verdict",
+        "Interpretation choices",
+        "etc-mujoco reproduce --seed 3",
+        "input_gain",
+        "f_mode",
+        "Versions",
+    ):
         assert needed in report
     assert (repro / "table1.csv").exists() and (repro / "ku_series_tuned.csv").exists()
 
@@ -80,8 +113,10 @@ def test_table_one_equals_the_run_summaries(repro):
         assert row["continuous"] == f["continuous_count"] == n_periods
         assert row["rate"] == pytest.approx(f["rate"], abs=1e-15)
         assert row["paper_hybrid"] == paper["hybrid"]
-        line = (f"| Follower {row['follower']} | {f['static_events']} | {f['dynamic_events']} | {f['events']} | "
-                f"{n_periods} | {100 * f['rate']:.2f} % |")
+        line = (
+            f"| Follower {row['follower']} | {f['static_events']} | {f['dynamic_events']} | {f['events']} | "
+            f"{n_periods} | {100 * f['rate']:.2f} % |"
+        )
         assert line in report
 
 
@@ -90,10 +125,17 @@ def test_k_terms_equal_those_from_the_summaries(repro):
     k = results["families"]["tuned"]["variants"]["method"]["K"]
     s = _summaries(repro)
     m, c = s["tuned-method"]["followers"], s["tuned-continuous"]["followers"]
-    ref = metrics.k_terms(events=[f["events"] for f in m], continuous=[f["continuous_count"] for f in m],
-                          int_e2=[f["int_e2"] for f in m], int_e2_continuous=[f["int_e2"] for f in c],
-                          int_u2=[f["int_u2"] for f in m], int_u2_continuous=[f["int_u2"] for f in c],
-                          alpha=0.3, beta=0.6, gamma=0.1)
+    ref = metrics.k_terms(
+        events=[f["events"] for f in m],
+        continuous=[f["continuous_count"] for f in m],
+        int_e2=[f["int_e2"] for f in m],
+        int_e2_continuous=[f["int_e2"] for f in c],
+        int_u2=[f["int_u2"] for f in m],
+        int_u2_continuous=[f["int_u2"] for f in c],
+        alpha=0.3,
+        beta=0.6,
+        gamma=0.1,
+    )
     for key in ("K_trigger", "K_track", "K_control", "K_u"):
         assert_allclose(k[key], ref[key], rtol=1e-12)
     # K_u(t) CSV: the last row equals the totals
@@ -122,8 +164,23 @@ def test_results_json_has_the_ablation(repro):
 
 
 def test_sweep_tiny_grid_writes_csv(tmp_path, capsys):
-    rc = cli.main(["sweep", "--duration", "3", "--replace-grid", "--grid", "lam=[5.2, 15.0]", "--grid",
-                   "controller.zeta=[15.0]", "--out", str(tmp_path), "--quiet", "--workers", "2"])
+    rc = cli.main(
+        [
+            "sweep",
+            "--duration",
+            "3",
+            "--replace-grid",
+            "--grid",
+            "lam=[5.2, 15.0]",
+            "--grid",
+            "controller.zeta=[15.0]",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--workers",
+            "2",
+        ]
+    )
     assert rc == 0
     (d,) = list(tmp_path.iterdir())
     with open(d / "sweep.csv") as fh:
@@ -161,5 +218,8 @@ def test_beyond_the_paper_section(repro):
     assert [s + y for s, y in zip(d["static"], d["dynamic"])] == d["events"]
     assert all(c == DURATION / 0.01 for c in d["continuous"])
     for i, (e, c) in enumerate(zip(d["events"], d["continuous"])):
-        assert f"| Follower {i + 1} | {d['static'][i]} | {d['dynamic'][i]} | {e} | {c} | {100 * (c - e) / c:.2f} %" in report
+        assert (
+            f"| Follower {i + 1} | {d['static'][i]} | {d['dynamic'][i]} | {e} | {c} | {100 * (c - e) / c:.2f} %"
+            in report
+        )
     assert b["band"] is not None and len(b["band"]["mean"]) == 3

@@ -20,8 +20,15 @@ pytestmark = pytest.mark.filterwarnings("ignore::etc_mujoco.errors.ParameterCond
 
 
 def _cfg(n=20, graph="chain", duration=0.5, preset="paper", **over):
-    o = {"sim.duration": duration, "scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.3,
-         "graph.kind": graph, "record.mcap": False, "record.rerun": False}
+    o = {
+        "sim.duration": duration,
+        "scene.n_followers": n,
+        "scene.theta0": [0.0],
+        "scene.theta0_spread": 0.3,
+        "graph.kind": graph,
+        "record.mcap": False,
+        "record.rerun": False,
+    }
     if n == 3 and graph == "paper":
         o.pop("scene.theta0")
     o.update(over)
@@ -60,8 +67,7 @@ def test_vectorized_step_matches_per_follower_loop():
     ctrl = make_controller(cfg.controller, g.adjacency, g.pinning, cfg.sim.control_dt)
     rng = np.random.default_rng(0)
     n, p = 20, cfg.controller.rbf_nodes
-    obs = Observation(t=0.3, y=rng.normal(0, 0.3, n), y_dot=rng.normal(0, 1, n), y_r=0.2, y_r_dot=-0.4,
-                      y_r_ddot=1.0)
+    obs = Observation(t=0.3, y=rng.normal(0, 0.3, n), y_dot=rng.normal(0, 1, n), y_r=0.2, y_r_dot=-0.4, y_r_ddot=1.0)
     ctrl.reset(obs)
     for k in range(2):  # non-trivial weights
         ctrl.W_h[k] = rng.normal(size=(n, p))
@@ -98,8 +104,9 @@ def test_batch_replica_equals_single_run_bit_for_bit(preset, spacing):
         single = simulate(replica_config(cfg, r)).trajectory
         sl = slice(3 * r, 3 * r + 3)
         for name in ("y", "y_dot", "u", "torque", "u_star", "triggered"):
-            np.testing.assert_array_equal(getattr(batch.trajectory, name)[:, sl], getattr(single, name),
-                                          err_msg=f"replica {r} {name}")
+            np.testing.assert_array_equal(
+                getattr(batch.trajectory, name)[:, sl], getattr(single, name), err_msg=f"replica {r} {name}"
+            )
 
 
 def test_montecarlo_statistics_identical_for_one_and_two_workers(tmp_path):
@@ -120,8 +127,9 @@ def test_montecarlo_statistics_identical_for_one_and_two_workers(tmp_path):
 
 
 def test_montecarlo_command_writes_its_directory(tmp_path):
-    rc = cli.main(["montecarlo", "--seeds", "3", "--duration", "0.5", "--workers", "1", "--quiet",
-                   "--out", str(tmp_path)])
+    rc = cli.main(
+        ["montecarlo", "--seeds", "3", "--duration", "0.5", "--workers", "1", "--quiet", "--out", str(tmp_path)]
+    )
     assert rc == 0
     (d,) = tmp_path.iterdir()
     for f in ("montecarlo.csv", "followers.csv", "montecarlo.png", "summary.md", "summary.json", "config.toml"):
@@ -158,8 +166,12 @@ def test_batched_sweep_rows_equal_single_runs_bit_for_bit(tmp_path):
     from etc_mujoco.experiments.sweep import batch_jobs, grid_points, sweep
 
     base = _cfg(n=3, graph="paper", duration=1.0, preset="tuned", **{"sim.seed": 7})
-    grid = {"controller.lam": [5.2, 40.0], "controller.rho": [0.1, 0.6], "controller.H_g": [6.0, 100.0],
-            "controller.zeta": [1.2, 15.0]}
+    grid = {
+        "controller.lam": [5.2, 40.0],
+        "controller.rho": [0.1, 0.6],
+        "controller.H_g": [6.0, 100.0],
+        "controller.zeta": [1.2, 15.0],
+    }
     _, single = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=False)
     _, batched = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=True)
     assert repr(single) == repr(batched)
@@ -180,9 +192,16 @@ def _model_fields(m):
             v = getattr(obj, k)
             if isinstance(v, np.ndarray) or (isinstance(v, (int, float)) and not callable(v)):
                 out[prefix + k] = np.array(v, copy=True)
-    out["names"] = [mujoco.mj_id2name(m, t, i) for t, n in ((mujoco.mjtObj.mjOBJ_BODY, m.nbody),
-                    (mujoco.mjtObj.mjOBJ_JOINT, m.njnt), (mujoco.mjtObj.mjOBJ_GEOM, m.ngeom),
-                    (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu)) for i in range(n)]
+    out["names"] = [
+        mujoco.mj_id2name(m, t, i)
+        for t, n in (
+            (mujoco.mjtObj.mjOBJ_BODY, m.nbody),
+            (mujoco.mjtObj.mjOBJ_JOINT, m.njnt),
+            (mujoco.mjtObj.mjOBJ_GEOM, m.ngeom),
+            (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu),
+        )
+        for i in range(n)
+    ]
     return out
 
 
@@ -229,10 +248,20 @@ def test_streaming_statistics_in_blocks_equal_the_whole_array(tmp_path):
     assert isinstance(mapped.e2, np.memmap) and (tmp_path / "e2.npy").stat().st_size >= 5 * 60 * 8
     whole = statistics(cfg, mem, 0.5, columns=10**9)
     rng = np.random.default_rng(0)
-    a = BatchStats(mem.replicas, rng.random((5, 60)), rng.random((5, 60)), mem.rate, mem.rms, mem.max_e,
-                   np.array([False, True, False, False, False]), [])
-    for other, ref in ((statistics(cfg, mapped, 0.5, columns=7), whole),
-                       (statistics(cfg, a, 0.5, columns=7), statistics(cfg, a, 0.5, columns=10**9))):
+    a = BatchStats(
+        mem.replicas,
+        rng.random((5, 60)),
+        rng.random((5, 60)),
+        mem.rate,
+        mem.rms,
+        mem.max_e,
+        np.array([False, True, False, False, False]),
+        [],
+    )
+    for other, ref in (
+        (statistics(cfg, mapped, 0.5, columns=7), whole),
+        (statistics(cfg, a, 0.5, columns=7), statistics(cfg, a, 0.5, columns=10**9)),
+    ):
         for key in ("e2", "z2"):
             for q in ref[key]:
                 np.testing.assert_array_equal(other[key][q], ref[key][q], err_msg=f"{key} {q}")

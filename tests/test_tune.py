@@ -18,20 +18,27 @@ def test_constraint_margins_follow_the_paper_conditions():
     paper = C.load(preset="paper")
     m = constraint_margins(paper)  # φ_c = 15 > φ_u = 13 and ϱ̄ = 3 < 3.2/0.72
     assert m[0] == pytest.approx(2.0 + 1e-9) and m[3] == pytest.approx(3.2 / 0.72 - 3.0 + 1e-9)
-    dyn = base.with_overrides({"controller.trigger": "dynamic", "controller.dyn_theta": [0.02, 0.005, 0.02],
-                               "controller.dyn_beta": 0.0 + 1.0})
-    assert constraint_margins(dyn)[4] == pytest.approx(0.01 - 0.005 * 2.718281828459045 ** -0.01)
+    dyn = base.with_overrides(
+        {"controller.trigger": "dynamic", "controller.dyn_theta": [0.02, 0.005, 0.02], "controller.dyn_beta": 0.0 + 1.0}
+    )
+    assert constraint_margins(dyn)[4] == pytest.approx(0.01 - 0.005 * 2.718281828459045**-0.01)
 
 
 def test_front_keeps_only_non_dominated_feasible_rows():
     paper = [86.53, 81.20, 79.80]
-    row = lambda t, s, e, feas=True: {"trial": t, "status": "ok", "feasible": feas,
-                                      **{f"savings_{i + 1}": s[i] for i in range(3)},
-                                      **{f"rms_{i + 1}": e[i] for i in range(3)}}
-    rows = [row(0, (90, 85, 82), (0.03, 0.04, 0.045)),  # margin +2.2, worst RMS 0.045: dominates Table I
-            row(1, (88, 82, 80), (0.03, 0.05, 0.06)),  # dominated by 0
-            row(2, (95, 95, 95), (0.1, 0.2, 0.3)),  # more savings, worse RMS: on the front
-            row(3, (99, 99, 99), (0.01, 0.01, 0.01), feas=False)]  # infeasible: never on the front
+    row = lambda t, s, e, feas=True: {
+        "trial": t,
+        "status": "ok",
+        "feasible": feas,
+        **{f"savings_{i + 1}": s[i] for i in range(3)},
+        **{f"rms_{i + 1}": e[i] for i in range(3)},
+    }
+    rows = [
+        row(0, (90, 85, 82), (0.03, 0.04, 0.045)),  # margin +2.2, worst RMS 0.045: dominates Table I
+        row(1, (88, 82, 80), (0.03, 0.05, 0.06)),  # dominated by 0
+        row(2, (95, 95, 95), (0.1, 0.2, 0.3)),  # more savings, worse RMS: on the front
+        row(3, (99, 99, 99), (0.01, 0.01, 0.01), feas=False),
+    ]  # infeasible: never on the front
     f = front(rows, paper)
     assert [r["trial"] for r in f] == [0, 2]
     assert f[0]["dominates_table_i"] and not f[1]["dominates_table_i"]
@@ -44,8 +51,21 @@ def _trials(path):
 
 
 def test_tune_is_reproducible_and_resumes(tmp_path, capsys):
-    args = ["tune", "--duration", "1", "--variants", "dynamic/first-order", "--batch", "2", "--workers", "1",
-            "--no-plot", "--quiet", "--seed", "3"]
+    args = [
+        "tune",
+        "--duration",
+        "1",
+        "--variants",
+        "dynamic/first-order",
+        "--batch",
+        "2",
+        "--workers",
+        "1",
+        "--no-plot",
+        "--quiet",
+        "--seed",
+        "3",
+    ]
     assert main([*args, "--trials", "2", "--out", str(tmp_path / "a")]) == 0
     assert main([*args, "--trials", "2", "--out", str(tmp_path / "b")]) == 0
     a, b = _trials(tmp_path / "a"), _trials(tmp_path / "b")

@@ -60,9 +60,15 @@ from .pd import PDController
 from .scaling import InputRanges
 
 
-def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.ndarray,
-                    control_dt: float, *, ranges: InputRanges | None = None,
-                    nominal: NominalModel | None = None) -> Controller:
+def make_controller(
+    cfg: ControllerConfig,
+    adjacency: np.ndarray,
+    pinning: np.ndarray,
+    control_dt: float,
+    *,
+    ranges: InputRanges | None = None,
+    nominal: NominalModel | None = None,
+) -> Controller:
     """Build the controller ``cfg.kind`` names for the graph (𝒜, b) and control period Δt.
 
     Args:
@@ -88,9 +94,19 @@ def make_controller(cfg: ControllerConfig, adjacency: np.ndarray, pinning: np.nd
         raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
     if cfg.kind == "pd":
         return PDController(cfg, A, b, control_dt)
-    return BacksteppingController(cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"), ranges=ranges,
-                                  nominal=nominal)
+    return BacksteppingController(
+        cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"), ranges=ranges, nominal=nominal
+    )
 
 
-__all__ = ["make_controller", "check_conditions", "InputRanges", "BacksteppingController", "PDController", "Controller",
-           "ControlOutput", "Observation", "NominalModel"]
+__all__ = [
+    "make_controller",
+    "check_conditions",
+    "InputRanges",
+    "BacksteppingController",
+    "PDController",
+    "Controller",
+    "ControlOutput",
+    "Observation",
+    "NominalModel",
+]

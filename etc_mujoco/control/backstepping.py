@@ -101,8 +101,9 @@ def per_step(values: tuple[float, ...], n: int, name: str) -> tuple[float, ...]:
     if len(values) == 1:
         return tuple(values) * n
     if len(values) != n:
-        raise ConfigError(f"controller.{name} must have 1 or {n} entries (one per backstepping step), "
-                          f"got {len(values)}: {values!r}")
+        raise ConfigError(
+            f"controller.{name} must have 1 or {n} entries (one per backstepping step), got {len(values)}: {values!r}"
+        )
     return tuple(values)
 
 
@@ -125,9 +126,17 @@ class BacksteppingController:
     order = 2
     weight_names: tuple[str, ...] = WEIGHT_NAMES + DIAGNOSTIC_NAMES
 
-    def __init__(self, cfg: ControllerConfig, adjacency: FloatArray, pinning: FloatArray,
-                 control_dt: float, *, optimal: bool = True, ranges: InputRanges | None = None,
-                 nominal: NominalModel | None = None) -> None:
+    def __init__(
+        self,
+        cfg: ControllerConfig,
+        adjacency: FloatArray,
+        pinning: FloatArray,
+        control_dt: float,
+        *,
+        optimal: bool = True,
+        ranges: InputRanges | None = None,
+        nominal: NominalModel | None = None,
+    ) -> None:
         self.cfg = cfg
         self.A = np.asarray(adjacency, float)
         self.b = np.asarray(pinning, float)
@@ -140,15 +149,18 @@ class BacksteppingController:
         self.basis_J = RBFBasis.uniform(cfg.rbf_nodes, cfg.rbf_span, cfg.rbf_width)
         self.basis_h = RBFBasis.uniform(cfg.rbf_nodes, cfg.rbf_span, cfg.rbf_width)
         # Q_J,k and Q_h,k share their first input (z_k): one exponential for both when the banks agree
-        self._fused_bases = (self.basis_J.width == self.basis_h.width
-                             and np.array_equal(self.basis_J.centres, self.basis_h.centres))
+        self._fused_bases = self.basis_J.width == self.basis_h.width and np.array_equal(
+            self.basis_J.centres, self.basis_h.centres
+        )
         # rbf_inputs = "scaled": χ_k's rows times span/range (scaling.py); "raw": untouched (the same bits)
         self.ranges = ranges
         self._scale: tuple[FloatArray, FloatArray] | None = None
         if cfg.rbf_inputs == "scaled":
             if ranges is None:
-                raise ConfigError("controller.rbf_inputs = 'scaled' needs the input ranges of the run "
-                                  "(InputRanges.from_leader; the simulation builds them)")
+                raise ConfigError(
+                    "controller.rbf_inputs = 'scaled' needs the input ranges of the run "
+                    "(InputRanges.from_leader; the simulation builds them)"
+                )
             self._scale = ranges.factors(cfg.rbf_span)
         #: 𝓘_nom per follower from the loop (``nominal_inertia = "auto"``/``"auto-period"``: read from each
         #: Observation), else the configured number (1 for ``input_gain = "torque"``)
@@ -158,8 +170,10 @@ class BacksteppingController:
         self.gain: float | FloatArray = 1.0 if cfg.input_gain == "torque" else nominal_inertia
         self.bias_feedforward = cfg.bias_feedforward == "model"
         if (self.inertia_from_model or self.bias_feedforward or cfg.scale == "auto") and nominal is None:
-            raise ConfigError("controller.nominal_inertia = 'auto', bias_feedforward = 'model' and scale = 'auto' "
-                              "need the nominal model's numbers, which the simulation loop passes in")
+            raise ConfigError(
+                "controller.nominal_inertia = 'auto', bias_feedforward = 'model' and scale = 'auto' "
+                "need the nominal model's numbers, which the simulation loop passes in"
+            )
         #: per-follower factor of the u-unit parameters (scale = "auto"), else 1
         self.u_scale: float | FloatArray = 1.0
         trigger_cfg = cfg
@@ -168,7 +182,8 @@ class BacksteppingController:
             n = self.n_followers
             scaled: dict[str, object] = {
                 name: tuple((np.asarray(cfg.per_follower(name, n), float) * self.u_scale).tolist())
-                for name in U_UNIT_PARAMETERS}
+                for name in U_UNIT_PARAMETERS
+            }
             trigger_cfg = dataclasses.replace(cfg, **scaled)  # type: ignore[arg-type]
         self.trigger = make_trigger(trigger_cfg, self.n_followers, self.dt)
         self.conditions = check_conditions(cfg)
@@ -243,8 +258,9 @@ class BacksteppingController:
         Q_J2, Q_h2 = self._bases(chi2, 1)
         u_star = laws.optimal_control(z2, self.zeta[1], self.W_h[1], Q_h2, self.W_u[1] if actor else None, Q_J2)
         if known:
-            y_ddot = (np.zeros_like(y_dot) if self._y_dot_prev is None
-                      else (y_dot - self._y_dot_prev) / self.dt)  # backward difference of ẏ_j
+            y_ddot = (
+                np.zeros_like(y_dot) if self._y_dot_prev is None else (y_dot - self._y_dot_prev) / self.dt
+            )  # backward difference of ẏ_j
             v_dot = (nb.sum(y_ddot) + b * obs.y_r_ddot) / eta
             # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
             # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
@@ -256,8 +272,9 @@ class BacksteppingController:
                 ff = v_dot - self.zeta[0] * (y_dot - v)
                 u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
             if c.hold_slope == "feedforward":
-                jerk = (np.zeros_like(y_dot) if self._y_ddot_prev is None
-                        else (y_ddot - self._y_ddot_prev) / self.dt)  # backward difference of ŷ̈_j
+                jerk = (
+                    np.zeros_like(y_dot) if self._y_ddot_prev is None else (y_ddot - self._y_ddot_prev) / self.dt
+                )  # backward difference of ŷ̈_j
                 ff_rate = (nb.sum(jerk) + b * obs.y_r_dddot) / eta - self.zeta[0] * (y_ddot - v_dot)
                 if c.hold_slope_terms == "leader":  # only the exactly known term: b_i y⃛_r/η_i
                     ff_rate = b * obs.y_r_dddot / eta
@@ -268,8 +285,17 @@ class BacksteppingController:
         self.u1, self.ff = u1, ff  # public: what this period's û*_1 and known feed-forward in u* were
         z = np.empty((self.order, self.n_followers))  # z[k] = z_{i,k+1}; the output is its transpose
         z[0], z[1] = z1, z2
-        return {"z": z, "z1": z1, "z2": z2, "Q_J1": Q_J1, "Q_h1": Q_h1, "Q_J2": Q_J2, "Q_h2": Q_h2,
-                "u1": u1, "u_star": u_star}
+        return {
+            "z": z,
+            "z1": z1,
+            "z2": z2,
+            "Q_J1": Q_J1,
+            "Q_h1": Q_h1,
+            "Q_J2": Q_J2,
+            "Q_h2": Q_h2,
+            "u1": u1,
+            "u_star": u_star,
+        }
 
     def _integrate(self, e: dict[str, FloatArray], u: FloatArray) -> None:
         """The one place that integrates: exact flows of eqs. (12)–(14), (16) and the filter over Δt.
@@ -308,14 +334,22 @@ class BacksteppingController:
         self._integrate(e, u)  # rebinds self.u_f: the u_f used this period stays in the output
         self._y_dot_prev = np.array(obs.y_dot, float)
         self._y_ddot_prev = self._y_ddot
-        torque = (self._inertia(obs) if self.inertia_from_model and self.cfg.input_gain == "inertia"
-                  else self.gain) * u
+        torque = (self._inertia(obs) if self.inertia_from_model and self.cfg.input_gain == "inertia" else self.gain) * u
         if self.bias_feedforward:
             if obs.bias is None:
                 raise ConfigError("controller.bias_feedforward = 'model' needs Observation.bias from the loop")
             torque = torque + obs.bias
-        return ControlOutput(u=u, torque=torque, u_star=e["u_star"], kappa=kappa, u_f=u_f,
-                             z=e["z"].T, triggered=fired, mode=mode, weights=weights)
+        return ControlOutput(
+            u=u,
+            torque=torque,
+            u_star=e["u_star"],
+            kappa=kappa,
+            u_f=u_f,
+            z=e["z"].T,
+            triggered=fired,
+            mode=mode,
+            weights=weights,
+        )
 
     @staticmethod
     def _inertia(obs: Observation) -> FloatArray:

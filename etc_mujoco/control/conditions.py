@@ -59,10 +59,17 @@ def check_conditions(cfg: ControllerConfig) -> list[str]:
         if not 0 < rho < 1:
             out.append(f"{who}rho = {rho:g} breaks 0 < ϱ < 1 (eq. 19)")
         elif uses_relative and not rho_bar > lam_star / (1 - rho):
-            out.append(f"{who}rho_bar = {rho_bar:g} <= lam_star/(1 - rho) = {lam_star / (1 - rho):.4g} "
-                       f"breaks ϱ̄ > λ*/(1 − ϱ) (eq. 19)")
-        positives = {"zeta": min(cfg.zeta), "delta": cfg.delta, "sigma": cfg.sigma, **{k: v[k] for k in etc[2:]},
-                     "rho_bar": rho_bar}
+            out.append(
+                f"{who}rho_bar = {rho_bar:g} <= lam_star/(1 - rho) = {lam_star / (1 - rho):.4g} "
+                f"breaks ϱ̄ > λ*/(1 − ϱ) (eq. 19)"
+            )
+        positives = {
+            "zeta": min(cfg.zeta),
+            "delta": cfg.delta,
+            "sigma": cfg.sigma,
+            **{k: v[k] for k in etc[2:]},
+            "rho_bar": rho_bar,
+        }
         for name in ("zeta", "delta", "sigma", "upsilon", "lam", "lam_bar", "lam_star", "rho_bar", "H_g"):
             if not positives[name] > 0:
                 msg = f"{name} = {positives[name]:g} breaks the paper's 'designed positive parameter' requirement"

@@ -65,8 +65,13 @@ class Neighbours:
         A = np.asarray(adjacency, float)
         rows, cols = np.nonzero(A)
         weights = A[rows, cols]
-        return cls(n=int(A.shape[0]), rows=rows.astype(np.intp), cols=cols.astype(np.intp), weights=weights,
-                   unit=bool(np.all(weights == 1.0)))
+        return cls(
+            n=int(A.shape[0]),
+            rows=rows.astype(np.intp),
+            cols=cols.astype(np.intp),
+            weights=weights,
+            unit=bool(np.all(weights == 1.0)),
+        )
 
     def in_degree(self) -> FloatArray:
         """Σ_j a_ij, ``(N,)``."""
@@ -94,8 +99,9 @@ def in_degree_plus_pinning(adjacency: "FloatArray | Neighbours", pinning: FloatA
     return np.asarray(adjacency, float).sum(axis=1) + np.asarray(pinning, float)
 
 
-def consensus_error(y: FloatArray, y_r: float, adjacency: "FloatArray | Neighbours", pinning: FloatArray,
-                    eta: FloatArray | None = None) -> FloatArray:
+def consensus_error(
+    y: FloatArray, y_r: float, adjacency: "FloatArray | Neighbours", pinning: FloatArray, eta: FloatArray | None = None
+) -> FloatArray:
     """Graph-based tracking error, eq. (2):
 
     .. math:: z_{i,1} = \\sum_j a_{ij}(y_i - y_j) + b_i (y_i - y_r) = η_i y_i - \\sum_j a_{ij} y_j - b_i y_r
@@ -114,8 +120,13 @@ def consensus_error(y: FloatArray, y_r: float, adjacency: "FloatArray | Neighbou
     return eta * y - neighbour_sum(adjacency, y) - pinning * y_r
 
 
-def neighbourhood_velocity(y_dot: FloatArray, y_r_dot: float, adjacency: "FloatArray | Neighbours",
-                           pinning: FloatArray, eta: FloatArray | None = None) -> FloatArray:
+def neighbourhood_velocity(
+    y_dot: FloatArray,
+    y_r_dot: float,
+    adjacency: "FloatArray | Neighbours",
+    pinning: FloatArray,
+    eta: FloatArray | None = None,
+) -> FloatArray:
     """v_i = (Σ_j a_ij ẏ_j + b_i ẏ_r)/η_i: the velocity follower i's neighbourhood asks for, ``(N,)``.
 
     It is the known part of ż_{i,1} = η_i ẏ_i − Σ_j a_ij ẏ_j − b_i ẏ_r = η_i (ẏ_i − v_i) (eq. 3
@@ -141,8 +152,15 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
 # ------------------------------------------------------------------------------------------
 
 
-def virtual_control(z1: FloatArray, eta: FloatArray, zeta1: float, W_h: FloatArray, Q_h: FloatArray,
-                    W_u: FloatArray | None, Q_J: FloatArray | None) -> FloatArray:
+def virtual_control(
+    z1: FloatArray,
+    eta: FloatArray,
+    zeta1: float,
+    W_h: FloatArray,
+    Q_h: FloatArray,
+    W_u: FloatArray | None,
+    Q_J: FloatArray | None,
+) -> FloatArray:
     """Optimal virtual control, eq. (12):
 
     .. math:: \\hat u^*_{i,1} = -\\frac{1}{η_i}\\left(ζ_{i,1} z_{i,1} + \\hat W_{h_{i,1}}^T Q_{h_{i,1}}
@@ -159,8 +177,9 @@ def virtual_control(z1: FloatArray, eta: FloatArray, zeta1: float, W_h: FloatArr
     return -inner / eta
 
 
-def optimal_control(zn: FloatArray, zeta_n: float, W_h: FloatArray, Q_h: FloatArray,
-                    W_u: FloatArray | None, Q_J: FloatArray | None) -> FloatArray:
+def optimal_control(
+    zn: FloatArray, zeta_n: float, W_h: FloatArray, Q_h: FloatArray, W_u: FloatArray | None, Q_J: FloatArray | None
+) -> FloatArray:
     """Optimal control of the last step, eq. (16):
 
     .. math:: u_i^* = -ζ_{i,n} z_{i,n} - \\hat W_{h_{i,n}}^T Q_{h_{i,n}} - \\tfrac12 \\hat W_{u_{i,n}}^T Q_{J_{i,n}}
@@ -196,8 +215,7 @@ def kappa_dynamic(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar: float
     return -(1.0 + rho) * (u_star * np.tanh(u_star * zn / upsilon) + rho_bar * np.tanh(rho_bar * zn / upsilon))
 
 
-def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar: float,
-                         upsilon: float) -> FloatArray:
+def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar: float, upsilon: float) -> FloatArray:
     """Alternative reading of eq. (19) (``dynamic_law = "signed"``), NOT the paper's literal formula:
 
     .. math:: κ_i = (1+ϱ_i)\\,u_i^* - (1+ϱ_i)\\,\\bar ϱ_i \\tanh(\\bar ϱ_i z_{i,n}/Υ_i)
@@ -258,8 +276,9 @@ def lowpass_rate(u_f: FloatArray, u: FloatArray, omega_f: float) -> FloatArray:
 # ------------------------------------------------------------------------------------------
 
 
-def actor_critic_flow(W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: float, phi_c: float,
-                      dt: float) -> tuple[FloatArray, FloatArray]:
+def actor_critic_flow(
+    W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: float, phi_c: float, dt: float
+) -> tuple[FloatArray, FloatArray]:
     """Exact solution of the actor and critic laws over Δt with Q_J frozen.
 
     With s = Q_JᵀQ_J and the gap g = Ŵ_u − Ŵ_c:
@@ -279,8 +298,9 @@ def actor_critic_flow(W_u: FloatArray, W_c: FloatArray, Q_J: FloatArray, phi_u: 
     return W_c_new + gap, W_c_new
 
 
-def identifier_flow(W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float,
-                    dt: float) -> FloatArray:
+def identifier_flow(
+    W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float, dt: float
+) -> FloatArray:
     """Exact solution of eq. (14) over Δt with Q_h and z frozen:
 
     .. math:: \\hat W_h ← e^{-δσΔt}\\hat W_h + \\frac{1 - e^{-δσΔt}}{σ} Q_h z^3

@@ -47,13 +47,28 @@ class PDController:
         n = self.n_followers
         self.periods += 1
         self._times.append(float(obs.t))
-        return ControlOutput(u=tau, torque=tau.copy(), u_star=tau.copy(), kappa=tau.copy(), u_f=tau.copy(),
-                             z=np.stack([z1, z1_dot / self.eta], axis=1), triggered=np.ones(n, bool),
-                             mode=np.full(n, MODE_CONTINUOUS, np.int8), weights={})
+        return ControlOutput(
+            u=tau,
+            torque=tau.copy(),
+            u_star=tau.copy(),
+            kappa=tau.copy(),
+            u_f=tau.copy(),
+            z=np.stack([z1, z1_dot / self.eta], axis=1),
+            triggered=np.ones(n, bool),
+            mode=np.full(n, MODE_CONTINUOUS, np.int8),
+            weights={},
+        )
 
     def summary(self) -> dict[str, object]:
         n, cont = self.n_followers, self.periods
         gaps = float(np.min(np.diff(self._times))) if len(self._times) > 1 else None
-        return {"static_events": [0] * n, "dynamic_events": [0] * n, "events": [cont] * n,
-                "continuous_count": [cont] * n, "rate": [0.0] * n, "min_inter_event": [gaps] * n,
-                "event_times": [list(self._times) for _ in range(n)], "conditions": []}
+        return {
+            "static_events": [0] * n,
+            "dynamic_events": [0] * n,
+            "events": [cont] * n,
+            "continuous_count": [cont] * n,
+            "rate": [0.0] * n,
+            "min_inter_event": [gaps] * n,
+            "event_times": [list(self._times) for _ in range(n)],
+            "conditions": [],
+        }

@@ -95,5 +95,5 @@ class RBFBasis:
         node_major = out.swapaxes(-1, -2)  # (2, p, N)
         node_major[0] = sq[0]
         np.add.reduce(sq, 0, None, node_major[1])
-        np.divide(out, -self.width**2, out)  # = −sq/b² exactly (IEEE division is sign-symmetric)
+        np.divide(out, -(self.width**2), out)  # = −sq/b² exactly (IEEE division is sign-symmetric)
         return np.exp(out, out)

@@ -58,8 +58,9 @@ class InputRanges:
     u: float
 
     @classmethod
-    def from_leader(cls, y_r: npt.ArrayLike, y_r_dot: npt.ArrayLike, y_r_ddot: npt.ArrayLike,
-                    cfg: ControllerConfig) -> InputRanges:
+    def from_leader(
+        cls, y_r: npt.ArrayLike, y_r_dot: npt.ArrayLike, y_r_ddot: npt.ArrayLike, cfg: ControllerConfig
+    ) -> InputRanges:
         """The ranges of the table above from the leader sampled over the run."""
         zeta = tuple(cfg.zeta) * 2 if len(cfg.zeta) == 1 else tuple(cfg.zeta)
         r_y = max(float(np.max(np.abs(y_r))), MIN_RANGE_Y)

@@ -103,8 +103,21 @@ from .base import MODE_CONTINUOUS, MODE_DYNAMIC, MODE_STATIC, FloatArray
 Const = float | tuple[float, ...] | FloatArray
 
 #: The per-follower constants of :class:`TriggerParams`.
-PER_FOLLOWER = ("H_g", "lam", "lam_bar", "lam_star", "rho", "rho_bar", "upsilon", "dyn_beta", "dyn_theta",
-                "dyn_eta0", "self_tau_min", "self_tau_max", "self_gain")
+PER_FOLLOWER = (
+    "H_g",
+    "lam",
+    "lam_bar",
+    "lam_star",
+    "rho",
+    "rho_bar",
+    "upsilon",
+    "dyn_beta",
+    "dyn_theta",
+    "dyn_eta0",
+    "self_tau_min",
+    "self_tau_max",
+    "self_gain",
+)
 
 
 def _values(v: Const) -> FloatArray:
@@ -138,8 +151,13 @@ class TriggerParams:
     self_gain: Const = 1.0  #: g: fraction of the threshold the self-triggered bound lets π reach
 
     def __post_init__(self) -> None:
-        for name, allowed in (("mode", TRIGGER_MODES), ("switch", SWITCH_READINGS),
-                              ("dynamic_law", DYNAMIC_LAWS), ("hold", HOLDS), ("hold_slope", HOLD_SLOPES)):
+        for name, allowed in (
+            ("mode", TRIGGER_MODES),
+            ("switch", SWITCH_READINGS),
+            ("dynamic_law", DYNAMIC_LAWS),
+            ("hold", HOLDS),
+            ("hold_slope", HOLD_SLOPES),
+        ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"trigger {name} must be one of {allowed}, got {getattr(self, name)!r}")
         if not np.all(_values(self.upsilon) > 0):
@@ -165,8 +183,9 @@ class TriggerParams:
             elif n % a.size == 0:
                 out[f.name] = np.tile(a, n // a.size)
             else:
-                raise ValueError(f"{f.name} has {a.size} per-follower values for {n} followers "
-                                 f"(give 1, {n}, or a divisor of {n})")
+                raise ValueError(
+                    f"{f.name} has {a.size} per-follower values for {n} followers (give 1, {n}, or a divisor of {n})"
+                )
         return TriggerParams(**out)  # type: ignore[arg-type]
 
     def check_periodic(self, dt: float) -> None:
@@ -175,8 +194,10 @@ class TriggerParams:
             return
         bad = _values(self.dyn_theta) * np.exp(-_values(self.dyn_beta) * dt) < dt
         if np.any(bad):
-            raise ValueError(f"dyn_theta = {self.dyn_theta!r} with dyn_beta = {self.dyn_beta!r} breaks "
-                             f"θ·exp(−β·h) ≥ h = {dt:g} s (needed for η ≥ 0 in the sampled dynamic rule)")
+            raise ValueError(
+                f"dyn_theta = {self.dyn_theta!r} with dyn_beta = {self.dyn_beta!r} breaks "
+                f"θ·exp(−β·h) ≥ h = {dt:g} s (needed for η ≥ 0 in the sampled dynamic rule)"
+            )
 
 
 def regime(u_held: FloatArray, p: TriggerParams) -> npt.NDArray[np.bool_]:
@@ -215,7 +236,9 @@ def threshold(u_held: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerPara
     return np.where(dynamic, laws.threshold_dynamic(u_held, p.rho, p.lam_star), lam)  # type: ignore[arg-type]
 
 
-def fires(kappa: FloatArray, u_held: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams) -> npt.NDArray[np.bool_]:
+def fires(
+    kappa: FloatArray, u_held: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams
+) -> npt.NDArray[np.bool_]:
     """Event test of eq. (17): |π| = |κ − u| ≥ λ (static) or ≥ ϱ|u| + λ* (dynamic), ``(N,)``."""
     if p.mode == "continuous":
         return np.ones(np.shape(kappa), bool)
@@ -326,16 +349,23 @@ class HybridTrigger:
         tau = self_bound(thr, self._difference(both, dyn, 1), self._difference(both, dyn, 2), self.p)
         self.next_event = np.where(fired, k + self_interval(tau, self.p, self.dt), self.next_event)
 
-    def _feedforward_slope(self, both: FloatArray, u_star: FloatArray, zn: FloatArray, ff_rate: FloatArray | None,
-                           dynamic: npt.NDArray[np.bool_]) -> FloatArray:
+    def _feedforward_slope(
+        self,
+        both: FloatArray,
+        u_star: FloatArray,
+        zn: FloatArray,
+        ff_rate: FloatArray | None,
+        dynamic: npt.NDArray[np.bool_],
+    ) -> FloatArray:
         """s = (κ(u* + h ḟ, z_n) − κ(u*, z_n))/h of the regime ``dynamic`` names (``hold_slope = "feedforward"``)."""
         if ff_rate is None:
             raise ValueError("hold_slope = 'feedforward' needs the feed-forward's rate ḟ (ff_rate) every period")
         ahead = candidates(np.asarray(u_star, float) + self.dt * np.asarray(ff_rate, float), zn, self.p)
         return np.where(dynamic, ahead[1] - both[1], ahead[0] - both[0]) / self.dt
 
-    def step(self, t: float, u_star: FloatArray, zn: FloatArray, ff_rate: FloatArray | None = None
-             ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int8]]:
+    def step(
+        self, t: float, u_star: FloatArray, zn: FloatArray, ff_rate: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int8]]:
         """One period: regime from the held u, candidate κ, event test, new applied u.
 
         ``ff_rate``: ḟ, the known feed-forward's time derivative, ``(N,)`` (read only with
@@ -421,7 +451,17 @@ def make_trigger(cfg: ControllerConfig, n_followers: int, dt: float) -> HybridTr
     lengths or a dynamic rule that breaks θ e^{−βh} ≥ h)."""
     kw = {name: getattr(cfg, name) for name in PER_FOLLOWER}
     try:
-        return HybridTrigger(TriggerParams(mode=cfg.trigger, switch=cfg.switch, dynamic_law=cfg.dynamic_law,
-                                           hold=cfg.hold, hold_slope=cfg.hold_slope, **kw), n_followers, dt)
+        return HybridTrigger(
+            TriggerParams(
+                mode=cfg.trigger,
+                switch=cfg.switch,
+                dynamic_law=cfg.dynamic_law,
+                hold=cfg.hold,
+                hold_slope=cfg.hold_slope,
+                **kw,
+            ),
+            n_followers,
+            dt,
+        )
     except ValueError as exc:
         raise ConfigError(f"controller.{exc}") from None

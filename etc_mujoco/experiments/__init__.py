@@ -37,6 +37,22 @@ from .sweep import DEFAULT_GRID, PAPER_POINT, grid_points, parse_grid, sweep
 from .variants import DEFAULT_PRESETS, VARIANTS, Variant, variant_config
 from .verdicts import verdicts
 
-__all__ = ["VARIANTS", "Variant", "DEFAULT_PRESETS", "variant_config", "PAPER_TABLE_I", "PAPER_MEAN_RATE", "CRITERIA",
-           "reproduce", "ReproduceResult", "sweep", "analyse_family", "verdicts", "table_one", "parse_grid",
-           "grid_points", "DEFAULT_GRID", "PAPER_POINT"]
+__all__ = [
+    "VARIANTS",
+    "Variant",
+    "DEFAULT_PRESETS",
+    "variant_config",
+    "PAPER_TABLE_I",
+    "PAPER_MEAN_RATE",
+    "CRITERIA",
+    "reproduce",
+    "ReproduceResult",
+    "sweep",
+    "analyse_family",
+    "verdicts",
+    "table_one",
+    "parse_grid",
+    "grid_points",
+    "DEFAULT_GRID",
+    "PAPER_POINT",
+]

@@ -88,11 +88,17 @@ def scenario_config(base: RunConfig, inertia_ratio: float, variant: AblationVari
     data["controller"] = load_preset("tuned")
     data["record"] = {**data["record"], "mcap": False, "rerun": False}
     cfg = from_dict(data)
-    return cfg.with_overrides({
-        "controller.feedforward": "none", "controller.nominal_inertia": ARM_INERTIA * inertia_ratio,
-        "controller.rbf_inputs": "scaled", "controller.kind": variant.kind, "controller.identifier": variant.identifier,
-        "record.identifier_target": True, "disturbance.fault": True,
-    })
+    return cfg.with_overrides(
+        {
+            "controller.feedforward": "none",
+            "controller.nominal_inertia": ARM_INERTIA * inertia_ratio,
+            "controller.rbf_inputs": "scaled",
+            "controller.kind": variant.kind,
+            "controller.identifier": variant.identifier,
+            "record.identifier_target": True,
+            "disturbance.fault": True,
+        }
+    )
 
 
 def _job(job: tuple[RunConfig, int, float]) -> dict[str, Any]:
@@ -119,13 +125,23 @@ def _job(job: tuple[RunConfig, int, float]) -> dict[str, Any]:
     h_true = {f"step_{j}": rms(w[f"h_true_{j}"].reshape(k, seeds, n), after) for j in (1, 2)}
     events = tr.triggered.sum(axis=0).reshape(seeds, n)
     first = {name: w[name][:, :n].copy() for name in ("h_true_1", "h_hat_1", "h_true_2", "h_hat_2")}  # seed 0
-    return {"status": res.status, "rms_error_after": rms(e, after), "rms_error_after_fault": rms(e, fault),
-            "events": events, "rate": (k - events) / k, "h_error": h_err, "h_true": h_true, "periods": k,
-            "t": t.copy(), "first_seed": first}
+    return {
+        "status": res.status,
+        "rms_error_after": rms(e, after),
+        "rms_error_after_fault": rms(e, fault),
+        "events": events,
+        "rate": (k - events) / k,
+        "h_error": h_err,
+        "h_true": h_true,
+        "periods": k,
+        "t": t.copy(),
+        "first_seed": first,
+    }
 
 
-def run_ablation(base: RunConfig, *, seeds: int = DEFAULT_SEEDS, executor: Executor | None = None,
-                 progress: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def run_ablation(
+    base: RunConfig, *, seeds: int = DEFAULT_SEEDS, executor: Executor | None = None, progress: bool = False
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Every variant × scenario over ``seeds`` realisations; one entry each (per-follower lists), and
     the first seed's ĥ_k and h*_k series of every ``full`` run (``{scenario: {"t", "h_true_1", ...}}``).
 
@@ -152,15 +168,23 @@ def run_ablation(base: RunConfig, *, seeds: int = DEFAULT_SEEDS, executor: Execu
 
         def q(a: np.ndarray, p: float) -> list[float]:
             return np.quantile(a, p, axis=0).tolist()
-        entries.append({
-            "variant": name, "scenario": scen, "seeds": seeds, "status": r["status"],
-            "rms_error_after": r["rms_error_after"].mean(axis=0).tolist(),
-            "rms_error_after_q05": q(r["rms_error_after"], 0.05), "rms_error_after_q95": q(r["rms_error_after"], 0.95),
-            "rms_error_after_fault": r["rms_error_after_fault"].mean(axis=0).tolist(),
-            "events": r["events"].mean(axis=0).tolist(), "rate": r["rate"].mean(axis=0).tolist(),
-            "identifier_error": {s: (r["h_error"][s] / r["h_true"][s]).mean(axis=0).tolist() for s in r["h_error"]},
-            "diff_vs_no_learning": {"mean": d.mean(axis=0).tolist(), "sem": se.tolist()},
-        })
+
+        entries.append(
+            {
+                "variant": name,
+                "scenario": scen,
+                "seeds": seeds,
+                "status": r["status"],
+                "rms_error_after": r["rms_error_after"].mean(axis=0).tolist(),
+                "rms_error_after_q05": q(r["rms_error_after"], 0.05),
+                "rms_error_after_q95": q(r["rms_error_after"], 0.95),
+                "rms_error_after_fault": r["rms_error_after_fault"].mean(axis=0).tolist(),
+                "events": r["events"].mean(axis=0).tolist(),
+                "rate": r["rate"].mean(axis=0).tolist(),
+                "identifier_error": {s: (r["h_error"][s] / r["h_true"][s]).mean(axis=0).tolist() for s in r["h_error"]},
+                "diff_vs_no_learning": {"mean": d.mean(axis=0).tolist(), "sem": se.tolist()},
+            }
+        )
     series = {scen: {"t": r["t"], **r["first_seed"]} for (name, scen), r in raw.items() if name == "full"}
     return entries, series
 
@@ -180,34 +204,65 @@ def verdict(entries: list[dict[str, Any]], unit: str) -> str:
         if np.all(significant) and np.all(rel < -0.05):
             word = "helps"
         elif np.any(significant):
-            word = (f"helps measurably but negligibly (at most {100 * float(np.max(-rel)):.1f} % smaller RMS error; "
-                    f"beyond 2 s.e. for {int(significant.sum())} of {len(d)} followers)")
+            word = (
+                f"helps measurably but negligibly (at most {100 * float(np.max(-rel)):.1f} % smaller RMS error; "
+                f"beyond 2 s.e. for {int(significant.sum())} of {len(d)} followers)"
+            )
         else:
             word = "does not measurably help"
-        out.append(f"{scen}: learning {word} — full minus no-learning RMS e after the transient "
-                   + ", ".join(f"F{i + 1} {x:+.4f} ± {s:.4f} {unit} ({100 * r:+.1f} %)"
-                               for i, (x, s, r) in enumerate(zip(d, se, rel)))
-                   + f" (mean ± s.e. over {full['seeds']} paired seeds); the identifiers' ĥ_2 misses h*_2 by "
-                   + ", ".join(f"{100 * x:.1f} %" for x in full["identifier_error"]["step_2"]) + " (RMS, relative).")
+        out.append(
+            f"{scen}: learning {word} — full minus no-learning RMS e after the transient "
+            + ", ".join(
+                f"F{i + 1} {x:+.4f} ± {s:.4f} {unit} ({100 * r:+.1f} %)" for i, (x, s, r) in enumerate(zip(d, se, rel))
+            )
+            + f" (mean ± s.e. over {full['seeds']} paired seeds); the identifiers' ĥ_2 misses h*_2 by "
+            + ", ".join(f"{100 * x:.1f} %" for x in full["identifier_error"]["step_2"])
+            + " (RMS, relative)."
+        )
     return " ".join(out)
 
 
-def markdown(entries: list[dict[str, Any]], unit: str, fault_t0: float, settle_after: float,
-             md_table: Any, fmt: Any) -> str:
+def markdown(
+    entries: list[dict[str, Any]], unit: str, fault_t0: float, settle_after: float, md_table: Any, fmt: Any
+) -> str:
     """The report section's table and verdict."""
     rows = []
     for e in entries:
-        rows.append((e["scenario"], e["variant"], " / ".join(fmt(x, 4) for x in e["rms_error_after"]),
-                     " / ".join(fmt(x, 4) for x in e["rms_error_after_fault"]),
-                     " / ".join(f"{x:.1f}" for x in e["events"]),
-                     " / ".join(f"{100 * x:.1f} %" for x in e["rate"]),
-                     " / ".join(f"{x:+.4f}" for x in e["diff_vs_no_learning"]["mean"]),
-                     " / ".join(f"{100 * x:.1f} %" for x in e["identifier_error"]["step_2"])))
-    table = md_table(("scenario", "variant", f"RMS e after {settle_after:g} s [{unit}]",
-                      f"RMS e after the fault (t ≥ {fault_t0:g} s) [{unit}]", "events", "savings (rate)",
-                      f"Δ RMS vs no-learning [{unit}]", "‖ĥ_2 − h*_2‖ / ‖h*_2‖"), rows)
+        rows.append(
+            (
+                e["scenario"],
+                e["variant"],
+                " / ".join(fmt(x, 4) for x in e["rms_error_after"]),
+                " / ".join(fmt(x, 4) for x in e["rms_error_after_fault"]),
+                " / ".join(f"{x:.1f}" for x in e["events"]),
+                " / ".join(f"{100 * x:.1f} %" for x in e["rate"]),
+                " / ".join(f"{x:+.4f}" for x in e["diff_vs_no_learning"]["mean"]),
+                " / ".join(f"{100 * x:.1f} %" for x in e["identifier_error"]["step_2"]),
+            )
+        )
+    table = md_table(
+        (
+            "scenario",
+            "variant",
+            f"RMS e after {settle_after:g} s [{unit}]",
+            f"RMS e after the fault (t ≥ {fault_t0:g} s) [{unit}]",
+            "events",
+            "savings (rate)",
+            f"Δ RMS vs no-learning [{unit}]",
+            "‖ĥ_2 − h*_2‖ / ‖h*_2‖",
+        ),
+        rows,
+    )
     return table
 
 
-__all__ = ["ABLATION_VARIANTS", "DEFAULT_SEEDS", "SCENARIOS", "available", "markdown", "run_ablation",
-           "scenario_config", "verdict"]
+__all__ = [
+    "ABLATION_VARIANTS",
+    "DEFAULT_SEEDS",
+    "SCENARIOS",
+    "available",
+    "markdown",
+    "run_ablation",
+    "scenario_config",
+    "verdict",
+]

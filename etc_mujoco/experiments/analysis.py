@@ -31,11 +31,15 @@ def _weight_claims(traj, settle_after: float) -> dict[str, Any]:
             continue
         cut = (2 * k) // 3
         out[f"step{step}"] = {
-            "W_h_initial": wh[0].tolist(), "W_h_max": wh.max(axis=0).tolist(), "W_h_final": wh[-1].tolist(),
+            "W_h_initial": wh[0].tolist(),
+            "W_h_max": wh.max(axis=0).tolist(),
+            "W_h_final": wh[-1].tolist(),
             "W_h_rises": bool(np.all(wh.max(axis=0) > wh[0] + 1e-9)),
             "W_h_late_over_early_max": (wh[cut:].max(axis=0) / np.maximum(wh[:cut].max(axis=0), 1e-300)).tolist(),
-            "W_u_initial": wu[0].tolist(), "W_u_final": wu[-1].tolist(),
-            "W_c_initial": wc[0].tolist(), "W_c_final": wc[-1].tolist(),
+            "W_u_initial": wu[0].tolist(),
+            "W_u_final": wu[-1].tolist(),
+            "W_c_initial": wc[0].tolist(),
+            "W_c_final": wc[-1].tolist(),
             "W_u_increase_fraction": (np.diff(wu, axis=0) > 1e-12).mean(axis=0).tolist(),
             "W_c_increase_fraction": (np.diff(wc, axis=0) > 1e-12).mean(axis=0).tolist(),
             "gap_initial": gap[0].tolist(),
@@ -55,48 +59,81 @@ def _follower_rows(res: Any, m: MetricsConfig) -> list[dict[str, Any]]:
     rows = []
     for i, f in enumerate(s["followers"]):
         ie = metrics.inter_event_stats(f.get("event_times", []))
-        rows.append({
-            "follower": f["follower"], "static": int(f["static_events"]), "dynamic": int(f["dynamic_events"]),
-            "hybrid": int(f["events"]), "continuous": int(f["continuous_count"]), "rate": nan_if_none(f["rate"]),
-            "rms_error_after": nan_if_none(f["rms_error_after"]), "max_error_after": nan_if_none(f["max_error_after"]),
-            "rms_transient": float(transient[i]), "int_e2": nan_if_none(f["int_e2"]),
-            "int_u2": nan_if_none(f["int_u2"]),
-            "settling_time": float(settled["settling_time"][i]), "in_band_after": float(in_band[i]),
-            "rms_after_settling": float(settled["rms_after_settling"][i]),
-            "max_after_settling": float(settled["max_after_settling"][i]),
-            "max_abs_torque": nan_if_none(f.get("max_abs_torque")),
-            "inter_event_min": ie["min"], "inter_event_median": ie["median"], "inter_event_mean": ie["mean"],
-            "min_inter_event_summary": nan_if_none(f.get("min_inter_event")),
-        })
+        rows.append(
+            {
+                "follower": f["follower"],
+                "static": int(f["static_events"]),
+                "dynamic": int(f["dynamic_events"]),
+                "hybrid": int(f["events"]),
+                "continuous": int(f["continuous_count"]),
+                "rate": nan_if_none(f["rate"]),
+                "rms_error_after": nan_if_none(f["rms_error_after"]),
+                "max_error_after": nan_if_none(f["max_error_after"]),
+                "rms_transient": float(transient[i]),
+                "int_e2": nan_if_none(f["int_e2"]),
+                "int_u2": nan_if_none(f["int_u2"]),
+                "settling_time": float(settled["settling_time"][i]),
+                "in_band_after": float(in_band[i]),
+                "rms_after_settling": float(settled["rms_after_settling"][i]),
+                "max_after_settling": float(settled["max_after_settling"][i]),
+                "max_abs_torque": nan_if_none(f.get("max_abs_torque")),
+                "inter_event_min": ie["min"],
+                "inter_event_median": ie["median"],
+                "inter_event_mean": ie["mean"],
+                "min_inter_event_summary": nan_if_none(f.get("min_inter_event")),
+            }
+        )
     return rows
 
 
-def _k_against_continuous(res: Any, cont: Any, rows: list[dict[str, Any]], m: MetricsConfig,
-                          dt: float) -> dict[str, Any]:
+def _k_against_continuous(
+    res: Any, cont: Any, rows: list[dict[str, Any]], m: MetricsConfig, dt: float
+) -> dict[str, Any]:
     """K terms at t = T and K_u(t) of one ETC run against the preset's continuous run."""
     tr = res.trajectory
     e = tr.error(m.error)
     cs = cont.summary["followers"]
-    k = metrics.k_terms(events=[r["hybrid"] for r in rows], continuous=[r["continuous"] for r in rows],
-                        int_e2=[r["int_e2"] for r in rows], int_e2_continuous=[nan_if_none(c["int_e2"]) for c in cs],
-                        int_u2=[r["int_u2"] for r in rows], int_u2_continuous=[nan_if_none(c["int_u2"]) for c in cs],
-                        alpha=m.alpha, beta=m.beta, gamma=m.gamma)
-    v: dict[str, Any] = {"K": {key: val.tolist() for key, val in k.items()},
-                         "K_mean": {key: float(np.nanmean(val)) for key, val in k.items()}}
+    k = metrics.k_terms(
+        events=[r["hybrid"] for r in rows],
+        continuous=[r["continuous"] for r in rows],
+        int_e2=[r["int_e2"] for r in rows],
+        int_e2_continuous=[nan_if_none(c["int_e2"]) for c in cs],
+        int_u2=[r["int_u2"] for r in rows],
+        int_u2_continuous=[nan_if_none(c["int_u2"]) for c in cs],
+        alpha=m.alpha,
+        beta=m.beta,
+        gamma=m.gamma,
+    )
+    v: dict[str, Any] = {
+        "K": {key: val.tolist() for key, val in k.items()},
+        "K_mean": {key: float(np.nanmean(val)) for key, val in k.items()},
+    }
     n = min(tr.length, cont.trajectory.length)
     ct = cont.trajectory
-    series = metrics.k_u_series(triggered=tr.triggered[:n], e=e[:n], u=tr.u[:n],
-                                e_continuous=ct.error(m.error)[:n], u_continuous=ct.u[:n], dt=dt,
-                                alpha=m.alpha, beta=m.beta, gamma=m.gamma)
+    series = metrics.k_u_series(
+        triggered=tr.triggered[:n],
+        e=e[:n],
+        u=tr.u[:n],
+        e_continuous=ct.error(m.error)[:n],
+        u_continuous=ct.u[:n],
+        dt=dt,
+        alpha=m.alpha,
+        beta=m.beta,
+        gamma=m.gamma,
+    )
     ku = series["K_u"]
     avg = np.nanmean(ku, axis=1) if ku.size else np.zeros(0)
     t = tr.t[:n]
     late = t >= PAPER_KU_AFTER - 1e-12
-    v["K_u_series"] = {"t": t, "K_u": ku, "average": avg,
-                       **{name: series[name] for name in ("K_trigger", "K_track", "K_control")}}
+    v["K_u_series"] = {
+        "t": t,
+        "K_u": ku,
+        "average": avg,
+        **{name: series[name] for name in ("K_trigger", "K_track", "K_control")},
+    }
     v["K_u_band_fraction"] = metrics.fraction_in_band(t, ku, *PAPER_KU_BAND, PAPER_KU_AFTER).tolist()
     v["K_u_band_fraction_average"] = float(metrics.fraction_in_band(t, avg, *PAPER_KU_BAND, PAPER_KU_AFTER)[0])
-    v["K_u_late_mean"] = (np.nanmean(ku[late], axis=0).tolist() if np.any(late) else [float("nan")] * ku.shape[1])
+    v["K_u_late_mean"] = np.nanmean(ku[late], axis=0).tolist() if np.any(late) else [float("nan")] * ku.shape[1]
     v["K_u_late_mean_average"] = float(np.nanmean(avg[late])) if np.any(late) else float("nan")
     return v
 
@@ -115,9 +152,15 @@ def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
     for name, res in runs.items():
         s = res.summary
         rows = _follower_rows(res, m)
-        v: dict[str, Any] = {"status": s["status"], "error": s.get("error", ""), "t_reached": s["t_reached"],
-                             "run_dir": str(res.run_dir) if res.run_dir else None, "followers": rows,
-                             "warnings": s.get("warnings", []), "summary_mean": s.get("mean", {})}
+        v: dict[str, Any] = {
+            "status": s["status"],
+            "error": s.get("error", ""),
+            "t_reached": s["t_reached"],
+            "run_dir": str(res.run_dir) if res.run_dir else None,
+            "followers": rows,
+            "warnings": s.get("warnings", []),
+            "summary_mean": s.get("mean", {}),
+        }
         if cont is not None and name != "continuous":
             v.update(_k_against_continuous(res, cont, rows, m, dt))
         if name in ("method", "non-optimal"):
@@ -142,22 +185,35 @@ def table_one(family: dict[str, Any]) -> list[dict[str, Any]]:
     cont = family["variants"].get("continuous")
     for i, r in enumerate(family["variants"]["method"]["followers"]):
         p = PAPER_TABLE_I[i] if i < len(PAPER_TABLE_I) else None
-        rows.append({"follower": r["follower"], "static": r["static"], "dynamic": r["dynamic"], "hybrid": r["hybrid"],
-                     "continuous": r["continuous"],
-                     "continuous_run_events": cont["followers"][i]["hybrid"] if cont else None,
-                     "rate": r["rate"], "paper_static": p and p["static"], "paper_dynamic": p and p["dynamic"],
-                     "paper_hybrid": p and p["hybrid"], "paper_continuous": p and p["continuous"],
-                     "paper_rate": p and p["rate"]})
+        rows.append(
+            {
+                "follower": r["follower"],
+                "static": r["static"],
+                "dynamic": r["dynamic"],
+                "hybrid": r["hybrid"],
+                "continuous": r["continuous"],
+                "continuous_run_events": cont["followers"][i]["hybrid"] if cont else None,
+                "rate": r["rate"],
+                "paper_static": p and p["static"],
+                "paper_dynamic": p and p["dynamic"],
+                "paper_hybrid": p and p["hybrid"],
+                "paper_continuous": p and p["continuous"],
+                "paper_rate": p and p["rate"],
+            }
+        )
     return rows
-
 
 
 def tradeoff_points(families: dict[str, dict]) -> list[dict[str, Any]]:
     pts = []
     for p, family in families.items():
         for name, v in family["variants"].items():
-            pts.append({"group": f"preset {p}", "label": f"{p}:{name}",
-                        "rms": float(np.mean([r["rms_error_after"] for r in v["followers"]])),
-                        "rate": float(np.mean([r["rate"] for r in v["followers"]]))})
+            pts.append(
+                {
+                    "group": f"preset {p}",
+                    "label": f"{p}:{name}",
+                    "rms": float(np.mean([r["rms_error_after"] for r in v["followers"]])),
+                    "rate": float(np.mean([r["rate"] for r in v["followers"]])),
+                }
+            )
     return pts
-

@@ -28,4 +28,3 @@ def secs(x: float) -> str:
 
 def pct(x: float, nd: int = 2) -> str:
     return "–" if x is None or not np.isfinite(x) else f"{100 * x:.{nd}f} %"
-

@@ -52,39 +52,68 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
     tr = meth.trajectory
     cfg = meth.config
     y_unit, force = fam["unit"], fam["force_unit"]  # the joint's: rad and N·m, or m and N
-    u_unit = (f"{y_unit}/s² (u = force / nominal inertia)" if cfg.controller.input_gain == "inertia" else force)
+    u_unit = f"{y_unit}/s² (u = force / nominal inertia)" if cfg.controller.input_gain == "inertia" else force
     tag = f"preset '{p}', seed {cfg.sim.seed}"
     out = {
-        "fig2": figures.tracking(tr, fig_dir / f"fig2_tracking_{p}.png", unit=y_unit,
-                                 title=f"Fig. 2: leader tracking, optimal + hybrid ETC ({tag})"),
-        "fig3": figures.weights(tr, fig_dir / f"fig3_weights_{p}.png",
-                                title=f"Fig. 3: NN weight norms, optimal + hybrid ETC ({tag})"),
-        "fig4": figures.control_signals(tr, fig_dir / f"fig4_control_{p}.png", unit=u_unit,
-                                        title=f"Fig. 4: control signals under hybrid ETC ({tag})"),
-        "fig5": figures.inter_event_intervals(tr, fig_dir / f"fig5_intervals_{p}.png",
-                                              title=f"Fig. 5: inter-event intervals by regime ({tag})"),
-        "fig5b": figures.inter_event_histogram([f.get("event_times", []) for f in meth.summary["followers"]],
-                                               fig_dir / f"fig5b_interval_hist_{p}.png",
-                                               title=f"Inter-event times, optimal + hybrid ETC ({tag})",
-                                               control_dt=cfg.sim.control_dt),
+        "fig2": figures.tracking(
+            tr,
+            fig_dir / f"fig2_tracking_{p}.png",
+            unit=y_unit,
+            title=f"Fig. 2: leader tracking, optimal + hybrid ETC ({tag})",
+        ),
+        "fig3": figures.weights(
+            tr, fig_dir / f"fig3_weights_{p}.png", title=f"Fig. 3: NN weight norms, optimal + hybrid ETC ({tag})"
+        ),
+        "fig4": figures.control_signals(
+            tr,
+            fig_dir / f"fig4_control_{p}.png",
+            unit=u_unit,
+            title=f"Fig. 4: control signals under hybrid ETC ({tag})",
+        ),
+        "fig5": figures.inter_event_intervals(
+            tr, fig_dir / f"fig5_intervals_{p}.png", title=f"Fig. 5: inter-event intervals by regime ({tag})"
+        ),
+        "fig5b": figures.inter_event_histogram(
+            [f.get("event_times", []) for f in meth.summary["followers"]],
+            fig_dir / f"fig5b_interval_hist_{p}.png",
+            title=f"Inter-event times, optimal + hybrid ETC ({tag})",
+            control_dt=cfg.sim.control_dt,
+        ),
     }
     v = fam["variants"]["method"]
     if "K_u_series" in v:
         s = v["K_u_series"]
-        out["fig6"] = figures.k_u(s["t"], s["K_u"], fig_dir / f"fig6_ku_{p}.png",
-                                  title=f"Fig. 6: time-varying $K_u$ vs continuous benchmark ({tag})",
-                                  band=PAPER_KU_BAND, band_after=PAPER_KU_AFTER, paper_average=PAPER_KU_AVERAGE)
+        out["fig6"] = figures.k_u(
+            s["t"],
+            s["K_u"],
+            fig_dir / f"fig6_ku_{p}.png",
+            title=f"Fig. 6: time-varying $K_u$ vs continuous benchmark ({tag})",
+            band=PAPER_KU_BAND,
+            band_after=PAPER_KU_AFTER,
+            paper_average=PAPER_KU_AVERAGE,
+        )
     if "non-optimal" in runs:
         no = runs["non-optimal"].trajectory
         labels = ("optimal (actor–critic) + ETC", "non-optimal + ETC")
-        out["fig7"] = figures.compare_tracking(tr, no, fig_dir / f"fig7_tracking_opt_vs_nonopt_{p}.png",
-                                               labels=labels, unit=y_unit,
-                                               title=f"Fig. 7: tracking, optimal vs non-optimal ({tag})")
-        out["fig8"] = figures.compare_errors(tr.t, tr.error(cfg.metrics.error), no.t, no.error(cfg.metrics.error),
-                                             fig_dir / f"fig8_errors_opt_vs_nonopt_{p}.png", labels=labels, unit=y_unit,
-                                             title=f"Fig. 8: tracking errors, optimal vs non-optimal ({tag})")
+        out["fig7"] = figures.compare_tracking(
+            tr,
+            no,
+            fig_dir / f"fig7_tracking_opt_vs_nonopt_{p}.png",
+            labels=labels,
+            unit=y_unit,
+            title=f"Fig. 7: tracking, optimal vs non-optimal ({tag})",
+        )
+        out["fig8"] = figures.compare_errors(
+            tr.t,
+            tr.error(cfg.metrics.error),
+            no.t,
+            no.error(cfg.metrics.error),
+            fig_dir / f"fig8_errors_opt_vs_nonopt_{p}.png",
+            labels=labels,
+            unit=y_unit,
+            title=f"Fig. 8: tracking errors, optimal vs non-optimal ({tag})",
+        )
     return out
-
 
 
 @dataclass
@@ -96,10 +125,17 @@ class ReproduceResult:
     figures: dict[str, dict[str, Path]]
 
 
-def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, workers: int | None = None,
-              command: str = "etc-mujoco reproduce", progress: bool = True,
-              executor: Executor | None = None, beyond_seeds: int | None = None,
-              ablation_seeds: int = ablation.DEFAULT_SEEDS) -> ReproduceResult:
+def reproduce(
+    configs: dict[str, RunConfig],
+    *,
+    parent: Path | None = None,
+    workers: int | None = None,
+    command: str = "etc-mujoco reproduce",
+    progress: bool = True,
+    executor: Executor | None = None,
+    beyond_seeds: int | None = None,
+    ablation_seeds: int = ablation.DEFAULT_SEEDS,
+) -> ReproduceResult:
     """Run the experiment set for every preset in ``configs`` (preset name → base config).
 
     The runs go through ``executor`` (default: the local pool with ``workers`` processes); each
@@ -142,9 +178,12 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
     families = {p: analyse_family(runs[p]) for p in configs}
     fig_dir = out_dir / "figures"
     figs = {p: draw_family(families[p], runs[p], fig_dir) for p in configs}
-    trade = figures.tradeoff(tradeoff_points(families), fig_dir / "fig9_tradeoff.png",
-                             title=f"Event savings vs RMS tracking error after 2 s, experiment set (seed {seed})",
-                             paper_rate=PAPER_MEAN_RATE)
+    trade = figures.tradeoff(
+        tradeoff_points(families),
+        fig_dir / "fig9_tradeoff.png",
+        title=f"Event savings vs RMS tracking error after 2 s, experiment set (seed {seed})",
+        paper_rate=PAPER_MEAN_RATE,
+    )
     first = next(iter(configs.values()))
     why_not = ablation.available(first) or ("skipped (--ablation-seeds 0)" if ablation_seeds <= 0 else "")
     abl: dict[str, Any] = {"entries": [], "skipped": why_not, "seeds": ablation_seeds}
@@ -152,27 +191,43 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
         entries, series = ablation.run_ablation(first, seeds=ablation_seeds, executor=ex, progress=progress)
         abl["entries"] = entries
         t0 = float(min(first.per_follower("disturbance", "fault_t0")))
-        abl["figures"] = {scen: figures.identifier_target(
-            s["t"], s, fig_dir / f"fig11_identifier_ablation_{i + 1}.png", fault_t0=t0,
-            title=f"Identifier ĥ_k vs true h*_k: ablation 'full', {scen}, no feed-forward (seed {seed})")
-            for i, (scen, s) in enumerate(series.items())}
+        abl["figures"] = {
+            scen: figures.identifier_target(
+                s["t"],
+                s,
+                fig_dir / f"fig11_identifier_ablation_{i + 1}.png",
+                fault_t0=t0,
+                title=f"Identifier ĥ_k vs true h*_k: ablation 'full', {scen}, no feed-forward (seed {seed})",
+            )
+            for i, (scen, s) in enumerate(series.items())
+        }
     for p, res in ((p, r["method"]) for p, r in runs.items()):
         if "h_true_2" in res.trajectory.weights:
             w = res.trajectory.weights
             t0 = float(min(res.config.per_follower("disturbance", "fault_t0")))
             figs[p]["fig10"] = figures.identifier_target(
-                res.trajectory.t, {k: w[k] for k in ("h_true_1", "h_hat_1", "h_true_2", "h_hat_2")},
-                fig_dir / f"fig10_identifier_{p}.png", fault_t0=t0,
-                title=f"Identifier ĥ_k vs true h*_k, optimal + hybrid ETC (preset '{p}', seed {seed})")
+                res.trajectory.t,
+                {k: w[k] for k in ("h_true_1", "h_hat_1", "h_true_2", "h_hat_2")},
+                fig_dir / f"fig10_identifier_{p}.png",
+                fault_t0=t0,
+                title=f"Identifier ĥ_k vs true h*_k, optimal + hybrid ETC (preset '{p}', seed {seed})",
+            )
     versions = rundir.versions()
-    rundir.write_json_atomic(out_dir / "results.json", {
-        "ablation": abl["entries"], "ablation_skipped": abl["skipped"],
-        "seed": seed, "command": command, "versions": versions, "criteria": CRITERIA,
-        "paper_table_i": list(PAPER_TABLE_I),
-        "families": {p: _jsonable_family(f) for p, f in families.items()},
-        "table_i": {p: table_one(f) for p, f in families.items()},
-        "verdicts": {p: verdicts(f, configs[p].metrics.band) for p, f in families.items()},
-    })
+    rundir.write_json_atomic(
+        out_dir / "results.json",
+        {
+            "ablation": abl["entries"],
+            "ablation_skipped": abl["skipped"],
+            "seed": seed,
+            "command": command,
+            "versions": versions,
+            "criteria": CRITERIA,
+            "paper_table_i": list(PAPER_TABLE_I),
+            "families": {p: _jsonable_family(f) for p, f in families.items()},
+            "table_i": {p: table_one(f) for p, f in families.items()},
+            "verdicts": {p: verdicts(f, configs[p].metrics.band) for p, f in families.items()},
+        },
+    )
     with open(out_dir / "table1.csv", "w", newline="") as fh:
         rows = [{"preset": p, **r} for p, f in families.items() for r in table_one(f)]
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -183,20 +238,32 @@ def reproduce(configs: dict[str, RunConfig], *, parent: Path | None = None, work
         if s is not None:
             n = s["K_u"].shape[1]
             cols = np.column_stack([s["t"], s["K_u"], s["average"], s["K_trigger"], s["K_track"], s["K_control"]])
-            header = ",".join(["t"] + [f"K_u_{i + 1}" for i in range(n)] + ["K_u_average"]
-                              + [f"{k}_{i + 1}" for k in ("K_trigger", "K_track", "K_control") for i in range(n)])
+            header = ",".join(
+                ["t"]
+                + [f"K_u_{i + 1}" for i in range(n)]
+                + ["K_u_average"]
+                + [f"{k}_{i + 1}" for k in ("K_trigger", "K_track", "K_control") for i in range(n)]
+            )
             np.savetxt(out_dir / f"ku_series_{p}.csv", cols, delimiter=",", header=header, comments="", fmt="%.6g")
     beyond_data = None
     if beyond_seeds is not None:
         from .beyond import beyond
 
-        beyond_data = beyond(next(iter(configs.values())), fig_dir, seeds=beyond_seeds, executor=ex,
-                             progress=progress)
+        beyond_data = beyond(next(iter(configs.values())), fig_dir, seeds=beyond_seeds, executor=ex, progress=progress)
         if beyond_data is not None:
             b = beyond_data
-            rundir.write_json_atomic(out_dir / "beyond.json", {
-                "variants": [{"variant": v["variant"], "trial": v["trial"], "here": v["here"]} for v in b["variants"]],
-                "dominant": b["dominant"], "paper": b["paper"], "seed_ok": b["seed_ok"], "band": b.get("band"),
-                "tune_command": b["tune_command"]})
+            rundir.write_json_atomic(
+                out_dir / "beyond.json",
+                {
+                    "variants": [
+                        {"variant": v["variant"], "trial": v["trial"], "here": v["here"]} for v in b["variants"]
+                    ],
+                    "dominant": b["dominant"],
+                    "paper": b["paper"],
+                    "seed_ok": b["seed_ok"],
+                    "band": b.get("band"),
+                    "tune_command": b["tune_command"],
+                },
+            )
     report = write_report(out_dir, families, configs, figs, command, versions, trade, beyond_data, ablation=abl)
     return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)

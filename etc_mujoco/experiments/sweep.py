@@ -30,8 +30,13 @@ DEFAULT_GRID: dict[str, list[Any]] = {
     "controller.zeta": [1.2, 5.0, 15.0],
 }
 #: The paper's published values of the swept parameters.
-PAPER_POINT = {"controller.lam": 5.2, "controller.rho": 0.28, "controller.lam_star": 3.2, "controller.H_g": 6.0,
-               "controller.zeta": 1.2}
+PAPER_POINT = {
+    "controller.lam": 5.2,
+    "controller.rho": 0.28,
+    "controller.lam_star": 3.2,
+    "controller.H_g": 6.0,
+    "controller.zeta": 1.2,
+}
 
 
 def parse_grid(items: Sequence[str], *, replace: bool = False) -> dict[str, list[Any]]:
@@ -82,13 +87,16 @@ def _sweep_job(job: tuple[int, RunConfig, dict[str, Any], str]) -> dict[str, Any
 
 def _row(row: dict[str, Any], status: str, error: str, f: list[dict[str, Any]]) -> dict[str, Any]:
     """A sweep row from one point's status and per-follower summary rows."""
-    row.update({
-        "status": status, "error": error,
-        "rate_mean": float(np.mean([x["rate"] for x in f])),
-        "rms_mean": float(np.mean([nan_if_none(x["rms_error_after"]) for x in f])),
-        "events_mean": float(np.mean([x["events"] for x in f])),
-        "max_abs_torque_mean": float(np.mean([nan_if_none(x.get("max_abs_torque")) for x in f])),
-    })
+    row.update(
+        {
+            "status": status,
+            "error": error,
+            "rate_mean": float(np.mean([x["rate"] for x in f])),
+            "rms_mean": float(np.mean([nan_if_none(x["rms_error_after"]) for x in f])),
+            "events_mean": float(np.mean([x["events"] for x in f])),
+            "max_abs_torque_mean": float(np.mean([nan_if_none(x.get("max_abs_torque")) for x in f])),
+        }
+    )
     for i, x in enumerate(f):
         row[f"events_{i + 1}"] = x["events"]
         row[f"rate_{i + 1}"] = x["rate"]
@@ -96,8 +104,6 @@ def _row(row: dict[str, Any], status: str, error: str, f: list[dict[str, Any]]) 
     if row["status"] != "ok":  # a diverged run has no comparable RMS
         row["rms_mean"] = float("nan")
     return row
-
-
 
 
 def _batch_key(cfg: RunConfig) -> str:
@@ -121,9 +127,13 @@ def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> 
     cfg0 = jobs[0][1]
     n, m = cfg0.scene.n_followers, len(jobs)
     try:
-        ctrl = dataclasses.replace(cfg0.controller, **{  # type: ignore[arg-type]
-            k: tuple(v for _, c, _, _ in jobs for v in c.controller.per_follower(k, n))
-            for k in config_mod.PER_FOLLOWER_CONTROLLER})
+        ctrl = dataclasses.replace(
+            cfg0.controller,
+            **{  # type: ignore[arg-type]
+                k: tuple(v for _, c, _, _ in jobs for v in c.controller.per_follower(k, n))
+                for k in config_mod.PER_FOLLOWER_CONTROLLER
+            },
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = simulate_batch(cfg0, [0] * m, controller=ctrl)
@@ -134,13 +144,15 @@ def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> 
     who = (res.summary.get("divergence") or {}).get("follower") if res.status == "diverged" else None
     if who is not None:  # that point alone (it diverges there too, bit for bit), the others batched again
         p = (int(who) - 1) // n
-        rows = [_sweep_job(jobs[p])] + _sweep_batch_job(jobs[:p] + jobs[p + 1:])
+        rows = [_sweep_job(jobs[p])] + _sweep_batch_job(jobs[:p] + jobs[p + 1 :])
         return sorted(rows, key=lambda r: r["index"])
     if res.status != "ok":
         return [_sweep_job(j) for j in jobs]
     f = res.summary["followers"]
-    return [_row({"index": idx, "kind": kind, **pt}, "ok", res.summary.get("error", ""), f[p * n:(p + 1) * n])
-            for p, (idx, _, pt, kind) in enumerate(jobs)]
+    return [
+        _row({"index": idx, "kind": kind, **pt}, "ok", res.summary.get("error", ""), f[p * n : (p + 1) * n])
+        for p, (idx, _, pt, kind) in enumerate(jobs)
+    ]
 
 
 def batch_jobs(jobs: list[tuple[int, RunConfig, dict[str, Any], str]], workers: int) -> list[list[tuple]]:
@@ -154,13 +166,22 @@ def batch_jobs(jobs: list[tuple[int, RunConfig, dict[str, Any], str]], workers: 
     chunks = max(1, math.ceil(workers / max(1, len(groups))))  # batches per group
     for g in groups.values():
         size = min(per, max(1, math.ceil(len(g) / chunks)))
-        out += [g[s:s + size] for s in range(0, len(g), size)]
+        out += [g[s : s + size] for s in range(0, len(g), size)]
     return out
 
 
-def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = None, workers: int | None = None,
-          progress: bool = True, plot: bool = True, reference: RunConfig | None = None,
-          executor: Executor | None = None, batched: bool = True) -> tuple[Path, list[dict]]:
+def sweep(
+    base: RunConfig,
+    grid: dict[str, list[Any]],
+    *,
+    parent: Path | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    plot: bool = True,
+    reference: RunConfig | None = None,
+    executor: Executor | None = None,
+    batched: bool = True,
+) -> tuple[Path, list[dict]]:
     """Run every grid point on ``base`` (and ``reference``, the paper preset as published); write
     ``sweep.csv`` and ``pareto.png`` into a new directory. Returns (directory, rows).
 
@@ -192,8 +213,9 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
     else:
         rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
     grid_rows = [r for r in rows if r["kind"] == "grid"]
-    on = metrics.pareto_front([r.get("rms_mean", np.nan) for r in grid_rows],
-                              [r.get("rate_mean", np.nan) for r in grid_rows])
+    on = metrics.pareto_front(
+        [r.get("rms_mean", np.nan) for r in grid_rows], [r.get("rate_mean", np.nan) for r in grid_rows]
+    )
     for r, flag in zip(grid_rows, on):
         r["pareto"] = bool(flag)
     for r in rows:
@@ -201,7 +223,8 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
         # every published value in force: the grid's where it varies them, the base preset's elsewhere
         r["paper_values"] = r["kind"] == "grid" and all(
             np.allclose(np.asarray(r[k] if k in r else _config_value(base, k), float), v)
-            for k, v in PAPER_POINT.items())
+            for k, v in PAPER_POINT.items()
+        )
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]
@@ -213,8 +236,11 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
     if plot:
         from .. import figures
 
-        pts = [{"rms": r["rms_mean"], "rate": r["rate_mean"], "group": "grid run", "label": ""}
-               for r in grid_rows if r["status"] == "ok"]
+        pts = [
+            {"rms": r["rms_mean"], "rate": r["rate_mean"], "group": "grid run", "label": ""}
+            for r in grid_rows
+            if r["status"] == "ok"
+        ]
         front = [{"rms": r["rms_mean"], "rate": r["rate_mean"]} for r in grid_rows if r["pareto"]]
         hl = []
         for r in rows:
@@ -223,11 +249,22 @@ def sweep(base: RunConfig, grid: dict[str, list[Any]], *, parent: Path | None = 
             if r["kind"] == "paper-preset":
                 hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"], "label": "paper preset, as published"})
             elif r["paper_values"]:
-                hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"],
-                           "label": f"published λ, ϱ, λ*, H_g, ζ on '{base.controller.preset}'"})
-        figures.tradeoff(pts, out_dir / "pareto.png", front=front, highlight=hl, paper_rate=PAPER_MEAN_RATE,
-                         title=f"Sweep on preset '{base.controller.preset}': savings vs RMS error after "
-                               f"{base.metrics.settle_after:g} s ({len(grid_rows)} runs, seed {base.sim.seed})")
+                hl.append(
+                    {
+                        "rms": r["rms_mean"],
+                        "rate": r["rate_mean"],
+                        "label": f"published λ, ϱ, λ*, H_g, ζ on '{base.controller.preset}'",
+                    }
+                )
+        figures.tradeoff(
+            pts,
+            out_dir / "pareto.png",
+            front=front,
+            highlight=hl,
+            paper_rate=PAPER_MEAN_RATE,
+            title=f"Sweep on preset '{base.controller.preset}': savings vs RMS error after "
+            f"{base.metrics.settle_after:g} s ({len(grid_rows)} runs, seed {base.sim.seed})",
+        )
     return out_dir, rows
 
 

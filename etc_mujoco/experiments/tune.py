@@ -87,8 +87,11 @@ def suggest(trial: Any, variant: str, n: int, around: ControllerConfig | None = 
         if around is None:
             return trial.suggest_float(key, lo, hi, log=True)
         v = getattr(around, name)
-        c = float(v[0] if name == "zeta" else around.per_follower(name, n)[i or 0]) if isinstance(v, tuple) \
+        c = (
+            float(v[0] if name == "zeta" else around.per_follower(name, n)[i or 0])
+            if isinstance(v, tuple)
             else float(v)
+        )
         return trial.suggest_float(key, c / AROUND, min(c * AROUND, cap), log=True)
 
     lam = [num("lam", 10.0, 200.0, i) for i in range(n)]
@@ -99,9 +102,13 @@ def suggest(trial: Any, variant: str, n: int, around: ControllerConfig | None = 
     else:
         rho_bar = num("rho_bar", 0.0, 0.0)
     over: dict[str, Any] = {
-        "controller.trigger": trigger, "controller.hold": hold,
+        "controller.trigger": trigger,
+        "controller.hold": hold,
         "controller.zeta": [num("zeta", 10.0, 32.0)],
-        "controller.lam": lam, "controller.lam_star": lam_star, "controller.rho": rho, "controller.rho_bar": rho_bar,
+        "controller.lam": lam,
+        "controller.lam_star": lam_star,
+        "controller.rho": rho,
+        "controller.rho_bar": rho_bar,
         "controller.H_g": num("H_g", 10.0, 400.0),
         "controller.upsilon": num("upsilon", 0.5, 15.0),
         "controller.lam_bar": num("lam_bar", 0.3, 15.0),
@@ -175,9 +182,14 @@ def evaluate(job: TrialJob) -> dict[str, Any]:
         return {"key": job.key, "status": status}
     r, e = np.asarray(rates), np.asarray(rms)
     ok = bool(np.all(np.isfinite(e)))
-    return {"key": job.key, "status": "ok" if ok else "nan", "savings": r.mean(axis=0).tolist(),
-            "rms": e.max(axis=0).tolist(), "savings_min": r.min(axis=0).tolist(),
-            "min_inter_event": np.min(np.asarray(gaps), axis=0).tolist()}
+    return {
+        "key": job.key,
+        "status": "ok" if ok else "nan",
+        "savings": r.mean(axis=0).tolist(),
+        "rms": e.max(axis=0).tolist(),
+        "savings_min": r.min(axis=0).tolist(),
+        "min_inter_event": np.min(np.asarray(gaps), axis=0).tolist(),
+    }
 
 
 def objective_values(res: dict[str, Any], objectives: str, paper: list[float]) -> list[float]:
@@ -201,8 +213,14 @@ def directions(objectives: str, n: int) -> list[str]:
 
 
 #: Names of :func:`constraint_margins`' entries (Optuna constraint keys).
-CONSTRAINT_NAMES = ("phi_u>phi_c", "phi_c>phi_u/2", "phi_u>1/2", "rho_bar>lam_star/(1-rho)",
-                    "theta*exp(-beta*h)>=h", "other_conditions")
+CONSTRAINT_NAMES = (
+    "phi_u>phi_c",
+    "phi_c>phi_u/2",
+    "phi_u>1/2",
+    "rho_bar>lam_star/(1-rho)",
+    "theta*exp(-beta*h)>=h",
+    "other_conditions",
+)
 
 
 def _sampler(kind: str, seed: int, variant: str, done: int) -> Any:
@@ -216,10 +234,23 @@ def _sampler(kind: str, seed: int, variant: str, done: int) -> Any:
     return optuna.samplers.TPESampler(seed=s, n_startup_trials=16)
 
 
-def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS, trials: int = 60,
-         seed: int = 0, eval_seeds: int = 1, objectives: str = "worst", sampler: str = "tpe",
-         executor: Executor | None = None, batch: int = 8, progress: bool = True, plot: bool = True,
-         mark_presets: bool = True, around: ControllerConfig | None = None) -> dict[str, list[dict[str, Any]]]:
+def tune(
+    base: RunConfig,
+    out: Path,
+    *,
+    variants: tuple[str, ...] = ALL_VARIANTS,
+    trials: int = 60,
+    seed: int = 0,
+    eval_seeds: int = 1,
+    objectives: str = "worst",
+    sampler: str = "tpe",
+    executor: Executor | None = None,
+    batch: int = 8,
+    progress: bool = True,
+    plot: bool = True,
+    mark_presets: bool = True,
+    around: ControllerConfig | None = None,
+) -> dict[str, list[dict[str, Any]]]:
     """Run (or resume) the studies in ``out/study.db`` until each variant has ``trials`` finished trials;
     write ``trials.csv``, ``front_<variant>.csv`` and ``pareto.png``. Returns the front rows per variant.
     ``around``: search locally around this controller's constants (:func:`suggest`)."""
@@ -254,21 +285,27 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
     studies = {}
     for v in variants:
         name = f"tune-{v.replace('/', '-')}"
-        st = optuna.create_study(study_name=name, storage=storage, directions=dirs,  # type: ignore[arg-type]
-                                 load_if_exists=True)
+        st = optuna.create_study(
+            study_name=name,
+            storage=storage,
+            directions=dirs,  # type: ignore[arg-type]
+            load_if_exists=True,
+        )
         if st.user_attrs and st.user_attrs.get("objectives", objectives) != objectives:
-            raise ConfigError(f"{out / 'study.db'} holds study {name} with objectives "
-                              f"{st.user_attrs['objectives']!r}, not {objectives!r}; use another --out")
+            raise ConfigError(
+                f"{out / 'study.db'} holds study {name} with objectives "
+                f"{st.user_attrs['objectives']!r}, not {objectives!r}; use another --out"
+            )
         st.set_user_attr("objectives", objectives)
         st.set_user_attr("base_config", base.to_toml())
         st.set_user_attr("around", "" if around is None else around.preset)
         for t in st.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
             st.tell(t.number, state=TrialState.FAIL)  # cut by an interruption: asked again
         studies[v] = name
-    todo = {v: max(0, trials - finished(optuna.load_study(study_name=studies[v], storage=storage)))
-            for v in variants}
-    bar = tqdm(total=sum(todo.values()), desc="tune", unit="trial", file=sys.stderr, disable=not progress,
-               dynamic_ncols=True)
+    todo = {v: max(0, trials - finished(optuna.load_study(study_name=studies[v], storage=storage))) for v in variants}
+    bar = tqdm(
+        total=sum(todo.values()), desc="tune", unit="trial", file=sys.stderr, disable=not progress, dynamic_ncols=True
+    )
     try:
         for v in variants:
             while todo[v] > 0:
@@ -290,8 +327,12 @@ def tune(base: RunConfig, out: Path, *, variants: tuple[str, ...] = ALL_VARIANTS
                     trial.set_user_attr("overrides", over)
                     asked.append((trial, cfg, margins))
                     if cfg is not None and max(margins) <= 0:
-                        jobs.append(TrialJob((v, trial.number), tuple(
-                            cfg.replace(sim=dataclasses.replace(cfg.sim, seed=s)) for s in seeds)))
+                        jobs.append(
+                            TrialJob(
+                                (v, trial.number),
+                                tuple(cfg.replace(sim=dataclasses.replace(cfg.sim, seed=s)) for s in seeds),
+                            )
+                        )
                 results = {r["key"][1]: r for r in ex.map(evaluate, jobs, f"tune {v}", progress=False)}
                 for trial, _cfg, _m in asked:
                     res = results.get(trial.number, {"status": "skipped"})
@@ -320,8 +361,12 @@ def trial_rows(study: Any, variant: str) -> list[dict[str, Any]]:
     rows = []
     for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         ua = t.user_attrs
-        row: dict[str, Any] = {"variant": variant, "trial": t.number, "status": ua.get("status", ""),
-                               "feasible": max(ua.get("constraints", [1.0])) <= 0}
+        row: dict[str, Any] = {
+            "variant": variant,
+            "trial": t.number,
+            "status": ua.get("status", ""),
+            "feasible": max(ua.get("constraints", [1.0])) <= 0,
+        }
         row.update({f"p_{k}": v for k, v in sorted(t.params.items())})
         row["rho_bar"] = ua.get("overrides", {}).get("controller.rho_bar")
         row["overrides"] = json.dumps(ua.get("overrides", {}), sort_keys=True)
@@ -337,13 +382,13 @@ def front(rows: list[dict[str, Any]], paper: list[float]) -> list[dict[str, Any]
     """The feasible, simulated rows not dominated in (worst savings margin ↑, worst RMS ↓)."""
     ok = [r for r in rows if r["feasible"] and r["status"] == "ok"]
     n = len(paper)
-    pts = [(min(r[f"savings_{i + 1}"] - paper[i] for i in range(n)), max(r[f"rms_{i + 1}"] for i in range(n)))
-           for r in ok]
+    pts = [
+        (min(r[f"savings_{i + 1}"] - paper[i] for i in range(n)), max(r[f"rms_{i + 1}"] for i in range(n))) for r in ok
+    ]
     keep = []
     for r, (m, e) in zip(ok, pts):
         if not any((m2 >= m and e2 <= e) and (m2 > m or e2 < e) for m2, e2 in pts):
-            keep.append({**r, "worst_margin": m, "worst_rms": e,
-                         "dominates_table_i": bool(m >= 0 and e <= 0.05)})
+            keep.append({**r, "worst_margin": m, "worst_rms": e, "dominates_table_i": bool(m >= 0 and e <= 0.05)})
     return sorted(keep, key=lambda r: r["worst_rms"])
 
 
@@ -370,7 +415,8 @@ def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
         try:
             ctrl = from_dict({"controller": load_preset(path.stem)}).controller
             cfg = base.replace(controller=ctrl).with_overrides(
-                {"sim.seed": seed, "record.mcap": False, "record.rerun": False})
+                {"sim.seed": seed, "record.mcap": False, "record.rerun": False}
+            )
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ParameterConditionWarning)
                 res = sim.simulate(cfg)
@@ -378,13 +424,28 @@ def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
             pts.append({"preset": path.stem, "status": f"not run: {exc}"})
             continue
         fol = res.summary["followers"]
-        pts.append({"preset": path.stem, "status": res.status, "savings": [100 * f["rate"] for f in fol],
-                    "rms": [f["rms_error_after"] for f in fol]})
+        pts.append(
+            {
+                "preset": path.stem,
+                "status": res.status,
+                "savings": [100 * f["rate"] for f in fol],
+                "rms": [f["rms_error_after"] for f in fol],
+            }
+        )
     return pts
 
 
-def write_outputs(out: Path, studies: dict[str, str], storage: str, base: RunConfig, paper: list[float],
-                  objectives: str, *, plot: bool = True, mark_presets: bool = True) -> dict[str, list[dict]]:
+def write_outputs(
+    out: Path,
+    studies: dict[str, str],
+    storage: str,
+    base: RunConfig,
+    paper: list[float],
+    objectives: str,
+    *,
+    plot: bool = True,
+    mark_presets: bool = True,
+) -> dict[str, list[dict]]:
     import optuna
 
     all_rows, fronts = [], {}
@@ -396,10 +457,18 @@ def write_outputs(out: Path, studies: dict[str, str], storage: str, base: RunCon
     _write_csv(out / "trials.csv", all_rows)
     if plot:
         presets = preset_points(base, base.sim.seed) if mark_presets else []
-        _write_csv(out / "presets.csv", [{"preset": p["preset"], "status": p["status"],
-                                          **{f"savings_{i + 1}": s for i, s in enumerate(p.get("savings", []))},
-                                          **{f"rms_{i + 1}": e for i, e in enumerate(p.get("rms", []))}}
-                                         for p in presets])
+        _write_csv(
+            out / "presets.csv",
+            [
+                {
+                    "preset": p["preset"],
+                    "status": p["status"],
+                    **{f"savings_{i + 1}": s for i, s in enumerate(p.get("savings", []))},
+                    **{f"rms_{i + 1}": e for i, e in enumerate(p.get("rms", []))},
+                }
+                for p in presets
+            ],
+        )
         figure(out / "pareto.png", fronts, paper, presets, base.metrics.settle_after)
     return fronts
 
@@ -411,8 +480,9 @@ def _log_ticks(ax: Any, ticker: Any) -> None:
     ax.xaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g") if hi / lo < 12 else ticker.NullFormatter())
 
 
-def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], presets: list[dict],
-           settle_after: float) -> None:
+def figure(
+    path: Path, fronts: dict[str, list[dict]], paper: list[float], presets: list[dict], settle_after: float
+) -> None:
     """Per follower: savings against RMS e after the transient of every front point, the paper's
     Table I saving (RMS not published: drawn at the 0.05 rad band), every shipped preset."""
     import matplotlib
@@ -428,16 +498,23 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
         ax = axes[i]
         for v, rows in fronts.items():
             if rows:
-                ax.plot([r[f"rms_{i + 1}"] for r in rows], [r[f"savings_{i + 1}"] for r in rows], markers[v],
-                        ms=5, alpha=0.8, label=v)
+                ax.plot(
+                    [r[f"rms_{i + 1}"] for r in rows],
+                    [r[f"savings_{i + 1}"] for r in rows],
+                    markers[v],
+                    ms=5,
+                    alpha=0.8,
+                    label=v,
+                )
         ax.axhline(paper[i], color="k", lw=0.8, ls="--")
         ax.axvline(0.05, color="k", lw=0.8, ls=":")
         ax.plot([0.05], [paper[i]], "k*", ms=14, label="paper Table I (RMS not published; 0.05 rad band)")
         for p in presets:
             if p.get("savings") and p["status"] == "ok" and p["rms"][i] < 1.0:
                 ax.plot([p["rms"][i]], [p["savings"][i]], "kx", ms=8)
-                ax.annotate(p["preset"], (p["rms"][i], p["savings"][i]), fontsize=7, xytext=(3, 3),
-                            textcoords="offset points")
+                ax.annotate(
+                    p["preset"], (p["rms"][i], p["savings"][i]), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                )
         ax.set_xscale("log")
         _log_ticks(ax, ticker)
         ax.set_xlabel(f"RMS e after {settle_after:g} s, follower {i + 1} [rad]")
@@ -447,8 +524,7 @@ def figure(path: Path, fronts: dict[str, list[dict]], paper: list[float], preset
     ax = axes[n]
     for v, rows in fronts.items():
         if rows:
-            ax.plot([r["worst_rms"] for r in rows], [r["worst_margin"] for r in rows], markers[v] + "-", ms=5,
-                    label=v)
+            ax.plot([r["worst_rms"] for r in rows], [r["worst_margin"] for r in rows], markers[v] + "-", ms=5, label=v)
     for p in presets:
         if p.get("savings") and p["status"] == "ok" and max(p["rms"]) < 1.0:
             m = min(s - q for s, q in zip(p["savings"], paper))

@@ -36,4 +36,3 @@ DEFAULT_PRESETS = ("paper", "tuned")
 def variant_config(base: RunConfig, variant: Variant) -> RunConfig:
     """``base`` with the variant's overrides (the preset name is kept)."""
     return base.with_overrides(dict(variant.overrides)) if variant.overrides else base
-

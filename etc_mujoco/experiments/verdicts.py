@@ -29,13 +29,19 @@ def tracking(family: dict[str, Any], band: float) -> list[Verdict]:
     unit = family.get("unit", "rad")  # the joint's: rad (hinge) or m (slide)
     by2 = [np.isfinite(r["settling_time"]) and r["settling_time"] <= PAPER_TRACKING_WITHIN for r in rows]
     mostly = [r["in_band_after"] >= 0.9 for r in rows]
-    return [{"claim": "tracking accomplished within 2 s (Fig. 2)",
-             "measured": f"time to enter and stay within ±{band:g} {unit}: "
-                         + ", ".join(f"F{r['follower']} {secs(r['settling_time'])}" for r in rows)
-                         + f"; time inside ±{band:g} {unit} after 2 s: "
-                         + ", ".join(pct(r["in_band_after"], 0) for r in rows)
-                         + "; RMS e after 2 s: " + ", ".join(fmt(r["rms_error_after"]) for r in rows) + f" {unit}",
-             "verdict": _grade(all(by2), all(mostly) or any(by2))}]
+    return [
+        {
+            "claim": "tracking accomplished within 2 s (Fig. 2)",
+            "measured": f"time to enter and stay within ±{band:g} {unit}: "
+            + ", ".join(f"F{r['follower']} {secs(r['settling_time'])}" for r in rows)
+            + f"; time inside ±{band:g} {unit} after 2 s: "
+            + ", ".join(pct(r["in_band_after"], 0) for r in rows)
+            + "; RMS e after 2 s: "
+            + ", ".join(fmt(r["rms_error_after"]) for r in rows)
+            + f" {unit}",
+            "verdict": _grade(all(by2), all(mostly) or any(by2)),
+        }
+    ]
 
 
 def ku_band(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -44,10 +50,15 @@ def ku_band(family: dict[str, Any], band: float) -> list[Verdict]:
     if "K_u_band_fraction" not in meth:
         return []
     fr, fa = meth["K_u_band_fraction"], meth["K_u_band_fraction_average"]
-    return [{"claim": "K_u(t) inside [0.9, 1.1] after about 5 s (Fig. 6)",
-             "measured": "time in band after 5 s: " + ", ".join(f"F{i + 1} {pct(x, 0)}" for i, x in enumerate(fr))
-                         + f", average {pct(fa, 0)}",
-             "verdict": _grade(all(x >= 0.95 for x in fr) and fa >= 0.95, fa >= 0.95 or all(x >= 0.5 for x in fr))}]
+    return [
+        {
+            "claim": "K_u(t) inside [0.9, 1.1] after about 5 s (Fig. 6)",
+            "measured": "time in band after 5 s: "
+            + ", ".join(f"F{i + 1} {pct(x, 0)}" for i, x in enumerate(fr))
+            + f", average {pct(fa, 0)}",
+            "verdict": _grade(all(x >= 0.95 for x in fr) and fa >= 0.95, fa >= 0.95 or all(x >= 0.5 for x in fr)),
+        }
+    ]
 
 
 def ku_average(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -58,10 +69,15 @@ def ku_average(family: dict[str, Any], band: float) -> list[Verdict]:
     late_mean, final = meth["K_u_late_mean_average"], meth["K_mean"]["K_u"]
     near = [abs(x - PAPER_KU_AVERAGE) <= 0.05 for x in (late_mean, final)]
     inband = [PAPER_KU_BAND[0] <= x <= PAPER_KU_BAND[1] for x in (late_mean, final)]
-    return [{"claim": "average K_u near 1.05 (Fig. 6)",
-             "measured": f"mean over t ≥ 5 s of the average K_u(t): {fmt(late_mean)}; final K_u (t = T): "
-                         + ", ".join(fmt(x) for x in meth["K"]["K_u"]) + f", average {fmt(final)}",
-             "verdict": _grade(all(near), any(inband))}]
+    return [
+        {
+            "claim": "average K_u near 1.05 (Fig. 6)",
+            "measured": f"mean over t ≥ 5 s of the average K_u(t): {fmt(late_mean)}; final K_u (t = T): "
+            + ", ".join(fmt(x) for x in meth["K"]["K_u"])
+            + f", average {fmt(final)}",
+            "verdict": _grade(all(near), any(inband)),
+        }
+    ]
 
 
 def ku_terms(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -71,10 +87,14 @@ def ku_terms(family: dict[str, Any], band: float) -> list[Verdict]:
         return []
     k_mean = meth["K_mean"]
     ok = [PAPER_KU_BAND[0] <= k_mean["K_track"] <= PAPER_KU_BAND[1], k_mean["K_control"] <= 1.1]
-    return [{"claim": "K_track ≈ 1 and K_control ≤ ~1: ETC tracks and spends like continuous (Sec. IV)",
-             "measured": f"average K_trigger {fmt(k_mean['K_trigger'])}, K_track {fmt(k_mean['K_track'])}, "
-                         f"K_control {fmt(k_mean['K_control'])} (t = T)",
-             "verdict": _grade(all(ok), any(ok))}]
+    return [
+        {
+            "claim": "K_track ≈ 1 and K_control ≤ ~1: ETC tracks and spends like continuous (Sec. IV)",
+            "measured": f"average K_trigger {fmt(k_mean['K_trigger'])}, K_track {fmt(k_mean['K_track'])}, "
+            f"K_control {fmt(k_mean['K_control'])} (t = T)",
+            "verdict": _grade(all(ok), any(ok)),
+        }
+    ]
 
 
 def optimal_vs_nonoptimal(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -86,14 +106,17 @@ def optimal_vs_nonoptimal(family: dict[str, Any], band: float) -> list[Verdict]:
     # "better" = smaller by more than SAME_WITHIN (relative); closer than that counts as no difference
     better_tr = [a["rms_transient"] < (1 - SAME_WITHIN) * b["rms_transient"] for a, b in pairs]
     better_ss = [a["rms_error_after"] < (1 - SAME_WITHIN) * b["rms_error_after"] for a, b in pairs]
-    return [{"claim": "optimal: faster transient and smaller errors than non-optimal (Figs. 7–8)",
-             "measured": "RMS e on [0, 2 s] optimal/non-optimal: "
-                         + ", ".join(f"F{a['follower']} {fmt(a['rms_transient'])}/{fmt(b['rms_transient'])}"
-                                     for a, b in pairs)
-                         + "; after 2 s: "
-                         + ", ".join(f"{fmt(a['rms_error_after'])}/{fmt(b['rms_error_after'])}" for a, b in pairs)
-                         + f" {family.get('unit', 'rad')}",
-             "verdict": _grade(all(better_tr) and all(better_ss), any(better_tr) or any(better_ss))}]
+    return [
+        {
+            "claim": "optimal: faster transient and smaller errors than non-optimal (Figs. 7–8)",
+            "measured": "RMS e on [0, 2 s] optimal/non-optimal: "
+            + ", ".join(f"F{a['follower']} {fmt(a['rms_transient'])}/{fmt(b['rms_transient'])}" for a, b in pairs)
+            + "; after 2 s: "
+            + ", ".join(f"{fmt(a['rms_error_after'])}/{fmt(b['rms_error_after'])}" for a, b in pairs)
+            + f" {family.get('unit', 'rad')}",
+            "verdict": _grade(all(better_tr) and all(better_ss), any(better_tr) or any(better_ss)),
+        }
+    ]
 
 
 def identifier(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -108,17 +131,33 @@ def identifier(family: dict[str, Any], band: float) -> list[Verdict]:
     work = ""
     if "no-identifier" in vs:  # what the identifier does for the loop: the same run with its laws off
         pairs = list(zip(vs["method"]["followers"], vs["no-identifier"]["followers"]))
-        d_rms = [(a["rms_error_after"] - b["rms_error_after"]) / b["rms_error_after"] if b["rms_error_after"]
-                 else float("nan") for a, b in pairs]
-        work = ("; with the identifier laws off (variant no-identifier) RMS e after 2 s changes by "
-                + ", ".join(f"{100 * x:+.1f} %" for x in d_rms) + " and the events by "
-                + ", ".join(f"{a['hybrid'] - b['hybrid']:+d}" for a, b in pairs)
-                + " (identifier on − off)")
-    return [{"claim": "identifier weights rise, then stay bounded (Fig. 3)",
-             "measured": "; ".join(f"step {k[-1]}: ‖Ŵ_h‖ 0 → max " + ", ".join(fmt(x, 2) for x in s["W_h_max"])
-                                   + ", late/early max " + ", ".join(fmt(x, 2) for x in s["W_h_late_over_early_max"])
-                                   for k, s in w.items()) + work,
-             "verdict": _grade(rises and late_ok, rises or late_ok)}]
+        d_rms = [
+            (a["rms_error_after"] - b["rms_error_after"]) / b["rms_error_after"]
+            if b["rms_error_after"]
+            else float("nan")
+            for a, b in pairs
+        ]
+        work = (
+            "; with the identifier laws off (variant no-identifier) RMS e after 2 s changes by "
+            + ", ".join(f"{100 * x:+.1f} %" for x in d_rms)
+            + " and the events by "
+            + ", ".join(f"{a['hybrid'] - b['hybrid']:+d}" for a, b in pairs)
+            + " (identifier on − off)"
+        )
+    return [
+        {
+            "claim": "identifier weights rise, then stay bounded (Fig. 3)",
+            "measured": "; ".join(
+                f"step {k[-1]}: ‖Ŵ_h‖ 0 → max "
+                + ", ".join(fmt(x, 2) for x in s["W_h_max"])
+                + ", late/early max "
+                + ", ".join(fmt(x, 2) for x in s["W_h_late_over_early_max"])
+                for k, s in w.items()
+            )
+            + work,
+            "verdict": _grade(rises and late_ok, rises or late_ok),
+        }
+    ]
 
 
 def actor_critic(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -127,14 +166,24 @@ def actor_critic(family: dict[str, Any], band: float) -> list[Verdict]:
     if not w:
         return []
     steps = list(w.values())
-    dec = all(f < i for s in steps for f, i in zip(s["W_u_final"] + s["W_c_final"],
-                                                    s["W_u_initial"] + s["W_c_initial"]))
+    dec = all(
+        f < i for s in steps for f, i in zip(s["W_u_final"] + s["W_c_final"], s["W_u_initial"] + s["W_c_initial"])
+    )
     smooth = all(x <= 0.05 for s in steps for x in s["W_u_increase_fraction"] + s["W_c_increase_fraction"])
     arrows = lambda a, b: ", ".join(f"{fmt(x, 2)}→{fmt(y, 2)}" for x, y in zip(a, b))  # noqa: E731
-    return [{"claim": "actor and critic weights decrease smoothly (Fig. 3)",
-             "measured": "; ".join(f"step {k[-1]}: ‖Ŵ_u‖ " + arrows(s["W_u_initial"], s["W_u_final"])
-                                   + "; ‖Ŵ_c‖ " + arrows(s["W_c_initial"], s["W_c_final"]) for k, s in w.items()),
-             "verdict": _grade(dec and smooth, dec or smooth)}]
+    return [
+        {
+            "claim": "actor and critic weights decrease smoothly (Fig. 3)",
+            "measured": "; ".join(
+                f"step {k[-1]}: ‖Ŵ_u‖ "
+                + arrows(s["W_u_initial"], s["W_u_final"])
+                + "; ‖Ŵ_c‖ "
+                + arrows(s["W_c_initial"], s["W_c_final"])
+                for k, s in w.items()
+            ),
+            "verdict": _grade(dec and smooth, dec or smooth),
+        }
+    ]
 
 
 def gap(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -143,11 +192,19 @@ def gap(family: dict[str, Any], band: float) -> list[Verdict]:
     if not w:
         return []
     near0 = all(g <= 0.05 * max(u0, 1e-12) for s in w.values() for g, u0 in zip(s["gap_max_after"], s["W_u_initial"]))
-    return [{"claim": "actor–critic gap near zero (Fig. 3)",
-             "measured": "; ".join(f"step {k[-1]}: gap at 0 s " + ", ".join(fmt(x, 3) for x in s["gap_initial"])
-                                   + ", max after 2 s " + ", ".join(fmt(x, 3) for x in s["gap_max_after"])
-                                   for k, s in w.items()),
-             "verdict": "reproduced" if near0 else "not reproduced"}]
+    return [
+        {
+            "claim": "actor–critic gap near zero (Fig. 3)",
+            "measured": "; ".join(
+                f"step {k[-1]}: gap at 0 s "
+                + ", ".join(fmt(x, 3) for x in s["gap_initial"])
+                + ", max after 2 s "
+                + ", ".join(fmt(x, 3) for x in s["gap_max_after"])
+                for k, s in w.items()
+            ),
+            "verdict": "reproduced" if near0 else "not reproduced",
+        }
+    ]
 
 
 def identifier_target(family: dict[str, Any], band: float) -> list[Verdict]:
@@ -166,31 +223,57 @@ def identifier_target(family: dict[str, Any], band: float) -> list[Verdict]:
             parts.append(f"step {step[-1]}: h* ≡ 0 (fed forward), RMS ĥ " + ", ".join(fmt(x, 2) for x in w0["rms_hat"]))
             continue
         rels += [x for x in w0["relative"] if x is not None and np.isfinite(x)]
-        parts.append(f"step {step[-1]}, {w0['from']:g}–{w0['to']:g} s: RMS h* " + ", ".join(fmt(x, 3) for x in w0["rms_true"])
-                     + ", RMS(ĥ − h*)/RMS(h*) " + ", ".join(fmt(x, 3) for x in w0["relative"]))
+        parts.append(
+            f"step {step[-1]}, {w0['from']:g}–{w0['to']:g} s: RMS h* "
+            + ", ".join(fmt(x, 3) for x in w0["rms_true"])
+            + ", RMS(ĥ − h*)/RMS(h*) "
+            + ", ".join(fmt(x, 3) for x in w0["relative"])
+        )
     if not parts:
         return []
-    return [{"claim": "the identifier approximates the unknown dynamics h* (Sec. IV on Fig. 3)",
-             "measured": "; ".join(parts),
-             "verdict": _grade(bool(rels) and all(x <= 0.2 for x in rels), any(x <= 0.8 for x in rels))}]
+    return [
+        {
+            "claim": "the identifier approximates the unknown dynamics h* (Sec. IV on Fig. 3)",
+            "measured": "; ".join(parts),
+            "verdict": _grade(bool(rels) and all(x <= 0.2 for x in rels), any(x <= 0.8 for x in rels)),
+        }
+    ]
 
 
 def table_rate(family: dict[str, Any], band: float) -> list[Verdict]:
     """Table I: per-follower savings rate against the paper's (CRITERIA["table_rate"])."""
     rows = family["variants"]["method"]["followers"]
     diffs = [abs(r["rate"] - p["rate"]) for r, p in zip(rows, PAPER_TABLE_I)]
-    return [{"claim": "Table I: hybrid counts 202/282/303, rates 86.53/81.20/79.80 %",
-             "measured": "hybrid counts " + "/".join(str(r["hybrid"]) for r in rows) + ", rates "
-                         + "/".join(f"{100 * r['rate']:.2f}" for r in rows) + " % (static/dynamic "
-                         + ", ".join(f"{r['static']}/{r['dynamic']}" for r in rows) + ")",
-             "verdict": _grade(bool(diffs) and all(d <= 0.02 for d in diffs),
-                               bool(diffs) and all(d <= 0.10 for d in diffs))}]
+    return [
+        {
+            "claim": "Table I: hybrid counts 202/282/303, rates 86.53/81.20/79.80 %",
+            "measured": "hybrid counts "
+            + "/".join(str(r["hybrid"]) for r in rows)
+            + ", rates "
+            + "/".join(f"{100 * r['rate']:.2f}" for r in rows)
+            + " % (static/dynamic "
+            + ", ".join(f"{r['static']}/{r['dynamic']}" for r in rows)
+            + ")",
+            "verdict": _grade(
+                bool(diffs) and all(d <= 0.02 for d in diffs), bool(diffs) and all(d <= 0.10 for d in diffs)
+            ),
+        }
+    ]
 
 
 #: Every claim, in the order of the report.
 CLAIMS: tuple[Callable[[dict[str, Any], float], list[Verdict]], ...] = (
-    tracking, ku_band, ku_average, ku_terms, optimal_vs_nonoptimal, identifier, identifier_target, actor_critic, gap,
-    table_rate)
+    tracking,
+    ku_band,
+    ku_average,
+    ku_terms,
+    optimal_vs_nonoptimal,
+    identifier,
+    identifier_target,
+    actor_critic,
+    gap,
+    table_rate,
+)
 
 
 def verdicts(family: dict[str, Any], band: float) -> list[Verdict]:
