@@ -1,0 +1,160 @@
+"""The ``etc-mujoco`` command: parse, build the config, call the library, map errors to exit codes.
+
+Exit codes: 0 success; 2 bad usage, config or model (one line on stderr, no traceback unless
+``--debug``); 3 divergence; 130 interrupted (Ctrl-C or SIGTERM); 1 an unexpected error (a bug: the
+traceback is shown). See docs/failure-modes.md.
+
+The parsers and ``cmd_*`` live in :mod:`.run` (run, config, view) and :mod:`.experiments` (reproduce,
+sweep, montecarlo, tune, bench); what they share (exit codes, parser class, scenario flags, the
+summary table) in :mod:`.common`. This module builds the top parser and maps errors to exit codes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import traceback
+from typing import Callable, Sequence
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+# rerun's file sink reports a failed write from Rust, once per attempt, on stderr; the run notices a
+# full disk itself and says so in one line (docs/failure-modes.md). Other Rust warnings stay on.
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
+
+from .. import textio  # noqa: E402
+from ..environment import check_render_env  # noqa: E402
+from ..errors import ConfigError, DivergenceError, EtcError  # noqa: E402
+from . import experiments as _experiments, run as _run  # noqa: E402
+from .common import (  # noqa: E402
+    EXIT_DIVERGED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    MAX_TABLE_ROWS,
+    ArgumentParser,
+    DefaultsFormatter,
+    add_common_args,
+    add_scenario_args,
+    out_path,
+    print_summary,
+    table_row,
+)
+from .experiments import cmd_bench, cmd_montecarlo, cmd_reproduce, cmd_sweep, cmd_tune  # noqa: E402
+from .run import cmd_config, cmd_run, cmd_view  # noqa: E402
+
+__all__ = [
+    "COMMANDS",
+    "EXIT_DIVERGED",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "MAX_TABLE_ROWS",
+    "ArgumentParser",
+    "DefaultsFormatter",
+    "add_common_args",
+    "add_scenario_args",
+    "build_parser",
+    "cmd_bench",
+    "cmd_config",
+    "cmd_montecarlo",
+    "cmd_reproduce",
+    "cmd_run",
+    "cmd_sweep",
+    "cmd_tune",
+    "cmd_view",
+    "main",
+    "out_path",
+    "print_summary",
+    "register",
+    "table_row",
+]
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("etc-mujoco")
+    except metadata.PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add every sub-command's parser, in the order ``--help`` lists them."""
+    _run.add_parsers(sub)
+    _experiments.add_parsers(sub)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = ArgumentParser(prog="etc-mujoco", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"etc-mujoco {_version()}")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="also print the traceback of an error (the exit code stays the same); accepted after the command too",
+    )
+    sub = p.add_subparsers(dest="command", parser_class=ArgumentParser, required=True)
+    register(sub)
+    return p
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {**_run.COMMANDS, **_experiments.COMMANDS}
+
+
+def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, summary says so
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` and run the command; every way out is one of the documented exit codes."""
+    textio.make_streams_safe()  # a stream that cannot encode τ, Δ, · gets ASCII instead of a crash
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    try:
+        check_render_env()  # MUJOCO_GL / PYOPENGL_PLATFORM the renderer imports would trip over
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        try:
+            signal.signal(signal.SIGTERM, _sigterm)
+        except ValueError:  # not in the main thread
+            pass
+        return COMMANDS[args.command](args)
+    except KeyboardInterrupt as exc:
+        print(f"etc-mujoco: {exc}" if str(exc) else "etc-mujoco: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except DivergenceError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"etc-mujoco: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
+    except (ConfigError, EtcError) as exc:
+        if debug:
+            traceback.print_exc()  # documented: --debug adds the traceback, the exit code stays
+        print(f"etc-mujoco: error: {exc}", file=sys.stderr)
+        return exc.exit_code if isinstance(exc, EtcError) else EXIT_USAGE
+    except BrokenPipeError:
+        textio.abandon_stdout()
+        return EXIT_OK
+    except OSError as exc:  # the environment, not a bug: disk full, read-only folder, I/O error
+        if debug:
+            traceback.print_exc()
+        print(f"etc-mujoco: error: {textio.describe_os_error(exc)}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        if debug:
+            traceback.print_exc()
+        print(
+            "etc-mujoco: error: out of memory (the run needs more than the system can give; "
+            "reduce scene.n_followers or sim.duration, or raise sim.physics_dt)",
+            file=sys.stderr,
+        )
+        return 1
+    except Exception as exc:  # a failure caused by a full disk is one line too; anything else is a bug
+        disk = textio.os_error_in_chain(exc)
+        if disk is None:
+            raise
+        if debug:
+            traceback.print_exc()
+        print(f"etc-mujoco: error: {textio.describe_os_error(disk)}", file=sys.stderr)
+        return 1

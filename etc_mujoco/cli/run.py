@@ -1,0 +1,189 @@
+"""``run``, ``config`` and ``view``: one scenario run, its resolved config, its recording."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+from .. import config as config_mod, textio
+from ..errors import ConfigError, ParameterConditionWarning
+from ..scenario import config_from_args
+from .common import (
+    EXIT_DIVERGED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    add_common_args,
+    add_scenario_args,
+    out_path,
+    print_summary,
+)
+
+
+def add_parsers(sub: Any) -> None:
+    """The parsers of ``run``, ``config``, ``view``, in that order (the order ``--help`` lists them)."""
+    _add_run_parser(sub)
+    _add_config_parser(sub)
+    _add_view_parser(sub)
+
+
+def _add_run_parser(sub: Any) -> None:
+    r = sub.add_parser("run", help="run one scenario into a new run directory")
+    add_scenario_args(r)
+    r.add_argument(
+        "--out",
+        type=out_path,
+        help="parent folder of the run directory (default: logs/ of the checkout, or ./logs when installed)",
+    )
+    r.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
+    r.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
+    r.add_argument(
+        "--record-every",
+        type=int,
+        metavar="K",
+        help="record every K-th control period (record.every; events are always all recorded)",
+    )
+    r.add_argument(
+        "--live",
+        action="append",
+        nargs="?",
+        const="rerun",
+        metavar="TARGET",
+        help="stream the run while it goes: rerun (spawn the viewer, the default), "
+        "rerun+grpc://HOST:PORT (a running viewer), foxglove[:PORT] (a WebSocket server on "
+        "127.0.0.1, default port 8765); repeatable. The files written do not change",
+    )
+    add_common_args(r, "print only the run directory (no table, no warnings, no progress bar)")
+
+
+def _add_config_parser(sub: Any) -> None:
+    c = sub.add_parser("config", help="print the resolved config as TOML (or the field table with --doc)")
+    add_scenario_args(c)
+    c.add_argument("--doc", action="store_true", help="print every field with unit, symbol and meaning")
+    c.add_argument("--markdown", action="store_true", help="with --doc: as the markdown table of docs/config.md")
+    add_common_args(c, "accepted for uniformity (config prints only what was asked for)")
+
+
+def _add_view_parser(sub: Any) -> None:
+    v = sub.add_parser("view", help="open a run's recording in the rerun viewer")
+    v.add_argument("run_dir", nargs="?", type=Path, help="run directory (default: the latest under logs/)")
+    add_common_args(v, "accepted for uniformity (view prints nothing but errors)")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .. import sim
+    from ..recording_live import open_live, parse_live
+
+    cfg = config_from_args(args)
+    if args.no_mcap or args.no_rerun:
+        rec = cfg.record
+        cfg = cfg.with_overrides(
+            {"record.mcap": rec.mcap and not args.no_mcap, "record.rerun": rec.rerun and not args.no_rerun}
+        )
+    if args.record_every is not None:
+        cfg = cfg.with_overrides({"record.every": args.record_every})
+    targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
+    base = args.config.resolve().parent if args.config else None
+    bar = None
+
+    def started(run_dir: Path, notes: list[str]) -> None:
+        """The run directory exists and nothing has run yet: say where, and what the pre-run check found."""
+        nonlocal bar
+        try:  # a stdout that cannot be written must not stop the run
+            print(run_dir if args.quiet else f"run directory: {run_dir}", flush=True)
+        except OSError as exc:
+            textio.abandon_stdout()
+            print(
+                f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run goes on, its "
+                f"results will be in {run_dir}",
+                file=sys.stderr,
+            )
+        if not args.quiet:
+            for note in notes:
+                print(f"warning: {note}", file=sys.stderr, flush=True)
+        if not args.quiet and sys.stderr.isatty():  # a progress bar only on a terminal, never in a pipe
+            bar = tqdm(
+                total=cfg.sim.duration,
+                desc="simulating",
+                unit="s",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                leave=False,
+                bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}",
+            )
+
+    def progress(t: float, total: float) -> None:
+        if bar is not None:
+            bar.update(t - bar.n)
+
+    try:
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("ignore", ParameterConditionWarning)
+            with open_live(targets) as live:  # viewers reached before the run directory exists
+                result = sim.run(
+                    cfg,
+                    out=args.out,
+                    base=base,
+                    strict=args.strict,
+                    progress=progress,
+                    live=live if args.live else None,
+                    force=args.force,
+                    on_start=started,
+                )
+    finally:
+        if bar is not None:
+            bar.close()
+    result.summary.setdefault("settle_after", cfg.metrics.settle_after)
+    try:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
+        if not args.quiet:
+            print_summary(result)
+        sys.stdout.flush()
+    except OSError as exc:
+        textio.abandon_stdout()
+        print(
+            f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run finished, "
+            f"its results are in {result.run_dir}",
+            file=sys.stderr,
+        )
+    if result.status == "diverged":
+        print(f"etc-mujoco: {result.error}", file=sys.stderr)
+        return EXIT_DIVERGED
+    if result.status == "interrupted":
+        print(f"etc-mujoco: {result.error}; partial results kept in {result.run_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    if args.doc and args.markdown:
+        print(config_mod.field_docs_markdown(), end="")
+        return EXIT_OK
+    if args.doc:
+        print(f"{'key':32} {'default':24} {'unit':16} {'symbol':10} meaning")
+        for key, default, unit, symbol, doc in config_mod.field_docs():
+            print(f"{key:32} {default:24} {unit:16} {symbol:10} {doc}")
+        return EXIT_OK
+    print(config_from_args(args).to_toml(), end="")
+    return EXIT_OK
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from ..recording import view
+
+    run_dir = args.run_dir
+    if run_dir is None:
+        logs = config_mod.default_logs_dir()
+        runs = sorted((p for p in logs.glob("*") if (p / "run.rrd").exists()), key=lambda p: p.stat().st_mtime)
+        if not runs:
+            raise ConfigError(f"no run with a run.rrd under {logs}; run 'etc-mujoco run' first")
+        run_dir = runs[-1]
+    if not (Path(run_dir) / "run.rrd").exists():
+        raise ConfigError(f"no run.rrd in {run_dir}")
+    return view(Path(run_dir))
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {"run": cmd_run, "config": cmd_config, "view": cmd_view}
