@@ -27,7 +27,7 @@ here tunes the plant, the controller or a metric towards the paper's numbers.
 Modules: :mod:`.claims` the paper's published numbers and the verdict rules; :mod:`.variants` the
 runs of an experiment set; :mod:`.analysis` the metrics of one preset's set; :mod:`.verdicts` one
 verdict per claim; :mod:`.report` ``report.md``; :mod:`.reproduce` and :mod:`.sweep` the two
-commands' library functions (their ``cmd_*`` live in :mod:`etc_mujoco.cli`).
+commands' library functions (their ``cmd_*`` live in :mod:`etc_mujoco.cli.experiments`).
 """
 
 from .analysis import analyse_family, table_one
