@@ -7,6 +7,7 @@ a user sees in each case is docs/failure-modes.md.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -202,7 +203,7 @@ def test_out_that_is_a_file_is_a_usage_error(tmp_path):
 # Property-based: the validators refuse garbage with a ConfigError, never another exception
 # --------------------------------------------------------------------------------------------
 
-FIELDS = {name: [f.name for f in C.dataclasses.fields(cls)] for name, cls in C._SECTION_TYPES.items()}
+FIELDS = {name: [f.name for f in dataclasses.fields(cls)] for name, cls in C._SECTION_TYPES.items()}
 scalars = st.one_of(st.floats(width=64), st.integers(-(10**6), 10**6), st.booleans(), st.text(max_size=6))
 values = st.recursive(scalars, lambda inner: st.lists(inner, max_size=4), max_leaves=8)
 

@@ -1,0 +1,294 @@
+"""The frozen ``[controller]`` section: the control law, trigger, hold and learning constants."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import ConfigError
+from .checks import _non_negative, _number_or, _one_of, _positive
+from .sections import _f
+
+CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
+#: [controller] constants that may be a per-follower list (every ETC constant).
+PER_FOLLOWER_CONTROLLER = (
+    "H_g",
+    "rho",
+    "rho_bar",
+    "upsilon",
+    "lam",
+    "lam_bar",
+    "lam_star",
+    "dyn_beta",
+    "dyn_theta",
+    "dyn_eta0",
+    "self_tau_min",
+    "self_tau_max",
+    "self_gain",
+)
+
+
+def _each(v: float | tuple[float, ...]) -> tuple[float, ...]:
+    """A number or a tuple of numbers as a tuple."""
+    return tuple(v) if isinstance(v, tuple) else (v,)
+
+
+TRIGGER_MODES = ("hybrid", "continuous", "fixed", "relative", "dynamic", "self")
+HOLDS = ("zero", "first-order")
+HOLD_SLOPES = ("kappa", "feedforward")
+HOLD_SLOPE_TERMS = ("all", "leader")
+SWITCH_READINGS = ("equations", "prose")
+INPUT_GAINS = ("torque", "inertia")
+FEEDFORWARD = ("none", "known")
+DYNAMIC_LAWS = ("literal", "signed")
+RBF_INPUTS = ("raw", "scaled")
+BIAS_FEEDFORWARD = ("none", "model")
+SCALES = ("none", "auto")
+NOMINAL_INERTIA_WORDS = ("auto", "auto-period")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The paper's controller (eqs. 2, 12–19) and its open choices; defaults = published values."""
+
+    preset: str = _f("paper", "", "", "name of the preset in controllers/ this config started from")
+    kind: str = _f("optimal", "", "", "optimal (eqs. 12–16) | non-optimal (no actor–critic) | pd (stand-in)")
+    trigger: str = _f(
+        "hybrid",
+        "",
+        "",
+        "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only) | "
+        "dynamic (Girard's rule on eq. 17's thresholds) | self (self-triggered); docs/paper-map.md#variants",
+    )
+    hold: str = _f(
+        "zero",
+        "",
+        "",
+        "what the actuator applies between events: zero (the paper: κ at the last event) | "
+        "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants",
+    )
+    hold_slope: str = _f(
+        "kappa",
+        "",
+        "s_s",
+        "hold = first-order: the transmitted slope — kappa: (κ_s − κ_{s−1})/h | "
+        "feedforward: κ's rate along the known feed-forward's derivative only (needs feedforward = "
+        "known); docs/paper-map.md#first-order-hold",
+    )
+    hold_slope_terms: str = _f(
+        "all",
+        "",
+        "ḟ",
+        "hold_slope = feedforward: all (the whole known feed-forward's "
+        "derivative, measured terms by backward differences) | leader (only b_i y⃛_r/η_i, "
+        "exact); docs/paper-map.md#first-order-hold",
+    )
+    switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
+    input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
+    nominal_inertia: float | str = _f(
+        10.5,
+        "kg·m² (or kg)",
+        "𝓘",
+        "nominal inertia used when input_gain = "
+        "inertia: a number, 'auto' (the joint's effective inertia 1/(M⁻¹)_jj from "
+        "MuJoCo's mass matrix at the initial pose) or 'auto-period' (the same, "
+        "re-evaluated every control period at the measured state)",
+    )
+    feedforward: str = _f(
+        "none",
+        "",
+        "",
+        "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
+        "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)",
+    )
+    dynamic_law: str = _f("literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))")
+    bias_feedforward: str = _f(
+        "none",
+        "",
+        "",
+        "none | model: add the nominal model's own bias and passive forces "
+        "(MuJoCo's qfrc_bias − qfrc_passive at the joint: gravity, Coriolis, springs, "
+        "damping), evaluated every period at the measured state of the follower's model, to "
+        "the torque (outside the event trigger; docs/models.md)",
+    )
+    scale: str = _f(
+        "none",
+        "",
+        "",
+        "none | auto: zeta is an upper bound lowered to √(a/A) and H_g, lam, lam_star, "
+        "lam_bar, rho_bar, upsilon are fractions of ζ²A, with a the actuator's acceleration margin "
+        "over the reference and A the reference amplitude (docs/models.md, controllers/generic.toml)",
+    )
+    zeta: tuple[float, ...] = _f((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
+    phi_u: float = _f(13.0, "", "φ_u", "actor gain")
+    phi_c: float = _f(15.0, "", "φ_c", "critic gain")
+    delta: float = _f(1.5, "", "δ", "identifier adaptation gain")
+    sigma: float = _f(1.5, "", "σ", "identifier leakage")
+    H_g: float | tuple[float, ...] = _f(
+        6.0, "controller units of u", "𝓗_g", "hybrid gate; per-follower: a number or a list of 1 or N"
+    )
+    rho: float | tuple[float, ...] = _f(
+        0.28, "", "ϱ", "relative threshold coefficient; per-follower: a number or a list of 1 or N"
+    )
+    rho_bar: float | tuple[float, ...] = _f(
+        3.0, "", "ϱ̄", "eq. (19) robustifying gain; per-follower: a number or a list of 1 or N"
+    )
+    upsilon: float | tuple[float, ...] = _f(
+        0.3, "", "Υ", "tanh smoothing width; per-follower: a number or a list of 1 or N"
+    )
+    lam: float | tuple[float, ...] = _f(
+        5.2, "controller units of u", "λ", "fixed threshold; per-follower: a number or a list of 1 or N"
+    )
+    lam_bar: float | tuple[float, ...] = _f(
+        3.0, "", "λ̄", "eq. (18) robustifying gain; per-follower: a number or a list of 1 or N"
+    )
+    lam_star: float | tuple[float, ...] = _f(
+        3.2,
+        "controller units of u",
+        "λ*",
+        "offset of the relative threshold; per-follower: a number or a list of 1 or N",
+    )
+    dyn_beta: float | tuple[float, ...] = _f(
+        5.0,
+        "1/s",
+        "β",
+        "trigger = dynamic: decay rate of Girard's η, "
+        "η_{k+1} = e^{−βh}η_k + h·m_k; per-follower: a number or a list of 1 or N",
+    )
+    dyn_theta: float | tuple[float, ...] = _f(
+        1.0,
+        "",
+        "θ",
+        "trigger = dynamic: event when η + θ·m ≤ 0 (m = threshold − |π|); "
+        "θ → ∞ is the static rule; needs θ·e^{−βh} ≥ h; per-follower: a number or a list of 1 or N",
+    )
+    dyn_eta0: float | tuple[float, ...] = _f(
+        0.0, "s·(units of u)", "η(0)", "trigger = dynamic: initial η ≥ 0; per-follower: a number or a list of 1 or N"
+    )
+    self_tau_min: float | tuple[float, ...] = _f(
+        0.01,
+        "s",
+        "τ_min",
+        "trigger = self: minimum inter-event time "
+        "(rounded up to whole periods, at least one); per-follower: a number or a list of 1 or N",
+    )
+    self_tau_max: float | tuple[float, ...] = _f(
+        0.5, "s", "τ_max", "trigger = self: longest inter-event time; per-follower: a number or a list of 1 or N"
+    )
+    self_gain: float | tuple[float, ...] = _f(
+        1.0,
+        "",
+        "g",
+        "trigger = self: next event when the predicted |π| reaches "
+        "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order); per-follower: a number or a list of 1 or N",
+    )
+    lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
+    rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
+    rbf_width: float = _f(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
+    rbf_span: float = _f(2.0, "", "c_l", "centres c_l = c̄_l (1,…,1), c̄_l uniform on [-span, span]")
+    rbf_inputs: str = _f(
+        "raw",
+        "",
+        "χ",
+        "raw: every network is fed its signals as they are (the paper's literal "
+        "reading) | scaled: each input times span/range, its range from the leader (max|y_r|, "
+        "max|ẏ_r|, max|ÿ_r|) and the nominal inertia (docs/paper-map.md#rbf-inputs)",
+    )
+    identifier: bool = _f(
+        True,
+        "",
+        "Ŵ_h",
+        "false: the identifier laws (eq. 14) are switched off and Ŵ_h stays at w_identifier0 (the learning ablation)",
+    )
+    w_actor0: float = _f(
+        0.6,
+        "",
+        "Ŵ_u(0)",
+        "initial actor weights (every entry); non-zero, else the actor stays 0 forever (its law has no error term)",
+    )
+    w_critic0: float = _f(
+        0.5, "", "Ŵ_c(0)", "initial critic weights (every entry); ≠ w_actor0 so the gap's decay shows"
+    )
+    w_identifier0: float = _f(0.0, "", "Ŵ_h(0)", "initial identifier weights (every entry)")
+    kp: float = _f(400.0, "N·m/rad", "", "pd stand-in: proportional gain")
+    kd: float = _f(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
+
+    def __post_init__(self) -> None:
+        _one_of("controller", "kind", self.kind, CONTROLLER_KINDS)
+        _one_of("controller", "trigger", self.trigger, TRIGGER_MODES)
+        _one_of("controller", "switch", self.switch, SWITCH_READINGS)
+        _one_of("controller", "input_gain", self.input_gain, INPUT_GAINS)
+        _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
+        _one_of("controller", "dynamic_law", self.dynamic_law, DYNAMIC_LAWS)
+        _one_of("controller", "bias_feedforward", self.bias_feedforward, BIAS_FEEDFORWARD)
+        _one_of("controller", "scale", self.scale, SCALES)
+        _number_or("controller", "nominal_inertia", self.nominal_inertia, NOMINAL_INERTIA_WORDS)
+        _one_of("controller", "rbf_inputs", self.rbf_inputs, RBF_INPUTS)
+        _one_of("controller", "hold", self.hold, HOLDS)
+        _one_of("controller", "hold_slope", self.hold_slope, HOLD_SLOPES)
+        _one_of("controller", "hold_slope_terms", self.hold_slope_terms, HOLD_SLOPE_TERMS)
+        if self.hold_slope_terms != "all" and self.hold_slope != "feedforward":
+            raise ConfigError(
+                f"controller.hold_slope_terms = {self.hold_slope_terms!r} needs hold_slope = "
+                f"'feedforward', got {self.hold_slope!r}"
+            )
+        if self.hold_slope == "feedforward" and (
+            self.hold != "first-order" or self.feedforward != "known" or self.trigger == "self"
+        ):
+            raise ConfigError(
+                f"controller.hold_slope = 'feedforward' needs hold = 'first-order' and feedforward = "
+                f"'known' (not trigger = 'self'), got hold = {self.hold!r}, feedforward = "
+                f"{self.feedforward!r}, trigger = {self.trigger!r}"
+            )
+        for name in (
+            "upsilon",
+            "lowpass_omega",
+            "rbf_width",
+            "rbf_span",
+            "delta",
+            "dyn_beta",
+            "dyn_theta",
+            "self_tau_min",
+            "self_tau_max",
+            "self_gain",
+        ):
+            for v in _each(getattr(self, name)):
+                _positive("controller", name, v)
+        for name in (
+            "phi_u",
+            "phi_c",
+            "sigma",
+            "H_g",
+            "lam",
+            "lam_bar",
+            "lam_star",
+            "rho",
+            "rho_bar",
+            "kp",
+            "kd",
+            "dyn_eta0",
+        ):
+            for v in _each(getattr(self, name)):
+                _non_negative("controller", name, v)
+        for name in PER_FOLLOWER_CONTROLLER:
+            if isinstance(getattr(self, name), tuple) and not getattr(self, name):
+                raise ConfigError(f"controller.{name} must hold at least one value, got []")
+        lo, hi = _each(self.self_tau_min), _each(self.self_tau_max)
+        if any(lo[i % len(lo)] > hi[i % len(hi)] for i in range(max(len(lo), len(hi)))):
+            raise ConfigError(
+                f"controller.self_tau_min = {self.self_tau_min!r} must be <= "
+                f"controller.self_tau_max = {self.self_tau_max!r}"
+            )
+
+    def per_follower(self, name: str, n: int) -> tuple[float, ...]:
+        """An ETC constant (a number or a per-follower list) as n values (a list of 1 or n entries,
+        or one whose length divides n, repeated cyclically)."""
+        v = _each(getattr(self, name))
+        if n % len(v):
+            raise ConfigError(f"controller.{name} has {len(v)} values for {n} followers (give 1 or {n})")
+        return v * (n // len(v))
+        for v in self.zeta:
+            _positive("controller", "zeta", v)
+        if not self.zeta:
+            raise ConfigError("controller.zeta must hold at least one gain, got ()")
+        if self.rbf_nodes < 1:
+            raise ConfigError(f"controller.rbf_nodes must be >= 1, got {self.rbf_nodes!r}")

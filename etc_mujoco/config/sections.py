@@ -1,0 +1,270 @@
+"""The frozen sections of a run besides the controller: sim, scene, graph, leader, disturbance.
+
+Every field carries its unit, paper symbol and doc in its ``metadata`` (:func:`_f`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from .checks import MAX_CONTROL_PERIODS, MAX_SEED, _non_negative, _number_or, _one_of, _positive, check_divides, show
+from .paths import MODELS_DIR, _exists
+from .toml_io import read_toml
+
+
+def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any) -> Any:
+    """A dataclass field with unit / paper symbol / doc metadata."""
+    meta = {"unit": unit, "symbol": symbol, "doc": doc}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples for defaults")
+    return field(default=default, metadata=meta, **kw)
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Time base and randomness of a run."""
+
+    duration: float = _f(15.0, "s", "T", "simulated time")
+    control_dt: float = _f(0.01, "s", "", "control period; the paper's 'time-step of 0.01' (1500 updates in 15 s)")
+    physics_dt: float = _f(
+        0.0, "s", "", "MuJoCo time step; 0 = the model's <option timestep>. control_dt must be a whole multiple of it"
+    )
+    seed: int = _f(0, "", "", "seed of the one numpy Generator every random draw comes from")
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "control_dt"):
+            _positive("sim", name, getattr(self, name))
+        _non_negative("sim", "physics_dt", self.physics_dt)
+        if self.physics_dt > 0:
+            check_divides(self.control_dt, self.physics_dt)
+        steps = self.duration / self.control_dt
+        if not math.isfinite(steps) or steps > MAX_CONTROL_PERIODS:
+            raise ConfigError(
+                f"sim.duration / sim.control_dt = {steps:.3g} control periods; at most "
+                f"{MAX_CONTROL_PERIODS:.0e} are supported"
+            )
+        if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise ConfigError(
+                f"sim.duration = {self.duration!r} s is not a whole number (>= 1) of control periods of "
+                f"sim.control_dt = {self.control_dt!r} s ({steps:.6g} periods)"
+            )
+        if not 0 <= self.seed <= MAX_SEED:
+            raise ConfigError(f"sim.seed must be in 0 .. 2**64 - 1, got {show(self.seed)}")
+
+    @property
+    def n_steps(self) -> int:
+        """Control periods in the run (the paper's 'continuous counts', 1500)."""
+        return int(round(self.duration / self.control_dt))
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Which MJCF each follower is, how many followers, and where they start."""
+
+    model: str = _f(
+        "models/arm.xml", "", "", "MJCF of one follower (relative paths: to the config file, else the repo)"
+    )
+    n_followers: int = _f(3, "", "N", "number of followers (copies of the model attached into one scene)")
+    joint: str = _f("", "", "", "actuated joint of the follower model; empty = the only actuated hinge/slide")
+    actuator: str = _f("", "", "", "actuator driving that joint; empty = the one whose transmission is the joint")
+    spacing: float = _f(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
+    theta0: tuple[float, ...] = _f((0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower")
+    theta_dot0: tuple[float, ...] = _f(
+        (0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)"
+    )
+    theta0_spread: float = _f(
+        0.0,
+        "rad (or m)",
+        "",
+        "> 0: θ_i(0) = theta0_i + U(−spread, spread), drawn from "
+        "default_rng([sim.seed, 2]) (independent of the noise stream); 0 = theta0 exactly",
+    )
+    models: tuple[str, ...] = _f(
+        (),
+        "",
+        "",
+        "per-follower MJCF paths (heterogeneous followers); empty = every follower is scene.model; 1 or N entries",
+    )
+    joints: tuple[str, ...] = _f(
+        (), "", "", "per-follower actuated joint names; empty = scene.joint for all; 1 or N entries"
+    )
+    actuators: tuple[str, ...] = _f(
+        (), "", "", "per-follower actuator names; empty = scene.actuator for all; 1 or N entries"
+    )
+
+    def __post_init__(self) -> None:
+        if self.n_followers < 1:
+            raise ConfigError(f"scene.n_followers must be >= 1, got {self.n_followers!r}")
+        if not self.model:
+            raise ConfigError("scene.model must name an MJCF file, got ''")
+        _non_negative("scene", "spacing", self.spacing)
+        _non_negative("scene", "theta0_spread", self.theta0_spread)
+        for name in ("models", "joints", "actuators"):
+            value = getattr(self, name)
+            if len(value) not in (0, 1, self.n_followers):
+                raise ConfigError(
+                    f"scene.{name} must have 0, 1 or scene.n_followers = {self.n_followers} entries, "
+                    f"got {len(value)}: {value!r}"
+                )
+        if any(not m for m in self.models):
+            raise ConfigError(f"scene.models entries must name MJCF files, got {self.models!r}")
+
+    def _each(self, many: tuple[str, ...], one: str) -> tuple[str, ...]:
+        n = self.n_followers
+        return (one,) * n if not many else tuple(many) * n if len(many) == 1 else tuple(many)
+
+    def follower_models(self) -> tuple[str, ...]:
+        """The MJCF path of each follower, ``(N,)``: ``models`` broadcast, or ``model`` for all."""
+        return self._each(self.models, self.model)
+
+    def follower_joints(self) -> tuple[str, ...]:
+        """The actuated joint name of each follower, ``(N,)`` ('' = find the only actuated one)."""
+        return self._each(self.joints, self.joint)
+
+    def follower_actuators(self) -> tuple[str, ...]:
+        """The actuator name of each follower, ``(N,)`` ('' = the one driving the joint)."""
+        return self._each(self.actuators, self.actuator)
+
+
+GRAPH_KINDS = ("paper", "chain", "star", "ring", "tree", "custom", "file")
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """Communication graph: adjacency 𝒜 (a_ij = 1: i hears j) and pinning ℬ = diag(b)."""
+
+    kind: str = _f("paper", "", "𝒢", "paper | chain | star | ring | tree | custom | file")
+    adjacency: tuple[tuple[float, ...], ...] = _f((), "", "𝒜", "custom adjacency, rows = receivers")
+    pinning: tuple[float, ...] = _f((), "", "b_i", "custom pinning gains (leader → follower i)")
+    file: str = _f("", "", "", "kind = 'file': TOML with 'adjacency' and 'pinning'")
+    pinned: tuple[int, ...] = _f((1,), "", "", "1-based followers the leader talks to (generated graphs)")
+
+    def __post_init__(self) -> None:
+        _one_of("graph", "kind", self.kind, GRAPH_KINDS)
+
+
+REFERENCE_SHAPES = ("paper", "constant", "sine", "chirp")
+
+
+@dataclass(frozen=True)
+class LeaderConfig:
+    """Leader trajectory y_r(t); the default is the paper's θ_r."""
+
+    shape: str = _f("paper", "", "y_r", "paper | constant | sine | chirp")
+    amplitude: float | str = _f(
+        "auto",
+        "rad (or m)",
+        "",
+        "y_r = offset + amplitude · shape(t / time_scale); "
+        "for 'paper' the shape is θ_r itself, its +0.1 included. 'auto': 1 for 'paper'; "
+        "for the other shapes a small amplitude the actuator can follow around offset "
+        "(docs/models.md, 'The generic reference')",
+    )
+    offset: float | str = _f(
+        "auto",
+        "rad (or m)",
+        "",
+        "added to the scaled shape; 'auto': the follower joint's "
+        "position in the model's reference configuration (MJCF qpos0: 0 unless the joint has "
+        "a ref), i.e. the pose the model is drawn in",
+    )
+    frequency: float = _f(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
+    time_scale: float = _f(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
+
+    def __post_init__(self) -> None:
+        _one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
+        _positive("leader", "time_scale", self.time_scale)
+        _number_or("leader", "amplitude", self.amplitude, ("auto",), sign=None)
+        _number_or("leader", "offset", self.offset, ("auto",), sign=None)
+
+    @staticmethod
+    def preset_table(name: str) -> dict[str, Any]:
+        """The ``[leader]`` table of the reference preset ``models/<name>.reference.toml`` (or of a
+        path to a TOML file): what ``--reference NAME`` applies. Keys are validated by the caller
+        like any other ``leader.*`` setting."""
+        path = Path(name).expanduser() if name.endswith(".toml") else MODELS_DIR / f"{name}.reference.toml"
+        if not _exists(path):
+            known = sorted(p.name.removesuffix(".reference.toml") for p in MODELS_DIR.glob("*.reference.toml"))
+            raise ConfigError(f"unknown reference preset {show(name)} (known: {', '.join(known) or 'none'})")
+        data = read_toml(path, "reference preset")
+        table = data.get("leader")
+        if not isinstance(table, dict):
+            raise ConfigError(f"reference preset {path} must have a [leader] table")
+        return dict(table)
+
+
+F_MODES = ("deterministic", "wiener", "diffusion", "off")
+PAPER_TERMS = ("auto", "on", "off")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Torques injected at every physics step (docs/paper-map.md#disturbance, eq. 32).
+
+    ``f_mode`` chooses how the paper's f = θ̇² sin θ + 0.1 sin(t) cos(θ θ̇) enters:
+
+    * ``deterministic`` (default): f is a torque subtracted every physics step, exactly as the arm
+      equation writes it; a separate Wiener torque of intensity ``wiener_intensity`` is added when
+      ``noise`` is on.
+    * ``wiener``: f is not applied; only the Wiener torque σ_w dW/dt is (Euler–Maruyama).
+    * ``diffusion``: f is the diffusion coefficient of eq. (1): torque f·ΔW/Δt, ΔW ~ N(0, Δt).
+    * ``off``: no f at all.
+
+    ``noise = false`` turns every random term off (deterministic runs).
+
+    f and the fault are terms of the paper's arm, not of physics in general. ``paper_terms``
+    decides who gets them: ``auto`` (default) gives them to the followers whose model file *is*
+    ``models/arm.xml`` (so the paper scenario is unchanged and any other model is left to its own
+    MJCF physics), ``on`` to every follower, ``off`` to none. The Wiener torque is not a paper
+    term: it follows ``noise`` and ``wiener_intensity`` for every model. (A Python ``bool`` is
+    accepted for the former boolean field: True → ``on``, False → ``off``.)
+    """
+
+    paper_terms: str = _f(
+        "auto",
+        "",
+        "",
+        "apply the paper arm's f and fault: auto (only to followers whose "
+        "model is models/arm.xml) | on (every follower) | off",
+    )
+    f_mode: str = _f("deterministic", "", "f", "deterministic | wiener | diffusion | off")
+    noise: bool = _f(True, "", "dw", "switch for every random term")
+    wiener_intensity: float | str = _f(
+        "auto",
+        "N·m·s^½ (or N·s^½)",
+        "σ_w",
+        "Wiener torque intensity: torque = σ_w ΔW/Δt. 'auto': 1 N·m·s^½ on the "
+        "paper's arm; on any other model wiener_relative × the actuator's force "
+        "limit (docs/models.md); a number applies to every follower",
+    )
+    wiener_relative: float = _f(
+        0.0005,
+        "s^½",
+        "",
+        "wiener_intensity = 'auto' on models other than the paper's "
+        "arm: σ_w = this × the actuator's force limit (× the reference's peak force when "
+        "the actuator is unlimited): the paper arm's own ratio, 1 N·m·s^½ over the "
+        "~2,000 N·m its reference needs; the period-mean noise torque then has a standard "
+        "deviation of 0.5 % of the limit at a 10 ms period",
+    )
+    fault: bool = _f(True, "", "c_i ξ", "inject the fault c_i(t) ξ(θ, θ̇, u)")
+    fault_mu: tuple[float, ...] = _f((15.0,), "1/s", "μ", "fault evolution rate, per follower")
+    fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
+
+    def __post_init__(self) -> None:
+        _one_of("disturbance", "paper_terms", self.paper_terms, PAPER_TERMS)
+        _one_of("disturbance", "f_mode", self.f_mode, F_MODES)
+        _number_or("disturbance", "wiener_intensity", self.wiener_intensity, ("auto",), sign="non-negative")
+        _non_negative("disturbance", "wiener_relative", self.wiener_relative)
+        for v in self.fault_mu:
+            _positive("disturbance", "fault_mu", v)
+        for v in self.fault_t0:
+            _non_negative("disturbance", "fault_t0", v)

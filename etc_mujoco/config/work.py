@@ -1,0 +1,99 @@
+"""What a run will cost (memory, physics steps) and the limits :func:`check_work` enforces."""
+
+from __future__ import annotations
+
+import os
+
+from ..errors import ConfigError
+from .run import RunConfig
+
+#: Physics steps × followers one run may take without ``--force``: at the ~1–10 µs a follower's
+#: physics step costs (docs/performance.md), 1e9 is between 20 minutes and hours of wall time.
+MAX_FOLLOWER_STEPS_WITHOUT_FORCE = 1e9
+
+#: Bytes per control period and follower the run keeps in memory: the trajectory's 21 float64
+#: columns (y, ẏ, u, τ, applied, u*, κ, u_f, z₁, z₂, 8 weight norms, 3 disturbances) and 3 flags
+#: (171 B), doubled for the temporaries of the summary's metrics.
+BYTES_PER_PERIOD_FOLLOWER = 2 * 171
+
+#: Bytes per follower of the composed scene (dm_control's MJCF tree, MjModel, MjData), measured
+#: as peak RSS growth of building a 200-follower plant (~0.7 MB each) and rounded up.
+BYTES_PER_FOLLOWER_SCENE = 1 << 20
+
+#: Bytes per physics step of a control period and follower held by the period loop (3 disturbance
+#: terms and the Wiener draw, float64).
+BYTES_PER_SUBSTEP_FOLLOWER = 4 * 8
+
+#: Bytes per physics step of a control period independent of N: the loop's three row views per
+#: step and, for a period longer than the noise chunk, one array object per Wiener draw (measured:
+#: 1e7 physics steps per period with 3 followers reached 7.3 GB RSS, ~240 B per step and follower).
+BYTES_PER_SUBSTEP = 640
+
+
+def available_memory() -> int | None:
+    """Bytes of memory the system can give this process now (``MemAvailable``), ``None`` if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def work_estimate(cfg: RunConfig, physics_dt: float | None = None) -> dict[str, float]:
+    """What a run of ``cfg`` will cost, before anything is built.
+
+    Args:
+        physics_dt: the physics step [s] if known (``sim.physics_dt`` when > 0, else the model's
+            timestep once compiled); ``None``: the sub-step terms are left out.
+
+    Returns:
+        ``periods``, ``substeps`` (per period, 0 if unknown), ``follower_steps`` (physics steps ×
+        followers) and ``memory`` (bytes: trajectory, period buffers, scene).
+    """
+    n = cfg.scene.n_followers
+    periods = cfg.sim.n_steps
+    dt = physics_dt if physics_dt is not None else (cfg.sim.physics_dt or None)
+    substeps = cfg.sim.control_dt / dt if dt else 0.0
+    memory: float = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE
+    memory += substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER)
+    return {
+        "periods": float(periods),
+        "substeps": substeps,
+        "follower_steps": periods * substeps * n,
+        "memory": float(memory),
+    }
+
+
+def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool = False) -> dict[str, float]:
+    """Refuse, with one :class:`ConfigError` line, a run that cannot fit in memory or finish.
+
+    Two limits, both lifted by ``force`` (``--force``): the estimated memory
+    (:func:`work_estimate`) must be below what the system has available now, and the physics
+    steps × followers at most :data:`MAX_FOLLOWER_STEPS_WITHOUT_FORCE`. Returns the estimate.
+    """
+    est = work_estimate(cfg, physics_dt)
+    if force:
+        return est
+    free = available_memory()
+    if free is not None and est["memory"] > free:
+        raise ConfigError(
+            f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory ({cfg.scene.n_followers} followers x "
+            f"{est['periods']:.0f} control periods"
+            + (f" x {est['substeps']:.3g} physics steps per period" if est["substeps"] else "")
+            + f"), more than the {free / 2**30:.3g} GiB available; reduce scene.n_followers, sim.duration or "
+            "raise sim.physics_dt, or pass --force"
+        )
+    if est["follower_steps"] > MAX_FOLLOWER_STEPS_WITHOUT_FORCE:
+        raise ConfigError(
+            f"this run takes {est['follower_steps']:.3g} physics steps x followers ({est['substeps']:.3g} physics "
+            f"steps per control period of {cfg.sim.control_dt!r} s, {est['periods']:.0f} periods, "
+            f"{cfg.scene.n_followers} followers), more than {MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e}: hours of "
+            "wall time; raise sim.physics_dt, or pass --force"
+        )
+    return est
