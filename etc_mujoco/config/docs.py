@@ -30,7 +30,7 @@ def field_docs_markdown() -> str:
     lines = [
         "# Configuration reference",
         "",
-        "Generated from `etc_mujoco/config.py` (`etc-mujoco config --doc --markdown`); a test keeps it in sync.",
+        "Generated from `etc_mujoco/config/` (the section dataclasses) (`etc-mujoco config --doc --markdown`); a test keeps it in sync.",
         "Defaults are the paper's Section IV scenario; the `[controller]` defaults are the `paper` preset.",
         "",
         "| key | default | unit | paper symbol | meaning |",
