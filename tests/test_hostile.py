@@ -22,31 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from subprocess_cli import child_default_sigint, etc
 
-from etc_mujoco import config as C
-from etc_mujoco import sim
+from etc_mujoco import config as C, sim
 from etc_mujoco.control.base import ControlOutput
 
 ARM = C.MODELS_DIR / "arm.xml"
-
-
-def _child_default_sigint() -> None:  # a parent started with SIGINT ignored would pass SIG_IGN on
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def etc(
-    *args: str, cwd: Path | None = None, env: dict | None = None, stdout=subprocess.PIPE, timeout: float = 120
-) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "etc_mujoco", *args],
-        cwd=cwd,
-        env=env,
-        stdout=stdout,
-        stderr=subprocess.PIPE,
-        text=True,
-        timeout=timeout,
-        preexec_fn=_child_default_sigint,
-    )
 
 
 def popen(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
@@ -56,7 +37,7 @@ def popen(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         env=env,
-        preexec_fn=_child_default_sigint,
+        preexec_fn=child_default_sigint,
         **kw,
     )
 

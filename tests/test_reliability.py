@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 from mcap.reader import make_reader
+from subprocess_cli import child_default_sigint, etc
 
 from etc_mujoco import config as C, graph as G, interrupts, rundir, sim
 from etc_mujoco.errors import ConfigError, DivergenceError
@@ -43,24 +44,6 @@ TINY_MJCF = """<mujoco model="tiny">
   <actuator><motor name="motor" joint="hinge" gear="1"/></actuator>
 </mujoco>
 """
-
-
-def _child_default_sigint() -> None:  # a parent started with SIGINT ignored would pass SIG_IGN on
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def etc(
-    *args: str, cwd: Path | None = None, env: dict | None = None, timeout: float = 120
-) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "etc_mujoco", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        preexec_fn=_child_default_sigint,
-    )
 
 
 def only_run_dir(out: Path) -> Path:
@@ -383,7 +366,7 @@ def test_signal_mid_run_finishes_files_and_exits_130(tmp_path, sig):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=_child_default_sigint,
+        preexec_fn=child_default_sigint,
     )
     try:
         deadline = time.monotonic() + 60

@@ -1,0 +1,28 @@
+"""Running ``python -m etc_mujoco`` in a child process, shared by the subprocess test modules."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+
+def child_default_sigint() -> None:  # a parent started with SIGINT ignored would pass SIG_IGN on
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def etc(
+    *args: str, cwd: Path | None = None, env: dict | None = None, stdout=subprocess.PIPE, timeout: float = 120
+) -> subprocess.CompletedProcess:
+    """``etc-mujoco ARGS`` as a child; stderr always captured, stdout captured unless redirected."""
+    return subprocess.run(
+        [sys.executable, "-m", "etc_mujoco", *args],
+        cwd=cwd,
+        env=env,
+        stdout=stdout,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=timeout,
+        preexec_fn=child_default_sigint,
+    )
