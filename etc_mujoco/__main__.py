@@ -3,6 +3,11 @@
 * Ctrl-C (or SIGTERM) while Python is still importing numpy/mujoco/dm_control ends with exit 130
   and one line, not a traceback. An interrupted C-extension import surfaces as e.g.
   ``ImportError: initialization failed`` with the ``KeyboardInterrupt`` as its context; both count.
+* The exit status after an interrupt is 130 even when the ``KeyboardInterrupt`` was raised inside
+  Python code a C extension ran through ``PyRun_String`` (MuJoCo's ``_callbacks`` module does so
+  while it is imported): CPython then marks the interrupt "unhandled" and, although it was caught,
+  would end the process by re-raising SIGINT after finalisation (exit status -2 instead of 130).
+  :func:`_forget_unhandled_interrupt` clears that mark.
 * ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` values the rendering stack cannot import with are refused
   with one line naming the variable (exit 2) before anything imports it.
 """
@@ -25,6 +30,22 @@ def _caused_by_interrupt(exc: BaseException | None) -> bool:
     return False
 
 
+def _forget_unhandled_interrupt() -> None:
+    """Clear CPython's "unhandled KeyboardInterrupt" mark so the exit status is the one returned.
+
+    ``PyRun_String`` sets the mark when the code it runs raises ``KeyboardInterrupt``, and nothing
+    clears it when the exception is caught later; ``Py_RunMain`` then kills the process with SIGINT
+    at exit. Every ``PyRun_*`` evaluation starts by resetting the mark, so evaluating ``pass``
+    through the public C API clears it. Outside CPython there is no such mark: nothing to do.
+    """
+    if sys.implementation.name != "cpython":
+        return
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.pythonapi.PyRun_SimpleString(b"pass")
+
+
 def _sigterm(signum: int, frame: object) -> None:  # like Ctrl-C, also while importing
     raise KeyboardInterrupt
 
@@ -45,7 +66,10 @@ def entry() -> int:
             return 2
         from .cli import main
 
-        return main()
+        code = main()
+        if code == 130:  # main caught the interrupt; it may have been raised inside PyRun_String
+            _forget_unhandled_interrupt()
+        return code
     except SystemExit:
         raise
     except BaseException as exc:
@@ -53,6 +77,7 @@ def entry() -> int:
             raise
         with contextlib.suppress(BaseException):  # a second signal while printing: still exit 130
             print("etc-mujoco: interrupted", file=sys.stderr)
+        _forget_unhandled_interrupt()
         return 130
 
 

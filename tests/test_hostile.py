@@ -288,6 +288,29 @@ def test_sigterm_during_scene_composition_exits_130_at_once(tmp_path):
     assert not out.exists()
 
 
+def test_interrupt_raised_inside_pyrun_string_still_exits_130(tmp_path):
+    """CPython marks a KeyboardInterrupt raised inside ``PyRun_String`` (MuJoCo's ``_callbacks``
+    import runs Python that way) as unhandled even when it is caught later, and ``python -m`` then
+    ends the process with SIGINT (status -2) instead of the 130 returned. Deterministic reproduction
+    of the race a signal during start-up hits: the command raises it through ``PyRun_SimpleString``.
+    Run as ``-m`` like ``python -m etc_mujoco`` (a ``-c`` script exits through another path)."""
+    (tmp_path / "interrupted_entry.py").write_text(
+        "import ctypes\n"
+        "import etc_mujoco.__main__ as entry_module, etc_mujoco.cli as cli\n"
+        "def interrupted(argv=None):\n"
+        "    ctypes.pythonapi.PyRun_SimpleString(b'raise KeyboardInterrupt')\n"
+        "    raise KeyboardInterrupt\n"
+        "cli.main = interrupted\n"
+        "raise SystemExit(entry_module.entry())\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run(
+        [sys.executable, "-m", "interrupted_entry"], capture_output=True, text=True, timeout=120, env=env
+    )
+    assert proc.returncode == 130, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines()[-1] == "etc-mujoco: interrupted"
+
+
 def test_sigint_during_start_up_exits_130_with_one_line(tmp_path):
     """Case 6: Ctrl-C while Python imports numpy/mujoco/dm_control (found with -X importtime:
     the signal is sent as soon as numpy has been imported, so it lands in the imports after it)."""
