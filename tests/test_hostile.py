@@ -466,7 +466,9 @@ def test_second_signal_after_the_loop_still_gives_a_matching_summary(tmp_path, m
     """Case 2, made deterministic in process: both signals arrive while the summary of a finished
     loop is computed (the window the issue hit: the result is still None). summary.json must say
     how far the recording goes, not "t_reached 0.0, interrupted before the loop started"."""
-    real = sim.summarize
+    from etc_mujoco.sim import loop  # the module whose run_loop calls summarize
+
+    real = loop.summarize
 
     def summarize_then_two_signals(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGINT)  # first: only requests a stop
@@ -474,7 +476,7 @@ def test_second_signal_after_the_loop_still_gives_a_matching_summary(tmp_path, m
         time.sleep(0.5)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(sim, "summarize", summarize_then_two_signals)
+    monkeypatch.setattr(loop, "summarize", summarize_then_two_signals)
     cfg = C.load(overrides={"sim.duration": 0.3, "record.rerun": False})
     with pytest.raises(KeyboardInterrupt, match=r"interrupted at t = 0\.3000 s \(SIGINT, then another signal"):
         sim.run(cfg, out=tmp_path)
