@@ -1,0 +1,112 @@
+"""run.mcap as Foxglove's open-source app (Lichtblick) sees it, through its own parsers.
+
+tests/node/foxglove_client.cjs runs Lichtblick's channel parsers (json/jsonschema and protobuf)
+and its message-path grammar, vendored unchanged in tests/node/lichtblick/, on a recording and on
+docs/foxglove-layout.json. Skipped when node or the npm packages are absent (.ci/run installs
+them); everything else about the file is checked in Python in test_recording.py.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+ROOT = Path(__file__).parents[1]
+NEEDED = ("@mcap/core", "fzstd", "typescript", "nearley", "protobufjs", "@protobufjs/base64")
+
+
+def _client(run_dir: Path) -> dict:
+    node = shutil.which("node")
+    modules = Path(os.environ.get("ETC_MUJOCO_NODE_MODULES", ROOT / ".ci/node/node_modules"))
+    if node is None or not all((modules / name).is_dir() for name in NEEDED):
+        pytest.skip(f"node or the npm packages {', '.join(NEEDED)} are absent (.ci/run installs them)")
+    r = subprocess.run(
+        [
+            node,
+            str(ROOT / "tests/node/foxglove_client.cjs"),
+            str(run_dir / "run.mcap"),
+            str(ROOT / "docs/foxglove-layout.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "NODE_PATH": str(modules)},
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout)
+
+
+def _counts(path: Path) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    with open(path, "rb") as f:
+        for _, channel, _ in make_reader(f).iter_messages(log_time_order=False):
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+def _reaches_world(frame: str, parent_of: dict[str, str]) -> bool:
+    seen = set()
+    while frame != "world":
+        if frame in seen or frame not in parent_of:
+            return False
+        seen.add(frame)
+        frame = parent_of[frame]
+    return True
+
+
+@pytest.fixture(scope="module", params=[3, 13], ids=["paper-3", "chain-13"])
+def recorded(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    """A short real run (N = 3, the paper scene; N = 13, above the packed-view threshold) and what
+    Lichtblick's code makes of it."""
+    from etc_mujoco.config import RunConfig
+    from etc_mujoco.sim import run
+
+    over: dict[str, object] = {"sim.duration": 0.3, "record.rerun": False}
+    if request.param != 3:
+        over.update({"scene.n_followers": request.param, "graph.kind": "chain", "scene.theta0": [0.0]})
+    run_dir = run(RunConfig().with_overrides(over), out=tmp_path_factory.mktemp("fx")).run_dir
+    return run_dir, _client(run_dir)
+
+
+def test_every_channel_parses_and_every_message_decodes_in_lichtblick(recorded: tuple[Path, dict]) -> None:
+    run_dir, got = recorded
+    counts = _counts(run_dir / "run.mcap")
+    assert set(got["topics"]) == set(counts)
+    for topic, t in got["topics"].items():
+        assert t["error"] is None, f"{topic}: Lichtblick cannot parse its schema: {t['error']}"
+        assert t["decodeErrors"] == [], f"{topic}: {t['decodeErrors']}"
+        assert t["messages"] == counts[topic], topic
+        assert t["fields"], f"{topic}: no fields for the panels"
+    assert got["topics"]["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    assert got["topics"]["/scene"]["schemaName"] == "foxglove.SceneUpdate"
+
+
+def test_the_3d_panel_can_place_every_entity_and_the_arm_follows_y(recorded: tuple[Path, dict]) -> None:
+    """Every frame the scene entities are attached to reaches the layout's fixed frame `world`
+    through the transforms, and the decoded joint rotation of the last /tf message is the joint
+    angle of the last /follower/1/state (the arm's hinge turns about +y)."""
+    _, got = recorded
+    parent_of = dict(edge.split(" -> ")[::-1] for edge in got["frameEdges"])
+    assert got["entityFrames"] and all(_reaches_world(f, parent_of) for f in got["entityFrames"])
+    tf = {t["child_frame_id"]: t for t in got["topics"]["/tf"]["last"]["transforms"]}
+    q = tf["follower1/joint"]["rotation"]
+    state = got["topics"]["/follower/1/state"]["last"]
+    assert tf["follower1/joint"]["timestamp"]["nsec"] == pytest.approx(state["t"] % 1 * 1e9, abs=1)
+    assert 2 * math.atan2(q["y"], q["w"]) == pytest.approx(state["y"], abs=1e-9)
+
+
+def test_every_plot_path_of_the_layout_resolves_to_a_number(recorded: tuple[Path, dict]) -> None:
+    """Lichtblick's grammar parses every Plot path of docs/foxglove-layout.json, and each one names
+    a topic of the recording and walks its datatypes to a numeric field."""
+    _, got = recorded
+    assert len(got["paths"]) >= 3 * 6
+    bad = {path: r["error"] for path, r in got["paths"].items() if "error" in r}
+    assert bad == {}
