@@ -195,7 +195,7 @@ def _f(x: float | None, nd: int = 4) -> str:
 
 def section(b: dict[str, Any] | None, rel: Any) -> list[str]:
     """The markdown of the section (``rel`` makes a path relative to the report)."""
-    from .report import _md_table as _md
+    from .markdown import md_table as _md
 
     L: list[str] = ["## Beyond the paper: trigger and hold variants, the `dominant` preset\n"]
     if b is None:
