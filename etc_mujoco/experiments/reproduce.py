@@ -43,17 +43,19 @@ def _jsonable_family(fam: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dict[str, Path]:
-    """The paper's Figs. 2–8 (and the inter-event histogram) for one preset."""
-    from .. import figures
-
-    p = fam["preset"]
-    meth = runs["method"]
-    tr = meth.trajectory
-    cfg = meth.config
+def _labels(fam: dict[str, Any], cfg: RunConfig) -> tuple[str, str, str, str]:
+    """The preset, the joint's length unit, the unit of u and the seed tag of one preset's figure titles."""
     y_unit, force = fam["unit"], fam["force_unit"]  # the joint's: rad and N·m, or m and N
     u_unit = f"{y_unit}/s² (u = force / nominal inertia)" if cfg.controller.input_gain == "inertia" else force
-    tag = f"preset '{p}', seed {cfg.sim.seed}"
+    return fam["preset"], y_unit, u_unit, f"preset '{fam['preset']}', seed {cfg.sim.seed}"
+
+
+def _method_figures(fam: dict[str, Any], meth: Any, fig_dir: Path) -> dict[str, Path]:
+    """Figs. 2–6 and the inter-event histogram: the method run of one preset."""
+    from .. import figures
+
+    tr, cfg = meth.trajectory, meth.config
+    p, y_unit, u_unit, tag = _labels(fam, cfg)
     out = {
         "fig2": figures.tracking(
             tr,
@@ -80,9 +82,8 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
             control_dt=cfg.sim.control_dt,
         ),
     }
-    v = fam["variants"]["method"]
-    if "K_u_series" in v:
-        s = v["K_u_series"]
+    s = fam["variants"]["method"].get("K_u_series")
+    if s is not None:
         out["fig6"] = figures.k_u(
             s["t"],
             s["K_u"],
@@ -92,18 +93,26 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
             band_after=PAPER_KU_AFTER,
             paper_average=PAPER_KU_AVERAGE,
         )
-    if "non-optimal" in runs:
-        no = runs["non-optimal"].trajectory
-        labels = ("optimal (actor–critic) + ETC", "non-optimal + ETC")
-        out["fig7"] = figures.compare_tracking(
+    return out
+
+
+def _comparison_figures(fam: dict[str, Any], meth: Any, non_optimal: Any, fig_dir: Path) -> dict[str, Path]:
+    """Figs. 7–8: the method run against the non-optimal run of one preset."""
+    from .. import figures
+
+    tr, no, cfg = meth.trajectory, non_optimal.trajectory, meth.config
+    p, y_unit, _, tag = _labels(fam, cfg)
+    labels = ("optimal (actor–critic) + ETC", "non-optimal + ETC")
+    return {
+        "fig7": figures.compare_tracking(
             tr,
             no,
             fig_dir / f"fig7_tracking_opt_vs_nonopt_{p}.png",
             labels=labels,
             unit=y_unit,
             title=f"Fig. 7: tracking, optimal vs non-optimal ({tag})",
-        )
-        out["fig8"] = figures.compare_errors(
+        ),
+        "fig8": figures.compare_errors(
             tr.t,
             tr.error(cfg.metrics.error),
             no.t,
@@ -112,7 +121,15 @@ def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dic
             labels=labels,
             unit=y_unit,
             title=f"Fig. 8: tracking errors, optimal vs non-optimal ({tag})",
-        )
+        ),
+    }
+
+
+def draw_family(fam: dict[str, Any], runs: dict[str, Any], fig_dir: Path) -> dict[str, Path]:
+    """The paper's Figs. 2–8 (and the inter-event histogram) for one preset."""
+    out = _method_figures(fam, runs["method"], fig_dir)
+    if "non-optimal" in runs:
+        out.update(_comparison_figures(fam, runs["method"], runs["non-optimal"], fig_dir))
     return out
 
 
@@ -123,6 +140,157 @@ class ReproduceResult:
     families: dict[str, dict]
     runs: dict[str, dict[str, Any]]
     figures: dict[str, dict[str, Path]]
+
+
+def _the_seed(configs: dict[str, RunConfig]) -> int:
+    """The one seed every preset shares (a ConfigError otherwise, or for no preset)."""
+    if not configs:
+        raise ConfigError("reproduce needs at least one preset")
+    seeds = {c.sim.seed for c in configs.values()}
+    if len(seeds) != 1:
+        raise ConfigError(f"all presets must share one seed, got {sorted(seeds)}")
+    return seeds.pop()
+
+
+def _experiment_set(configs: dict[str, RunConfig]) -> list[tuple[str, str, RunConfig]]:
+    """(preset, variant, config) of every run of the set. The method runs log the identifiers' true
+    target h* when the scene allows it (:func:`.ablation.available` finds nothing against it)."""
+    out = []
+    for p, base in configs.items():
+        for v in VARIANTS:
+            cfg = variant_config(base, v)
+            if v.name == "method" and cfg.controller.kind != "pd" and not ablation.available(cfg):
+                cfg = cfg.with_overrides({"record.identifier_target": True})
+            out.append((p, v.name, cfg))
+    return out
+
+
+def _run_set(
+    jobs: list[tuple[str, str, RunConfig]], ex: Executor, runs_dir: Path, progress: bool
+) -> dict[str, dict[str, Any]]:
+    """Every run of the set, one run directory each under ``runs_dir``: preset → variant → result."""
+    results = ex.map(
+        _run_job, [(cfg, runs_dir, f"{p}-{name}") for p, name, cfg in jobs], "reproduce", progress=progress
+    )
+    runs: dict[str, dict[str, Any]] = {}
+    for (p, name, _), res in zip(jobs, results):
+        runs.setdefault(p, {})[name] = res
+    return runs
+
+
+def _run_ablation(first: RunConfig, seeds: int, ex: Executor, fig_dir: Path, progress: bool) -> dict[str, Any]:
+    """The learning ablation (:mod:`.ablation`) and its identifier figures, or why it was skipped."""
+    from .. import figures
+
+    why_not = ablation.available(first) or ("skipped (--ablation-seeds 0)" if seeds <= 0 else "")
+    abl: dict[str, Any] = {"entries": [], "skipped": why_not, "seeds": seeds}
+    if why_not:
+        return abl
+    entries, series = ablation.run_ablation(first, seeds=seeds, executor=ex, progress=progress)
+    abl["entries"] = entries
+    t0 = float(min(first.per_follower("disturbance", "fault_t0")))
+    abl["figures"] = {
+        scen: figures.identifier_target(
+            s["t"],
+            s,
+            fig_dir / f"fig11_identifier_ablation_{i + 1}.png",
+            fault_t0=t0,
+            title=f"Identifier ĥ_k vs true h*_k: ablation 'full', {scen}, no feed-forward (seed {first.sim.seed})",
+        )
+        for i, (scen, s) in enumerate(series.items())
+    }
+    return abl
+
+
+def _identifier_figures(runs: dict[str, dict[str, Any]], figs: dict[str, dict], fig_dir: Path, seed: int) -> None:
+    """Fig. 10 (ĥ_k beside h*_k) into ``figs`` for every preset whose method run logged h*."""
+    from .. import figures
+
+    for p, res in ((p, r["method"]) for p, r in runs.items()):
+        if "h_true_2" in res.trajectory.weights:
+            w = res.trajectory.weights
+            figs[p]["fig10"] = figures.identifier_target(
+                res.trajectory.t,
+                {k: w[k] for k in ("h_true_1", "h_hat_1", "h_true_2", "h_hat_2")},
+                fig_dir / f"fig10_identifier_{p}.png",
+                fault_t0=float(min(res.config.per_follower("disturbance", "fault_t0"))),
+                title=f"Identifier ĥ_k vs true h*_k, optimal + hybrid ETC (preset '{p}', seed {seed})",
+            )
+
+
+def _write_results(
+    out_dir: Path,
+    families: dict[str, dict],
+    configs: dict[str, RunConfig],
+    abl: dict[str, Any],
+    *,
+    seed: int,
+    command: str,
+    versions: dict[str, str],
+) -> None:
+    """``results.json`` (every number of the report), ``table1.csv`` and one ``ku_series_<preset>.csv`` each."""
+    from .. import rundir
+
+    rundir.write_json_atomic(
+        out_dir / "results.json",
+        {
+            "ablation": abl["entries"],
+            "ablation_skipped": abl["skipped"],
+            "seed": seed,
+            "command": command,
+            "versions": versions,
+            "criteria": CRITERIA,
+            "paper_table_i": list(PAPER_TABLE_I),
+            "families": {p: _jsonable_family(f) for p, f in families.items()},
+            "table_i": {p: table_one(f) for p, f in families.items()},
+            "verdicts": {p: verdicts(f, configs[p].metrics.band) for p, f in families.items()},
+        },
+    )
+    with open(out_dir / "table1.csv", "w", newline="") as fh:
+        rows = [{"preset": p, **r} for p, f in families.items() for r in table_one(f)]
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    for p, fam in families.items():
+        s = fam["variants"]["method"].get("K_u_series")
+        if s is not None:
+            _write_ku_series(out_dir / f"ku_series_{p}.csv", s)
+
+
+def _write_ku_series(path: Path, s: dict[str, Any]) -> None:
+    """K_u(t), its average and its three terms per follower, one row per period (what Fig. 6 plots)."""
+    n = s["K_u"].shape[1]
+    cols = np.column_stack([s["t"], s["K_u"], s["average"], s["K_trigger"], s["K_track"], s["K_control"]])
+    header = ",".join(
+        ["t"]
+        + [f"K_u_{i + 1}" for i in range(n)]
+        + ["K_u_average"]
+        + [f"{k}_{i + 1}" for k in ("K_trigger", "K_track", "K_control") for i in range(n)]
+    )
+    np.savetxt(path, cols, delimiter=",", header=header, comments="", fmt="%.6g")
+
+
+def _run_beyond(
+    first: RunConfig, out_dir: Path, fig_dir: Path, seeds: int, ex: Executor, progress: bool
+) -> dict[str, Any] | None:
+    """The "Beyond the paper" section's runs (:mod:`.beyond`) and ``beyond.json``; None without ``dominant``."""
+    from .. import rundir
+    from .beyond import beyond
+
+    b = beyond(first, fig_dir, seeds=seeds, executor=ex, progress=progress)
+    if b is not None:
+        rundir.write_json_atomic(
+            out_dir / "beyond.json",
+            {
+                "variants": [{"variant": v["variant"], "trial": v["trial"], "here": v["here"]} for v in b["variants"]],
+                "dominant": b["dominant"],
+                "paper": b["paper"],
+                "seed_ok": b["seed_ok"],
+                "band": b.get("band"),
+                "tune_command": b["tune_command"],
+            },
+        )
+    return b
 
 
 def reproduce(
@@ -151,30 +319,12 @@ def reproduce(
     """
     from .. import figures, rundir
 
-    if not configs:
-        raise ConfigError("reproduce needs at least one preset")
-    seeds = {c.sim.seed for c in configs.values()}
-    if len(seeds) != 1:
-        raise ConfigError(f"all presets must share one seed, got {sorted(seeds)}")
-    seed = seeds.pop()
-    jobs, keys = [], []
-    for p, base in configs.items():
-        for v in VARIANTS:
-            cfg = variant_config(base, v)
-            if v.name == "method" and cfg.controller.kind != "pd" and not ablation.available(cfg):
-                cfg = cfg.with_overrides({"record.identifier_target": True})
-            jobs.append(cfg)
-            keys.append((p, v.name))
-    parent = Path(parent) if parent is not None else default_logs_dir()
-    out_dir = rundir.new_run_dir(parent, f"reproduce-s{seed}")
-    runs_dir = out_dir / "runs"
-    runs_dir.mkdir()
-    job_args = [(cfg, runs_dir, f"{p}-{name}") for cfg, (p, name) in zip(jobs, keys)]
+    seed = _the_seed(configs)
+    jobs = _experiment_set(configs)  # every config checked before anything is written
+    out_dir = rundir.new_run_dir(Path(parent) if parent is not None else default_logs_dir(), f"reproduce-s{seed}")
+    (out_dir / "runs").mkdir()
     ex = executor if executor is not None else LocalExecutor(workers)
-    results = ex.map(_run_job, job_args, "reproduce", progress=progress)
-    runs: dict[str, dict[str, Any]] = {p: {} for p in configs}
-    for (p, name), res in zip(keys, results):
-        runs[p][name] = res
+    runs = _run_set(jobs, ex, out_dir / "runs", progress)
     families = {p: analyse_family(runs[p]) for p in configs}
     fig_dir = out_dir / "figures"
     figs = {p: draw_family(families[p], runs[p], fig_dir) for p in configs}
@@ -185,85 +335,10 @@ def reproduce(
         paper_rate=PAPER_MEAN_RATE,
     )
     first = next(iter(configs.values()))
-    why_not = ablation.available(first) or ("skipped (--ablation-seeds 0)" if ablation_seeds <= 0 else "")
-    abl: dict[str, Any] = {"entries": [], "skipped": why_not, "seeds": ablation_seeds}
-    if not why_not:
-        entries, series = ablation.run_ablation(first, seeds=ablation_seeds, executor=ex, progress=progress)
-        abl["entries"] = entries
-        t0 = float(min(first.per_follower("disturbance", "fault_t0")))
-        abl["figures"] = {
-            scen: figures.identifier_target(
-                s["t"],
-                s,
-                fig_dir / f"fig11_identifier_ablation_{i + 1}.png",
-                fault_t0=t0,
-                title=f"Identifier ĥ_k vs true h*_k: ablation 'full', {scen}, no feed-forward (seed {seed})",
-            )
-            for i, (scen, s) in enumerate(series.items())
-        }
-    for p, res in ((p, r["method"]) for p, r in runs.items()):
-        if "h_true_2" in res.trajectory.weights:
-            w = res.trajectory.weights
-            t0 = float(min(res.config.per_follower("disturbance", "fault_t0")))
-            figs[p]["fig10"] = figures.identifier_target(
-                res.trajectory.t,
-                {k: w[k] for k in ("h_true_1", "h_hat_1", "h_true_2", "h_hat_2")},
-                fig_dir / f"fig10_identifier_{p}.png",
-                fault_t0=t0,
-                title=f"Identifier ĥ_k vs true h*_k, optimal + hybrid ETC (preset '{p}', seed {seed})",
-            )
+    abl = _run_ablation(first, ablation_seeds, ex, fig_dir, progress)
+    _identifier_figures(runs, figs, fig_dir, seed)
     versions = rundir.versions()
-    rundir.write_json_atomic(
-        out_dir / "results.json",
-        {
-            "ablation": abl["entries"],
-            "ablation_skipped": abl["skipped"],
-            "seed": seed,
-            "command": command,
-            "versions": versions,
-            "criteria": CRITERIA,
-            "paper_table_i": list(PAPER_TABLE_I),
-            "families": {p: _jsonable_family(f) for p, f in families.items()},
-            "table_i": {p: table_one(f) for p, f in families.items()},
-            "verdicts": {p: verdicts(f, configs[p].metrics.band) for p, f in families.items()},
-        },
-    )
-    with open(out_dir / "table1.csv", "w", newline="") as fh:
-        rows = [{"preset": p, **r} for p, f in families.items() for r in table_one(f)]
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    for p, fam in families.items():  # K_u(t) as CSV, one per preset
-        s = fam["variants"]["method"].get("K_u_series")
-        if s is not None:
-            n = s["K_u"].shape[1]
-            cols = np.column_stack([s["t"], s["K_u"], s["average"], s["K_trigger"], s["K_track"], s["K_control"]])
-            header = ",".join(
-                ["t"]
-                + [f"K_u_{i + 1}" for i in range(n)]
-                + ["K_u_average"]
-                + [f"{k}_{i + 1}" for k in ("K_trigger", "K_track", "K_control") for i in range(n)]
-            )
-            np.savetxt(out_dir / f"ku_series_{p}.csv", cols, delimiter=",", header=header, comments="", fmt="%.6g")
-    beyond_data = None
-    if beyond_seeds is not None:
-        from .beyond import beyond
-
-        beyond_data = beyond(next(iter(configs.values())), fig_dir, seeds=beyond_seeds, executor=ex, progress=progress)
-        if beyond_data is not None:
-            b = beyond_data
-            rundir.write_json_atomic(
-                out_dir / "beyond.json",
-                {
-                    "variants": [
-                        {"variant": v["variant"], "trial": v["trial"], "here": v["here"]} for v in b["variants"]
-                    ],
-                    "dominant": b["dominant"],
-                    "paper": b["paper"],
-                    "seed_ok": b["seed_ok"],
-                    "band": b.get("band"),
-                    "tune_command": b["tune_command"],
-                },
-            )
-    report = write_report(out_dir, families, configs, figs, command, versions, trade, beyond_data, ablation=abl)
+    _write_results(out_dir, families, configs, abl, seed=seed, command=command, versions=versions)
+    b = _run_beyond(first, out_dir, fig_dir, beyond_seeds, ex, progress) if beyond_seeds is not None else None
+    report = write_report(out_dir, families, configs, figs, command, versions, trade, b, ablation=abl)
     return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)
