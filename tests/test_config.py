@@ -66,11 +66,33 @@ def test_unknown_key_is_named():
         ("controller.lam", math.inf, r"controller\.lam must be finite, got inf"),
         ("disturbance.noise", 1, r"disturbance\.noise must be true or false"),
         ("scene.theta0", [0.0, 1.0], r"scene\.theta0 must have 1 or scene\.n_followers = 3 entries, got 2"),
+        ("controller.zeta", [], r"controller\.zeta must hold at least one gain"),
+        ("controller.zeta", [15.0, -1.0], r"controller\.zeta must be > 0, got -1\.0"),
+        ("controller.rbf_nodes", 0, r"controller\.rbf_nodes must be >= 1, got 0"),
     ],
 )
 def test_bad_values_are_named(key, value, match):
     with pytest.raises(ConfigError, match=match):
         C.RunConfig().with_overrides({key: value})
+
+
+def test_bad_rbf_nodes_exits_2_before_writing(tmp_path, capsys):
+    """The zeta and rbf_nodes checks once sat after a return (unreachable): rbf_nodes = 0 crashed in
+    the RBF constructor with a traceback, a negative ζ ran; now both are refused before any output."""
+    from etc_mujoco.cli import main
+
+    assert main(["run", "--set", "controller.rbf_nodes=0", "--out", str(tmp_path / "x"), "--no-mcap"]) == 2
+    assert "controller.rbf_nodes must be >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_per_follower_constants_are_the_trigger_params():
+    """The config's per-follower constants (fields marked per_follower) are exactly the trigger's."""
+    from etc_mujoco.control.trigger import PER_FOLLOWER
+
+    assert sorted(C.PER_FOLLOWER_CONTROLLER) == sorted(PER_FOLLOWER)
+    docs = {k.split(".", 1)[1] for k, *_, doc in C.field_docs() if doc.endswith("a number or a list of 1 or N")}
+    assert docs == set(C.PER_FOLLOWER_CONTROLLER)
 
 
 def test_toml_round_trip(tmp_path):

@@ -2,29 +2,21 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
 
 from ..errors import ConfigError
 from .checks import _non_negative, _number_or, _one_of, _positive
 from .sections import _f
 
 CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
-#: [controller] constants that may be a per-follower list (every ETC constant).
-PER_FOLLOWER_CONTROLLER = (
-    "H_g",
-    "rho",
-    "rho_bar",
-    "upsilon",
-    "lam",
-    "lam_bar",
-    "lam_star",
-    "dyn_beta",
-    "dyn_theta",
-    "dyn_eta0",
-    "self_tau_min",
-    "self_tau_max",
-    "self_gain",
-)
+#: The tail of every per-follower constant's doc (docs/config.md).
+_PER_FOLLOWER_DOC = "; per-follower: a number or a list of 1 or N"
+
+
+def _per_follower(default: float, unit: str, symbol: str, doc: str) -> Any:
+    """A field that may be one number for every follower or a list of 1 or N (an ETC constant)."""
+    return _f(default, unit, symbol, doc + _PER_FOLLOWER_DOC, per_follower=True)
 
 
 def _each(v: float | tuple[float, ...]) -> tuple[float, ...]:
@@ -123,63 +115,49 @@ class ControllerConfig:
     phi_c: float = _f(15.0, "", "φ_c", "critic gain")
     delta: float = _f(1.5, "", "δ", "identifier adaptation gain")
     sigma: float = _f(1.5, "", "σ", "identifier leakage")
-    H_g: float | tuple[float, ...] = _f(
-        6.0, "controller units of u", "𝓗_g", "hybrid gate; per-follower: a number or a list of 1 or N"
-    )
-    rho: float | tuple[float, ...] = _f(
-        0.28, "", "ϱ", "relative threshold coefficient; per-follower: a number or a list of 1 or N"
-    )
-    rho_bar: float | tuple[float, ...] = _f(
-        3.0, "", "ϱ̄", "eq. (19) robustifying gain; per-follower: a number or a list of 1 or N"
-    )
-    upsilon: float | tuple[float, ...] = _f(
-        0.3, "", "Υ", "tanh smoothing width; per-follower: a number or a list of 1 or N"
-    )
-    lam: float | tuple[float, ...] = _f(
-        5.2, "controller units of u", "λ", "fixed threshold; per-follower: a number or a list of 1 or N"
-    )
-    lam_bar: float | tuple[float, ...] = _f(
-        3.0, "", "λ̄", "eq. (18) robustifying gain; per-follower: a number or a list of 1 or N"
-    )
-    lam_star: float | tuple[float, ...] = _f(
+    H_g: float | tuple[float, ...] = _per_follower(6.0, "controller units of u", "𝓗_g", "hybrid gate")
+    rho: float | tuple[float, ...] = _per_follower(0.28, "", "ϱ", "relative threshold coefficient")
+    rho_bar: float | tuple[float, ...] = _per_follower(3.0, "", "ϱ̄", "eq. (19) robustifying gain")
+    upsilon: float | tuple[float, ...] = _per_follower(0.3, "", "Υ", "tanh smoothing width")
+    lam: float | tuple[float, ...] = _per_follower(5.2, "controller units of u", "λ", "fixed threshold")
+    lam_bar: float | tuple[float, ...] = _per_follower(3.0, "", "λ̄", "eq. (18) robustifying gain")
+    lam_star: float | tuple[float, ...] = _per_follower(
         3.2,
         "controller units of u",
         "λ*",
-        "offset of the relative threshold; per-follower: a number or a list of 1 or N",
+        "offset of the relative threshold",
     )
-    dyn_beta: float | tuple[float, ...] = _f(
+    dyn_beta: float | tuple[float, ...] = _per_follower(
         5.0,
         "1/s",
         "β",
-        "trigger = dynamic: decay rate of Girard's η, "
-        "η_{k+1} = e^{−βh}η_k + h·m_k; per-follower: a number or a list of 1 or N",
+        "trigger = dynamic: decay rate of Girard's η, η_{k+1} = e^{−βh}η_k + h·m_k",
     )
-    dyn_theta: float | tuple[float, ...] = _f(
+    dyn_theta: float | tuple[float, ...] = _per_follower(
         1.0,
         "",
         "θ",
         "trigger = dynamic: event when η + θ·m ≤ 0 (m = threshold − |π|); "
-        "θ → ∞ is the static rule; needs θ·e^{−βh} ≥ h; per-follower: a number or a list of 1 or N",
+        "θ → ∞ is the static rule; needs θ·e^{−βh} ≥ h",
     )
-    dyn_eta0: float | tuple[float, ...] = _f(
-        0.0, "s·(units of u)", "η(0)", "trigger = dynamic: initial η ≥ 0; per-follower: a number or a list of 1 or N"
+    dyn_eta0: float | tuple[float, ...] = _per_follower(
+        0.0, "s·(units of u)", "η(0)", "trigger = dynamic: initial η ≥ 0"
     )
-    self_tau_min: float | tuple[float, ...] = _f(
+    self_tau_min: float | tuple[float, ...] = _per_follower(
         0.01,
         "s",
         "τ_min",
-        "trigger = self: minimum inter-event time "
-        "(rounded up to whole periods, at least one); per-follower: a number or a list of 1 or N",
+        "trigger = self: minimum inter-event time (rounded up to whole periods, at least one)",
     )
-    self_tau_max: float | tuple[float, ...] = _f(
-        0.5, "s", "τ_max", "trigger = self: longest inter-event time; per-follower: a number or a list of 1 or N"
+    self_tau_max: float | tuple[float, ...] = _per_follower(
+        0.5, "s", "τ_max", "trigger = self: longest inter-event time"
     )
-    self_gain: float | tuple[float, ...] = _f(
+    self_gain: float | tuple[float, ...] = _per_follower(
         1.0,
         "",
         "g",
         "trigger = self: next event when the predicted |π| reaches "
-        "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order); per-follower: a number or a list of 1 or N",
+        "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order)",
     )
     lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
     rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
@@ -213,19 +191,14 @@ class ControllerConfig:
     kd: float = _f(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
 
     def __post_init__(self) -> None:
-        _one_of("controller", "kind", self.kind, CONTROLLER_KINDS)
-        _one_of("controller", "trigger", self.trigger, TRIGGER_MODES)
-        _one_of("controller", "switch", self.switch, SWITCH_READINGS)
-        _one_of("controller", "input_gain", self.input_gain, INPUT_GAINS)
-        _one_of("controller", "feedforward", self.feedforward, FEEDFORWARD)
-        _one_of("controller", "dynamic_law", self.dynamic_law, DYNAMIC_LAWS)
-        _one_of("controller", "bias_feedforward", self.bias_feedforward, BIAS_FEEDFORWARD)
-        _one_of("controller", "scale", self.scale, SCALES)
-        _number_or("controller", "nominal_inertia", self.nominal_inertia, NOMINAL_INERTIA_WORDS)
-        _one_of("controller", "rbf_inputs", self.rbf_inputs, RBF_INPUTS)
-        _one_of("controller", "hold", self.hold, HOLDS)
-        _one_of("controller", "hold_slope", self.hold_slope, HOLD_SLOPES)
-        _one_of("controller", "hold_slope_terms", self.hold_slope_terms, HOLD_SLOPE_TERMS)
+        for name, words in _WORDS:  # nominal_inertia: a number or one of its words
+            check = _number_or if name == "nominal_inertia" else _one_of
+            check("controller", name, getattr(self, name), words)
+        self._check_hold()
+        self._check_numbers()
+
+    def _check_hold(self) -> None:
+        """The first-order hold's slope settings need the hold, the known feed-forward and a monitored trigger."""
         if self.hold_slope_terms != "all" and self.hold_slope != "feedforward":
             raise ConfigError(
                 f"controller.hold_slope_terms = {self.hold_slope_terms!r} needs hold_slope = "
@@ -239,34 +212,13 @@ class ControllerConfig:
                 f"'known' (not trigger = 'self'), got hold = {self.hold!r}, feedforward = "
                 f"{self.feedforward!r}, trigger = {self.trigger!r}"
             )
-        for name in (
-            "upsilon",
-            "lowpass_omega",
-            "rbf_width",
-            "rbf_span",
-            "delta",
-            "dyn_beta",
-            "dyn_theta",
-            "self_tau_min",
-            "self_tau_max",
-            "self_gain",
-        ):
+
+    def _check_numbers(self) -> None:
+        """Signs, non-empty lists, τ_min ≤ τ_max, at least one gain ζ and one RBF node."""
+        for name in _POSITIVE:
             for v in _each(getattr(self, name)):
                 _positive("controller", name, v)
-        for name in (
-            "phi_u",
-            "phi_c",
-            "sigma",
-            "H_g",
-            "lam",
-            "lam_bar",
-            "lam_star",
-            "rho",
-            "rho_bar",
-            "kp",
-            "kd",
-            "dyn_eta0",
-        ):
+        for name in _NON_NEGATIVE:
             for v in _each(getattr(self, name)):
                 _non_negative("controller", name, v)
         for name in PER_FOLLOWER_CONTROLLER:
@@ -278,6 +230,12 @@ class ControllerConfig:
                 f"controller.self_tau_min = {self.self_tau_min!r} must be <= "
                 f"controller.self_tau_max = {self.self_tau_max!r}"
             )
+        for v in self.zeta:
+            _positive("controller", "zeta", v)
+        if not self.zeta:
+            raise ConfigError("controller.zeta must hold at least one gain, got ()")
+        if self.rbf_nodes < 1:
+            raise ConfigError(f"controller.rbf_nodes must be >= 1, got {self.rbf_nodes!r}")
 
     def per_follower(self, name: str, n: int) -> tuple[float, ...]:
         """An ETC constant (a number or a per-follower list) as n values (a list of 1 or n entries,
@@ -286,9 +244,43 @@ class ControllerConfig:
         if n % len(v):
             raise ConfigError(f"controller.{name} has {len(v)} values for {n} followers (give 1 or {n})")
         return v * (n // len(v))
-        for v in self.zeta:
-            _positive("controller", "zeta", v)
-        if not self.zeta:
-            raise ConfigError("controller.zeta must hold at least one gain, got ()")
-        if self.rbf_nodes < 1:
-            raise ConfigError(f"controller.rbf_nodes must be >= 1, got {self.rbf_nodes!r}")
+
+
+#: [controller] constants that may be a per-follower list (every ETC constant), in field order.
+PER_FOLLOWER_CONTROLLER = tuple(f.name for f in fields(ControllerConfig) if f.metadata.get("per_follower"))
+#: (field, its allowed words), checked in this order.
+_WORDS = (
+    ("kind", CONTROLLER_KINDS),
+    ("trigger", TRIGGER_MODES),
+    ("switch", SWITCH_READINGS),
+    ("input_gain", INPUT_GAINS),
+    ("feedforward", FEEDFORWARD),
+    ("dynamic_law", DYNAMIC_LAWS),
+    ("bias_feedforward", BIAS_FEEDFORWARD),
+    ("scale", SCALES),
+    ("nominal_inertia", NOMINAL_INERTIA_WORDS),
+    ("rbf_inputs", RBF_INPUTS),
+    ("hold", HOLDS),
+    ("hold_slope", HOLD_SLOPES),
+    ("hold_slope_terms", HOLD_SLOPE_TERMS),
+)
+#: Constants that must be > 0 (every entry of a list) ...
+_POSITIVE = (
+    *("upsilon", "lowpass_omega", "rbf_width", "rbf_span", "delta"),
+    *("dyn_beta", "dyn_theta", "self_tau_min", "self_tau_max", "self_gain"),
+)
+#: ... and >= 0.
+_NON_NEGATIVE = (
+    "phi_u",
+    "phi_c",
+    "sigma",
+    "H_g",
+    "lam",
+    "lam_bar",
+    "lam_star",
+    "rho",
+    "rho_bar",
+    "kp",
+    "kd",
+    "dyn_eta0",
+)

@@ -15,9 +15,11 @@ from .paths import MODELS_DIR, _exists
 from .toml_io import read_toml
 
 
-def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", **kw: Any) -> Any:
-    """A dataclass field with unit / paper symbol / doc metadata."""
-    meta = {"unit": unit, "symbol": symbol, "doc": doc}
+def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", *, per_follower: bool = False, **kw: Any) -> Any:
+    """A dataclass field with unit / paper symbol / doc metadata (``per_follower``: may be a list of 1 or N)."""
+    meta: dict[str, Any] = {"unit": unit, "symbol": symbol, "doc": doc}
+    if per_follower:
+        meta["per_follower"] = True
     if isinstance(default, (list, dict)):
         raise TypeError("use tuples for defaults")
     return field(default=default, metadata=meta, **kw)
