@@ -124,37 +124,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"etc-mujoco: {exc}" if str(exc) else "etc-mujoco: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except DivergenceError as exc:
-        if debug:
-            traceback.print_exc()
-        print(f"etc-mujoco: {exc}", file=sys.stderr)
-        return EXIT_DIVERGED
-    except (ConfigError, EtcError) as exc:
-        if debug:
-            traceback.print_exc()  # documented: --debug adds the traceback, the exit code stays
-        print(f"etc-mujoco: error: {exc}", file=sys.stderr)
-        return exc.exit_code if isinstance(exc, EtcError) else EXIT_USAGE
+        return _fail(str(exc), EXIT_DIVERGED, debug)
+    except (ConfigError, EtcError) as exc:  # documented: --debug adds the traceback, the exit code stays
+        return _fail(f"error: {exc}", exc.exit_code if isinstance(exc, EtcError) else EXIT_USAGE, debug)
     except BrokenPipeError:
         textio.abandon_stdout()
         return EXIT_OK
     except OSError as exc:  # the environment, not a bug: disk full, read-only folder, I/O error
-        if debug:
-            traceback.print_exc()
-        print(f"etc-mujoco: error: {textio.describe_os_error(exc)}", file=sys.stderr)
-        return 1
+        return _fail(f"error: {textio.describe_os_error(exc)}", 1, debug)
     except MemoryError:
-        if debug:
-            traceback.print_exc()
-        print(
-            "etc-mujoco: error: out of memory (the run needs more than the system can give; "
+        return _fail(
+            "error: out of memory (the run needs more than the system can give; "
             "reduce scene.n_followers or sim.duration, or raise sim.physics_dt)",
-            file=sys.stderr,
+            1,
+            debug,
         )
-        return 1
     except Exception as exc:  # a failure caused by a full disk is one line too; anything else is a bug
         disk = textio.os_error_in_chain(exc)
         if disk is None:
             raise
-        if debug:
-            traceback.print_exc()
-        print(f"etc-mujoco: error: {textio.describe_os_error(disk)}", file=sys.stderr)
-        return 1
+        return _fail(f"error: {textio.describe_os_error(disk)}", 1, debug)
+
+
+def _fail(message: str, code: int, debug: bool) -> int:
+    """In an ``except`` block: the traceback (with ``--debug``), one line ``etc-mujoco: message``, the exit code."""
+    if debug:
+        traceback.print_exc()
+    print(f"etc-mujoco: {message}", file=sys.stderr)
+    return code

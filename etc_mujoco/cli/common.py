@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .. import config as config_mod
+from ..executor import add_executor_args
 from ..records import joint_units
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
@@ -104,6 +105,20 @@ def add_scenario_args(p: argparse.ArgumentParser) -> None:
         f"{config_mod.MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e} physics steps x followers",
     )
     g.add_argument("--strict", action="store_true", help="parameter-condition violations are errors")
+
+
+def add_scenario_parser(sub: Any, name: str, help: str) -> argparse.ArgumentParser:
+    """The sub-command ``name`` with the scenario flags (:func:`add_scenario_args`), for its own flags to follow."""
+    p = sub.add_parser(name, help=help)
+    add_scenario_args(p)
+    return p
+
+
+def add_output_args(p: argparse.ArgumentParser, out: str) -> None:
+    """``--out`` (help ``out``) and the executor flags (``--workers``, ``--executor``, ``--ray-address``)
+    of a command that runs many scenarios."""
+    p.add_argument("--out", type=out_path, help=out)
+    add_executor_args(p)
 
 
 #: Followers listed one per line by ``run``; beyond this the table ends with their mean.

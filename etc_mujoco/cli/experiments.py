@@ -14,7 +14,7 @@ import numpy as np
 from .. import config as config_mod
 from ..bench import bench
 from ..errors import ConfigError
-from ..executor import add_executor_args, executor_from_args
+from ..executor import executor_from_args
 from ..experiments import (
     DEFAULT_GRID,
     DEFAULT_PRESETS,
@@ -30,7 +30,7 @@ from ..experiments.formatting import fmt
 from ..experiments.tune import ALL_VARIANTS as TUNE_VARIANTS
 from ..montecarlo import montecarlo
 from ..scenario import config_from_args
-from .common import add_common_args, add_scenario_args, out_path
+from .common import add_common_args, add_output_args, add_scenario_parser
 
 
 def add_parsers(sub: Any) -> None:
@@ -43,15 +43,13 @@ def add_parsers(sub: Any) -> None:
 
 
 def _add_reproduce_parser(sub: Any) -> None:
-    r = sub.add_parser("reproduce", help="run the paper's experiment set and write report.md")
-    add_scenario_args(r)
+    r = add_scenario_parser(sub, "reproduce", "run the paper's experiment set and write report.md")
     r.add_argument(
         "--presets",
         help=f"comma-separated controller presets (default {','.join(DEFAULT_PRESETS)}; "
         "--controller X alone means just X)",
     )
-    r.add_argument("--out", type=out_path, help="parent folder of the reproduction directory (default: logs/)")
-    add_executor_args(r)
+    add_output_args(r, "parent folder of the reproduction directory (default: logs/)")
     r.add_argument("--record", action="store_true", help="also write run.mcap and run.rrd for every run")
     r.add_argument(
         "--beyond-seeds",
@@ -71,8 +69,7 @@ def _add_reproduce_parser(sub: Any) -> None:
 
 
 def _add_sweep_parser(sub: Any) -> None:
-    s = sub.add_parser("sweep", help="grid over ETC parameters and gains; Pareto front of savings vs error")
-    add_scenario_args(s)
+    s = add_scenario_parser(sub, "sweep", "grid over ETC parameters and gains; Pareto front of savings vs error")
     s.set_defaults(controller="tuned")
     s.add_argument(
         "--grid",
@@ -85,29 +82,25 @@ def _add_sweep_parser(sub: Any) -> None:
     )
     s.add_argument("--replace-grid", action="store_true", help="sweep only the --grid axes")
     s.add_argument("--max-runs", type=int, default=1000, help="refuse grids larger than this (default 1000)")
-    s.add_argument("--out", type=out_path, help="parent folder of the sweep directory (default: logs/)")
-    add_executor_args(s)
+    add_output_args(s, "parent folder of the sweep directory (default: logs/)")
     s.add_argument("--no-plot", action="store_true", help="write the CSV only")
     s.add_argument("--no-reference", action="store_true", help="skip the extra run of the paper preset as published")
     add_common_args(s, "no progress bar")
 
 
 def _add_montecarlo_parser(sub: Any) -> None:
-    m = sub.add_parser("montecarlo", help="M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
-    add_scenario_args(m)
+    m = add_scenario_parser(sub, "montecarlo", "M noise realisations of a scenario, batched: E[e²](t), E[z²](t)")
     m.add_argument("--seeds", type=int, default=100, help="number of realisations M (seeds base … base+M−1)")
-    add_executor_args(m)
     m.add_argument("--batch", type=int, default=0, help="realisations per batched MuJoCo model (0 = auto)")
     m.add_argument("--bound", type=float, default=0.5, help="|e| bound after the transient [rad] (default 0.5)")
-    m.add_argument("--out", type=out_path, help="parent folder of the result directory (default: logs/)")
+    add_output_args(m, "parent folder of the result directory (default: logs/)")
     add_common_args(m, "no progress bar on stderr")
 
 
 def _add_tune_parser(sub: Any) -> None:
-    t = sub.add_parser(
-        "tune", help="multi-objective Optuna search over trigger/hold variants (Pareto front per variant)"
+    t = add_scenario_parser(
+        sub, "tune", "multi-objective Optuna search over trigger/hold variants (Pareto front per variant)"
     )
-    add_scenario_args(t)
     t.add_argument(
         "--variants",
         default=",".join(TUNE_VARIANTS),
@@ -123,10 +116,7 @@ def _add_tune_parser(sub: Any) -> None:
     )
     t.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
     t.add_argument("--batch", type=int, default=8, help="trials asked per round and run in parallel (default 8)")
-    add_executor_args(t)
-    t.add_argument(
-        "--out", type=out_path, help="study directory (default logs/tune-s<seed>); a study.db there is resumed"
-    )
+    add_output_args(t, "study directory (default logs/tune-s<seed>); a study.db there is resumed")
     t.add_argument(
         "--around",
         metavar="PRESET",
@@ -166,11 +156,8 @@ def _command_line(args: argparse.Namespace, presets: Sequence[str], seed: int | 
     return " ".join(shlex.quote(p) for p in parts)
 
 
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    if args.beyond_seeds < 0:
-        raise ConfigError(f"--beyond-seeds must be >= 0, got {args.beyond_seeds!r}")
-    if args.ablation_seeds < 0:
-        raise ConfigError(f"--ablation-seeds must be >= 0, got {args.ablation_seeds!r}")
+def _reproduce_configs(args: argparse.Namespace) -> tuple[list[str], dict[str, config_mod.RunConfig]]:
+    """The presets asked for (``--presets``, else ``--controller``, else the defaults) and their configs."""
     if args.presets:
         presets = [p.strip() for p in args.presets.split(",") if p.strip()]
     elif args.controller:
@@ -183,11 +170,47 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if not args.record:
             cfg = cfg.with_overrides({"record.mcap": False, "record.rerun": False})
         configs[cfg.controller.preset] = cfg
+    return presets, configs
+
+
+def _print_family(p: str, family: dict[str, Any], band: float) -> None:
+    """Table I of one preset beside the paper's, its mean K_u and its verdicts."""
+    print(f"\nTable I, preset {p!r} (ours | paper):")
+    print(
+        f"{'follower':>8} {'static':>7} {'dynamic':>8} {'hybrid':>7} {'cont.':>6} {'rate %':>7} | "
+        f"{'static':>6} {'dyn.':>5} {'hybrid':>6} {'rate %':>7}"
+    )
+    for r in table_one(family):
+        pr = (
+            ""
+            if r["paper_rate"] is None
+            else (f"{r['paper_static']:>6} {r['paper_dynamic']:>5} {r['paper_hybrid']:>6} {100 * r['paper_rate']:7.2f}")
+        )
+        print(
+            f"{r['follower']:>8} {r['static']:>7} {r['dynamic']:>8} {r['hybrid']:>7} {r['continuous']:>6} "
+            f"{100 * r['rate']:7.2f} | {pr}"
+        )
+    k_mean = family["variants"]["method"].get("K_mean")
+    if k_mean:
+        print(
+            f"K_u (t = T, average): {k_mean['K_u']:.3f}  (K_trigger {k_mean['K_trigger']:.3f}, "
+            f"K_track {k_mean['K_track']:.3f}, K_control {k_mean['K_control']:.3f})"
+        )
+    for v in verdicts(family, band):
+        print(f"  [{v['verdict']}] {v['claim']}")
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    if args.beyond_seeds < 0:
+        raise ConfigError(f"--beyond-seeds must be >= 0, got {args.beyond_seeds!r}")
+    if args.ablation_seeds < 0:
+        raise ConfigError(f"--ablation-seeds must be >= 0, got {args.ablation_seeds!r}")
+    presets, configs = _reproduce_configs(args)
     with executor_from_args(args) as ex:
         res = reproduce(
             configs,
             parent=args.out,
-            command=_command_line(args, presets, seed=cfg.sim.seed),
+            command=_command_line(args, presets, seed=next(iter(configs.values())).sim.seed),  # one seed for all
             progress=not args.quiet,
             executor=ex,
             beyond_seeds=None if args.no_beyond else args.beyond_seeds,
@@ -196,39 +219,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     print(f"reproduction directory: {res.out_dir}")
     print(f"report: {res.report}")
     for p, family in res.families.items():
-        print(f"\nTable I, preset {p!r} (ours | paper):")
-        print(
-            f"{'follower':>8} {'static':>7} {'dynamic':>8} {'hybrid':>7} {'cont.':>6} {'rate %':>7} | "
-            f"{'static':>6} {'dyn.':>5} {'hybrid':>6} {'rate %':>7}"
-        )
-        for r in table_one(family):
-            pr = (
-                ""
-                if r["paper_rate"] is None
-                else (
-                    f"{r['paper_static']:>6} {r['paper_dynamic']:>5} "
-                    f"{r['paper_hybrid']:>6} {100 * r['paper_rate']:7.2f}"
-                )
-            )
-            print(
-                f"{r['follower']:>8} {r['static']:>7} {r['dynamic']:>8} {r['hybrid']:>7} {r['continuous']:>6} "
-                f"{100 * r['rate']:7.2f} | {pr}"
-            )
-        k_mean = family["variants"]["method"].get("K_mean")
-        if k_mean:
-            print(
-                f"K_u (t = T, average): {k_mean['K_u']:.3f}  (K_trigger {k_mean['K_trigger']:.3f}, "
-                f"K_track {k_mean['K_track']:.3f}, K_control {k_mean['K_control']:.3f})"
-            )
-        for v in verdicts(family, configs[p].metrics.band):
-            print(f"  [{v['verdict']}] {v['claim']}")
-    bad = [(p, n) for p, family in res.families.items() for n, v in family["variants"].items() if v["status"] != "ok"]
-    for p, n in bad:
-        print(
-            f"warning: run {p}:{n} ended with status {res.families[p]['variants'][n]['status']}: "
-            f"{res.families[p]['variants'][n]['error']}",
-            file=sys.stderr,
-        )
+        _print_family(p, family, configs[p].metrics.band)
+    for p, family in res.families.items():
+        for n, v in family["variants"].items():
+            if v["status"] != "ok":
+                print(f"warning: run {p}:{n} ended with status {v['status']}: {v['error']}", file=sys.stderr)
     return 0
 
 

@@ -16,7 +16,7 @@ from .common import (
     EXIT_INTERRUPTED,
     EXIT_OK,
     add_common_args,
-    add_scenario_args,
+    add_scenario_parser,
     out_path,
     print_summary,
 )
@@ -30,8 +30,7 @@ def add_parsers(sub: Any) -> None:
 
 
 def _add_run_parser(sub: Any) -> None:
-    r = sub.add_parser("run", help="run one scenario into a new run directory")
-    add_scenario_args(r)
+    r = add_scenario_parser(sub, "run", "run one scenario into a new run directory")
     r.add_argument(
         "--out",
         type=out_path,
@@ -59,8 +58,7 @@ def _add_run_parser(sub: Any) -> None:
 
 
 def _add_config_parser(sub: Any) -> None:
-    c = sub.add_parser("config", help="print the resolved config as TOML (or the field table with --doc)")
-    add_scenario_args(c)
+    c = add_scenario_parser(sub, "config", "print the resolved config as TOML (or the field table with --doc)")
     c.add_argument("--doc", action="store_true", help="print every field with unit, symbol and meaning")
     c.add_argument("--markdown", action="store_true", help="with --doc: as the markdown table of docs/config.md")
     add_common_args(c, "accepted for uniformity (config prints only what was asked for)")
@@ -72,12 +70,8 @@ def _add_view_parser(sub: Any) -> None:
     add_common_args(v, "accepted for uniformity (view prints nothing but errors)")
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from .. import sim
-    from ..recording_live import open_live, parse_live
-
+def _run_config(args: argparse.Namespace) -> config_mod.RunConfig:
+    """The scenario of the flags, with ``--no-mcap``, ``--no-rerun`` and ``--record-every`` applied."""
     cfg = config_from_args(args)
     if args.no_mcap or args.no_rerun:
         rec = cfg.record
@@ -86,28 +80,42 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     if args.record_every is not None:
         cfg = cfg.with_overrides({"record.every": args.record_every})
-    targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
-    base = args.config.resolve().parent if args.config else None
-    bar = None
+    return cfg
 
-    def started(run_dir: Path, notes: list[str]) -> None:
+
+def _print_or_warn(show: Callable[[], None], then: str) -> None:
+    """``show()``; a stdout that cannot be written is given up with a warning (``then``: what happens
+    to the run) instead of stopping or failing it."""
+    try:
+        show()
+    except OSError as exc:
+        textio.abandon_stdout()
+        print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); {then}", file=sys.stderr)
+
+
+class _RunDisplay:
+    """What ``run`` shows while it goes: where the run directory is, the pre-run notes, a progress
+    bar (only on a terminal, never in a pipe)."""
+
+    def __init__(self, quiet: bool, duration: float) -> None:
+        self.quiet, self.duration = quiet, duration
+        self.bar: Any = None
+
+    def started(self, run_dir: Path, notes: list[str]) -> None:
         """The run directory exists and nothing has run yet: say where, and what the pre-run check found."""
-        nonlocal bar
-        try:  # a stdout that cannot be written must not stop the run
-            print(run_dir if args.quiet else f"run directory: {run_dir}", flush=True)
-        except OSError as exc:
-            textio.abandon_stdout()
-            print(
-                f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run goes on, its "
-                f"results will be in {run_dir}",
-                file=sys.stderr,
-            )
-        if not args.quiet:
-            for note in notes:
-                print(f"warning: {note}", file=sys.stderr, flush=True)
-        if not args.quiet and sys.stderr.isatty():  # a progress bar only on a terminal, never in a pipe
-            bar = tqdm(
-                total=cfg.sim.duration,
+        from tqdm import tqdm
+
+        _print_or_warn(
+            lambda: print(run_dir if self.quiet else f"run directory: {run_dir}", flush=True),
+            f"the run goes on, its results will be in {run_dir}",
+        )
+        if self.quiet:
+            return
+        for note in notes:
+            print(f"warning: {note}", file=sys.stderr, flush=True)
+        if sys.stderr.isatty():
+            self.bar = tqdm(
+                total=self.duration,
                 desc="simulating",
                 unit="s",
                 file=sys.stderr,
@@ -116,10 +124,22 @@ def cmd_run(args: argparse.Namespace) -> int:
                 bar_format="{desc} {n:.1f}/{total:.1f} s {bar} {elapsed}",
             )
 
-    def progress(t: float, total: float) -> None:
-        if bar is not None:
-            bar.update(t - bar.n)
+    def progress(self, t: float, total: float) -> None:
+        if self.bar is not None:
+            self.bar.update(t - self.bar.n)
 
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .. import sim
+    from ..recording_live import open_live, parse_live
+
+    cfg = _run_config(args)
+    targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
+    display = _RunDisplay(args.quiet, cfg.sim.duration)
     try:
         with warnings.catch_warnings(record=True):
             warnings.simplefilter("ignore", ParameterConditionWarning)
@@ -127,28 +147,23 @@ def cmd_run(args: argparse.Namespace) -> int:
                 result = sim.run(
                     cfg,
                     out=args.out,
-                    base=base,
+                    base=args.config.resolve().parent if args.config else None,
                     strict=args.strict,
-                    progress=progress,
+                    progress=display.progress,
                     live=live if args.live else None,
                     force=args.force,
-                    on_start=started,
+                    on_start=display.started,
                 )
     finally:
-        if bar is not None:
-            bar.close()
+        display.close()
     result.summary.setdefault("settle_after", cfg.metrics.settle_after)
-    try:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
+
+    def show() -> None:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
         if not args.quiet:
             print_summary(result)
         sys.stdout.flush()
-    except OSError as exc:
-        textio.abandon_stdout()
-        print(
-            f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); the run finished, "
-            f"its results are in {result.run_dir}",
-            file=sys.stderr,
-        )
+
+    _print_or_warn(show, f"the run finished, its results are in {result.run_dir}")
     if result.status == "diverged":
         print(f"etc-mujoco: {result.error}", file=sys.stderr)
         return EXIT_DIVERGED
