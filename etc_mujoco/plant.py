@@ -1,7 +1,7 @@
 """The MuJoCo plant: state I/O, actuation and disturbance injection on a composed scene.
 
-The scene itself (composition, name → index resolution) is :mod:`etc_mujoco.scene`. The physics of a follower is whatever its
-MJCF says (inertia, damping, gravity, limits); the paper's extra terms are injected as generalized
+The scene itself is :mod:`etc_mujoco.scene` (composition) and :mod:`etc_mujoco.follower_index`
+(name → index). The physics of a follower is whatever its MJCF says (inertia, damping, gravity, limits); the paper's extra terms are injected as generalized
 forces in ``qfrc_applied`` at **every physics step** (docs/paper-map.md#disturbance, eq. 32):
 
 .. math::
@@ -34,18 +34,10 @@ import numpy.typing as npt  # noqa: E402
 
 from .config import RunConfig, check_divides, check_work  # noqa: E402
 from .errors import DivergenceError, ModelError  # noqa: E402
+from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .records import GeomInfo  # noqa: E402
-from .scene import (  # noqa: E402
-    FollowerIndex,
-    compile_scene,
-    compose_scene,
-    is_paper_arm,
-    model_file,
-    names_by_prefix,
-    object_name,
-    resolve_follower,
-)
+from .scene import compile_scene, compose_scene, is_paper_arm, model_file  # noqa: E402
 
 if TYPE_CHECKING:
     from .nominal import NominalTerms

@@ -1,10 +1,9 @@
-"""The MuJoCo scene: follower MJCFs composed into one model, and each follower's actuated joint found by name.
+"""The MuJoCo scene: follower MJCFs composed into one model and compiled.
 
 :func:`compose_scene` attaches every follower's MJCF under the prefix ``f<i>/`` — with
 ``dm_control.mjcf`` once per distinct file, then replicated in linear time
-(:func:`replicate_scene`); :func:`compile_scene` compiles it; :func:`resolve_follower` finds a
-follower's hinge/slide joint and its plain-motor actuator, with errors that list the candidates.
-docs/models.md says what a follower model needs.
+(:func:`replicate_scene`); :func:`compile_scene` compiles it. Each follower's actuated joint is
+found by name in :mod:`etc_mujoco.follower_index`. docs/models.md says what a follower model needs.
 """
 
 from __future__ import annotations
@@ -22,12 +21,9 @@ from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
 
 from .config import DATA_ROOT, MODELS_DIR, _exists, resolve_path, show  # noqa: E402
 from .errors import ModelError  # noqa: E402
-
-FloatArray = npt.NDArray[np.float64]
 
 #: The paper's arm: the one model ``disturbance.paper_terms = "auto"`` gives f and the fault to.
 PAPER_ARM = MODELS_DIR / "arm.xml"
@@ -220,87 +216,132 @@ def replicate_scene(
     when a template has a section outside :data:`_ONCE` and :data:`_PER_FOLLOWER`, when two
     files' once-only sections differ, or when a name in the template does not carry the prefix.
     """
-    import copy
+    attach_scene(list(dict.fromkeys(model_paths)), 0.0, physics_dt=physics_dt)  # every check, every error
+    t = _templates(model_paths, physics_dt)
+    if t is None:
+        return None
+
+    def write(size: int) -> list[str]:
+        return _write_chunks(model_paths, t, spacing, period, size)
+
+    return ReplicatedScene(lambda: write(len(model_paths))[0], t.assets, write(CHUNK_FOLLOWERS))
+
+
+@dataclass
+class _Templates:
+    """What :func:`replicate_scene` copies: per distinct file its per-follower sections' children
+    (named ``f1/…``), the once-only sections all files share (as MJCF text), every asset."""
+
+    sections: dict[Path, dict[str, list]]
+    once: dict[str, str]
+    assets: dict[str, bytes]
+
+    @property
+    def tags(self) -> list[str]:
+        """The per-follower sections some file has, in :data:`_PER_FOLLOWER` order."""
+        return [tag for tag in _PER_FOLLOWER if any(self.sections[p].get(tag) for p in self.sections)]
+
+
+def _templates(model_paths: list[Path], physics_dt: float) -> _Templates | None:
+    """Each distinct file composed alone as follower 1 and cut into its sections; None when one
+    cannot be replicated (:func:`_template`) or two files' once-only sections differ."""
     import xml.etree.ElementTree as ET
 
-    attach_scene(list(dict.fromkeys(model_paths)), 0.0, physics_dt=physics_dt)  # every check, every error
-    templates: dict[Path, dict[str, list]] = {}
+    sections: dict[Path, dict[str, list]] = {}
     once: dict[str, str] | None = None
     assets: dict[str, bytes] = {}
     for path in dict.fromkeys(model_paths):
         arena = attach_scene([path], 0.0, physics_dt=physics_dt)
         root = ET.fromstring(arena.to_xml_string())
         assets.update(arena.get_assets())
-        sections: dict[str, list] = {}
-        mine: dict[str, str] = {}
-        for child in root:
-            if child.tag in _ONCE:
-                mine[child.tag] = ET.tostring(child, encoding="unicode")
-            elif child.tag in _PER_FOLLOWER:
-                kids = [k for k in child if not (child.tag == "default" and k.get("class") == "/" and not len(k))]
-                if child.tag == "default" and len(kids) != len(child) - 1:
-                    return None
-                sections[child.tag] = kids
-            else:
-                return None
-        for el in (e for kids in sections.values() for k in kids for e in k.iter()):
-            name = el.get("name", el.get("class"))
-            if name is not None and not name.startswith(_TEMPLATE_PREFIX):
-                return None
-        if [k.get("name") for k in sections.get("worldbody", [])] != [_TEMPLATE_PREFIX]:
+        cut = _template(root)
+        if cut is None or (once is not None and once != cut[0]):
             return None
-        if once is not None and once != mine:
-            return None
-        once = mine
-        templates[path] = sections
+        once, sections[path] = cut
     assert once is not None
-    tags = [tag for tag in _PER_FOLLOWER if any(templates[p].get(tag) for p in templates)]
+    return _Templates(sections, once, assets)
 
-    def new_root(name: str) -> tuple[Any, dict[str, Any]]:
-        root = ET.Element("mujoco", {"model": name})
-        for tag in _ONCE:
-            if tag in once:
-                root.append(ET.fromstring(once[tag]))
-        out = {tag: ET.SubElement(root, tag) for tag in tags}
-        if "default" in out:
-            ET.SubElement(out["default"], "default", {"class": "/"})
-        return root, out
 
-    def finish(root: Any, out: dict[str, Any]) -> str:
-        for el in out.values():
-            if not len(el):
-                root.remove(el)
-        return ET.tostring(root, encoding="unicode")
+def _template(root: Any) -> tuple[dict[str, str], dict[str, list]] | None:
+    """One file's scene (follower 1 alone) as (once-only sections as text, per-follower sections'
+    children); None for a section outside both lists, a default class or a name without the
+    ``f1/`` prefix, or a worldbody that is not the one follower frame."""
+    import xml.etree.ElementTree as ET
 
-    def write(size: int) -> list[str]:
-        """The scene as MJCF chunks of ``size`` followers (one chunk: the whole MJCF)."""
-        chunks: list[str] = []
-        chunk_out: dict[Any, Any] = {}
-        chunk = None
-        first: dict[Path, int] = {}  # every follower of a file uses the default classes of the
-        for i, path in enumerate(model_paths):  # chunk's first follower of that file
-            if i % size == 0:
-                if chunk is not None:
-                    chunks.append(finish(chunk, chunk_out))
-                chunk, chunk_out = new_root("etc_scene" if i == 0 else f"etc_scene_{i}")
-                first = {}
-            cut = 1 if chunks else 0  # chunks after the first are attached with the prefix "f"
-            prefix = f"f{i + 1}/"[cut:]
-            cls = f"f{first.setdefault(path, i) + 1}/"[cut:]
-            for tag, kids in templates[path].items():
-                if tag == "default" and first[path] != i:
-                    continue  # the file's classes are already there
-                for k in kids:
-                    el = copy.deepcopy(k)
-                    if prefix != _TEMPLATE_PREFIX or cls != _TEMPLATE_PREFIX:
-                        _rename(el, prefix, cls)
-                    if tag == "worldbody":
-                        el.set("pos", f"{(i % period if period > 0 else i) * spacing:.17g} 0 0")
-                    chunk_out[tag].append(el)
-        chunks.append(finish(chunk, chunk_out))
-        return chunks
+    sections: dict[str, list] = {}
+    mine: dict[str, str] = {}
+    for child in root:
+        if child.tag in _ONCE:
+            mine[child.tag] = ET.tostring(child, encoding="unicode")
+        elif child.tag in _PER_FOLLOWER:
+            kids = [k for k in child if not (child.tag == "default" and k.get("class") == "/" and not len(k))]
+            if child.tag == "default" and len(kids) != len(child) - 1:
+                return None
+            sections[child.tag] = kids
+        else:
+            return None
+    for el in (e for kids in sections.values() for k in kids for e in k.iter()):
+        name = el.get("name", el.get("class"))
+        if name is not None and not name.startswith(_TEMPLATE_PREFIX):
+            return None
+    if [k.get("name") for k in sections.get("worldbody", [])] != [_TEMPLATE_PREFIX]:
+        return None
+    return mine, sections
 
-    return ReplicatedScene(lambda: write(len(model_paths))[0], assets, write(CHUNK_FOLLOWERS))
+
+def _new_root(name: str, t: _Templates) -> tuple[Any, dict[str, Any]]:
+    """An empty scene MJCF: the once-only sections, then one empty element per per-follower section."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.Element("mujoco", {"model": name})
+    for tag in _ONCE:
+        if tag in t.once:
+            root.append(ET.fromstring(t.once[tag]))
+    out = {tag: ET.SubElement(root, tag) for tag in t.tags}
+    if "default" in out:
+        ET.SubElement(out["default"], "default", {"class": "/"})
+    return root, out
+
+
+def _finish(root: Any, out: dict[str, Any]) -> str:
+    """The MJCF text of a chunk, without the sections it left empty."""
+    import xml.etree.ElementTree as ET
+
+    for el in out.values():
+        if not len(el):
+            root.remove(el)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _write_chunks(model_paths: list[Path], t: _Templates, spacing: float, period: int, size: int) -> list[str]:
+    """The scene as MJCF chunks of ``size`` followers (one chunk: the whole MJCF)."""
+    import copy
+
+    chunks: list[str] = []
+    chunk_out: dict[Any, Any] = {}
+    chunk = None
+    first: dict[Path, int] = {}  # every follower of a file uses the default classes of the
+    for i, path in enumerate(model_paths):  # chunk's first follower of that file
+        if i % size == 0:
+            if chunk is not None:
+                chunks.append(_finish(chunk, chunk_out))
+            chunk, chunk_out = _new_root("etc_scene" if i == 0 else f"etc_scene_{i}", t)
+            first = {}
+        cut = 1 if chunks else 0  # chunks after the first are attached with the prefix "f"
+        prefix = f"f{i + 1}/"[cut:]
+        cls = f"f{first.setdefault(path, i) + 1}/"[cut:]
+        for tag, kids in t.sections[path].items():
+            if tag == "default" and first[path] != i:
+                continue  # the file's classes are already there
+            for k in kids:
+                el = copy.deepcopy(k)
+                if prefix != _TEMPLATE_PREFIX or cls != _TEMPLATE_PREFIX:
+                    _rename(el, prefix, cls)
+                if tag == "worldbody":
+                    el.set("pos", f"{(i % period if period > 0 else i) * spacing:.17g} 0 0")
+                chunk_out[tag].append(el)
+    chunks.append(_finish(chunk, chunk_out))
+    return chunks
 
 
 def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0, period: int = 0):
@@ -383,204 +424,11 @@ def is_paper_arm(path: Path) -> bool:
         return False
 
 
-# --------------------------------------------------------------------------------------------
-# Index
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class FollowerIndex:
-    """Addresses of each follower's actuated joint, resolved by name once.
-
-    Attributes (all ``(N,)`` int arrays, 0-based MuJoCo ids/addresses):
-        joint_id, qpos_adr, dof_adr, actuator_id.
-        joint_names, actuator_names: full (prefixed) names, for messages.
-        joint_type: ``"hinge"`` or ``"slide"`` when every follower's joint is of that type, else
-            ``"mixed"`` (heterogeneous followers; see ``joint_types``).
-        gear: actuator gear[0] per follower (torque = gear · actuator force).
-        joint_types: ``"hinge"`` / ``"slide"`` per follower, ``(N,)``.
-    """
-
-    joint_id: npt.NDArray[np.int64]
-    qpos_adr: npt.NDArray[np.int64]
-    dof_adr: npt.NDArray[np.int64]
-    actuator_id: npt.NDArray[np.int64]
-    joint_names: tuple[str, ...]
-    actuator_names: tuple[str, ...]
-    joint_type: str
-    gear: FloatArray
-    joint_types: tuple[str, ...] = ()
-
-
-def object_name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
-    """The name of MuJoCo object ``i`` of type ``obj``, or ``#i`` when it has none."""
-    return mujoco.mj_id2name(model, obj, i) or f"#{i}"
-
-
-def names_by_prefix(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[int]]]:
-    """Joint and actuator ids grouped by the first part of their name (``"f3/"`` for ``"f3/arm/hinge"``).
-
-    One pass over the model, so that resolving N followers is O(N) name lookups, not O(N²).
-    """
-    out: dict[str, tuple[list[int], list[int]]] = {}
-    for slot, (obj, count) in enumerate(
-        ((mujoco.mjtObj.mjOBJ_JOINT, model.njnt), (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu))
-    ):
-        for k in range(count):
-            name = object_name(model, obj, k)
-            cut = name.find("/")
-            out.setdefault(name[: cut + 1] if cut >= 0 else "", ([], []))[slot].append(k)
-    return out
-
-
-_JOINT, _ACTUATOR = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR
-_FOLLOWER_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-
-
-@dataclass
-class _Candidates:
-    """One follower's joints and actuators (ids), and the names and listings its errors show."""
-
-    model: mujoco.MjModel
-    prefix: str
-    where: str
-    joints: list[int]
-    acts: list[int]
-    joint_acts: dict[int, list[int]]  #: joint id → actuators whose transmission is that joint
-
-    def jname(self, j: int) -> str:
-        return object_name(self.model, _JOINT, j)[len(self.prefix) :]
-
-    def aname(self, a: int) -> str:
-        return object_name(self.model, _ACTUATOR, a)[len(self.prefix) :]
-
-    def kind(self, j: int) -> str:
-        return mujoco.mjtJoint(self.model.jnt_type[j]).name.removeprefix("mjJNT_").lower()
-
-    @property
-    def actuated(self) -> list[int]:
-        return [j for j in self.joints if j in self.joint_acts]
-
-    @property
-    def usable(self) -> list[int]:
-        return [j for j in self.actuated if int(self.model.jnt_type[j]) in _FOLLOWER_JOINTS]
-
-    @property
-    def listing(self) -> str:
-        return ", ".join(f"{self.jname(j)} ({self.kind(j)})" for j in self.usable) or "none"
-
-
-def _candidates(
-    model: mujoco.MjModel, prefix: str, source: str, names: dict[str, tuple[list[int], list[int]]] | None
-) -> _Candidates:
-    if names is not None and prefix.count("/") == 1 and prefix.endswith("/"):
-        joints, acts = names.get(prefix, ([], []))
-    else:
-        joints = [j for j in range(model.njnt) if object_name(model, _JOINT, j).startswith(prefix)]
-        acts = [a for a in range(model.nu) if object_name(model, _ACTUATOR, a).startswith(prefix)]
-    joint_acts: dict[int, list[int]] = {}
-    for a in acts:
-        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
-            joint_acts.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
-    return _Candidates(model, prefix, f" in {source}" if source else "", joints, acts, joint_acts)
-
-
-def _pick_joint(c: _Candidates, joint: str) -> int:
-    """The named joint, or the only actuated hinge/slide joint; ModelError listing candidates."""
-    model, where, listing = c.model, c.where, c.listing
-    if joint:
-        jid = mujoco.mj_name2id(model, _JOINT, c.prefix + joint)
-        if jid < 0 or jid not in c.joints:
-            raise ModelError(
-                f"joint {joint!r} not found{where}; actuated hinge/slide joints: {listing}; "
-                f"all joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}"
-            )
-        if int(model.jnt_type[jid]) not in _FOLLOWER_JOINTS:
-            raise ModelError(
-                f"joint {joint!r}{where} is a {c.kind(jid)} joint; only hinge and slide joints can be "
-                f"followers (actuated hinge/slide joints: {listing})"
-            )
-        return int(jid)
-    if not c.actuated:
-        raise ModelError(
-            f"no actuated joint{where}: the follower needs a motor on one hinge or slide joint "
-            f"(joints: {', '.join(c.jname(j) for j in c.joints) or 'none'}; actuators: "
-            f"{', '.join(c.aname(a) for a in c.acts) or 'none'})"
-        )
-    usable = c.usable
-    if not usable:
-        kinds = {c.kind(j) for j in c.actuated}
-        raise ModelError(
-            f"the actuated joint{where} is {'/'.join(sorted(kinds))}; only hinge and slide joints can be followers"
-        )
-    if len(usable) > 1:
-        raise ModelError(f"several actuated joints{where}: {listing}; choose one with --joint")
-    return usable[0]
-
-
-def _pick_actuator(c: _Candidates, jid: int, actuator: str) -> int:
-    """The named actuator (it must drive ``jid``), or the only one that does; then: a plain motor."""
-    model, where = c.model, c.where
-    if actuator:
-        aid = mujoco.mj_name2id(model, _ACTUATOR, c.prefix + actuator)
-        if aid < 0:
-            act_names = [c.aname(a) for a in c.acts]
-            raise ModelError(f"actuator {actuator!r} not found{where}; actuators: {', '.join(act_names) or 'none'}")
-        if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or model.actuator_trnid[aid, 0] != jid:
-            raise ModelError(f"actuator {actuator!r}{where} does not drive joint {c.jname(jid)!r}")
-    else:
-        cands = c.joint_acts.get(jid, [])
-        if not cands:
-            raise ModelError(f"joint {c.jname(jid)!r}{where} has no actuator; actuated hinge/slide joints: {c.listing}")
-        if len(cands) > 1:
-            raise ModelError(
-                f"several actuators drive the joint{where}: {', '.join(c.aname(a) for a in cands)}; "
-                "choose one with --actuator"
-            )
-        aid = cands[0]
-    if (
-        int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-        or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
-        or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)
-    ):
-        raise ModelError(
-            f"actuator {c.aname(aid)!r}{where} is not a "
-            "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force"
-        )
-    return int(aid)
-
-
-def resolve_follower(
-    model: mujoco.MjModel,
-    prefix: str,
-    joint: str = "",
-    actuator: str = "",
-    source: str = "",
-    *,
-    names: dict[str, tuple[list[int], list[int]]] | None = None,
-) -> tuple[int, int]:
-    """(joint id, actuator id) of the follower whose names start with ``prefix``.
-
-    With ``joint`` empty the follower must have exactly one actuated hinge or slide joint; with
-    several, the error lists them. ``actuator`` empty picks the actuator whose transmission is that
-    joint. Raises :class:`ModelError` with the candidates when something is missing or ambiguous.
-    ``names``: :func:`names_by_prefix` of the model, when resolving many followers (``prefix``
-    must then be one name part and its ``/``, like ``"f1/"``).
-    """
-    c = _candidates(model, prefix, source, names)
-    jid = _pick_joint(c, joint)
-    return jid, _pick_actuator(c, jid, actuator)
-
-
 __all__ = [
     "compose_scene",
     "compile_scene",
     "model_file",
     "is_paper_arm",
-    "FollowerIndex",
-    "names_by_prefix",
-    "resolve_follower",
-    "object_name",
     "PAPER_ARM",
     "quiet_mujoco_log",
 ]
