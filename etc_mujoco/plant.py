@@ -1,8 +1,9 @@
 """The MuJoCo plant: state I/O, actuation and disturbance injection on a composed scene.
 
 The scene itself is :mod:`etc_mujoco.scene` (composition) and :mod:`etc_mujoco.follower_index`
-(name → index). The physics of a follower is whatever its MJCF says (inertia, damping, gravity, limits); the paper's extra terms are injected as generalized
-forces in ``qfrc_applied`` at **every physics step** (docs/paper-map.md#disturbance, eq. 32):
+(name → index). The physics of a follower is whatever its MJCF says (inertia, damping, gravity,
+limits); the paper's extra terms are injected as generalized forces in ``qfrc_applied`` at
+**every physics step** (docs/paper-map.md#disturbance, eq. 32):
 
 .. math::
     τ_{\\text{dist}} = -f(θ, θ̇, t) \\;-\\; c_i(t)\\, ξ(θ, θ̇, u) \\;+\\; σ_w \\frac{ΔW}{Δt}
