@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .config import LeaderConfig, RunConfig
+from .records import joint_units
 from .reference import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -181,10 +182,6 @@ def required_force(
     return DryRun(peak, hold, when)
 
 
-def _unit(joint_type: str) -> tuple[str, str]:
-    return ("m", "N") if joint_type == "slide" else ("rad", "N·m")
-
-
 @dataclass
 class Resolution:
     """Everything ``"auto"`` resolved to, and what the pre-run check found."""
@@ -228,80 +225,135 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
     dry run of each distinct follower model alone (:func:`required_force`).
     """
     idx, m = plant.index, plant.model
-    n = plant.n
     limit = force_limit(m, idx.actuator_id, idx.joint_id)
-    terms = NominalTerms(m, idx.dof_adr)
     qpos = m.qpos0.copy()
     qpos[idx.qpos_adr] = y0
-    inertia0, hold0 = terms.evaluate(qpos, np.zeros(m.nv))
+    inertia0, hold0 = NominalTerms(m, idx.dof_adr).evaluate(qpos, np.zeros(m.nv))
     leader = cfg.leader
-    paper_shape = leader.shape == "paper"
     offset = float(m.qpos0[idx.qpos_adr[0]]) if isinstance(leader.offset, str) else float(leader.offset)
-    messages: list[str] = []
-    # one dry run per distinct (model file, joint): followers of one file share it
-    groups: dict[tuple[str, str], list[int]] = {}
-    for i in range(n):
-        groups.setdefault((str(plant.model_paths[i]), idx.joint_names[i].split("/", 1)[-1]), []).append(i)
-    alone: dict[tuple[str, str], tuple[mujoco.MjModel, int] | None] = {}
-    for key in groups:
-        try:
-            alone[key] = _follower_alone(Path(key[0]), key[1])
-        except (KeyError, ValueError):
-            alone[key] = None
-    duration = cfg.sim.duration
+    models = _FollowerModels(plant, leader, offset, cfg.sim.duration)
+    amplitude, runs = _amplitude(cfg, plant, models, limit)
+    required, hold = models.per_follower(runs)
+    wiener = _wiener(cfg, limit, required, plant.is_paper_arm)
 
-    def dry(amplitude: float) -> dict[tuple[str, str], DryRun]:
+    def late() -> FloatArray:  # the dry run the check skipped, at the control period (an estimate)
+        return models.per_follower(models.dry(amplitude, cfg.sim.control_dt))[0]
+
+    res = Resolution(
+        amplitude=amplitude,
+        offset=offset,
+        late=late,
+        wiener=np.asarray(wiener, float),
+        force_limit=limit,
+        inertia0=inertia0,
+        required=required,
+        hold=hold,
+        messages=[],
+        notes=list(plant.notes),
+    )
+    res.messages += prerun_check(cfg, plant, models, runs, res, hold0, y0)
+    return res
+
+
+class _FollowerModels:
+    """The distinct follower models of a scene — one per (model file, joint): followers of one file
+    share it — each compiled alone for the dry runs (None where the joint is not found alone)."""
+
+    def __init__(self, plant, leader: LeaderConfig, offset: float, duration: float) -> None:
+        idx = plant.index
+        self.groups: dict[tuple[str, str], list[int]] = {}  #: (file, joint) → 0-based followers
+        for i in range(plant.n):
+            self.groups.setdefault((str(plant.model_paths[i]), idx.joint_names[i].split("/", 1)[-1]), []).append(i)
+        self.alone: dict[tuple[str, str], tuple[mujoco.MjModel, int] | None] = {}
+        for key in self.groups:
+            try:
+                self.alone[key] = _follower_alone(Path(key[0]), key[1])
+            except (KeyError, ValueError):
+                self.alone[key] = None
+        self.n, self.leader, self.offset, self.duration = plant.n, leader, offset, duration
+
+    def dry(self, amplitude: float, dt: float) -> dict[tuple[str, str], DryRun]:
+        """:func:`required_force` of every model at ``amplitude`` with step ``dt`` (zeros where not found)."""
         out = {}
-        for key, found in alone.items():
+        for key, found in self.alone.items():
             if found is None:
                 out[key] = DryRun(0.0, 0.0, 0.0)
                 continue
-            out[key] = required_force(found[0], found[1], leader, amplitude, offset, duration, plant.physics_dt)
+            out[key] = required_force(found[0], found[1], self.leader, amplitude, self.offset, self.duration, dt)
         return out
+
+    def per_follower(self, runs: dict[tuple[str, str], DryRun]) -> tuple[FloatArray, FloatArray]:
+        """Peak and hold force per follower, ``(N,)`` each (0 where ``runs`` has no dry run)."""
+        required = np.zeros(self.n)
+        hold = np.zeros(self.n)
+        for key, members in self.groups.items():
+            if key in runs:
+                required[members] = runs[key].peak_force
+                hold[members] = runs[key].hold_force
+        return required, hold
+
+    def amplitude_cap(self) -> float:
+        """AUTO_AMPLITUDE_MAX, or less where a limited joint leaves less room around the offset."""
+        cap = AUTO_AMPLITUDE_MAX
+        for found in self.alone.values():
+            if found is not None and found[0].jnt_limited[found[1]]:
+                lo, hi = found[0].jnt_range[found[1]]
+                room = min(hi - self.offset, self.offset - lo)
+                cap = min(cap, AUTO_AMPLITUDE_RANGE * max(room, 0.0))
+        return cap
+
+
+def _amplitude(cfg: RunConfig, plant, models: _FollowerModels, limit: FloatArray) -> tuple[float, dict]:
+    """``leader.amplitude`` ("auto" resolved) and the dry runs at it ({} when nothing needs them)."""
+
+    def dry(amplitude: float) -> dict[tuple[str, str], DryRun]:
+        return models.dry(amplitude, plant.physics_dt)
 
     # the dry run is needed for a limited actuator (the check), and for "auto" noise on an unlimited one
     # that is not the paper's arm; the paper's scenario needs neither
     need_dry = bool(np.isfinite(limit).any()) or (
         cfg.disturbance.wiener_intensity == "auto" and not bool(np.all(plant.is_paper_arm))
     )
-    if isinstance(leader.amplitude, str):  # "auto"
-        if paper_shape:
-            amplitude = 1.0
-            runs = dry(amplitude) if need_dry else {}
-        else:
-            cap = AUTO_AMPLITUDE_MAX
-            for found in alone.values():
-                if found is not None and found[0].jnt_limited[found[1]]:
-                    lo, hi = found[0].jnt_range[found[1]]
-                    room = min(hi - offset, offset - lo)
-                    cap = min(cap, AUTO_AMPLITUDE_RANGE * max(room, 0.0))
-            amplitude, runs = _fit_amplitude(cap, dry, groups, limit)
-    else:
-        amplitude = float(leader.amplitude)
-        runs = dry(amplitude) if need_dry else {}
-    required = np.zeros(n)
-    hold = np.zeros(n)
-    for key, members in groups.items():
-        if key in runs:
-            required[members] = runs[key].peak_force
-            hold[members] = runs[key].hold_force
-    # the Wiener intensity: "auto" = 1 N·m·s^½ on the paper's arm, else relative to the force limit
+    if not isinstance(cfg.leader.amplitude, str):
+        amplitude = float(cfg.leader.amplitude)
+    elif cfg.leader.shape == "paper":
+        amplitude = 1.0
+    else:  # "auto" on another shape
+        return _fit_amplitude(models.amplitude_cap(), dry, models.groups, limit)
+    return amplitude, (dry(amplitude) if need_dry else {})
+
+
+def _wiener(cfg: RunConfig, limit: FloatArray, required: FloatArray, is_paper_arm: npt.ArrayLike) -> FloatArray:
+    """σ_w per follower: "auto" = 1 N·m·s^½ on the paper's arm, else relative to the force limit."""
     d = cfg.disturbance
     if isinstance(d.wiener_intensity, str):
         basis = np.where(np.isfinite(limit), limit, np.maximum(required, 1e-9))
-        wiener = np.where(plant.is_paper_arm, 1.0, d.wiener_relative * basis)
-    else:
-        wiener = np.full(n, float(d.wiener_intensity))
-    # the pre-run check: one line per problem, with the numbers and the fix
+        return np.where(is_paper_arm, 1.0, d.wiener_relative * basis)
+    return np.full(limit.shape[0], float(d.wiener_intensity))
+
+
+def prerun_check(
+    cfg: RunConfig,
+    plant,
+    models: _FollowerModels,
+    runs: dict[tuple[str, str], DryRun],
+    res: Resolution,
+    hold0: FloatArray,
+    y0: FloatArray,
+) -> list[str]:
+    """The pre-run check: one line per problem of a limited actuator, with the numbers and the fix —
+    the reference's peak (``runs``) or offset, the initial pose ``y0`` (hold forces ``hold0``), the noise."""
+    idx, n, d = plant.index, plant.n, cfg.disturbance
     noise_on = d.noise and d.f_mode in ("deterministic", "wiener")
-    for key, members in groups.items():
+    amplitude, wiener = res.amplitude, res.wiener
+    messages: list[str] = []
+    for key, members in models.groups.items():
         i = members[0]
-        lim = limit[i]
-        jt = idx.joint_types[i] if idx.joint_types else idx.joint_type
-        pos_u, force_u = _unit(jt)
-        who = f"{Path(key[0]).name} joint {key[1]!r}" + (f" (followers {_span(members)})" if n > 1 else "")
+        lim = res.force_limit[i]
         if not math.isfinite(lim):
             continue
+        pos_u, force_u = joint_units(idx.joint_types[i] if idx.joint_types else idx.joint_type)
+        who = f"{Path(key[0]).name} joint {key[1]!r}" + (f" (followers {_span(members)})" if n > 1 else "")
         if key in runs and runs[key].peak_force > lim:
             r = runs[key]
             messages.append(
@@ -311,7 +363,7 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
             )
         elif key in runs and runs[key].hold_force > lim:
             messages.append(
-                f"{who}: holding the reference's offset {offset:g} {pos_u} needs "
+                f"{who}: holding the reference's offset {res.offset:g} {pos_u} needs "
                 f"{runs[key].hold_force:.3g} {force_u} but the actuator gives ±{lim:.3g} {force_u}: "
                 "move leader.offset to a pose the actuator can hold"
             )
@@ -333,29 +385,7 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
                     "--set disturbance.wiener_intensity=auto (relative to the actuator) or a smaller "
                     "number, or --no-noise"
                 )
-
-    def late() -> FloatArray:  # the dry run the check skipped, at the control period (an estimate)
-        out = np.zeros(n)
-        for key, members in groups.items():
-            found = alone[key]
-            if found is not None:
-                out[members] = required_force(
-                    found[0], found[1], leader, amplitude, offset, duration, cfg.sim.control_dt
-                ).peak_force
-        return out
-
-    return Resolution(
-        amplitude=amplitude,
-        offset=offset,
-        late=late,
-        wiener=np.asarray(wiener, float),
-        force_limit=limit,
-        inertia0=inertia0,
-        required=required,
-        hold=hold,
-        messages=messages,
-        notes=list(plant.notes),
-    )
+    return messages
 
 
 def _fit_amplitude(cap: float, dry, groups: dict, limit: FloatArray) -> tuple[float, dict]:
@@ -396,4 +426,4 @@ def _span(members: list[int]) -> str:
     )
 
 
-__all__ = ["DryRun", "NominalTerms", "Resolution", "force_limit", "required_force", "resolve"]
+__all__ = ["DryRun", "NominalTerms", "Resolution", "force_limit", "required_force", "resolve", "prerun_check"]
