@@ -2,6 +2,9 @@
 
 import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -306,3 +309,54 @@ def test_batched_sweep_with_diverging_points_equals_single_runs(tmp_path):
     _, batched = sweep(base, grid, parent=tmp_path, workers=1, progress=False, plot=False, batched=True)
     assert [r["status"] for r in single] == ["ok", "ok", "ok", "diverged"]
     assert repr(single) == repr(batched)
+
+
+#: Builds a run of N paper arms (chain graph) in a fresh process after a 1-follower warm-up and
+#: prints the peak RSS growth (VmHWM) of the build: the scene, the graph and the controller.
+_BUILD_PEAK = """
+import sys
+import numpy as np
+from etc_mujoco import config as C
+from etc_mujoco.plant import Plant
+from etc_mujoco.sim import build_run
+
+def hwm():
+    return next(int(x.split()[1]) * 1024 for x in open("/proc/self/status") if x.startswith("VmHWM:"))
+
+over = {"sim.duration": 0.1, "record.mcap": False, "record.rerun": False}
+Plant(C.load(overrides=over), np.random.default_rng(0))
+h0 = hwm()
+build_run(C.load(overrides={**over, "scene.n_followers": int(sys.argv[1]), "graph.kind": "chain", "scene.theta0": [0.0]}))
+print(hwm() - h0)
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="VmHWM needs Linux /proc")
+def test_work_estimate_covers_the_measured_memory_of_building_a_run():
+    """check_work's scene and graph terms against what building 1000 followers takes (peak RSS
+    growth, measured in its own process): the estimate must cover it — a run it lets through must
+    fit — and stay within 3× of it (the old 1 MiB-per-follower scene term was 12× at N = 3000)."""
+    n = 1000
+    r = subprocess.run([sys.executable, "-c", _BUILD_PEAK, str(n)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    grown = int(r.stdout.split()[-1])
+    est = n * C.BYTES_PER_FOLLOWER_SCENE + n * n * C.BYTES_PER_FOLLOWER_PAIR
+    assert grown <= est <= 3 * grown, (grown, est)
+
+
+def test_a_dense_graph_too_large_for_memory_is_refused_before_anything_is_built(monkeypatch):
+    """100,000 followers for 0.1 s: trajectory and scene fit in 64 GiB, the graph's dense
+    (N, N) float64 adjacency (80 GB, :func:`etc_mujoco.graph.build`) does not — the one line
+    must come from check_work, not from numpy running out of memory halfway through."""
+    from etc_mujoco.config import work
+    from etc_mujoco.graph import build
+
+    assert build("chain", 3).adjacency.dtype == np.float64  # what the 8 B per entry assume
+    cfg = C.load(
+        overrides={"scene.n_followers": 100_000, "graph.kind": "chain", "scene.theta0": [0.0], "sim.duration": 0.1}
+    )
+    est = C.work_estimate(cfg, 0.002)
+    assert est["memory"] - est["graph"] < 64 * 2**30 < 100_000**2 * 8 <= est["graph"]
+    monkeypatch.setattr(work, "available_memory", lambda: 64 * 2**30)
+    with pytest.raises(C.ConfigError, match=r"GiB of memory .*dense 100000 x 100000 graph alone 149 GiB"):
+        C.check_work(cfg)

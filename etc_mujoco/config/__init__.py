@@ -51,6 +51,8 @@ from .run import (
 from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig, SimConfig
 from .toml_io import parse_overrides, parse_value, read_toml as read_toml
 from .work import (
+    BYTES_PER_FOLLOWER_PAIR as BYTES_PER_FOLLOWER_PAIR,
+    BYTES_PER_FOLLOWER_SCENE as BYTES_PER_FOLLOWER_SCENE,
     BYTES_PER_PERIOD_FOLLOWER as BYTES_PER_PERIOD_FOLLOWER,
     MAX_FOLLOWER_STEPS_WITHOUT_FORCE as MAX_FOLLOWER_STEPS_WITHOUT_FORCE,
     check_work,

@@ -16,9 +16,17 @@ MAX_FOLLOWER_STEPS_WITHOUT_FORCE = 1e9
 #: (171 B), doubled for the temporaries of the summary's metrics.
 BYTES_PER_PERIOD_FOLLOWER = 2 * 171
 
-#: Bytes per follower of the composed scene (dm_control's MJCF tree, MjModel, MjData), measured
-#: as peak RSS growth of building a 200-follower plant (~0.7 MB each) and rounded up.
-BYTES_PER_FOLLOWER_SCENE = 1 << 20
+#: Bytes per follower of the composed scene (the replicated MJCF chunks, MjModel, MjData): twice
+#: the measured 39.5 kB — peak RSS growth of building the paper-arm plant, 34.4 MiB at N = 1000
+#: and 109.8 MiB at N = 3000 in one process after a 1-follower warm-up (docs/performance.md,
+#: "Scenes in linear time"). A scene dm_control has to compose itself (a model the replication
+#: cannot copy) takes ~0.7 MB per follower and is not covered.
+BYTES_PER_FOLLOWER_SCENE = 80_000
+
+#: Bytes per ordered pair of followers: the graph's dense (N, N) float64 adjacency and one more
+#: (N, N) array while the graph and controller are built (measured: build_run minus the plant,
+#: 16.1 B·N² at N = 1000 and 15.7 B·N² at N = 3000; 100,000 followers: 160 GB).
+BYTES_PER_FOLLOWER_PAIR = 16
 
 #: Bytes per physics step of a control period and follower held by the period loop (3 disturbance
 #: terms and the Wiener draw, float64).
@@ -54,19 +62,22 @@ def work_estimate(cfg: RunConfig, physics_dt: float | None = None) -> dict[str, 
 
     Returns:
         ``periods``, ``substeps`` (per period, 0 if unknown), ``follower_steps`` (physics steps ×
-        followers) and ``memory`` (bytes: trajectory, period buffers, scene).
+        followers), ``memory`` (bytes: trajectory, period buffers, scene, graph) and ``graph``
+        (bytes of it for the dense (N, N) graph arrays).
     """
     n = cfg.scene.n_followers
     periods = cfg.sim.n_steps
     dt = physics_dt if physics_dt is not None else (cfg.sim.physics_dt or None)
     substeps = cfg.sim.control_dt / dt if dt else 0.0
-    memory: float = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE
+    graph = float(n) * n * BYTES_PER_FOLLOWER_PAIR
+    memory: float = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE + graph
     memory += substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER)
     return {
         "periods": float(periods),
         "substeps": substeps,
         "follower_steps": periods * substeps * n,
         "memory": float(memory),
+        "graph": graph,
     }
 
 
@@ -80,12 +91,14 @@ def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool =
     est = work_estimate(cfg, physics_dt)
     if force:
         return est
+    n = cfg.scene.n_followers
     free = available_memory()
     if free is not None and est["memory"] > free:
         raise ConfigError(
-            f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory ({cfg.scene.n_followers} followers x "
+            f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory ({n} followers x "
             f"{est['periods']:.0f} control periods"
             + (f" x {est['substeps']:.3g} physics steps per period" if est["substeps"] else "")
+            + (f"; its dense {n} x {n} graph alone {est['graph'] / 2**30:.3g} GiB" if est["graph"] > free / 2 else "")
             + f"), more than the {free / 2**30:.3g} GiB available; reduce scene.n_followers, sim.duration or "
             "raise sim.physics_dt, or pass --force"
         )
