@@ -32,7 +32,6 @@ every completed chunk readable by mcap's non-seeking reader (:func:`read_mcap_re
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
@@ -46,221 +45,43 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 
 from .control.base import MODE_NAMES
+from .recording_encode import PackedEncoder, PeriodEncoder, event_message, leader_message, to_ns
 from .recording_foxglove import SCENE_TOPIC, TF_TOPIC, Scene3D
+from .recording_schemas import (
+    CONTRACT_VERSION,
+    DISTURBANCE_KEYS,
+    DISTURBANCE_SCHEMA,
+    EVENT_SCHEMA,
+    LEADER_SCHEMA,
+    NON_FINITE_RULE,
+    PACK_ABOVE,
+    packed,
+    packed_schema,
+    packed_state_schema,
+    state_schema,
+    weights_schema,
+)
 from .records import RunMeta, StepRecord, jsonable
 
-#: Version of the message contract of docs/recordings.md (metadata record ``recording``).
-#: 1: numbers typed ``["number", "null"]``, null = non-finite; 2: one type per field, non-finite
-#: numbers omitted and listed in ``non_finite``, ``/tf`` + ``/scene``, ``record_every``.
-CONTRACT_VERSION = "2"
+__all__ = [
+    "CHUNK_SIZE",
+    "CONTRACT_VERSION",
+    "NON_FINITE_RULE",
+    "PACK_ABOVE",
+    "McapRecorder",
+    "read_mcap_recovering",
+    "state_schema",
+    "to_ns",
+    "weights_schema",
+    "write_options",
+]
+
 #: Uncompressed bytes after which the writer closes a chunk.
 CHUNK_SIZE = 128 * 1024
 #: The MCAP profile: none of the registered ones (ros1/ros2) fits JSON-Schema channels.
 PROFILE = ""
-NON_FINITE_RULE = (
-    "a non-finite number (NaN, +-inf) is omitted from its message and its field name is listed "
-    "in the message's non_finite array (absent when every number is finite)"
-)
-
-_JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
-_NUM: dict[str, Any] = {"type": "number"}
-_NON_FINITE: dict[str, Any] = {
-    "type": "array",
-    "items": {"type": "string"},
-    "description": "fields omitted because their value was non-finite (only present then)",
-}
-
-
-def _num(description: str) -> dict[str, Any]:
-    return {**_NUM, "description": description}
-
-
-def _object_schema(title: str, description: str, properties: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """A closed JSON Schema object. Required: ``t`` and every non-numeric field (a number may be
-    omitted when non-finite, see :data:`NON_FINITE_RULE`); ``non_finite`` is allowed on every one."""
-    required = [k for k, p in properties.items() if k == "t" or p["type"] not in ("number", "array")]
-    return {
-        "$schema": _JSON_SCHEMA,
-        "title": title,
-        "description": description,
-        "type": "object",
-        "properties": {**properties, "non_finite": _NON_FINITE},
-        "required": required,
-        "additionalProperties": False,
-    }
-
-
-def state_schema(order: int) -> dict[str, Any]:
-    """JSON Schema of ``/follower/<i>/state`` for backstepping order ``order``."""
-    return _object_schema(
-        "etc_mujoco.FollowerState",
-        "One follower at the start of a control period, after the controller ran.",
-        {
-            "t": _num("simulation time [s]"),
-            "y": _num("joint position x_{i,1} [rad or m]"),
-            "y_dot": _num("joint velocity x_{i,2} [rad/s or m/s]"),
-            "y_ref": _num("leader position y_r [rad or m]"),
-            "z": {
-                "type": "array",
-                "items": _NUM,
-                "minItems": order,
-                "maxItems": order,
-                "description": "backstepping errors z_{i,1..n} (omitted if any is non-finite)",
-            },
-            "u_star": _num("optimal control u*_i, eq. (16)"),
-            "kappa": _num("ETC candidate kappa_i, eqs. (18)/(19)"),
-            "u": _num("held (applied) control u_i, eq. (17)"),
-            "u_f": _num("low-pass filtered control"),
-            "torque": _num("commanded generalized force [N m or N]"),
-            "applied": _num("generalized force MuJoCo applied after clipping [N m or N]"),
-            "saturated": {"type": "boolean", "description": "the actuator clipped the command"},
-            "triggered": {"type": "boolean", "description": "an event fired this period"},
-            "mode": {"type": "string", "enum": list(MODE_NAMES), "description": "trigger regime"},
-        },
-    )
-
-
-def weights_schema(weight_names: tuple[str, ...]) -> dict[str, Any]:
-    """JSON Schema of ``/follower/<i>/weights``: ``t`` plus one number per weight norm."""
-    props = {"t": _num("simulation time [s]")}
-    props.update({name: _num(f"weight norm {name}") for name in weight_names})
-    return _object_schema("etc_mujoco.FollowerWeights", "Weight norms of one follower.", props)
-
-
-LEADER_SCHEMA = _object_schema(
-    "etc_mujoco.Leader",
-    "The leader's broadcast y_r and its derivative.",
-    {
-        "t": _num("simulation time [s]"),
-        "y_r": _num("leader position [rad or m]"),
-        "y_r_dot": _num("leader velocity [rad/s or m/s]"),
-    },
-)
-
-EVENT_SCHEMA = _object_schema(
-    "etc_mujoco.Event",
-    "One triggering event: the held control jumps from u_before to kappa.",
-    {
-        "t": _num("simulation time [s]"),
-        "follower": {"type": "integer", "minimum": 1, "description": "1-based follower index"},
-        "mode": {"type": "string", "enum": list(MODE_NAMES), "description": "trigger regime"},
-        "kappa": _num("ETC candidate kappa_i, the new held control"),
-        "u_before": _num("held control before the event (0 before the first period)"),
-        "pi": _num("measurement error pi_i = kappa_i - u_before"),
-    },
-)
-
-DISTURBANCE_SCHEMA = _object_schema(
-    "etc_mujoco.Disturbance",
-    "Torques injected on one joint, averaged over the control period's physics steps.",
-    {
-        "t": _num("simulation time [s]"),
-        "deterministic": _num("deterministic disturbance f [N m or N]"),
-        "fault": _num("actuator fault c xi [N m or N]"),
-        "noise": _num("Wiener noise [N m or N]"),
-    },
-)
-
-DISTURBANCE_KEYS = ("deterministic", "fault", "noise")
-
-
-class _Pre:
-    """Marks a template field filled with an already formatted string (``%s``)."""
-
-
-PRE = _Pre()
-
-
-def _template(example: dict[str, Any]) -> str:
-    """A %-format template writing ``example``'s keys as compact JSON: floats ``%r``, ints ``%d``,
-    strings ``"%s"`` (only for the fixed MODE_NAMES), bools and :data:`PRE` (a value formatted
-    beforehand, e.g. ``repr(t)`` shared by several messages) ``%s``, a list of floats one ``%r``
-    per item (``[]`` when empty)."""
-    parts = []
-    for key, v in example.items():
-        if isinstance(v, list) and v:
-            fmt = "[" + ",".join("%r" for _ in v) + "]"
-        elif isinstance(v, list):
-            fmt = "[]"
-        elif isinstance(v, bool) or isinstance(v, _Pre):
-            fmt = "%s"
-        elif isinstance(v, int):
-            fmt = "%d"
-        elif isinstance(v, str):
-            fmt = '"%s"'
-        else:
-            fmt = "%r"
-        parts.append(json.dumps(key).replace("%", "%%") + ":" + fmt)
-    return "{" + ",".join(parts) + "}"
-
-
-_BOOL = ("false", "true")
-_EVENT_T = _template({"t": 0.0, "follower": 1, "mode": "", "kappa": 0.0, "u_before": 0.0, "pi": 0.0})
-
-
-def _period_template(n: int, order: int, weight_names: tuple[str, ...]) -> str:
-    """One %-template for all messages of a period without events, ``\n``-separated (compact JSON
-    never contains a newline): per follower state, weights, disturbance, then the leader.
-
-    Arguments per follower: ``repr(t)``, y, y_dot, ``repr(y_r)``, z_1..z_order, u_star, kappa, u,
-    u_f, torque, applied, saturated, triggered, mode, ``repr(t)``, the weights, ``repr(t)``, the
-    three disturbances; then ``repr(t)``, y_r, y_r_dot. ``t`` and ``y_r`` are formatted once per
-    period. Formatting a whole period in one ``%`` and one ``encode`` is byte-identical to the
-    per-message templates (tested) and saves ~10 Python-level calls per message.
-    """
-    state = _template(
-        {
-            "t": PRE,
-            "y": 0.0,
-            "y_dot": 0.0,
-            "y_ref": PRE,
-            "z": [0.0] * order,
-            "u_star": 0.0,
-            "kappa": 0.0,
-            "u": 0.0,
-            "u_f": 0.0,
-            "torque": 0.0,
-            "applied": 0.0,
-            "saturated": PRE,
-            "triggered": PRE,
-            "mode": "",
-        }
-    )
-    weights = _template({"t": PRE, **{k: 0.0 for k in weight_names}})
-    dist = _template({"t": PRE, **{k: 0.0 for k in DISTURBANCE_KEYS}})
-    leader = _template({"t": PRE, "y_r": 0.0, "y_r_dot": 0.0})
-    return "\n".join([*(f"{state}\n{weights}\n{dist}" for _ in range(n)), leader])
-
-
-def to_ns(t: float) -> int:
-    """Simulation time [s] → integer nanoseconds, ``round(t · 1e9)``."""
-    return round(t * 1e9)
-
-
-_encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
-
-
-def _finite_only(obj: dict[str, Any]) -> bytes:
-    """Compact JSON of ``obj`` without its non-finite numbers (a list with one is dropped whole);
-    their names go to ``non_finite``."""
-    out: dict[str, Any] = {}
-    dropped: list[str] = []
-    for k, v in obj.items():
-        if (isinstance(v, float) and not math.isfinite(v)) or (
-            isinstance(v, list) and not all(math.isfinite(x) for x in v)
-        ):
-            dropped.append(k)
-        else:
-            out[k] = v
-    if dropped:
-        out["non_finite"] = dropped
-    return _encode(out).encode()
-
-
-def _row_parts(n_z: int, n_w: int) -> int:
-    """Rows of the per-period (parts, N) block: y, y_dot, z_1..z_n_z, u_star, kappa, u, u_f, torque,
-    applied, the weights, the three disturbances, u_before."""
-    return 2 + n_z + 6 + n_w + len(DISTURBANCE_KEYS) + 1
+#: ``recording.frames`` metadata: the frame tree of ``/tf``.
+FRAMES = "world > follower<i>/pivot > follower<i>/joint (y_i), follower<i>/target (y_r); world > geom/<name>"
 
 
 def write_options(chunk_size: int = CHUNK_SIZE) -> MCAPWriteOptions:
@@ -304,9 +125,10 @@ class McapRecorder:
         self._meta: RunMeta | None = None
         self._u_before = np.zeros(0)
         self._zero = np.zeros(0)
-        self._period_t: dict[int, str] = {}  # period template per number of z columns
+        self._encoders: dict[int, PeriodEncoder | PackedEncoder] = {}  # per number of z columns
         self._scene: Scene3D | None = None
         self._every = 1
+        self._packed = False
         self.n_records = 0  # periods seen
         self.n_written = 0  # periods written (every K-th)
 
@@ -332,60 +154,91 @@ class McapRecorder:
             raise
         self._opened = True
 
-    def _start(self, meta: RunMeta) -> None:
-        n = meta.n_followers
-        ctx = self.context
-        self._every = max(1, int(meta.record_every))
+    def _channels(self, meta: RunMeta) -> list[foxglove.Channel]:
+        """Create every channel; returns the per-period JSON channels in the encoders' order."""
+        n, ctx = meta.n_followers, self.context
 
         def channel(topic: str, s: dict[str, Any]) -> foxglove.Channel:
             schema = foxglove.Schema(name=s["title"], encoding="jsonschema", data=json.dumps(s).encode())
             return foxglove.Channel(topic, schema=schema, message_encoding="json", context=ctx)
 
-        st, wt, dt = state_schema(meta.order), weights_schema(tuple(meta.weight_names)), DISTURBANCE_SCHEMA
-        self._ch_state = [channel(f"/follower/{i}/state", st) for i in range(1, n + 1)]
-        self._ch_weights = [channel(f"/follower/{i}/weights", wt) for i in range(1, n + 1)]
-        self._ch_leader = channel("/leader", LEADER_SCHEMA)
+        weights = tuple(meta.weight_names)
+        if self._packed:
+            period = [
+                channel("/followers/state", packed_state_schema(n, meta.order)),
+                channel(
+                    "/followers/weights",
+                    packed_schema(
+                        "etc_mujoco.FollowersWeights", "Weight norms of every follower.", weights, "weight norm", n
+                    ),
+                ),
+                channel(
+                    "/followers/disturbance",
+                    packed_schema(
+                        "etc_mujoco.FollowersDisturbance",
+                        "Torques injected on every joint, averaged over the control period's physics steps.",
+                        DISTURBANCE_KEYS,
+                        "disturbance",
+                        n,
+                    ),
+                ),
+            ]
+        else:
+            st, wt = state_schema(meta.order), weights_schema(weights)
+            state = [channel(f"/follower/{i}/state", st) for i in range(1, n + 1)]
+            wts = [channel(f"/follower/{i}/weights", wt) for i in range(1, n + 1)]
+            dist = [channel(f"/disturbance/{i}", DISTURBANCE_SCHEMA) for i in range(1, n + 1)]
+            period = [ch for i in range(n) for ch in (state[i], wts[i], dist[i])]
+        leader = channel("/leader", LEADER_SCHEMA)
         self._ch_events = channel("/events", EVENT_SCHEMA)
-        self._ch_dist = [channel(f"/disturbance/{i}", dt) for i in range(1, n + 1)]
         self._ch_tf = FrameTransformsChannel(TF_TOPIC, context=ctx)
         self._ch_scene = SceneUpdateChannel(SCENE_TOPIC, context=ctx)
-        period = [ch for i in range(n) for ch in (self._ch_state[i], self._ch_weights[i], self._ch_dist[i])]
-        period.append(self._ch_leader)
-        self._period_logs = [ch.log for ch in period]
+        self._ch_leader = leader
+        return [*period, leader]
+
+    def _start(self, meta: RunMeta) -> None:
+        n = meta.n_followers
+        self._every = max(1, int(meta.record_every))
+        self._packed = packed(meta)
+        self._period_logs = [ch.log for ch in self._channels(meta)]
         self._scene = Scene3D(meta)
         if self._writer is not None:
-            w = self._writer
-            w.write_metadata("config", {"toml": meta.config_toml, "hash": meta.config_hash})
-            w.write_metadata("versions", {str(k): str(v) for k, v in meta.versions.items()})
-            w.write_metadata(
-                "run",
-                {
-                    "n_followers": str(n),
-                    "order": str(meta.order),
-                    "weight_names": json.dumps(list(meta.weight_names)),
-                    "control_dt": repr(float(meta.control_dt)),
-                    "duration": repr(float(meta.duration)),
-                    "joint_type": meta.joint_type,
-                    "adjacency": json.dumps(np.asarray(meta.adjacency, dtype=float).tolist()),
-                    "pinning": json.dumps(np.asarray(meta.pinning, dtype=float).tolist()),
-                },
-            )
-            w.write_metadata(
-                "recording",
-                {
-                    "contract": CONTRACT_VERSION,
-                    "record_every": str(self._every),
-                    "recorded_dt": repr(float(meta.control_dt) * self._every),
-                    "non_finite": NON_FINITE_RULE,
-                    "frames": "world > follower<i>/pivot > follower<i>/joint (y_i), follower<i>/target (y_r); "
-                    "world > geom/<name>",
-                },
-            )
-            w.flush()  # header, schemas, channels and metadata reach the disk before the first step
+            self._write_metadata(meta)
         self._meta = meta
         self._u_before = np.zeros(n)
         self._zero = np.zeros(n)  # a disturbance kind missing from StepRecord.disturbance
         self._weight_keys = tuple(meta.weight_names)
+
+    def _write_metadata(self, meta: RunMeta) -> None:
+        w = self._writer
+        w.write_metadata("config", {"toml": meta.config_toml, "hash": meta.config_hash})
+        w.write_metadata("versions", {str(k): str(v) for k, v in meta.versions.items()})
+        w.write_metadata(
+            "run",
+            {
+                "n_followers": str(meta.n_followers),
+                "order": str(meta.order),
+                "weight_names": json.dumps(list(meta.weight_names)),
+                "control_dt": repr(float(meta.control_dt)),
+                "duration": repr(float(meta.duration)),
+                "joint_type": meta.joint_type,
+                "adjacency": json.dumps(np.asarray(meta.adjacency, dtype=float).tolist()),
+                "pinning": json.dumps(np.asarray(meta.pinning, dtype=float).tolist()),
+            },
+        )
+        w.write_metadata(
+            "recording",
+            {
+                "contract": CONTRACT_VERSION,
+                "layout": "packed" if self._packed else "per-follower",
+                "pack_above": str(PACK_ABOVE),
+                "record_every": str(self._every),
+                "recorded_dt": repr(float(meta.control_dt) * self._every),
+                "non_finite": NON_FINITE_RULE,
+                "frames": FRAMES,
+            },
+        )
+        w.flush()  # header, schemas, channels and metadata reach the disk before the first step
 
     def record(self, rec: StepRecord) -> None:
         """Record one control period: its events always, the rest when it is every K-th period."""
@@ -402,7 +255,6 @@ class McapRecorder:
                 self._events(rec, triggered)
             np.copyto(self._u_before, out.u)
             return
-        zero = self._zero
         z = np.asarray(out.z, dtype=float).reshape(n, -1)
         parts = (
             obs.y,
@@ -415,101 +267,60 @@ class McapRecorder:
             out.torque,
             rec.applied,
             *(out.weights[name] for name in meta.weight_names),
-            *(rec.disturbance.get(k, zero) for k in DISTURBANCE_KEYS),
+            *(rec.disturbance.get(k, self._zero) for k in DISTURBANCE_KEYS),
             self._u_before,
         )
-        flat = np.concatenate(parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
-        if flat.size != len(parts) * n:  # some part is not (N,): let vstack say which
-            flat = np.vstack(parts).astype(float, copy=False).ravel()
-        self._write_period(rec, flat.reshape(len(parts), n), z.shape[1], triggered)
+        # [t, y_r, y_r_dot, *block.ravel()]: one vector the encoders gather from
+        head = (np.array([rec.t, obs.y_r, obs.y_r_dot], dtype=float),)
+        flat = np.concatenate(head + parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
+        if flat.size != 3 + len(parts) * n:  # some part is not (N,): let vstack say which
+            flat = np.concatenate([head[0], np.vstack(parts).astype(float, copy=False).ravel()])
+        self._write_period(rec, flat, z.shape[1], triggered)
         np.copyto(self._u_before, out.u)  # the held u after this period is the next period's u_before
 
     def _events(self, rec: StepRecord, triggered: np.ndarray) -> None:
-        """The ``/events`` messages of a period that is not written (decimation keeps every event)."""
+        """The ``/events`` messages of a period (decimation keeps every event)."""
         t = float(rec.t)
         ns = to_ns(t)
         kappa = np.asarray(rec.out.kappa, dtype=float)
         modes = np.asarray(rec.out.mode).astype(int)
         log = self._ch_events.log
         for i in np.flatnonzero(triggered).tolist():
-            k, ub = float(kappa[i]), float(self._u_before[i])
-            event = {"t": t, "follower": i + 1, "mode": MODE_NAMES[modes[i]], "kappa": k, "u_before": ub, "pi": k - ub}
-            if math.isfinite(k) and math.isfinite(ub):
-                log((_EVENT_T % (t, i + 1, MODE_NAMES[modes[i]], k, ub, k - ub)).encode(), log_time=ns)
-            else:
-                log(_finite_only(event), log_time=ns)
+            log(event_message(t, i, MODE_NAMES[modes[i]], float(kappa[i]), float(self._u_before[i])), log_time=ns)
 
-    def _write_period(self, rec: StepRecord, block: np.ndarray, n_z: int, triggered_arr: np.ndarray) -> None:
-        """N states, N weights, N disturbances, the leader, the events, the frames (file order)."""
-        meta = self._meta
-        assert meta is not None and self._scene is not None
+    def _encoder(self, n_z: int) -> PeriodEncoder | PackedEncoder:
+        enc = self._encoders.get(n_z)
+        if enc is None:
+            assert self._meta is not None
+            cls = PackedEncoder if self._packed else PeriodEncoder
+            enc = self._encoders[n_z] = cls(self._meta.n_followers, n_z, self._weight_keys)
+        return enc
+
+    def _write_period(self, rec: StepRecord, src: np.ndarray, n_z: int, triggered: np.ndarray) -> None:
+        """The period's JSON messages (file order: per follower state, weights, disturbance — or the
+        three packed ones —, the leader), its events, its frames."""
+        meta, scene = self._meta, self._scene
+        assert meta is not None and scene is not None
         n = meta.n_followers
-        out, obs = rec.out, rec.obs
-        t, y_r, y_r_dot = float(rec.t), float(obs.y_r), float(obs.y_r_dot)
+        t, y_r, y_r_dot = (float(v) for v in src[:3])
         ns = to_ns(t)
-        n_w = len(self._weight_keys)
-        finite = bool(np.isfinite(block).all()) and math.isfinite(t + y_r + y_r_dot)
-        rows = block.T.tolist()  # per follower: Python floats
-        saturated = np.asarray(rec.saturated, dtype=bool).reshape(n).tolist()
-        triggered = triggered_arr.tolist()
-        modes = [MODE_NAMES[m] for m in np.asarray(out.mode).astype(int).reshape(n).tolist()]
-        o_st = 2 + n_z  # u_star, kappa, u, u_f, torque, applied at o_st .. o_st + 5
-        o_w = o_st + 6  # weights at o_w .. o_w + n_w - 1, disturbances next, u_before last
-        o_d = o_w + n_w
-        datas: list[bytes]
-        if finite:  # fast path: one %-template per period, byte-identical to compact json.dumps
-            template = self._period_t.get(n_z)
-            if template is None:
-                template = self._period_t[n_z] = _period_template(n, n_z, self._weight_keys)
-            ts, yrs = repr(t), repr(y_r)
-            args: list[Any] = []
-            add = args.extend
-            for i in range(n):
-                row = rows[i]
-                add((ts, row[0], row[1], yrs))
-                add(row[2:o_w])
-                add((_BOOL[saturated[i]], _BOOL[triggered[i]], modes[i], ts))
-                add(row[o_w:o_d])
-                args.append(ts)
-                add(row[o_d : o_d + 3])
-            add((ts, y_r, y_r_dot))
-            datas = (template % tuple(args)).encode().split(b"\n")
-        else:  # a non-finite value somewhere: dicts through json, non-finite numbers omitted
-            datas = []
-            put = datas.append
-            for i in range(n):
-                row = rows[i]
-                put(
-                    _finite_only(
-                        {
-                            "t": t,
-                            "y": row[0],
-                            "y_dot": row[1],
-                            "y_ref": y_r,
-                            "z": row[2:o_st],
-                            "u_star": row[o_st],
-                            "kappa": row[o_st + 1],
-                            "u": row[o_st + 2],
-                            "u_f": row[o_st + 3],
-                            "torque": row[o_st + 4],
-                            "applied": row[o_st + 5],
-                            "saturated": saturated[i],
-                            "triggered": triggered[i],
-                            "mode": modes[i],
-                        }
-                    )
-                )
-                put(_finite_only({"t": t, **dict(zip(self._weight_keys, row[o_w:o_d]))}))
-                put(_finite_only({"t": t, **dict(zip(DISTURBANCE_KEYS, row[o_d : o_d + 3]))}))
-            put(_finite_only({"t": t, "y_r": y_r, "y_r_dot": y_r_dot}))
+        block = src[3:].reshape(-1, n)
+        saturated = np.asarray(rec.saturated, dtype=bool).reshape(n)
+        modes = np.asarray(rec.out.mode).reshape(n).astype(np.intp)
+        enc = self._encoder(n_z)
+        if isinstance(enc, PackedEncoder):
+            datas = enc.encode(t, y_r, block, saturated, triggered, modes)
+            datas.append(leader_message(t, y_r, y_r_dot))
+        elif np.isfinite(src[: 3 + (len(block) - 1) * n]).all():  # u_before (the last row) is not written
+            datas = enc.encode(src, saturated, triggered, modes)
+        else:
+            names = [MODE_NAMES[m] for m in modes.tolist()]
+            datas = enc.encode_non_finite(t, y_r, y_r_dot, block, saturated.tolist(), triggered.tolist(), names)
         for log, data in zip(self._period_logs, datas):
             log(data, log_time=ns)
-        if True in triggered:
-            self._events(rec, triggered_arr)
-        scene = self._scene
-        self._ch_tf.log(
-            scene.transforms(ns, np.asarray(obs.y, dtype=float), y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns
-        )
+        if triggered.any():
+            self._events(rec, triggered)
+        self._ch_tf.log(scene.transforms(ns, block[0], y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns)
         if self.n_written == 0:
             self._ch_scene.log(scene.scene(ns), log_time=ns)
         self.n_written += 1

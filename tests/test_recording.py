@@ -234,8 +234,8 @@ def read_all(path: Path) -> tuple[dict[str, list[tuple[int, dict]]], dict[str, d
                 continue
             assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
             data = json.loads(message.data)
-            # the writer's %-templates produce exactly compact json.dumps output
-            assert message.data == json.dumps(data, separators=(",", ":")).encode()
+            if not channel.topic.startswith("/followers/"):  # per-follower layout: exactly compact
+                assert message.data == json.dumps(data, separators=(",", ":")).encode()  # json.dumps text
             schema_json = json.loads(schema.data)
             single_types(schema_json, channel.topic)
             validate(data, schema_json, channel.topic)
@@ -306,7 +306,8 @@ def test_mcap_round_trip(tmp_path: Path) -> None:
     assert metadata["versions"] == meta.versions
     assert json.loads(metadata["summary"]["json"]) == {"events": [3, 4]}
     assert json.loads(metadata["run"]["weight_names"]) == list(WEIGHTS)
-    assert metadata["recording"]["contract"] == "2" and metadata["recording"]["record_every"] == "1"
+    assert metadata["recording"]["contract"] == "3" and metadata["recording"]["record_every"] == "1"
+    assert metadata["recording"]["layout"] == "per-follower"
 
 
 def test_mcap_non_finite_values_are_omitted_and_named(tmp_path: Path) -> None:
@@ -818,6 +819,53 @@ def test_rerun_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
             values += chunk.to_record_batch().column("Scalars:scalars").to_pylist()
     assert len(values) == 40 and all(len(v) == n for v in values)
     np.testing.assert_array_equal(np.array(values), [r.obs.y for r in recs])  # instance i-1 = follower i
+
+
+def test_mcap_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
+    """N > PACK_ABOVE: one /followers/<quantity> message per period whose arrays hold every
+    follower (element i - 1 = follower i), equal to the per-follower values; /leader, /events,
+    /tf as in the per-follower layout; a non-finite value omits its array and names it."""
+    from etc_mujoco.recording_mcap import PACK_ABOVE
+
+    n, steps = PACK_ABOVE + 1, 30
+    meta = make_meta(n)
+    run = FakeRun(meta)
+    with McapRecorder(tmp_path / "run.mcap") as r:
+        r.open(tmp_path, meta)
+        for k in range(steps):
+            rec = run.record(k)
+            if k == 5:
+                rec.obs.y[3] = np.nan
+                rec.out.z[7, 1] = np.inf
+            r.record(rec)
+    msgs, metadata, _ = read_all(tmp_path / "run.mcap")  # validates every message against its schema
+    recs = expected(meta, steps)
+    recs[5].obs.y[3], recs[5].out.z[7, 1] = np.nan, np.inf
+    assert set(msgs) == {"/followers/state", "/followers/weights", "/followers/disturbance"} | {
+        "/leader",
+        "/events",
+        "/tf",
+        "/scene",
+    }
+    assert metadata["recording"]["layout"] == "packed" and metadata["recording"]["contract"] == "3"
+    assert len(msgs["/followers/state"]) == len(msgs["/tf"]) == len(msgs["/leader"]) == steps
+    for k, r in enumerate(recs):
+        ns = round(r.t * 1e9)
+        (lt, s), (lw, w), (ld, d) = (msgs[f"/followers/{q}"][k] for q in ("state", "weights", "disturbance"))
+        assert lt == lw == ld == ns and s["t"] == w["t"] == d["t"] == r.t and s["y_ref"] == r.obs.y_r
+        if k == 5:
+            assert s["non_finite"] == ["y", "z_2"] and "y" not in s and "z_2" not in s
+        else:
+            assert "non_finite" not in s and s["y"] == r.obs.y.tolist() and s["z_2"] == r.out.z[:, 1].tolist()
+        assert s["y_dot"] == r.obs.y_dot.tolist() and s["z_1"] == r.out.z[:, 0].tolist()
+        for key in ("u_star", "kappa", "u", "u_f", "torque"):
+            assert s[key] == getattr(r.out, key).tolist(), key
+        assert s["applied"] == r.applied.tolist() and s["saturated"] == r.saturated.tolist()
+        assert s["triggered"] == r.out.triggered.tolist() and s["mode"] == [MODE_NAMES[m] for m in r.out.mode]
+        assert w == {"t": r.t, **{name: np.broadcast_to(r.out.weights[name], n).tolist() for name in WEIGHTS}}
+        assert d == {"t": r.t, **{name: np.broadcast_to(v, n).tolist() for name, v in r.disturbance.items()}}
+    events = [(round(r.t * 1e9), i + 1, r.out.kappa[i]) for r in recs for i in range(n) if r.out.triggered[i]]
+    assert [(lt, e["follower"], e["kappa"]) for lt, e in msgs["/events"]] == events
 
 
 def test_foxglove_typescript_reader_reads_the_run(paper_run: Path) -> None:
