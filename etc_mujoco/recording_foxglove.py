@@ -45,6 +45,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from .recording_geometry import joint_types, leader_target_geometry, mat_to_quat_xyzw
 from .records import GeomInfo, RunMeta
 
 WORLD = "world"
@@ -106,8 +107,6 @@ def geom_primitives(
     MuJoCo sizes: capsule/cylinder ``(radius, half-length, -)`` with the axis along local z — the
     axis of Foxglove's cylinder too; box: half-extents; sphere: radius; ellipsoid: radii.
     """
-    from .recording_rerun import mat_to_quat_xyzw
-
     r, h, s3 = (float(v) for v in g.size)
     color = _color(g.rgba)
     p0 = np.asarray(position, dtype=float)
@@ -164,16 +163,14 @@ class Scene3D:
     """
 
     def __init__(self, meta: RunMeta) -> None:
-        from .recording_rerun import _joint_types, _leader_target_geometry
-
         self.meta = meta
         self.n = meta.n_followers
-        self.types = _joint_types(meta)
+        self.types = joint_types(meta)
         self.slide = np.array([t != "hinge" for t in self.types], dtype=bool)
         ex = meta.extra
         self.pivots: np.ndarray | None = None
         self.axes: np.ndarray | None = None
-        self.target = _leader_target_geometry(meta)  # (pivots, unit axes, rest·L) or None
+        self.target = leader_target_geometry(meta)  # (pivots, unit axes, rest·L) or None
         try:
             if "pivots" in ex:
                 self.pivots = np.asarray(ex["pivots"], dtype=float).reshape(self.n, 3)
@@ -248,8 +245,6 @@ class Scene3D:
     def transforms(self, ns: int, y: np.ndarray, y_r: float, xpos: np.ndarray, xmat: np.ndarray) -> FrameTransforms:
         """One period's frames: joints and targets (and the pivots the first time), and the free
         geoms whose world pose changed since the last call."""
-        from .recording_rerun import mat_to_quat_xyzw
-
         ts = timestamp(ns)
         y = np.asarray(y, dtype=float).reshape(self.n)
         out: list[FrameTransform] = []
@@ -297,8 +292,6 @@ class Scene3D:
         y0, xpos, xmat = self._first
         ts = timestamp(ns)
         entities = []
-        from .recording_rerun import mat_to_quat_xyzw
-
         free_index = {k: j for j, k in enumerate(self.free.tolist())}
         poses = []  # (frame, position, rotation) of every geom, then all quaternions in one call
         for k, g in enumerate(self.meta.geoms):

@@ -35,171 +35,28 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import rerun as rr
-import rerun.blueprint as rrb
 
-from .records import GeomInfo, RunMeta, StepRecord, jsonable
+from .recording_geometry import joint_types, leader_target_geometry, mat_to_quat_xyzw, target_vectors
+from .recording_rerun_view import (
+    _EVENT_COLOR,
+    _KAPPA_COLOR,
+    _REF_COLOR,
+    _U_COLOR,
+    _Y_COLOR,
+    PACK_ABOVE,
+    TIMELINE,
+    default_blueprint,
+    geom_entity,
+    geom_shape,
+    packed,
+)
+from .records import RunMeta, StepRecord, jsonable
+
+__all__ = ["APPLICATION_ID", "PACK_ABOVE", "TIMELINE", "RerunRecorder", "mat_to_quat_xyzw"]
 
 APPLICATION_ID = "etc-mujoco"
 #: Seconds a flush waits for a live viewer (``--live``) before the run goes on.
 LIVE_FLUSH_TIMEOUT = 5.0
-TIMELINE = "sim_time"
-
-_Y_COLOR = (31, 119, 180)
-_REF_COLOR = (120, 120, 120)
-_U_COLOR = (44, 160, 44)
-_KAPPA_COLOR = (255, 127, 14)
-_EVENT_COLOR = (214, 39, 40)
-
-
-def geom_entity(g: GeomInfo, index: int) -> str:
-    """Entity path of a geom: ``/world/followers/<i>/<name>`` or ``/world/scene/<name>``.
-
-    The geom name becomes one escaped path part (MuJoCo names like ``"f1/arm/link"`` contain
-    slashes, which must not create nested transforms: every geom carries a *world* pose).
-    """
-    name = g.name or f"geom_{index}"
-    part = rr.escape_entity_path_part(name)
-    return f"/world/followers/{g.follower}/{part}" if g.follower > 0 else f"/world/scene/{part}"
-
-
-def geom_shape(g: GeomInfo) -> Any | None:
-    """The rerun archetype drawing ``g`` in its local frame, or ``None`` for types not drawn.
-
-    MuJoCo's capsule and cylinder are centred on the geom frame with the axis along local z
-    (``size = (radius, half-length, -)``); rerun's capsule starts at its translation and extends
-    along +z, hence the ``-half-length`` offset.
-    """
-    r, h, s3 = (float(v) for v in g.size)
-    color = [int(round(255 * c)) for c in g.rgba]
-    if g.type == "capsule":
-        return rr.Capsules3D(lengths=[2 * h], radii=[r], translations=[(0.0, 0.0, -h)], colors=[color])
-    if g.type == "cylinder":
-        return rr.Cylinders3D(lengths=[2 * h], radii=[r], centers=[(0.0, 0.0, 0.0)], colors=[color])
-    if g.type == "box":
-        return rr.Boxes3D(half_sizes=[(r, h, s3)], colors=[color], fill_mode="solid")
-    if g.type == "sphere":
-        return rr.Ellipsoids3D(half_sizes=[(r, r, r)], colors=[color], fill_mode="solid")
-    if g.type == "ellipsoid":
-        return rr.Ellipsoids3D(half_sizes=[(r, h, s3)], colors=[color], fill_mode="solid")
-    if g.type == "plane":
-        # size = (x half-extent, y half-extent, grid spacing); 0 means infinite: draw 2 m × 2 m
-        hx, hy = (r if r > 0 else 1.0), (h if h > 0 else 1.0)
-        return rr.Boxes3D(half_sizes=[(hx, hy, 1e-3)], colors=[color], fill_mode="solid")
-    return None  # meshes and unknown types are not drawn
-
-
-def _eye(meta: RunMeta) -> rrb.EyeControls3D | None:
-    """A camera in front of the row of followers (the arms swing in the x–z plane), seeing them all."""
-    pivots = meta.extra.get("pivots")
-    if not pivots:
-        return None
-    p = np.asarray(pivots, dtype=float).reshape(-1, 3)
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    reach = float(np.max(np.asarray(meta.extra.get("arm_length", 1.0), dtype=float)))
-    centre = 0.5 * (lo + hi) - np.array([0.0, 0.0, 0.5 * reach])
-    d = max(float(np.max(hi - lo)), 2.0 * reach) * 1.1 + 2.0 * reach
-    return rrb.EyeControls3D(
-        position=centre + np.array([0.0, -d, 0.35 * d]), look_target=centre, eye_up=[0.0, 0.0, 1.0]
-    )
-
-
-#: Above this many followers the recorder writes the *packed* entity tree: one entity per series
-#: whose N instances are the followers, one per geom kind with N instance poses (docs/recordings.md).
-PACK_ABOVE = 12
-
-
-def packed(meta: RunMeta) -> bool:
-    return meta.n_followers > PACK_ABOVE
-
-
-def _packed_blueprint(meta: RunMeta) -> rrb.Blueprint:
-    """Many followers: the arms beside one view per quantity, each showing all N series."""
-    views = [
-        rrb.TimeSeriesView(name="y_i and y_r", origin="/followers", contents=["$origin/y", "$origin/y_ref"]),
-        rrb.TimeSeriesView(name="e_i = y_i - y_r", origin="/followers", contents=["$origin/error"]),
-        rrb.TimeSeriesView(name="held u_i", origin="/followers", contents=["$origin/u"]),
-        rrb.TimeSeriesView(name="weight norms", origin="/followers/weights"),
-    ]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(name="arms", origin="/world", eye_controls=_eye(meta)),
-            rrb.Grid(*views, grid_columns=2, name="all followers"),
-            column_shares=[2, 3],
-        ),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=True,
-    )
-
-
-def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
-    """The layout ``rerun run.rrd`` opens on: the arms in 3D beside one tab per follower.
-
-    Each follower tab is a grid of time series: tracking (y, y_ref, error), control (u, κ,
-    events), weight norms, and inter-event intervals with K_u. Above :data:`PACK_ABOVE` followers,
-    one view per quantity with every follower in it.
-    """
-    if packed(meta):
-        return _packed_blueprint(meta)
-    tabs = []
-    # the weights the controller reports: norms, the identifier's ĥ beside the true h* (when logged),
-    # and how active each RBF basis is (max_l S_l) — each group in its own view
-    groups = {
-        "norms": [w for w in meta.weight_names if w.startswith(("W_", "gap_"))],
-        "identifier": [w for w in meta.weight_names if w.startswith(("h_hat_", "h_true_"))],
-        "basis": [w for w in meta.weight_names if w.startswith("S_max_")],
-    }
-    for i in range(1, meta.n_followers + 1):
-        o = f"/followers/{i}"
-        extra = []
-        if groups["identifier"]:
-            extra.append(
-                rrb.TimeSeriesView(
-                    name=f"{i}: identifier ĥ_k vs true h*_k",
-                    origin=f"{o}/weights",
-                    contents=[f"$origin/{w}" for w in groups["identifier"]],
-                )
-            )
-        if groups["basis"]:
-            extra.append(
-                rrb.TimeSeriesView(
-                    name=f"{i}: RBF basis activation max S",
-                    origin=f"{o}/weights",
-                    contents=[f"$origin/{w}" for w in groups["basis"]],
-                )
-            )
-        tabs.append(
-            rrb.Grid(
-                rrb.TimeSeriesView(
-                    name=f"{i}: tracking", origin=o, contents=["$origin/y", "$origin/y_ref", "$origin/error"]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: control & events", origin=o, contents=["$origin/u", "$origin/kappa", "$origin/events"]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: weights",
-                    origin=f"{o}/weights",
-                    contents=[f"$origin/{w}" for w in groups["norms"]] or None,  # type: ignore[arg-type]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: inter-event, K_u", origin=o, contents=["$origin/inter_event", "$origin/K_u"]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: applied torque, saturation", origin=o, contents=["$origin/applied", "$origin/saturated"]
-                ),
-                *extra,
-                grid_columns=2,
-                name=f"follower {i}",
-            )
-        )
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(name="arms", origin="/world", eye_controls=_eye(meta)),
-            rrb.Tabs(*tabs, name="followers"),
-            column_shares=[2, 3],
-        ),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=True,
-    )
 
 
 class RerunRecorder:
@@ -267,7 +124,7 @@ class RerunRecorder:
         self._rec = rec
         n = meta.n_followers
         self._last_event = np.full(n, np.nan)
-        types = _joint_types(meta)  # per follower: a mixed scene has hinges and slides
+        types = joint_types(meta)  # per follower: a mixed scene has hinges and slides
 
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log(
@@ -338,7 +195,7 @@ class RerunRecorder:
             rec.log(f"{o}/saturated", rr.SeriesLines(names="saturated (1 = clipped)"), static=True)
             for name in meta.weight_names:
                 rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
-        self._target = _leader_target_geometry(meta)
+        self._target = leader_target_geometry(meta)
 
     def _log_packed_styles(self, types: list[str]) -> None:
         """Static series styles of the packed tree: one name per follower instance."""
@@ -534,7 +391,7 @@ class RerunRecorder:
                 )
         if self._target is not None:
             pivots, axis, rest = self._target  # (N, 3) each
-            vectors = _target_vectors(y_r, pivots, axis, rest, _joint_types(meta))  # (T, N, 3)
+            vectors = target_vectors(y_r, pivots, axis, rest, joint_types(meta))  # (T, N, 3)
             n_t, n = vectors.shape[:2]
             rec.send_columns(
                 "/world/leader_target",
@@ -596,85 +453,3 @@ class RerunRecorder:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
-
-
-def mat_to_quat_xyzw(mat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """Rotation matrices ``(..., 3, 3)`` → unit quaternions ``(..., 4)`` in rerun's (x, y, z, w) order.
-
-    Shepperd's method, vectorized: take the largest of 4w², 4x², 4y², 4z² (from the trace and the
-    diagonal) as the pivot, e.g. for w: :math:`w = \\tfrac12\\sqrt{1 + \\operatorname{tr} R}`,
-    :math:`x = (R_{21} - R_{12}) / 4w`, … — numerically safe for every rotation. Used instead of
-    ``Transform3D(mat3x3=...)`` because rerun converts a column of matrices one by one.
-    """
-    m = np.asarray(mat, dtype=float)
-    r00, r01, r02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
-    r10, r11, r12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
-    r20, r21, r22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    # rows: candidate (x, y, z, w) for each pivot w, x, y, z, each scaled by 4·pivot
-    cand = np.stack(
-        [
-            np.stack([r21 - r12, r02 - r20, r10 - r01, 1 + r00 + r11 + r22], axis=-1),
-            np.stack([1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12], axis=-1),
-            np.stack([r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20], axis=-1),
-            np.stack([r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01], axis=-1),
-        ],
-        axis=-2,
-    )  # (..., 4, 4)
-    pivot = np.argmax(np.stack([r00 + r11 + r22, r00, r11, r22], axis=-1), axis=-1)
-    q = np.take_along_axis(cand, pivot[..., None, None], axis=-2)[..., 0, :]
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _leader_target_geometry(meta: RunMeta) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """``(pivots, axis·L, rest·L)`` from ``meta.extra``, each ``(N, 3)``; ``None`` when absent.
-
-    Keys: ``"pivots"`` (N, 3) [m] and ``"arm_length"`` (scalar or (N,)) [m] are required;
-    ``"joint_axis"`` or ``"axes"`` ((3,) or (N, 3), world frame; default y for a hinge, x for a
-    slide) and
-    ``"rest_direction"`` ((3,) or (N, 3), default −z: the arm hangs down at y = 0) are optional.
-    """
-    ex = meta.extra
-    if "pivots" not in ex or "arm_length" not in ex:
-        return None
-    n = meta.n_followers
-    try:
-        pivots = np.asarray(ex["pivots"], dtype=float).reshape(n, 3)
-        length = np.broadcast_to(np.asarray(ex["arm_length"], dtype=float), (n,))
-        default_axis = np.array([(0.0, 1.0, 0.0) if jt == "hinge" else (1.0, 0.0, 0.0) for jt in _joint_types(meta)])
-        axis_hint = ex.get("joint_axis", ex.get("axes", default_axis))  # plant.drawing_extra() says "axes"
-        axis = np.broadcast_to(np.asarray(axis_hint, dtype=float), (n, 3)).copy()
-        rest = np.broadcast_to(np.asarray(ex.get("rest_direction", (0.0, 0.0, -1.0)), dtype=float), (n, 3)).copy()
-    except (TypeError, ValueError):
-        return None  # malformed optional drawing hints: skip the target rather than fail the run
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    rest /= np.linalg.norm(rest, axis=1, keepdims=True)
-    return pivots, axis, rest * length[:, None]
-
-
-def _joint_types(meta: RunMeta) -> list[str]:
-    """``"hinge"``/``"slide"`` per follower (``meta.extra["joint_types"]`` in a mixed scene)."""
-    types = meta.extra.get("joint_types")
-    if isinstance(types, (list, tuple)) and len(types) == meta.n_followers:
-        return [str(t) for t in types]
-    return [meta.joint_type] * meta.n_followers
-
-
-def _target_vectors(
-    y_r: np.ndarray, pivots: np.ndarray, axis: np.ndarray, rest: np.ndarray, joint_type: str | list[str]
-) -> np.ndarray:
-    """Arrow vectors ``(T, N, 3)`` from each pivot to the tip position commanded by y_r.
-
-    Hinge: Rodrigues' rotation of the rest vector r about the unit axis a by θ = y_r,
-
-    .. math:: v = r\\cos θ + (a × r)\\sin θ + a (a · r)(1 − \\cos θ)
-
-    Slide: the rest vector displaced along the axis, v = r + y_r a.
-    """
-    th = np.asarray(y_r, dtype=float)[:, None, None]  # (T, 1, 1)
-    n = rest.shape[0]
-    types = [joint_type] * n if isinstance(joint_type, str) else list(joint_type)
-    slide = np.array([t != "hinge" for t in types])[None, :, None]  # (1, N, 1)
-    cross = np.cross(axis, rest)[None]
-    dot = np.sum(axis * rest, axis=1)[None, :, None]
-    hinge_v = rest[None] * np.cos(th) + cross * np.sin(th) + axis[None] * dot * (1 - np.cos(th))
-    return np.where(slide, rest[None] + th * axis[None], hinge_v)

@@ -560,7 +560,7 @@ def test_view_without_display_fails_fast(tmp_path: Path, monkeypatch: pytest.Mon
 
 
 def test_mat_to_quat_matches_axis_angle() -> None:
-    from etc_mujoco.recording_rerun import mat_to_quat_xyzw
+    from etc_mujoco.recording_geometry import mat_to_quat_xyzw
 
     rng = np.random.default_rng(0)
     axes = rng.normal(size=(500, 3))
@@ -632,19 +632,19 @@ def test_view_runs_the_viewer_and_reports_its_failure(tmp_path: Path, monkeypatc
 
 
 def test_leader_target_points_where_y_r_puts_the_tip() -> None:
-    from etc_mujoco.recording_rerun import _leader_target_geometry, _target_vectors
+    from etc_mujoco.recording_geometry import leader_target_geometry, target_vectors
 
     # the keys plant.drawing_extra() writes: pivots, axes, arm_length (per follower)
     meta = make_meta(
         extra={"pivots": [[0, 0, 1], [1, 0, 1]], "axes": [[0, 1, 0], [0, 1, 0]], "arm_length": [0.5, 0.25]}
     )
-    geometry = _leader_target_geometry(meta)
+    geometry = leader_target_geometry(meta)
     assert geometry is not None
-    v = _target_vectors(np.array([0.0, np.pi / 2]), *geometry, joint_type="hinge")  # (T, N, 3)
+    v = target_vectors(np.array([0.0, np.pi / 2]), *geometry, joint_type="hinge")  # (T, N, 3)
     np.testing.assert_allclose(v[0], [[0, 0, -0.5], [0, 0, -0.25]], atol=1e-15)  # hanging down at y_r = 0
     # +90° about +y turns −z into −x (right-hand rule, as MuJoCo's hinge)
     np.testing.assert_allclose(v[1], [[-0.5, 0, 0], [-0.25, 0, 0]], atol=1e-15)
-    assert _leader_target_geometry(make_meta(extra={"pivots": "bad", "arm_length": 1.0})) is None
+    assert leader_target_geometry(make_meta(extra={"pivots": "bad", "arm_length": 1.0})) is None
 
 
 def test_loop_flushes_at_flush_points_only_after_flush_wall() -> None:
