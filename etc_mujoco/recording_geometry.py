@@ -21,6 +21,10 @@ def mat_to_quat_xyzw(mat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     r00, r01, r02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
     r10, r11, r12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     r20, r21, r22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    pivot = np.argmax(np.stack([r00 + r11 + r22, r00, r11, r22], axis=-1), axis=-1)
+    if not pivot.any():  # the usual case (every rotation below a half turn): only the w pivot
+        q = np.stack([r21 - r12, r02 - r20, r10 - r01, 1 + r00 + r11 + r22], axis=-1)
+        return q / np.linalg.norm(q, axis=-1, keepdims=True)
     # rows: candidate (x, y, z, w) for each pivot w, x, y, z, each scaled by 4·pivot
     cand = np.stack(
         [
@@ -31,7 +35,6 @@ def mat_to_quat_xyzw(mat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         ],
         axis=-2,
     )  # (..., 4, 4)
-    pivot = np.argmax(np.stack([r00 + r11 + r22, r00, r11, r22], axis=-1), axis=-1)
     q = np.take_along_axis(cand, pivot[..., None, None], axis=-2)[..., 0, :]
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 

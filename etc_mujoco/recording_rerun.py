@@ -83,11 +83,12 @@ class RerunRecorder:
         self._geom_entities: list[str] = []
         self._moving: npt.NDArray[np.intp] = np.zeros(0, dtype=np.intp)
         self._moving_sel: slice | npt.NDArray[np.intp] = self._moving
-        self._scene_logged = False
+        self._fixed_logged = False
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._every = 1
         self._packed = False
-        self._kinds: list[tuple[str, np.ndarray]] = []
+        # packed: (entity, geom indices, moving) per geom kind; moving kinds index the moving geoms
+        self._kinds: list[tuple[str, np.ndarray, bool]] = []
         self.n_records = 0
 
     def _reset_buffers(self) -> None:
@@ -122,10 +123,7 @@ class RerunRecorder:
         rec.set_log_tick_enabled(False)
         rec.send_recording_name(Path(run_dir).name or (self.path.stem if self.path is not None else APPLICATION_ID))
         self._rec = rec
-        n = meta.n_followers
-        self._last_event = np.full(n, np.nan)
-        types = joint_types(meta)  # per follower: a mixed scene has hinges and slides
-
+        self._last_event = np.full(meta.n_followers, np.nan)
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log(
             "/run",
@@ -137,42 +135,52 @@ class RerunRecorder:
             static=True,
         )
         self._packed = packed(meta)
+        self._log_geoms(meta)
+        types = joint_types(meta)  # per follower: a mixed scene has hinges and slides
+        if self._packed:
+            self._log_packed_styles(types)
+        else:
+            self._log_series_styles(types)
+        self._target = leader_target_geometry(meta)
+
+    def _log_geoms(self, meta: RunMeta) -> None:
+        """The static shapes. A follower geom that can move (``attach != "world"``) gets a pose per
+        recorded period; scene geoms and follower geoms fixed to the world get theirs once."""
+        rec = self._rec
+        assert rec is not None
         self._geom_entities = [geom_entity(g, k) for k, g in enumerate(meta.geoms)]
-        self._kinds = []  # packed: (entity, positions among the moving geoms) per geom kind
+        moving = [k for k, g in enumerate(meta.geoms) if g.follower > 0 and g.attach != "world"]
+        self._moving = np.array(moving, dtype=np.intp)
+        where = {k: j for j, k in enumerate(moving)}
+        self._kinds = []
         kinds: dict[tuple, list[int]] = {}
         for k, (g, ent) in enumerate(zip(meta.geoms, self._geom_entities, strict=True)):
             if self._packed and g.follower > 0:  # one entity per geom kind, drawn at N instance poses
-                kinds.setdefault((g.name.split("/", 1)[-1], g.type, g.size, g.rgba), []).append(k)
+                kinds.setdefault((g.name.split("/", 1)[-1], g.type, g.size, g.rgba, g.attach == "world"), []).append(k)
                 continue
             shape = geom_shape(g)
             if shape is not None:
                 rec.log(ent, shape, static=True)
-        self._moving = np.array([k for k, g in enumerate(meta.geoms) if g.follower > 0], dtype=np.intp)
-        where = {int(k): j for j, k in enumerate(self._moving.tolist())}
-        for j, ((name, *_), ks) in enumerate(kinds.items()):
+        for j, ((name, *_, fixed), ks) in enumerate(kinds.items()):
             shape = geom_shape(meta.geoms[ks[0]])
             if shape is None:
                 continue
             ent = f"/world/arms/{rr.escape_entity_path_part(name)}"
-            if any(ent == e for e, _ in self._kinds):  # same name, other size or colour
+            if any(ent == e for e, _, _ in self._kinds):  # same name, other size, colour or attachment
                 ent += f"_{j}"
             rec.log(ent, shape, static=True)
-            self._kinds.append((ent, np.array([where[k] for k in ks], dtype=np.intp)))
+            cols = ks if fixed else [where[k] for k in ks]
+            self._kinds.append((ent, np.array(cols, dtype=np.intp), not fixed))
         m = self._moving  # usually one contiguous run of geoms: copy a slice, not a fancy index
         contiguous = len(m) > 0 and bool(np.all(np.diff(m) == 1))
         self._moving_sel = slice(int(m[0]), int(m[-1]) + 1) if contiguous else m
 
-        if self._packed:
-            self._log_packed_styles(types)
-        for i in range(1, n + 1):
+    def _log_series_styles(self, types: list[str]) -> None:
+        """Static series styles of the per-follower tree."""
+        rec, meta = self._rec, self._meta
+        assert rec is not None and meta is not None
+        for i in range(1, meta.n_followers + 1):
             o = f"/followers/{i}"
-            if self._packed:  # only the event series stay per follower (their instants differ)
-                rec.log(
-                    f"{o}/events",
-                    rr.SeriesPoints(names=f"event {i}", colors=[_EVENT_COLOR], markers="circle", marker_sizes=3.0),
-                    static=True,
-                )
-                continue
             unit = "rad" if types[i - 1] == "hinge" else "m"
             rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[_Y_COLOR]), static=True)
             rec.log(f"{o}/y_ref", rr.SeriesLines(names=f"y_r [{unit}]", colors=[_REF_COLOR]), static=True)
@@ -195,7 +203,6 @@ class RerunRecorder:
             rec.log(f"{o}/saturated", rr.SeriesLines(names="saturated (1 = clipped)"), static=True)
             for name in meta.weight_names:
                 rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
-        self._target = leader_target_geometry(meta)
 
     def _log_packed_styles(self, types: list[str]) -> None:
         """Static series styles of the packed tree: one name per follower instance."""
@@ -218,6 +225,12 @@ class RerunRecorder:
         for name in meta.weight_names:
             rec.log(
                 f"/followers/weights/{name}", rr.SeriesLines(names=[f"{name} ({i + 1})" for i in range(n)]), static=True
+            )
+        for i in range(1, n + 1):  # only the event series stay per follower (their instants differ)
+            rec.log(
+                f"/followers/{i}/events",
+                rr.SeriesPoints(names=f"event {i}", colors=[_EVENT_COLOR], markers="circle", marker_sizes=3.0),
+                static=True,
             )
 
     def record(self, rec: StepRecord) -> None:
@@ -250,18 +263,21 @@ class RerunRecorder:
             row = np.stack([np.asarray(a, dtype=float) for a in parts]).reshape(-1)
         self._rows.append(row)
         if meta.geoms:
-            if not self._scene_logged:
-                self._log_scene_poses(float(rec.t), rec.geom_xpos, rec.geom_xmat)
-            sel = self._moving_sel
-            self._xpos.append(np.array(rec.geom_xpos[sel], dtype=float))
-            self._xmat.append(np.array(rec.geom_xmat[sel], dtype=float))
+            if not self._fixed_logged:
+                self._log_fixed_poses(float(rec.t), rec.geom_xpos, rec.geom_xmat)
+            if len(self._moving):
+                sel = self._moving_sel
+                self._xpos.append(np.array(rec.geom_xpos[sel], dtype=float))
+                self._xmat.append(np.array(rec.geom_xmat[sel], dtype=float))
 
-    def _log_scene_poses(self, t: float, xpos: np.ndarray, xmat: np.ndarray) -> None:
-        """Scene geometry does not move: its world pose is logged once, at the first period."""
+    def _log_fixed_poses(self, t: float, xpos: np.ndarray, xmat: np.ndarray) -> None:
+        """Geoms that never move (scene geometry, follower parts fixed to the world): their world
+        pose is logged once, at the first period."""
         assert self._rec is not None and self._meta is not None
         self._rec.set_time(TIMELINE, duration=t)
+        moving = set(self._moving.tolist())
         for k, g in enumerate(self._meta.geoms):
-            if g.follower == 0:
+            if k not in moving and not (self._packed and g.follower > 0):
                 self._rec.log(
                     self._geom_entities[k],
                     rr.Transform3D(
@@ -269,7 +285,13 @@ class RerunRecorder:
                         mat3x3=np.asarray(xmat[k], dtype=float).reshape(3, 3),
                     ),
                 )
-        self._scene_logged = True
+        for ent, cols, is_moving in self._kinds:
+            if not is_moving:
+                quat = mat_to_quat_xyzw(np.asarray(xmat, dtype=float)[cols].reshape(-1, 3, 3))
+                self._rec.log(
+                    ent, rr.InstancePoses3D(translations=np.asarray(xpos, dtype=float)[cols], quaternions=quat)
+                )
+        self._fixed_logged = True
 
     def flush(self) -> None:
         """Send the buffered block with ``send_columns`` and flush rerun's batcher to the file."""
@@ -319,47 +341,36 @@ class RerunRecorder:
         self._ev = []
 
     def _send_block(self) -> None:
+        """Everything buffered since the last flush: events, series, geom poses, target arrows."""
         self._send_events()
         if not self._t:
             return
-        rec, meta = self._rec, self._meta
-        assert rec is not None and meta is not None
+        meta = self._meta
+        assert meta is not None
         t = np.asarray(self._t)
         y_r = np.asarray(self._y_r)  # (T,)
         block = np.stack(self._rows).reshape(len(self._t), -1, meta.n_followers)  # (T, 6 + n_weights, N)
-        y, u, kappa, applied, sat = (block[:, j] for j in range(5))  # (T, N) each
-        w = block[:, 6:] if meta.weight_names else None  # (T, n_weights, N)
         idx = [rr.TimeColumn(TIMELINE, duration=t)]
+        if self._packed:
+            self._send_packed_series(idx, y_r, block)
+        else:
+            self._send_series(idx, y_r, block)
+        if self._xpos:
+            self._send_poses(idx)
+        if self._target is not None:
+            self._send_target(idx, y_r)
+        self._reset_buffers()
 
-        def series(entity: str, values: np.ndarray, index: list[rr.TimeColumn] = idx) -> None:
-            rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
+    def _send_series(self, idx: list[rr.TimeColumn], y_r: np.ndarray, block: np.ndarray) -> None:
+        """Per-follower tree: one ``send_columns`` per follower and series."""
+        rec, meta = self._rec, self._meta
+        assert rec is not None and meta is not None
+        y, u, kappa, applied, sat = (block[:, j] for j in range(5))  # (T, N) each
 
-        if self._packed:  # one call per quantity: T rows of N instances
-            n = meta.n_followers
+        def series(entity: str, values: np.ndarray) -> None:
+            rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(scalars=values))
 
-            def multi(entity: str, values: np.ndarray) -> None:
-                rec.send_columns(
-                    entity,
-                    indexes=idx,
-                    columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values).reshape(-1)).partition(
-                        [n] * len(t)
-                    ),
-                )
-
-            series("/followers/y_ref", y_r)
-            for key, values in (
-                ("y", y),
-                ("error", y - y_r[:, None]),
-                ("u", u),
-                ("kappa", kappa),
-                ("applied", applied),
-                ("saturated", sat),
-            ):
-                multi(f"/followers/{key}", values)
-            if w is not None:
-                for k, name in enumerate(meta.weight_names):
-                    multi(f"/followers/weights/{name}", w[:, k, :])
-        for i in range(0 if self._packed else meta.n_followers):
+        for i in range(meta.n_followers):
             o = f"/followers/{i + 1}"
             series(f"{o}/y", y[:, i])
             series(f"{o}/y_ref", y_r)
@@ -368,40 +379,68 @@ class RerunRecorder:
             series(f"{o}/kappa", kappa[:, i])
             series(f"{o}/applied", applied[:, i])
             series(f"{o}/saturated", sat[:, i])
-            if w is not None:
-                for k, name in enumerate(meta.weight_names):
-                    series(f"{o}/weights/{name}", w[:, k, i])
-        if self._xpos and len(self._moving):
-            xpos = np.stack(self._xpos)  # (T, G', 3)
-            quat = mat_to_quat_xyzw(np.stack(self._xmat).reshape(len(self._t), -1, 3, 3))  # (T, G', 4)
-            for ent, cols in self._kinds:  # packed: N instance poses per row and geom kind
-                rec.send_columns(
-                    ent,
-                    indexes=idx,
-                    columns=rr.InstancePoses3D.columns(
-                        translations=xpos[:, cols].reshape(-1, 3),
-                        quaternions=quat[:, cols].reshape(-1, 4),
-                    ).partition([len(cols)] * len(t)),
+            for k, name in enumerate(meta.weight_names):
+                series(f"{o}/weights/{name}", block[:, 6 + k, i])
+
+    def _send_packed_series(self, idx: list[rr.TimeColumn], y_r: np.ndarray, block: np.ndarray) -> None:
+        """Packed tree: one call per quantity, T rows of N instances."""
+        rec, meta = self._rec, self._meta
+        assert rec is not None and meta is not None
+        n, n_t = meta.n_followers, len(y_r)
+
+        def multi(entity: str, values: np.ndarray) -> None:
+            scalars = rr.Scalars.columns(scalars=np.ascontiguousarray(values).reshape(-1)).partition([n] * n_t)
+            rec.send_columns(entity, indexes=idx, columns=scalars)
+
+        rec.send_columns("/followers/y_ref", indexes=idx, columns=rr.Scalars.columns(scalars=y_r))
+        y = block[:, 0]
+        for key, values in (
+            ("y", y),
+            ("error", y - y_r[:, None]),
+            ("u", block[:, 1]),
+            ("kappa", block[:, 2]),
+            ("applied", block[:, 3]),
+            ("saturated", block[:, 4]),
+        ):
+            multi(f"/followers/{key}", values)
+        for k, name in enumerate(meta.weight_names):
+            multi(f"/followers/weights/{name}", block[:, 6 + k, :])
+
+    def _send_poses(self, idx: list[rr.TimeColumn]) -> None:
+        """The buffered poses of the moving geoms (packed: N instance poses per row and geom kind)."""
+        rec = self._rec
+        assert rec is not None
+        n_t = len(self._xpos)
+        xpos = np.stack(self._xpos)  # (T, G', 3)
+        quat = mat_to_quat_xyzw(np.stack(self._xmat).reshape(n_t, -1, 3, 3))  # (T, G', 4)
+        for ent, cols, moving in self._kinds:
+            if moving:
+                poses = rr.InstancePoses3D.columns(
+                    translations=xpos[:, cols].reshape(-1, 3), quaternions=quat[:, cols].reshape(-1, 4)
                 )
-            for j, k in enumerate([] if self._packed else self._moving):
-                rec.send_columns(
-                    self._geom_entities[k],
-                    indexes=idx,
-                    columns=rr.Transform3D.columns(translation=xpos[:, j], quaternion=quat[:, j]),
-                )
-        if self._target is not None:
-            pivots, axis, rest = self._target  # (N, 3) each
-            vectors = target_vectors(y_r, pivots, axis, rest, joint_types(meta))  # (T, N, 3)
-            n_t, n = vectors.shape[:2]
+                rec.send_columns(ent, indexes=idx, columns=poses.partition([len(cols)] * n_t))
+        for j, k in enumerate([] if self._packed else self._moving.tolist()):
             rec.send_columns(
-                "/world/leader_target",
+                self._geom_entities[k],
                 indexes=idx,
-                columns=rr.Arrows3D.columns(
-                    origins=np.broadcast_to(pivots, (n_t, n, 3)).reshape(-1, 3),
-                    vectors=vectors.reshape(-1, 3),
-                ).partition([n] * n_t),
+                columns=rr.Transform3D.columns(translation=xpos[:, j], quaternion=quat[:, j]),
             )
-        self._reset_buffers()
+
+    def _send_target(self, idx: list[rr.TimeColumn], y_r: np.ndarray) -> None:
+        """The leader-target arrows of the buffered periods."""
+        rec, meta = self._rec, self._meta
+        assert rec is not None and meta is not None and self._target is not None
+        pivots, axis, rest = self._target  # (N, 3) each
+        vectors = target_vectors(y_r, pivots, axis, rest, joint_types(meta))  # (T, N, 3)
+        n_t, n = vectors.shape[:2]
+        rec.send_columns(
+            "/world/leader_target",
+            indexes=idx,
+            columns=rr.Arrows3D.columns(
+                origins=np.broadcast_to(pivots, (n_t, n, 3)).reshape(-1, 3),
+                vectors=vectors.reshape(-1, 3),
+            ).partition([n] * n_t),
+        )
 
     def log_ku(self, t: npt.ArrayLike, ku: npt.ArrayLike) -> None:
         """Log K_u(t) of every follower on ``/followers/<i>/K_u``.

@@ -868,6 +868,48 @@ def test_mcap_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
     assert [(lt, e["follower"], e["kappa"]) for lt, e in msgs["/events"]] == events
 
 
+def _column(path: Path, entity: str, column: str) -> list[Any]:
+    """Every non-static row of ``column`` (a component column name) of ``entity``."""
+    import rerun as rr
+
+    out: list[Any] = []
+    for chunk in rr.chunk.RrdReader(path).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            rb = chunk.to_record_batch()
+            if column in rb.schema.names:
+                out += rb.column(column).to_pylist()
+    return out
+
+
+@pytest.mark.parametrize("n", [N, 13], ids=["per-follower", "packed"])
+def test_rerun_geoms_fixed_to_the_world_get_one_pose(tmp_path: Path, n: int) -> None:
+    """A follower geom with attach == "world" (an arm's base) never moves: its pose is logged once,
+    at the first period, with that period's world position; the moving link gets one per period."""
+    import dataclasses
+
+    meta = make_meta(n)
+    geoms = tuple(
+        dataclasses.replace(g, attach="world" if g.name.endswith("/base") else "joint") if g.follower else g
+        for g in meta.geoms
+    )
+    meta = dataclasses.replace(meta, geoms=geoms)
+    path = tmp_path / "run.rrd"
+    write_run(RerunRecorder(path), tmp_path, meta, steps=40, flush_every=25)
+    _, rows, _ = _rrd_contents(path)
+    first = FakeRun(meta).record(0)
+    base = [k for k, g in enumerate(meta.geoms) if g.name.endswith("/base")]
+    if n == N:
+        for i, k in enumerate(base, start=1):
+            assert rows[f"/world/followers/{i}/f{i}\\/arm\\/base"] == 1
+            assert rows[f"/world/followers/{i}/f{i}\\/arm\\/link"] == 40
+            got = _column(path, f"/world/followers/{i}/f{i}\\/arm\\/base", "Transform3D:translation")
+            np.testing.assert_allclose(np.array(got).reshape(3), first.geom_xpos[k])
+    else:
+        assert rows["/world/arms/arm\\/base"] == 1 and rows["/world/arms/arm\\/link"] == 40
+        got = _column(path, "/world/arms/arm\\/base", "InstancePoses3D:translations")
+        np.testing.assert_allclose(np.array(got).reshape(n, 3), first.geom_xpos[base])
+
+
 def test_foxglove_typescript_reader_reads_the_run(paper_run: Path) -> None:
     """@mcap/core (the reader of Foxglove's JavaScript stack) reads every record; JSON.parse accepts
     every JSON message; every jsonschema has one type per field (checked in JavaScript too)."""
