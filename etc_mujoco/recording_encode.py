@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,10 @@ _encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 #: the tokens of a period's booleans and modes, after its numbers (see PeriodEncoder)
 _CONSTS = [b"false", b"true", *(json.dumps(m).encode() for m in MODE_NAMES)]
 _MODES = np.array(MODE_NAMES, dtype=object)
+#: |x| in bin 1 = (0, 1e-4): repr writes an exponent there (orjson not always)
+_REPR_BINS = np.array([5e-324, 1e-4])
+_EXP_POSITIVE = re.compile(rb"e(?=\d)")  # orjson's 1e16 → repr's 1e+16
+_EXP_1DIGIT = re.compile(rb"e-(\d)(?=[,\]])")  # orjson's 1e-7 → repr's 1e-07
 _EVENT_T = '{"t":%r,"follower":%d,"mode":"%s","kappa":%r,"u_before":%r,"pi":%r}'
 
 
@@ -73,13 +78,20 @@ def finite_only(obj: dict[str, Any]) -> bytes:
 
 
 def number_tokens(vals: np.ndarray) -> list[bytes]:
-    """``repr`` of every float of ``vals`` (finite), as bytes, through one ``orjson.dumps``."""
+    """``repr`` of every float of ``vals`` (finite), as bytes, through one ``orjson.dumps``.
+
+    orjson writes the same shortest digits as ``repr`` but spells exponents its own way: ``1e16``
+    and ``1e-7`` (repr: ``1e+16``, ``1e-07``), fixed by two regular expressions on the whole text,
+    and ``0.00001`` for numbers in [1e-5, 1e-4) (repr: ``1e-05``), re-formatted with ``repr``.
+    """
     raw = orjson.dumps(vals, option=_OPT)
+    if b"e" in raw:
+        raw = _EXP_1DIGIT.sub(rb"e-0\1", _EXP_POSITIVE.sub(b"e+", raw))
     toks = raw[1:-1].split(b",")
-    if b"e" in raw or b"0.0000" in raw:  # orjson spells exponents its own way: use repr there
-        a = np.abs(vals)
-        for j in np.flatnonzero(((a < 1e-4) & (a > 0)) | (a >= 1e16)).tolist():
-            toks[j] = repr(float(vals[j])).encode()
+    if b"0.0000" in raw:  # maybe a number below 1e-4 written without exponent
+        for j in np.flatnonzero(np.digitize(np.abs(vals), _REPR_BINS) == 1).tolist():
+            if b"e" not in toks[j]:
+                toks[j] = repr(float(vals[j])).encode()
     return toks
 
 
