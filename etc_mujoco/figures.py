@@ -8,7 +8,7 @@ the numbers come from :mod:`etc_mujoco.metrics` via :mod:`etc_mujoco.experiments
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import matplotlib
 
@@ -228,21 +228,29 @@ def k_u(
     return _save(fig, path)
 
 
-def compare_tracking(traj_a, traj_b, path: Path, *, labels: tuple[str, str], title: str, unit: str = "rad") -> Path:
-    """Fig. 7: leader and each follower's output under two controllers, one panel per follower."""
-    n = traj_a.y.shape[1]
+def _follower_panels(n: int, title: str, panel: Callable[[Any, int], None]) -> Any:
+    """A figure of ``n`` stacked panels sharing the time axis, ``panel(ax, i)`` drawing follower i's."""
     fig, axes = plt.subplots(n, 1, figsize=(9, 2.3 * n + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
+        panel(ax, i)
+    axes[-1, 0].set_xlabel("time t [s]")
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def compare_tracking(traj_a, traj_b, path: Path, *, labels: tuple[str, str], title: str, unit: str = "rad") -> Path:
+    """Fig. 7: leader and each follower's output under two controllers, one panel per follower."""
+
+    def panel(ax: Any, i: int) -> None:
         ax.plot(traj_a.t, traj_a.y_r, color=LEADER_COLOUR, lw=1.6, label="leader $y_r$")
         ax.plot(traj_a.t, traj_a.y[:, i], color=_colour(i), lw=1.0, label=labels[0])
         ax.plot(traj_b.t, traj_b.y[:, i], color="tab:gray", lw=1.0, ls="--", label=labels[1])
         ax.set_ylabel(f"F{i + 1}: $y_{i + 1}$ [{unit}]")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=8, ncol=3)
-    axes[-1, 0].set_xlabel("time t [s]")
-    axes[0, 0].set_title(title)
-    fig.tight_layout()
-    return _save(fig, path)
+
+    return _save(_follower_panels(traj_a.y.shape[1], title, panel), path)
 
 
 def compare_errors(
@@ -257,19 +265,16 @@ def compare_errors(
     unit: str = "rad",
 ) -> Path:
     """Fig. 8: tracking error of each follower under two controllers."""
-    n = e_a.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.3 * n + 0.6), sharex=True, squeeze=False)
-    for i, ax in enumerate(axes[:, 0]):
+
+    def panel(ax: Any, i: int) -> None:
         ax.axhline(0, color="grey", lw=0.5)
         ax.plot(t_a, e_a[:, i], color=_colour(i), lw=1.0, label=labels[0])
         ax.plot(t_b, e_b[:, i], color="tab:gray", lw=1.0, ls="--", label=labels[1])
         ax.set_ylabel(f"F{i + 1}: $e_{i + 1}$ [{unit}]")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel("time t [s]")
-    axes[0, 0].set_title(title)
-    fig.tight_layout()
-    return _save(fig, path)
+
+    return _save(_follower_panels(e_a.shape[1], title, panel), path)
 
 
 def identifier_target(
@@ -328,57 +333,50 @@ def identifier_target(
     return _save(fig, path)
 
 
-def tradeoff(
-    points: Sequence[Mapping],
-    path: Path,
-    *,
-    title: str,
-    paper_rate: float | None = None,
-    unit: str = "rad",
-    front: Sequence[Mapping] | None = None,
-    highlight: Sequence[Mapping] = (),
-) -> Path:
-    """Event savings (rate) against RMS tracking error, one marker per run.
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">")
 
-    ``points``: dicts with ``rms`` [unit], ``rate`` [fraction], ``label`` and optional ``group``
-    (one colour per group). ``front`` (optional) is drawn as the Pareto front; ``highlight``
-    points get a star and their label. ``paper_rate`` is the paper's mean published saving,
-    drawn as a horizontal line (the paper publishes no RMS error to pair it with).
-    """
-    fig, ax = plt.subplots(figsize=(11.5, 5.5))
-    markers = ("o", "s", "^", "D", "v", "P", "X", "<", ">")
-    many = len(points) > 30
-    if many:  # one marker per group, no labels
-        groups: dict[str, list[Mapping]] = {}
-        for p in points:
-            groups.setdefault(str(p.get("group", "")), []).append(p)
-        for gi, (g, pts) in enumerate(groups.items()):
-            ax.plot(
-                [p["rms"] for p in pts],
-                [100 * p["rate"] for p in pts],
-                markers[gi % len(markers)],
-                ls="none",
-                ms=4,
-                alpha=0.6,
-                label=g or None,
-            )
-    else:  # colour = group, marker = the part of the label after ':' (the variant); one legend entry each
-        colours = {g: _colour(k) for k, g in enumerate(dict.fromkeys(str(p.get("group", "")) for p in points))}
-        kinds = list(dict.fromkeys(str(p.get("label", "")).split(":")[-1] for p in points))
-        for p in points:
-            kind = str(p.get("label", "")).split(":")[-1]
-            ax.plot(
-                p["rms"],
-                100 * p["rate"],
-                markers[kinds.index(kind) % len(markers)],
-                ls="none",
-                ms=8,
-                alpha=0.85,
-                color=colours[str(p.get("group", ""))],
-                mec="black",
-                mew=0.5,
-                label=p.get("label") or None,
-            )
+
+def _group_markers(ax: Any, points: Sequence[Mapping]) -> None:
+    """Many points: one marker per group, no labels."""
+    groups: dict[str, list[Mapping]] = {}
+    for p in points:
+        groups.setdefault(str(p.get("group", "")), []).append(p)
+    for gi, (g, pts) in enumerate(groups.items()):
+        ax.plot(
+            [p["rms"] for p in pts],
+            [100 * p["rate"] for p in pts],
+            _MARKERS[gi % len(_MARKERS)],
+            ls="none",
+            ms=4,
+            alpha=0.6,
+            label=g or None,
+        )
+
+
+def _labelled_markers(ax: Any, points: Sequence[Mapping]) -> None:
+    """Few points: colour = group, marker = the part of the label after ':' (the variant); one legend entry each."""
+    colours = {g: _colour(k) for k, g in enumerate(dict.fromkeys(str(p.get("group", "")) for p in points))}
+    kinds = list(dict.fromkeys(str(p.get("label", "")).split(":")[-1] for p in points))
+    for p in points:
+        kind = str(p.get("label", "")).split(":")[-1]
+        ax.plot(
+            p["rms"],
+            100 * p["rate"],
+            _MARKERS[kinds.index(kind) % len(_MARKERS)],
+            ls="none",
+            ms=8,
+            alpha=0.85,
+            color=colours[str(p.get("group", ""))],
+            mec="black",
+            mew=0.5,
+            label=p.get("label") or None,
+        )
+
+
+def _front_and_marks(
+    ax: Any, front: Sequence[Mapping] | None, highlight: Sequence[Mapping], paper_rate: float | None
+) -> None:
+    """The Pareto front as a line, the highlighted points as labelled stars, the paper's mean saving."""
     if front:
         fr = sorted(front, key=lambda p: p["rms"])
         ax.plot(
@@ -407,6 +405,28 @@ def tradeoff(
             lw=1,
             label=f"paper: mean saving {100 * paper_rate:.2f} % (no RMS published)",
         )
+
+
+def tradeoff(
+    points: Sequence[Mapping],
+    path: Path,
+    *,
+    title: str,
+    paper_rate: float | None = None,
+    unit: str = "rad",
+    front: Sequence[Mapping] | None = None,
+    highlight: Sequence[Mapping] = (),
+) -> Path:
+    """Event savings (rate) against RMS tracking error, one marker per run.
+
+    ``points``: dicts with ``rms`` [unit], ``rate`` [fraction], ``label`` and optional ``group``
+    (one colour per group). ``front`` (optional) is drawn as the Pareto front; ``highlight``
+    points get a star and their label. ``paper_rate`` is the paper's mean published saving,
+    drawn as a horizontal line (the paper publishes no RMS error to pair it with).
+    """
+    fig, ax = plt.subplots(figsize=(11.5, 5.5))
+    (_group_markers if len(points) > 30 else _labelled_markers)(ax, points)
+    _front_and_marks(ax, front, highlight, paper_rate)
     xs = [p["rms"] for p in points if np.isfinite(p["rms"]) and p["rms"] > 0]
     if xs and max(xs) / min(xs) > 20:
         ax.set_xscale("log")

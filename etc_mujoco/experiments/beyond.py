@@ -1,4 +1,4 @@
-"""The report's "Beyond the paper" section: trigger/hold variants, the ``dominant`` preset, its Monte Carlo band.
+"""The runs behind report.md's "Beyond the paper" (:mod:`.report_beyond` writes it): variants, ``dominant``, its band.
 
 Data: the Pareto fronts of ``etc-mujoco tune`` shipped in ``docs/tune/`` (``front_<variant>.csv``,
 ``pareto.png``, ``command.txt``; docs/reproduction.md#beyond says how they were made). For every
@@ -113,6 +113,55 @@ def dominant_config(base: RunConfig) -> RunConfig:
     return preset_config(base, DOMINANT)
 
 
+def _variant_points(base: RunConfig, fronts_dir: Path) -> tuple[list[dict[str, Any]], list[RunConfig]]:
+    """Every variant's best front design (:func:`best_point`) and its config on ``base``'s scenario."""
+    variants: list[dict[str, Any]] = []
+    jobs = []
+    for v in ALL_VARIANTS:
+        pt = best_point(read_front(v, fronts_dir))
+        if pt is None:
+            continue
+        jobs.append(preset_config(base, TUNE_BASE).with_overrides(point_overrides(pt)))
+        variants.append({"variant": v, "trial": f"{pt['study']} {int(pt['trial'])}", "front": pt})
+    return variants, jobs
+
+
+def _band(st: Any, paper: list[float], n: int, first_seed: int) -> dict[str, Any]:
+    """The Monte Carlo band of ``dominant``: savings mean and 5–95 %, RMS mean / 95 % / max, per follower,
+    and whether each follower dominates (mean savings ≥ paper, 95 % RMS ≤ :data:`RMS_BOUND`, none diverged)."""
+    ok = ~st.diverged
+    rate, rms = 100 * st.rate[ok], st.rms[ok]
+    if not ok.any():
+        rate = rms = np.full((1, n), np.nan)
+    band = {
+        "mean": rate.mean(axis=0).tolist(),
+        "q05": np.quantile(rate, 0.05, axis=0).tolist(),
+        "q95": np.quantile(rate, 0.95, axis=0).tolist(),
+        "rms_mean": rms.mean(axis=0).tolist(),
+        "rms_q95": np.quantile(rms, 0.95, axis=0).tolist(),
+        "rms_max": rms.max(axis=0).tolist(),
+        "diverged": int(st.diverged.sum()),
+        "first_seed": first_seed,
+    }
+    band["ok"] = [
+        band["diverged"] == 0 and m >= p and q <= RMS_BOUND for m, p, q in zip(band["mean"], paper, band["rms_q95"])
+    ]
+    return band
+
+
+def _shipped_study(out: dict[str, Any], fig_dir: Path, fronts_dir: Path) -> None:
+    """The shipped study's ``pareto.png`` (copied into ``fig_dir``) and its ``command.txt`` into ``out``."""
+    png = fronts_dir / "pareto.png"
+    if png.exists():
+        fig_dir.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(png, fig_dir / "tune_pareto.png")
+        out["figure"] = fig_dir / "tune_pareto.png"
+    cmd = fronts_dir / "command.txt"
+    out["tune_command"] = (
+        " ; ".join(ln.strip() for ln in cmd.read_text().splitlines() if ln.strip()) if cmd.exists() else ""
+    )
+
+
 def beyond(
     base: RunConfig,
     fig_dir: Path,
@@ -128,17 +177,8 @@ def beyond(
 
     if not (CONTROLLERS_DIR / f"{DOMINANT}.toml").exists():
         return None
-    n = base.scene.n_followers
     base = base.with_overrides({"record.mcap": False, "record.rerun": False})
-    variants: list[dict[str, Any]] = []
-    jobs = []
-    for v in ALL_VARIANTS:
-        pt = best_point(read_front(v, fronts_dir))
-        if pt is None:
-            continue
-        cfg = preset_config(base, TUNE_BASE).with_overrides(point_overrides(pt))
-        variants.append({"variant": v, "trial": f"{pt['study']} {int(pt['trial'])}", "front": pt})
-        jobs.append(cfg)
+    variants, jobs = _variant_points(base, fronts_dir)
     dom = dominant_config(base)
     ex = executor if executor is not None else LocalExecutor(1)
     results = ex.map(_run, [*jobs, dom], "beyond", progress=progress)
@@ -159,166 +199,9 @@ def beyond(
         here["status"] == "ok" and s >= p and e <= RMS_BOUND for s, p, e in zip(here["savings"], paper, here["rms"])
     ]
     if st is not None:
-        ok = ~st.diverged
-        rate, rms = 100 * st.rate[ok], st.rms[ok]
-        if not ok.any():
-            rate = rms = np.full((1, n), np.nan)
-        band = {
-            "mean": rate.mean(axis=0).tolist(),
-            "q05": np.quantile(rate, 0.05, axis=0).tolist(),
-            "q95": np.quantile(rate, 0.95, axis=0).tolist(),
-            "rms_mean": rms.mean(axis=0).tolist(),
-            "rms_q95": np.quantile(rms, 0.95, axis=0).tolist(),
-            "rms_max": rms.max(axis=0).tolist(),
-            "diverged": int(st.diverged.sum()),
-            "first_seed": base.sim.seed,
-        }
-        band["ok"] = [
-            band["diverged"] == 0 and m >= p and q <= RMS_BOUND for m, p, q in zip(band["mean"], paper, band["rms_q95"])
-        ]
-        out["band"] = band
-    png = fronts_dir / "pareto.png"
-    if png.exists():
-        fig_dir.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(png, fig_dir / "tune_pareto.png")
-        out["figure"] = fig_dir / "tune_pareto.png"
-    cmd = fronts_dir / "command.txt"
-    out["tune_command"] = (
-        " ; ".join(ln.strip() for ln in cmd.read_text().splitlines() if ln.strip()) if cmd.exists() else ""
-    )
+        out["band"] = _band(st, paper, base.scene.n_followers, base.sim.seed)
+    _shipped_study(out, fig_dir, fronts_dir)
     return out
 
 
-def _f(x: float | None, nd: int = 4) -> str:
-    return "–" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
-
-
-def section(b: dict[str, Any] | None, rel: Any) -> list[str]:
-    """The markdown of the section (``rel`` makes a path relative to the report)."""
-    from .markdown import md_table as _md
-
-    L: list[str] = ["## Beyond the paper: trigger and hold variants, the `dominant` preset\n"]
-    if b is None:
-        return L + ["`controllers/dominant.toml` is not shipped: nothing to show.\n"]
-    paper, n = b["paper"], len(b["paper"])
-    L.append(
-        "Variants (docs/paper-map.md#variants): Girard's dynamic rule on eq. (17)'s thresholds, "
-        "self-triggered (next event from a bound, nothing monitored in between), and a first-order "
-        "hold; each with the zero-order hold of the paper or the first-order hold. One event = one "
-        "transmission (the slope of the first-order hold travels in it). Fronts from "
-        f"`{b['tune_command'] or 'etc-mujoco tune'}` (docs/tune/).\n"
-    )
-    if "figure" in b:
-        L.append(f"![Pareto fronts per variant]({rel(b['figure'])})\n")
-    rows = []
-    for v in b["variants"]:
-        h, fr = v["here"], v["front"]
-        gaps = [g for g in h["min_inter_event"] if g is not None]
-        rows.append(
-            (
-                v["variant"],
-                v["trial"],
-                " / ".join(f"{s:.2f}" for s in h["savings"]) if h["status"] == "ok" else h["status"],
-                " / ".join(_f(e) for e in h["rms"]) if h["status"] == "ok" else "–",
-                _f(min(gaps), 2) if gaps else "–",
-                f"{fr['worst_margin']:+.2f} pp, {fr['worst_rms']:.4f} rad",
-            )
-        )
-    L.append(
-        f"Each variant's best front design run again on seed {b['seed']} (savings and RMS e after the "
-        "transient per follower, the minimum inter-event time over followers), beside what the study "
-        "recorded (worst follower's savings − paper, worst RMS; a local study's values are the mean "
-        "savings and largest RMS over its evaluation seeds):\n"
-    )
-    L.append(
-        _md(("variant", "trial", "savings F1/F2/F3 [%]", "RMS F1/F2/F3 [rad]", "min Δt [s]", "front"), rows) + "\n"
-    )
-    d = b["dominant"]
-    L.append(f"### `dominant` beside Table I (seed {b['seed']})\n")
-    trows = []
-    for i in range(n):
-        p = PAPER_TABLE_I[i] if i < len(PAPER_TABLE_I) else None
-        trows.append(
-            (
-                f"Follower {i + 1}",
-                d["static"][i],
-                d["dynamic"][i],
-                d["events"][i],
-                d["continuous"][i],
-                f"{d['savings'][i]:.2f} %",
-                _f(d["rms"][i]),
-                f"{p['static']}/{p['dynamic']}/{p['hybrid']}" if p else "–",
-                f"{paper[i]:.2f} %",
-                f"{d['savings'][i] - paper[i]:+.2f} pp",
-                "yes" if b["seed_ok"][i] else "**no**",
-            )
-        )
-    L.append(
-        _md(
-            (
-                "No.",
-                "Static",
-                "Dynamic",
-                "Hybrid",
-                "Continuous",
-                "Rate",
-                "RMS e [rad]",
-                "paper S/D/H",
-                "paper rate",
-                "ours − paper",
-                f"beats Table I (rate ≥ paper, RMS ≤ {RMS_BOUND:g})",
-            ),
-            trows,
-        )
-        + "\n"
-    )
-    warns = [w for w in d["warnings"] if "breaks" in w]
-    L.append(
-        ("Parameter conditions: all of the paper's hold (no warning).\n")
-        if not warns
-        else ("Parameter conditions broken: " + "; ".join(warns) + "\n")
-    )
-    if "band" in b:
-        bd = b["band"]
-        brows = [
-            (
-                f"Follower {i + 1}",
-                f"{bd['mean'][i]:.2f} %",
-                f"{bd['q05'][i]:.2f}–{bd['q95'][i]:.2f} %",
-                f"{paper[i]:.2f} %",
-                _f(bd["rms_mean"][i]),
-                _f(bd["rms_q95"][i]),
-                _f(bd["rms_max"][i]),
-                "yes" if bd["ok"][i] else "**no**",
-            )
-            for i in range(n)
-        ]
-        L.append(
-            f"### Monte Carlo band of `dominant` ({b['seeds']} seeds, {bd['first_seed']} … "
-            f"{bd['first_seed'] + b['seeds'] - 1}; {bd['diverged']} diverged)\n"
-        )
-        L.append(
-            _md(
-                (
-                    "No.",
-                    "mean savings",
-                    "5–95 % savings",
-                    "paper",
-                    "mean RMS [rad]",
-                    "95 % RMS [rad]",
-                    "max RMS [rad]",
-                    "mean ≥ paper and 95 % RMS ≤ 0.05",
-                ),
-                brows,
-            )
-            + "\n"
-        )
-        verdict = all(b["seed_ok"]) and all(bd["ok"])
-        L.append(
-            f"**Dominates Table I on every follower: {'yes' if verdict else 'no'}** (seed {b['seed']}: "
-            f"{sum(b['seed_ok'])}/{n} followers; over the seeds: {sum(bd['ok'])}/{n}).\n"
-        )
-    return L
-
-
-__all__ = ["FRONTS_DIR", "best_point", "beyond", "dominant_config", "point_overrides", "read_front", "section"]
+__all__ = ["FRONTS_DIR", "best_point", "beyond", "dominant_config", "point_overrides", "read_front"]

@@ -2,7 +2,7 @@
 
 One function per section (:data:`_SECTIONS`, in order), each reading a :class:`~.markdown.ReportInputs`:
 the prose sections here, the tables in :mod:`.report_tables`, "Does the learning matter?" in
-:mod:`.report_learning`, "Beyond the paper" in :mod:`.beyond`."""
+:mod:`.report_learning`, "Beyond the paper" in :mod:`.report_beyond`."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from typing import Any
 from ..config import RunConfig
 from .claims import CRITERIA, PAPER_KU_AVERAGE, PAPER_MEAN_RATE, published_facts
 from .markdown import ReportInputs, md_table
+from .report_beyond import beyond_section
 from .report_learning import learning_section
 from .report_tables import (
     inter_event_section,
@@ -139,13 +140,6 @@ def _versions_section(rep: ReportInputs) -> list[str]:
     return lines
 
 
-def _beyond_section(rep: ReportInputs) -> list[str]:
-    """Trigger/hold variants beyond the paper and the ``dominant`` preset (:mod:`.beyond`); absent when not run."""
-    from .beyond import section
-
-    return section(rep.beyond, rep.rel) if rep.beyond is not None else []
-
-
 #: The sections of report.md, in order.
 _SECTIONS = (
     _header_section,
@@ -156,7 +150,7 @@ _SECTIONS = (
     tracking_section,
     inter_event_section,
     set_summary_section,
-    _beyond_section,
+    beyond_section,
     _figures_section,
     interpretation_section,
     _notes_section,

@@ -170,6 +170,81 @@ def batch_jobs(jobs: list[tuple[int, RunConfig, dict[str, Any], str]], workers: 
     return out
 
 
+def _jobs(base: RunConfig, grid: dict[str, list[Any]], reference: RunConfig | None) -> list[tuple]:
+    """(index, config, point, kind) of every grid point on ``base``, then of ``reference`` (kind ``paper-preset``)."""
+    points = grid_points(grid)
+    jobs: list[tuple] = []
+    for i, pt in enumerate(points):
+        try:
+            cfg = base.with_overrides(pt)
+        except ConfigError as exc:
+            raise ConfigError(f"grid point {pt}: {exc}") from None
+        jobs.append((i, cfg, pt, "grid"))
+    if reference is not None:
+        jobs.append((len(points), reference, {k: _config_value(reference, k) for k in grid}, "paper-preset"))
+    return jobs
+
+
+def _mark(rows: list[dict[str, Any]], base: RunConfig) -> list[dict[str, Any]]:
+    """Flag the grid rows on the Pareto front and those that run every published value; the grid rows."""
+    grid_rows = [r for r in rows if r["kind"] == "grid"]
+    on = metrics.pareto_front(
+        [r.get("rms_mean", np.nan) for r in grid_rows], [r.get("rate_mean", np.nan) for r in grid_rows]
+    )
+    for r, flag in zip(grid_rows, on):
+        r["pareto"] = bool(flag)
+    for r in rows:
+        r.setdefault("pareto", False)
+        # every published value in force: the grid's where it varies them, the base preset's elsewhere
+        r["paper_values"] = r["kind"] == "grid" and all(
+            np.allclose(np.asarray(r[k] if k in r else _config_value(base, k), float), v)
+            for k, v in PAPER_POINT.items()
+        )
+    return grid_rows
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """``sweep.csv``: every key any row has, lists as JSON."""
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()})
+
+
+def _figure(path: Path, rows: list[dict[str, Any]], grid_rows: list[dict[str, Any]], base: RunConfig) -> None:
+    """``pareto.png``: the grid runs, their front, the paper preset and the published values on the base."""
+    from .. import figures
+
+    pts = [
+        {"rms": r["rms_mean"], "rate": r["rate_mean"], "group": "grid run", "label": ""}
+        for r in grid_rows
+        if r["status"] == "ok"
+    ]
+    front = [{"rms": r["rms_mean"], "rate": r["rate_mean"]} for r in grid_rows if r["pareto"]]
+    hl = []
+    for r in rows:
+        if r["status"] != "ok":
+            continue
+        if r["kind"] == "paper-preset":
+            hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"], "label": "paper preset, as published"})
+        elif r["paper_values"]:
+            label = f"published λ, ϱ, λ*, H_g, ζ on '{base.controller.preset}'"
+            hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"], "label": label})
+    figures.tradeoff(
+        pts,
+        path,
+        front=front,
+        highlight=hl,
+        paper_rate=PAPER_MEAN_RATE,
+        title=f"Sweep on preset '{base.controller.preset}': savings vs RMS error after "
+        f"{base.metrics.settle_after:g} s ({len(grid_rows)} runs, seed {base.sim.seed})",
+    )
+
+
 def sweep(
     base: RunConfig,
     grid: dict[str, list[Any]],
@@ -191,16 +266,7 @@ def sweep(
     batched model (:func:`_sweep_batch_job`), bit for bit the rows of the single runs."""
     from .. import rundir
 
-    points = grid_points(grid)
-    jobs = []
-    for i, pt in enumerate(points):
-        try:
-            cfg = base.with_overrides(pt)
-        except ConfigError as exc:
-            raise ConfigError(f"grid point {pt}: {exc}") from None
-        jobs.append((i, cfg, pt, "grid"))
-    if reference is not None:
-        jobs.append((len(points), reference, {k: _config_value(reference, k) for k in grid}, "paper-preset"))
+    jobs = _jobs(base, grid, reference)
     parent = Path(parent) if parent is not None else default_logs_dir()
     out_dir = rundir.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
     (out_dir / "base_config.toml").write_text(base.to_toml())
@@ -212,59 +278,10 @@ def sweep(
         rows = sorted((r for p in parts for r in p), key=lambda r: r["index"])
     else:
         rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
-    grid_rows = [r for r in rows if r["kind"] == "grid"]
-    on = metrics.pareto_front(
-        [r.get("rms_mean", np.nan) for r in grid_rows], [r.get("rate_mean", np.nan) for r in grid_rows]
-    )
-    for r, flag in zip(grid_rows, on):
-        r["pareto"] = bool(flag)
-    for r in rows:
-        r.setdefault("pareto", False)
-        # every published value in force: the grid's where it varies them, the base preset's elsewhere
-        r["paper_values"] = r["kind"] == "grid" and all(
-            np.allclose(np.asarray(r[k] if k in r else _config_value(base, k), float), v)
-            for k, v in PAPER_POINT.items()
-        )
-    fields: list[str] = []
-    for r in rows:
-        fields += [k for k in r if k not in fields]
-    with open(out_dir / "sweep.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()})
+    grid_rows = _mark(rows, base)
+    _write_csv(out_dir / "sweep.csv", rows)
     if plot:
-        from .. import figures
-
-        pts = [
-            {"rms": r["rms_mean"], "rate": r["rate_mean"], "group": "grid run", "label": ""}
-            for r in grid_rows
-            if r["status"] == "ok"
-        ]
-        front = [{"rms": r["rms_mean"], "rate": r["rate_mean"]} for r in grid_rows if r["pareto"]]
-        hl = []
-        for r in rows:
-            if r["status"] != "ok":
-                continue
-            if r["kind"] == "paper-preset":
-                hl.append({"rms": r["rms_mean"], "rate": r["rate_mean"], "label": "paper preset, as published"})
-            elif r["paper_values"]:
-                hl.append(
-                    {
-                        "rms": r["rms_mean"],
-                        "rate": r["rate_mean"],
-                        "label": f"published λ, ϱ, λ*, H_g, ζ on '{base.controller.preset}'",
-                    }
-                )
-        figures.tradeoff(
-            pts,
-            out_dir / "pareto.png",
-            front=front,
-            highlight=hl,
-            paper_rate=PAPER_MEAN_RATE,
-            title=f"Sweep on preset '{base.controller.preset}': savings vs RMS error after "
-            f"{base.metrics.settle_after:g} s ({len(grid_rows)} runs, seed {base.sim.seed})",
-        )
+        _figure(out_dir / "pareto.png", rows, grid_rows, base)
     return out_dir, rows
 
 
