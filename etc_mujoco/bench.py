@@ -30,7 +30,7 @@ import tracemalloc
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -38,7 +38,9 @@ from .config import RunConfig
 from .errors import ParameterConditionWarning
 
 if TYPE_CHECKING:
+    from .control.base import Controller
     from .plant import Plant
+    from .records import RunMeta
 
 
 @dataclass(frozen=True)
@@ -163,20 +165,15 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
             run_dir.mkdir()
             ctrl = build_controller(cfg, graph, plant)
             meta = run_meta(cfg, plant, graph, ctrl)
-            t0, c0 = time.perf_counter(), time.process_time()
-            with make_recorders(run_dir, mcap=True, rerun=True) as rec:
-                rec.open(run_dir, meta)
-                res = simulate(cfg, recorder=rec, controller=ctrl, plant=plant)
-                rec.close(res.summary)
-            t_on.append(time.perf_counter() - t0)
-            c_on.append(time.process_time() - c0)
+            wall, cpu = _timed(_recorded_run, make_recorders, cfg, run_dir, meta, ctrl, plant)
+            t_on.append(wall)
+            c_on.append(cpu)
             sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
             shutil.rmtree(run_dir)
             ctrl = build_controller(cfg, graph, plant)
-            t0, c0 = time.perf_counter(), time.process_time()
-            simulate(cfg, controller=ctrl, plant=plant)
-            t_off.append(time.perf_counter() - t0)
-            c_off.append(time.process_time() - c0)
+            wall, cpu = _timed(simulate, cfg, controller=ctrl, plant=plant)
+            t_off.append(wall)
+            c_off.append(cpu)
     a, b = statistics.median(t_on), statistics.median(t_off)
     return {
         "n": cfg.scene.n_followers,
@@ -189,6 +186,25 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
         "mcap_mb": sizes.get("run.mcap", 0) / 1e6,
         "rrd_mb": sizes.get("run.rrd", 0) / 1e6,
     }
+
+
+def _timed(fn: Callable[..., object], *args: object, **kwargs: object) -> tuple[float, float]:
+    """Wall and process CPU time [s] of one call ``fn(*args, **kwargs)`` (the arguments are made before)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn(*args, **kwargs)
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _recorded_run(
+    make_recorders: Callable[..., Any], cfg: RunConfig, run_dir: Path, meta: RunMeta, ctrl: Controller, plant: "Plant"
+) -> None:
+    """One ``simulate`` with both recorders, opened and closed around it (case 2's timed unit)."""
+    from .sim import simulate
+
+    with make_recorders(run_dir, mcap=True, rerun=True) as rec:
+        rec.open(run_dir, meta)
+        res = simulate(cfg, recorder=rec, controller=ctrl, plant=plant)
+        rec.close(res.summary)
 
 
 def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
@@ -265,13 +281,20 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
             f"(1) paper scene, {r1['duration']:g} s, full controller vs physics-only floor: "
             f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)"
         )
-        r2 = recorders_vs_none(_cfg(3, plan.paper_duration), plan.repeats)
-        out["recorders"] = r2
-        echo(_recorders_line("2", r2, 1.3))
         n_rec, d_rec = plan.recorders_n
-        r2b = recorders_vs_none(_cfg(n_rec, d_rec, graph="chain"), max(1, plan.repeats - 2), every=RECORD_EVERY_LARGE)
-        out["recorders_large"] = r2b
-        echo(_recorders_line("2b", r2b, 1.5))
+        for key, tag, cfg, repeats, every, goal in (  # (2) the paper scene, (2b) a large N, sparser
+            ("recorders", "2", _cfg(3, plan.paper_duration), plan.repeats, None, 1.3),
+            (
+                "recorders_large",
+                "2b",
+                _cfg(n_rec, d_rec, graph="chain"),
+                max(1, plan.repeats - 2),
+                RECORD_EVERY_LARGE,
+                1.5,
+            ),
+        ):
+            out[key] = r2 = recorders_vs_none(cfg, repeats, every=every)
+            echo(_recorders_line(tag, r2, goal))
         large = []
         for n, dur in zip(plan.large_n, plan.large_duration):
             r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), max(1, plan.repeats - 2) if n >= 1000 else plan.repeats)

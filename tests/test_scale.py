@@ -144,12 +144,24 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
     """Every case prints, and its numbers hold together: finite positive times, the physics-only
     floor below the full loop it is part of, ratios that are the quotients of the printed times,
     recordings that were written, batched sweep rows identical to the per-point ones."""
+    from etc_mujoco.bench import QUICK, RECORD_EVERY_LARGE
+
     out = tmp_path / "bench.json"
     assert cli.main(["bench", "--quick", "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    for case in ("(1)", "(2)", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"):
-        assert case in text
+    lines = {ln.split(" ", 1)[0]: ln for ln in text.splitlines() if ln.startswith("(")}
+    assert set(lines) == {"(1)", "(2)", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"}
     r = json.loads(out.read_text())
+    # each case ran the size the quick plan gives it, and prints the number it stored
+    assert (r["paper_vs_floor"]["n"], r["paper_vs_floor"]["duration"]) == (3, QUICK.paper_duration)
+    assert [x["n"] for x in r["large"]] == list(QUICK.large_n)
+    assert (r["recorders"]["n"], r["recorders"]["every"]) == (3, 1)
+    assert (r["recorders_large"]["n"], r["recorders_large"]["every"]) == (QUICK.recorders_n[0], RECORD_EVERY_LARGE)
+    assert r["montecarlo"]["seeds"] == QUICK.mc_seeds and r["memory"]["n"] == QUICK.large_n[-1]
+    assert f"= {r['paper_vs_floor']['ratio']:.1f}x" in lines["(1)"]
+    assert f"= {r['recorders']['ratio']:.2f}x" in lines["(2)"]
+    assert f"= {r['recorders_large']['ratio']:.2f}x" in lines["(2b)"]
+    assert f"= {r['montecarlo']['speedup']:.1f}x faster" in lines["(4)"]
     for loop in [r["paper_vs_floor"], *r["large"]]:
         assert 0 < loop["floor_s"] < loop["run_s"] and math.isfinite(loop["run_s"])
         assert loop["ratio"] == pytest.approx(loop["run_s"] / loop["floor_s"], rel=1e-12)
