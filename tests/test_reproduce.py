@@ -223,3 +223,50 @@ def test_beyond_the_paper_section(repro):
             in report
         )
     assert b["band"] is not None and len(b["band"]["mean"]) == 3
+
+
+def _report_table(report: str, heading: str) -> list[list[str]]:
+    """The cells of the first table after ``heading`` (its header row first)."""
+    lines = report[report.index(heading) :].splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("| "))
+    rows = []
+    for ln in lines[start:]:
+        if not ln.startswith("|"):
+            break
+        if not ln.startswith("|---"):
+            rows.append([c.strip().replace("\\|", "|") for c in ln.strip("|").split(" | ")])
+    return rows
+
+
+def test_report_tables_show_the_numbers_of_results_json(repro):
+    """Each per-follower table of report.md holds, in the column its header names, the number
+    results.json has for that variant and follower (nothing shifted, swapped or dropped)."""
+    from etc_mujoco.experiments.formatting import fmt, pct
+
+    report = (repro / "report.md").read_text()
+    variants = json.loads((repro / "results.json").read_text())["families"]["tuned"]["variants"]
+    k_u = _report_table(report, "## K_u: benchmark-normalised index")
+    head, rows = k_u[0], {(r[0], r[1]): r for r in k_u[1:]}
+    tracking = _report_table(report, "## Tracking (enter-and-stay band")
+    t_head, t_rows = tracking[0], {(r[0], r[1]): r for r in tracking[1:]}
+    events = _report_table(report, "## Inter-event times and ETC savings")
+    e_head, e_rows = events[0], {(r[0], r[1]): r for r in events[1:]}
+    assert len(t_rows) == len(e_rows) == 3 * len(variants)  # every variant × follower
+    for name, v in variants.items():
+        for i, f in enumerate(v["followers"]):
+            key = (name, f"F{i + 1}")
+            if "K" in v:
+                row = rows[key]
+                for term in ("K_trigger", "K_track", "K_control"):
+                    assert row[head.index(term)] == fmt(v["K"][term][i]), (key, term)
+                assert row[head.index("K_u (t = T)")] == f"**{fmt(v['K']['K_u'][i])}**"
+            row = t_rows[key]  # (a 2-s run has nothing after the 2-s transient: those cells are "–")
+            assert row[t_head.index("RMS e, 0–2 s")] == fmt(f["rms_transient"]) != "–", key
+            assert row[t_head.index("max |torque| [N·m]")] == fmt(f["max_abs_torque"], 1) != "–", key
+            assert row[t_head.index("RMS e after 2 s")] == fmt(f["rms_error_after"]), key
+            row = e_rows[key]
+            assert row[e_head.index("events")] == str(f["hybrid"]) and row[e_head.index("static")] == str(f["static"])
+            assert row[e_head.index("savings (rate)")] == pct(f["rate"]) != "–", key
+            assert row[e_head.index("mean Δt [s]")] == fmt(f["inter_event_mean"]), key
+        if "K" in v:
+            assert rows[(name, "average")][head.index("K_u (t = T)")] == f"**{fmt(v['K_mean']['K_u'])}**"
