@@ -101,8 +101,9 @@ class StepRecord:
             ``"deterministic"`` (f), ``"fault"`` (c ξ), ``"noise"`` (Wiener), each ``(N,)``.
         applied: torque MuJoCo actually applied (after actuator clipping), ``(N,)``.
         saturated: whether the actuator clipped the command, ``(N,)`` bool.
-        geom_xpos: world positions of :attr:`RunMeta.geoms`, ``(G, 3)`` [m].
-        geom_xmat: world rotation matrices, row-major, ``(G, 9)``.
+        geom_xpos: world positions of :attr:`RunMeta.geoms`, ``(G, 3)`` [m] — on recorded periods
+            (index a multiple of :attr:`RunMeta.record_every`) only; ``(0, 3)`` on the others.
+        geom_xmat: world rotation matrices, row-major, ``(G, 9)`` (``(0, 9)`` when not recorded).
     """
 
     t: float

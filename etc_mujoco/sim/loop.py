@@ -167,9 +167,11 @@ class _Recorded:
     def __init__(self, cfg: RunConfig, plant: Plant, recorder: "Recorder", stop: StopRequest) -> None:
         self.plant, self.recorder, self.stop = plant, recorder, stop
         self.flush = _FlushClock(cfg)
+        self.every = max(1, int(cfg.record.every))  # the recorders draw only every K-th period
+        self.no_geoms = (np.zeros((0, 3)), np.zeros((0, 9)))
 
     def step(self, k: int, t: float, obs: Observation, out: ControlOutput, traj: Trajectory) -> None:
-        gpos, gmat = self.plant.geom_poses()
+        gpos, gmat = self.plant.geom_poses() if k % self.every == 0 else self.no_geoms
         dist = self.plant.step_period(t)
         sat = saturated(dist["applied"], out.torque)
         traj.store(k, obs, out, dist, sat)
