@@ -46,6 +46,7 @@ from foxglove.messages import (
 )
 
 from .recording_geometry import joint_types, leader_target_geometry, mat_to_quat_xyzw
+from .recording_schemas import PACK_ABOVE
 from .records import GeomInfo, RunMeta
 
 WORLD = "world"
@@ -356,7 +357,9 @@ def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
     follower (the first ``tabs``) with tracking, control & events and weight-norm plots.
 
     Built with the official ``foxglove.layouts`` types; the weight plots list the paper
-    controller's norms ``W_u_1``, ``W_c_1``, ``W_h_1`` (the first backstepping step).
+    controller's norms ``W_u_1``, ``W_c_1``, ``W_h_1`` (the first backstepping step). Above
+    :data:`PACK_ABOVE` followers the paths address the packed topics' arrays
+    (``/followers/state.y[0]`` is follower 1's y).
     """
     import foxglove.layouts as fl
 
@@ -371,26 +374,29 @@ def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
 
     items = []
     for i in range(1, min(n_followers, tabs) + 1):
-        s, w = f"/follower/{i}/state", f"/follower/{i}/weights"
+        if n_followers > PACK_ABOVE:  # packed layout: element i - 1 of the arrays of /followers/*
+            s, w, at = "/followers/state", "/followers/weights", f"[{i - 1}]"
+        else:
+            s, w, at = f"/follower/{i}/state", f"/follower/{i}/weights", ""
         items.append(
             fl.TabItem(
                 title=f"follower {i}",
                 content=fl.SplitContainer(
                     direction="column",
                     items=[
-                        fl.SplitItem(content=plot(f"{i}: tracking", [(f"{s}.y", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
+                        fl.SplitItem(content=plot(f"{i}: tracking", [(f"{s}.y{at}", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
                         fl.SplitItem(
                             content=plot(
                                 f"{i}: control & events",
                                 [
-                                    (f"{s}.u", f"u_{i} (held)"),
-                                    (f"{s}.kappa", f"kappa_{i}"),
+                                    (f"{s}.u{at}", f"u_{i} (held)"),
+                                    (f"{s}.kappa{at}", f"kappa_{i}"),
                                     (f"/events{{follower=={i}}}.kappa", "event"),
                                 ],
                             )
                         ),
                         fl.SplitItem(
-                            content=plot(f"{i}: weights", [(f"{w}.{k}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])
+                            content=plot(f"{i}: weights", [(f"{w}.{k}{at}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])
                         ),
                     ],
                 ),

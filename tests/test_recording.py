@@ -866,6 +866,26 @@ def test_mcap_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
         assert d == {"t": r.t, **{name: np.broadcast_to(v, n).tolist() for name, v in r.disturbance.items()}}
     events = [(round(r.t * 1e9), i + 1, r.out.kappa[i]) for r in recs for i in range(n) if r.out.triggered[i]]
     assert [(lt, e["follower"], e["kappa"]) for lt, e in msgs["/events"]] == events
+    # the layout for this N plots array elements: /followers/state.y[i-1] is follower i
+    import re
+
+    from etc_mujoco.recording_foxglove import foxglove_layout
+
+    paths = re.findall(r'"value": "(/[^"]+)"', json.dumps(json.loads(foxglove_layout(n))))
+    assert "/followers/state.y[11]" in paths and "/followers/weights.W_u_1[0]" in paths
+    with open(tmp_path / "run.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    schemas = {
+        c.topic: json.loads(summary.schemas[c.schema_id].data)["properties"]
+        for c in summary.channels.values()
+        if summary.schemas[c.schema_id].encoding == "jsonschema"
+    }
+    for p in paths:
+        topic, field, index = re.match(r"(/[^.{]+)(?:\{[^}]*\})?\.(\w+)(?:\[(\d+)\])?$", p).groups()  # type: ignore[union-attr]
+        assert field in schemas[topic], p
+        assert (index is None) == (schemas[topic][field]["type"] != "array"), p
+        assert index is None or int(index) < n
 
 
 def _column(path: Path, entity: str, column: str) -> list[Any]:
