@@ -22,7 +22,7 @@ ROOT = Path(__file__).parents[1]
 NEEDED = ("@mcap/core", "fzstd", "typescript", "nearley", "protobufjs", "@protobufjs/base64")
 
 
-def _client(run_dir: Path) -> dict:
+def _client(run_dir: Path, layout: Path) -> dict:
     node = shutil.which("node")
     modules = Path(os.environ.get("ETC_MUJOCO_NODE_MODULES", ROOT / ".ci/node/node_modules"))
     if node is None or not all((modules / name).is_dir() for name in NEEDED):
@@ -32,7 +32,7 @@ def _client(run_dir: Path) -> dict:
             node,
             str(ROOT / "tests/node/foxglove_client.cjs"),
             str(run_dir / "run.mcap"),
-            str(ROOT / "docs/foxglove-layout.json"),
+            str(layout),
         ],
         capture_output=True,
         text=True,
@@ -73,7 +73,13 @@ def recorded(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFa
     if request.param != 3:
         over.update({"scene.n_followers": request.param, "graph.kind": "chain", "scene.theta0": [0.0]})
     run_dir = run(RunConfig().with_overrides(over), out=tmp_path_factory.mktemp("fx")).run_dir
-    return run_dir, _client(run_dir)
+    layout = ROOT / "docs/foxglove-layout.json"
+    if request.param != 3:  # the packed layout's own layout (foxglove_layout(n)): array elements
+        from etc_mujoco.recording_foxglove import write_layout
+
+        layout = run_dir / "layout.json"
+        write_layout(layout, request.param)
+    return run_dir, _client(run_dir, layout)
 
 
 def test_every_channel_parses_and_every_message_decodes_in_lichtblick(recorded: tuple[Path, dict]) -> None:
@@ -98,14 +104,21 @@ def test_the_3d_panel_can_place_every_entity_and_the_arm_follows_y(recorded: tup
     assert got["entityFrames"] and all(_reaches_world(f, parent_of) for f in got["entityFrames"])
     tf = {t["child_frame_id"]: t for t in got["topics"]["/tf"]["last"]["transforms"]}
     q = tf["follower1/joint"]["rotation"]
-    state = got["topics"]["/follower/1/state"]["last"]
+    topics = got["topics"]
+    if "/follower/1/state" in topics:
+        state = topics["/follower/1/state"]["last"]
+        y1 = state["y"]
+    else:  # packed layout (N > 12): element 0 of /followers/state.y is follower 1
+        state = topics["/followers/state"]["last"]
+        y1 = state["y"][0]
     assert tf["follower1/joint"]["timestamp"]["nsec"] == pytest.approx(state["t"] % 1 * 1e9, abs=1)
-    assert 2 * math.atan2(q["y"], q["w"]) == pytest.approx(state["y"], abs=1e-9)
+    assert 2 * math.atan2(q["y"], q["w"]) == pytest.approx(y1, abs=1e-9)
 
 
 def test_every_plot_path_of_the_layout_resolves_to_a_number(recorded: tuple[Path, dict]) -> None:
-    """Lichtblick's grammar parses every Plot path of docs/foxglove-layout.json, and each one names
-    a topic of the recording and walks its datatypes to a numeric field."""
+    """Lichtblick's grammar parses every Plot path of the layout (docs/foxglove-layout.json; for
+    N > 12 foxglove_layout(N), whose paths index the packed arrays), and each one names a topic of
+    the recording and walks its datatypes to a numeric field."""
     _, got = recorded
     assert len(got["paths"]) >= 3 * 6
     bad = {path: r["error"] for path, r in got["paths"].items() if "error" in r}
