@@ -271,16 +271,6 @@ _POSITIVE = (
 )
 #: ... and >= 0.
 _NON_NEGATIVE = (
-    "phi_u",
-    "phi_c",
-    "sigma",
-    "H_g",
-    "lam",
-    "lam_bar",
-    "lam_star",
-    "rho",
-    "rho_bar",
-    "kp",
-    "kd",
-    "dyn_eta0",
+    *("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star"),
+    *("rho", "rho_bar", "kp", "kd", "dyn_eta0"),
 )

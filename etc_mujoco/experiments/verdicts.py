@@ -23,6 +23,11 @@ def _grade(full: bool, some: bool) -> str:
     return "reproduced" if full else "partly" if some else "not reproduced"
 
 
+def _per_step(w: dict[str, Any], text: Callable[[dict[str, Any]], str]) -> str:
+    """``step k: text(s)`` for the weight statistics ``s`` of every backstepping step k, joined by "; "."""
+    return "; ".join(f"step {k[-1]}: {text(s)}" for k, s in w.items())
+
+
 def tracking(family: dict[str, Any], band: float) -> list[Verdict]:
     """Fig. 2: every follower enters and stays within ±band by 2 s (CRITERIA["tracking"])."""
     rows = family["variants"]["method"]["followers"]
@@ -147,12 +152,14 @@ def identifier(family: dict[str, Any], band: float) -> list[Verdict]:
     return [
         {
             "claim": "identifier weights rise, then stay bounded (Fig. 3)",
-            "measured": "; ".join(
-                f"step {k[-1]}: ‖Ŵ_h‖ 0 → max "
-                + ", ".join(fmt(x, 2) for x in s["W_h_max"])
-                + ", late/early max "
-                + ", ".join(fmt(x, 2) for x in s["W_h_late_over_early_max"])
-                for k, s in w.items()
+            "measured": _per_step(
+                w,
+                lambda s: (
+                    "‖Ŵ_h‖ 0 → max "
+                    + ", ".join(fmt(x, 2) for x in s["W_h_max"])
+                    + ", late/early max "
+                    + ", ".join(fmt(x, 2) for x in s["W_h_late_over_early_max"])
+                ),
             )
             + work,
             "verdict": _grade(rises and late_ok, rises or late_ok),
@@ -174,12 +181,14 @@ def actor_critic(family: dict[str, Any], band: float) -> list[Verdict]:
     return [
         {
             "claim": "actor and critic weights decrease smoothly (Fig. 3)",
-            "measured": "; ".join(
-                f"step {k[-1]}: ‖Ŵ_u‖ "
-                + arrows(s["W_u_initial"], s["W_u_final"])
-                + "; ‖Ŵ_c‖ "
-                + arrows(s["W_c_initial"], s["W_c_final"])
-                for k, s in w.items()
+            "measured": _per_step(
+                w,
+                lambda s: (
+                    "‖Ŵ_u‖ "
+                    + arrows(s["W_u_initial"], s["W_u_final"])
+                    + "; ‖Ŵ_c‖ "
+                    + arrows(s["W_c_initial"], s["W_c_final"])
+                ),
             ),
             "verdict": _grade(dec and smooth, dec or smooth),
         }
@@ -195,12 +204,14 @@ def gap(family: dict[str, Any], band: float) -> list[Verdict]:
     return [
         {
             "claim": "actor–critic gap near zero (Fig. 3)",
-            "measured": "; ".join(
-                f"step {k[-1]}: gap at 0 s "
-                + ", ".join(fmt(x, 3) for x in s["gap_initial"])
-                + ", max after 2 s "
-                + ", ".join(fmt(x, 3) for x in s["gap_max_after"])
-                for k, s in w.items()
+            "measured": _per_step(
+                w,
+                lambda s: (
+                    "gap at 0 s "
+                    + ", ".join(fmt(x, 3) for x in s["gap_initial"])
+                    + ", max after 2 s "
+                    + ", ".join(fmt(x, 3) for x in s["gap_max_after"])
+                ),
             ),
             "verdict": "reproduced" if near0 else "not reproduced",
         }
