@@ -282,22 +282,16 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
             f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)"
         )
         n_rec, d_rec = plan.recorders_n
+        few = max(1, plan.repeats - 2)  # repeats of the large cases
         for key, tag, cfg, repeats, every, goal in (  # (2) the paper scene, (2b) a large N, sparser
             ("recorders", "2", _cfg(3, plan.paper_duration), plan.repeats, None, 1.3),
-            (
-                "recorders_large",
-                "2b",
-                _cfg(n_rec, d_rec, graph="chain"),
-                max(1, plan.repeats - 2),
-                RECORD_EVERY_LARGE,
-                1.5,
-            ),
+            ("recorders_large", "2b", _cfg(n_rec, d_rec, graph="chain"), few, RECORD_EVERY_LARGE, 1.5),
         ):
             out[key] = r2 = recorders_vs_none(cfg, repeats, every=every)
             echo(_recorders_line(tag, r2, goal))
         large = []
         for n, dur in zip(plan.large_n, plan.large_duration):
-            r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), max(1, plan.repeats - 2) if n >= 1000 else plan.repeats)
+            r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), few if n >= 1000 else plan.repeats)
             large.append(r3)
             echo(
                 f"(3) N = {n}, chain, {dur:g} s: {r3['run_s']:.3f} s / floor {r3['floor_s']:.3f} s = "
