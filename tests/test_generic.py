@@ -267,13 +267,20 @@ def test_cli_habits(tmp_path, capsys):
     debug = subprocess.run(ETC + bad + ["--debug"], capture_output=True, text=True, check=False, timeout=60)
     assert plain.returncode == debug.returncode == 2 and "Traceback" in debug.stderr and "Traceback" not in plain.stderr
     parser = cli.build_parser()
-    subs = next(a for a in parser._actions if isinstance(a, cli.argparse._SubParsersAction)).choices
     for command in ("run", "config", "view", "reproduce", "sweep", "montecarlo", "tune", "bench"):
         assert parser.parse_args([command, "--quiet"]).quiet is True, command
         assert parser.parse_args([command, "--debug"]).debug is True, command
-    text = " ".join(subs["run"].format_help().split())
+
+    def help_of(command: str) -> str:
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as done:
+            parser.parse_args([command, "--help"])
+        assert done.value.code == 0
+        return " ".join(capsys.readouterr().out.split())
+
+    text = help_of("run")
     assert "--controller NAME|PATH" in text and "path of a TOML file" in text
-    mc = " ".join(subs["montecarlo"].format_help().split())
+    mc = help_of("montecarlo")
     assert "(default: 100)" in mc and "--no-progress" not in mc
     # in a pipe: the run directory is the first line, no progress bar, the verdict is the last line
     r = subprocess.run(
