@@ -39,3 +39,26 @@ def test_published_parameter_prose_matches_what_the_code_computes():
         assert bound in (ROOT / doc).read_text(encoding="utf-8"), doc
     for doc in ("docs/reproduction.md", "docs/paper-map.md", "controllers/tuned.toml"):
         assert "190 rad/s²" in (ROOT / doc).read_text(encoding="utf-8"), doc
+
+
+def test_modules_and_functions_stay_small():
+    """Issue 17's size rule where it holds today: experiments/, config/, cli/ and figures.py have no
+    module over 500 lines and no function over 60 (docstring included). Split by job when it trips."""
+    import ast
+    from pathlib import Path
+
+    import etc_mujoco
+
+    pkg = Path(etc_mujoco.__file__).parent
+    files = [*pkg.glob("experiments/*.py"), *pkg.glob("config/*.py"), *pkg.glob("cli/*.py"), pkg / "figures.py"]
+    assert len(files) > 30
+    too_long = []
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        if text.count("\n") > 500:
+            too_long.append(f"{path.name}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno is not None:
+                if node.end_lineno - node.lineno + 1 > 60:
+                    too_long.append(f"{path.relative_to(pkg)}:{node.lineno} {node.name}")
+    assert too_long == []
