@@ -198,6 +198,10 @@ class Resolution:
     #: computes ``required`` after the run where the pre-run check skipped it (unlimited actuators)
     late: Callable[[], FloatArray] | None = None
 
+    def reference(self, leader: LeaderConfig) -> Reference:
+        """The run's leader with the amplitude and offset resolved here."""
+        return Reference(leader, amplitude=self.amplitude, offset=self.offset)
+
     def required_force(self) -> FloatArray:
         """The peak force the reference needs per follower, computing it now if it was skipped."""
         if self.late is not None and not np.all(self.required > 0):

@@ -83,7 +83,6 @@ def simulate_batch(
     from ..identifier_target import wrap_for_target
     from ..noise import NormalSource
     from ..plant import Plant
-    from ..reference import Reference
     from ..sim import make_graph, nominal_model, prepare, simulate
 
     n, m = cfg.scene.n_followers, len(replicas)
@@ -98,7 +97,7 @@ def simulate_batch(
     ccfg = cfg.controller if controller is None else controller
     bcfg = bcfg.replace(controller=ccfg)
     res = prepare(bcfg, plant)  # model-derived settings ("auto"), the same for every replica
-    ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
+    ref = res.reference(cfg.leader)
     ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
     ctrl = wrap_for_target(
         bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges, nominal=nominal_model(res)), plant

@@ -16,7 +16,6 @@ from ..control.base import Controller
 from ..errors import ConfigError
 from ..graph import Graph, build as build_graph
 from ..plant import Plant
-from ..reference import Reference
 from .trajectory import FloatArray
 
 if TYPE_CHECKING:
@@ -64,9 +63,7 @@ def build_controller(
     from ..control.scaling import run_input_ranges
     from ..identifier_target import wrap_for_target
 
-    ref = (
-        None if resolution is None else Reference(cfg.leader, amplitude=resolution.amplitude, offset=resolution.offset)
-    )
+    ref = None if resolution is None else resolution.reference(cfg.leader)
     ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
     ctrl = make_controller(
         cfg.controller,

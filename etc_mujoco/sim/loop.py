@@ -22,7 +22,6 @@ from ..errors import DivergenceError, ParameterConditionWarning
 from ..interrupts import StopRequest, deferred_interrupts
 from ..plant import Plant
 from ..records import StepRecord
-from ..reference import Reference
 from .build import RunParts, build_run, initial_positions
 from .summary import divergence_cause, summarize
 from .trajectory import FloatArray, RunResult, Trajectory
@@ -78,7 +77,7 @@ def _leader(cfg: RunConfig, res: "Resolution") -> tuple[FloatArray, FloatArray, 
     scalar ``k * dt``: elementwise ufuncs give an array the same values as a scalar); amplitude and
     offset as :func:`prepare` resolved them."""
     steps = cfg.sim.n_steps
-    ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
+    ref = res.reference(cfg.leader)
     values = ref(np.arange(steps) * cfg.sim.control_dt)
     yr, yrd, yrdd = (np.broadcast_to(np.asarray(a, float), (steps,)) for a in values)
     return yr, yrd, yrdd
@@ -87,7 +86,7 @@ def _leader(cfg: RunConfig, res: "Resolution") -> tuple[FloatArray, FloatArray, 
 def _leader_jerk(cfg: RunConfig, res: "Resolution") -> FloatArray:
     """y⃛_r at every t_k, ``(K,)`` (read only by ``controller.hold_slope = "feedforward"``)."""
     steps = cfg.sim.n_steps
-    ref = Reference(cfg.leader, amplitude=res.amplitude, offset=res.offset)
+    ref = res.reference(cfg.leader)
     return np.broadcast_to(np.asarray(ref.jerk(np.arange(steps) * cfg.sim.control_dt), float), (steps,))
 
 
