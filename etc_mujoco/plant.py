@@ -37,7 +37,7 @@ from .config import RunConfig, check_divides, check_work  # noqa: E402
 from .errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
 from .noise import NormalSource  # noqa: E402
-from .records import GeomInfo  # noqa: E402
+from .plant_geoms import drawing_extra, visible_geoms  # noqa: E402
 from .scene import compile_scene, compose_scene, is_paper_arm, model_file  # noqa: E402
 
 if TYPE_CHECKING:
@@ -47,8 +47,7 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Physics steps between two polls of :attr:`Plant.interrupt_check` inside one control period.
 POLL_SUBSTEPS = 1024
-
-_GEOM_TYPES = {int(v): k.removeprefix("mjGEOM_").lower() for k, v in mujoco.mjtGeom.__members__.items()}
+_BADQACC, _BADCTRL = int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
@@ -187,7 +186,7 @@ class Plant:
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
         self._ctrl = np.zeros(n)
         self._nominal: NominalTerms | None = None
-        self.geom_ids, self.geoms = self._visible_geoms()
+        self.geom_ids, self.geoms = visible_geoms(m, jid)
         self._prepare_period_loop()
 
     def _default_wiener(self) -> FloatArray:
@@ -292,6 +291,9 @@ class Plant:
         self._yd_view = _view(dta.qvel, idx.dof_adr)
         self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
         self._no_draws = np.zeros((0, n))
+        self._neg_mu = -self.fault_mu
+        self._fault_rows_zero = True  # the fault rows of _terms hold zeros (no fault period written yet)
+        self._warnings = dta.warning.number  # MjData's warning counters (a live view)
 
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
@@ -326,10 +328,12 @@ class Plant:
         neg_c = sin_u = self._no_draws
         if fault:  # −c_i(t_k) for every step: c = 1 − e^{−μ (t − T_0)} for t ≥ T_0, else 0
             s = ts[:, None] - self.fault_t0
-            neg_c = -np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
+            neg_c = -np.where(s >= 0.0, 1.0 - np.exp(self._neg_mu * np.maximum(s, 0.0)), 0.0)
             sin_u = np.sin(applied)
-        else:
+            self._fault_rows_zero = False
+        elif not self._fault_rows_zero:
             terms[:, 1] = 0.0
+            self._fault_rows_zero = True
         need_f = bool(self._f_det or self._f_diffusion)
         st: list[float] = (0.1 * np.sin(ts)).tolist() if need_f else []  # 0.1 sin t_k
         return _Period(draws=draws, fault=fault, neg_c=neg_c, sin_u=sin_u, need_f=need_f, st=st)
@@ -344,18 +348,19 @@ class Plant:
         yv, ydv, qv = self._y_view, self._yd_view, self._qfrc_view
         idx = self.index
         yyd, f, cos_t, tmp = self._scratch  # θθ̇, f, 0.1 sin t cos(θθ̇), scratch
-        wstat = dta.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        warn_before = int(wstat.number)
-        cstat = dta.warning[mujoco.mjtWarning.mjWARN_BADCTRL]  # |ctrl| > 1e10 or NaN: MuJoCo zeroes it
-        ctrl_before = int(cstat.number)
+        # BADQACC: bad acceleration; BADCTRL: |ctrl| > 1e10 or NaN (MuJoCo zeroes it)
+        warn, iq, ic = self._warnings, _BADQACC, _BADCTRL
+        warn_before, ctrl_before = int(warn[iq]), int(warn[ic])
         mj_step = mujoco.mj_step
         n_sub = self.n_substeps
         poll = self.interrupt_check if n_sub > POLL_SUBSTEPS else None
+        gather = yv is None or ydv is None
+        y, yd = yv, ydv
         for k in range(n_sub):
             if poll is not None and k % POLL_SUBSTEPS == POLL_SUBSTEPS - 1 and poll():
                 raise KeyboardInterrupt  # the loop ends the run at t0: this period is not recorded
-            y = yv if yv is not None else dta.qpos[idx.qpos_adr]
-            yd = ydv if ydv is not None else dta.qvel[idx.dof_adr]
+            if gather:
+                y, yd = dta.qpos[idx.qpos_adr], dta.qvel[idx.dof_adr]
             det_k, fault_k, noise_k = rows[k]
             np.multiply(y, yd, yyd)  # θ θ̇
             if need_f:  # f = θ̇² sin θ + 0.1 sin t cos(θ θ̇)
@@ -388,11 +393,13 @@ class Plant:
             else:
                 dta.qfrc_applied[idx.dof_adr] = det_k + fault_k + noise_k
             mj_step(m, dta)
-            if wstat.number > warn_before:
+            if warn[iq] == warn_before and warn[ic] == ctrl_before:
+                continue
+            if warn[iq] > warn_before:
                 raise DivergenceError(
                     float(ts[k]), self._worst(), "MuJoCo warning BADQACC (bad acceleration)", "non-finite"
                 )
-            if cstat.number > ctrl_before:
+            if warn[ic] > ctrl_before:
                 bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
                 raise DivergenceError(
                     float(ts[k]), bad, "MuJoCo warning BADCTRL (actuator control)", "non-finite or > 1e10"
@@ -412,9 +419,12 @@ class Plant:
 
     def check_finite(self) -> None:
         """Raise :class:`DivergenceError` if any follower's position or velocity is non-finite or huge."""
-        y, yd = self.observe()
+        y, yd = self._y_view, self._yd_view  # no copies for the common case
+        if y is None or yd is None:
+            y, yd = self.observe()
         if np.abs(y).max() <= 1e6 and np.abs(yd).max() <= 1e6:  # one test for the common case (NaN fails it)
             return
+        y, yd = self.observe()
         bad = ~np.isfinite(y) | ~np.isfinite(yd) | (np.abs(yd) > 1e6) | (np.abs(y) > 1e6)
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
@@ -427,70 +437,13 @@ class Plant:
         return int(np.argmax(yd)) + 1
 
     # ----------------------------------------------------------------------------------------
-    def _visible_geoms(self) -> tuple[npt.NDArray[np.int64], tuple[GeomInfo, ...]]:
-        m = self.model
-        ids, infos = [], []
-        for g in range(m.ngeom):
-            if m.geom_rgba[g, 3] == 0:
-                continue
-            name = object_name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
-            follower = (
-                int(name[1 : name.index("/")])
-                if name.startswith("f") and "/" in name and name[1 : name.index("/")].isdigit()
-                else 0
-            )
-            ids.append(g)
-            infos.append(
-                GeomInfo(
-                    name=name,
-                    follower=follower,
-                    type=_GEOM_TYPES.get(int(m.geom_type[g]), "?"),
-                    size=tuple(float(x) for x in m.geom_size[g]),  # type: ignore[arg-type]
-                    rgba=tuple(float(x) for x in m.geom_rgba[g]),  # type: ignore[arg-type]
-                    attach=self._geom_attach(int(m.geom_bodyid[g]), follower),
-                )
-            )
-        return np.asarray(ids, dtype=np.int64), tuple(infos)
-
-    def _geom_attach(self, body: int, follower: int) -> str:
-        """GeomInfo.attach: walk up from ``body``; "joint" if the follower's joint body is reached
-        before any other joint, "world" if the world is, else "free" (recordings only)."""
-        m = self.model
-        joint_body = int(m.jnt_bodyid[self.index.joint_id[follower - 1]]) if follower > 0 else -1
-        while body != 0:
-            if body == joint_body:
-                return "joint"
-            if m.body_jntnum[body] > 0:
-                return "free"
-            body = int(m.body_parentid[body])
-        return "world"
-
     def geom_poses(self) -> tuple[FloatArray, FloatArray]:
         """World positions ``(G, 3)`` and row-major rotation matrices ``(G, 9)`` of the visible geoms."""
         return self.data.geom_xpos[self.geom_ids].copy(), self.data.geom_xmat[self.geom_ids].copy()
 
     def drawing_extra(self) -> dict[str, object]:
-        """Joint anchors, axes and the reach of each follower, for drawing the leader's target.
-
-        Evaluated on a scratch ``MjData`` at the model's reference configuration (``qpos0``), so
-        the result does not depend on the simulation state and the kinematics are computed.
-        """
-        idx = self.index
-        d = mujoco.MjData(self.model)
-        mujoco.mj_kinematics(self.model, d)
-        anchors = d.xanchor[idx.joint_id].copy()
-        axes = d.xaxis[idx.joint_id].copy()
-        reach = []
-        for i in range(self.n):
-            pts = [d.geom_xpos[g] for g, info in zip(self.geom_ids, self.geoms) if info.follower == i + 1]
-            reach.append(max((float(np.linalg.norm(p - anchors[i])) for p in pts), default=1.0))
-        return {
-            "pivots": anchors.tolist(),
-            "axes": axes.tolist(),
-            "arm_length": reach,
-            "joint_type": idx.joint_type,
-            "joint_types": list(idx.joint_types),
-        }
+        """Joint anchors, axes and reach of each follower (:func:`etc_mujoco.plant_geoms.drawing_extra`)."""
+        return drawing_extra(self.model, self.index, self.geom_ids, self.geoms)
 
     def nominal_terms(self) -> tuple[FloatArray, FloatArray]:
         """(effective inertia 1/(M⁻¹)_jj, bias feed-forward 𝓘 (M⁻¹(qfrc_bias − qfrc_passive))_j) of every

@@ -48,6 +48,7 @@ Options (``ControllerConfig``):
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -195,6 +196,11 @@ class BacksteppingController:
         self._W2 = np.empty_like(self._W)  # scratch for the norms
         self.W_u, self.W_c, self.W_h = (self._W[:, j].swapaxes(-1, -2) for j in range(3))
         self._Q = np.empty((2, self.order, p, N))  # [Q_J, Q_h] of every step, this period, node-major
+        self._Q_out = [self._Q[:, k].swapaxes(-1, -2) for k in range(self.order)]  # (2, N, p) views per step
+        self._sq = [np.empty((3, p, N)), np.empty((4, p, N))]  # scratch of the bases (χ_1, χ_2 rows)
+        self._prod = np.empty((2, p, N))  # scratch: (Ŵ_h ⊙ Q_h, Ŵ_u ⊙ Q_J) of one step
+        self._forcing = np.empty((self.order, p, N)).swapaxes(-1, -2)  # scratch of the identifier flow
+        self._lowpass_decay = math.exp(-cfg.lowpass_omega * self.dt)  # laws.lowpass_flow's factor
         self._chi1 = np.empty((3, N))  # χ_1 = (z_1, y, v), one row per input
         self._chi2 = np.empty((4, N))  # χ_2 = (z_2, y, ẏ, u_f)
         self._init_state()
@@ -222,13 +228,27 @@ class BacksteppingController:
     def _bases(self, chi: FloatArray, k: int) -> tuple[FloatArray, FloatArray]:
         """Q_J,k (fed z_k, χ's first row) and Q_h,k (fed all of χ, ``(d, N)``), each ``(N, p)``,
         written into this period's buffer."""
-        out = self._Q[:, k].swapaxes(-1, -2)  # (2, N, p) view of the node-major buffer
+        out = self._Q_out[k]  # (2, N, p) view of the node-major buffer
         if self._fused_bases:
-            self.basis_J.first_and_all(chi.T, out=out)
+            self.basis_J.first_and_all(chi.T, out=out, scratch=self._sq[k])
         else:
             out[0] = self.basis_J(chi[0])
             out[1] = self.basis_h(chi.T)
         return out[0], out[1]
+
+    def _network_outputs(self, k: int, block: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        """ĥ_k = Ŵ_h,kᵀQ_h,k and (optimal only) Ŵ_u,kᵀQ_J,k, ``(N,)`` each, from one multiply and
+        one reduction over the nodes (laws._dot's operations, the same bits), written into rows
+        of this period's output ``block`` (ĥ_k is also the diagnostic ``h_hat_k``)."""
+        W, Q, nw = self._W, self._Q, len(WEIGHT_NAMES)
+        if not self.optimal:
+            out = block[nw + k]
+            np.add.reduce(np.multiply(W[k, 2], Q[1, k], self._prod[0]), 0, None, out)
+            return out, None
+        # rows (h_hat_k, actor_k) of the block are 2 + order rows apart; W[k, 2::-2] = (Ŵ_h, Ŵ_u)
+        rows = block[nw + k :: len(DIAGNOSTIC_NAMES)][:2]
+        np.add.reduce(np.multiply(W[k, 2::-2], Q[::-1, k], self._prod), 1, None, rows)
+        return rows[0], rows[1]
 
     def _errors_and_bases(self, obs: Observation) -> dict[str, FloatArray]:
         """Errors z_{i,1}, z_{i,2} (eq. 2), bases Q_J,k and Q_h,k, û*_{i,1} (eq. 12) and u*_i (eq. 16)."""
@@ -236,7 +256,6 @@ class BacksteppingController:
         y = np.asarray(obs.y, float)
         y_dot = np.asarray(obs.y_dot, float)
         nb, b, eta = self.neighbours, self.b, self.eta
-        actor = self.optimal
         # step 1 -------------------------------------------------------------------------
         z1 = laws.consensus_error(y, obs.y_r, nb, b, eta)  # Σa_ij(y_i−y_j) + b_i(y_i−y_r)
         v = laws.neighbourhood_velocity(y_dot, obs.y_r_dot, nb, b, eta)  # (Σa_ij ẏ_j + b_i ẏ_r)/η_i
@@ -245,7 +264,9 @@ class BacksteppingController:
         if self._scale is not None:
             chi1 *= self._scale[0]
         Q_J1, Q_h1 = self._bases(chi1, 0)
-        u1 = laws.virtual_control(z1, eta, self.zeta[0], self.W_h[0], Q_h1, self.W_u[0] if actor else None, Q_J1)
+        block = np.empty((len(self.weight_names) + self.order, self.n_followers))  # this period's outputs
+        h1, a1 = self._network_outputs(0, block)
+        u1 = laws.virtual_control_of(z1, eta, self.zeta[0], h1, a1)
         known = c.feedforward == "known"
         if known:
             u1 = u1 + v
@@ -256,7 +277,8 @@ class BacksteppingController:
         if self._scale is not None:
             chi2 *= self._scale[1]
         Q_J2, Q_h2 = self._bases(chi2, 1)
-        u_star = laws.optimal_control(z2, self.zeta[1], self.W_h[1], Q_h2, self.W_u[1] if actor else None, Q_J2)
+        h2, a2 = self._network_outputs(1, block)
+        u_star = laws.optimal_control_of(z2, self.zeta[1], h2, a2)
         if known:
             y_ddot = (
                 np.zeros_like(y_dot) if self._y_dot_prev is None else (y_dot - self._y_dot_prev) / self.dt
@@ -286,6 +308,7 @@ class BacksteppingController:
         z = np.empty((self.order, self.n_followers))  # z[k] = z_{i,k+1}; the output is its transpose
         z[0], z[1] = z1, z2
         return {
+            "block": block,
             "z": z,
             "z1": z1,
             "z2": z2,
@@ -301,35 +324,39 @@ class BacksteppingController:
         """The one place that integrates: exact flows of eqs. (12)–(14), (16) and the filter over Δt.
 
         Both backstepping steps advance in one call of each flow (the laws broadcast over the
-        leading step axis: ``Q_J``, ``Q_h``, ``W_*`` are ``(n, N, p)``, ``z`` is ``(n, N)``).
+        leading step axis: ``Q_J``, ``Q_h``, ``W_*`` are ``(n, N, p)``, ``z`` is ``(n, N)``), in place
+        (:func:`~.laws.actor_critic_flow_into`, :func:`~.laws.identifier_flow_into`: the same bits as
+        the returning flows). The gap Ŵ_u − Ŵ_c is the one :meth:`_weight_norms` left in ``_W``.
         """
         c, dt = self.cfg, self.dt
         Q_J, Q_h = self._Q[0].swapaxes(-1, -2), self._Q[1].swapaxes(-1, -2)  # (n, N, p)
         if self.optimal:
-            self.W_u[...], self.W_c[...] = laws.actor_critic_flow(self.W_u, self.W_c, Q_J, c.phi_u, c.phi_c, dt)
+            gap = self._W[:, 3].swapaxes(-1, -2)
+            laws.actor_critic_flow_into(self.W_u, self.W_c, gap, Q_J, c.phi_u, c.phi_c, dt)
         if c.identifier:
-            self.W_h[...] = laws.identifier_flow(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt)
-        self.u_f = laws.lowpass_flow(self.u_f, u, c.lowpass_omega, dt)  # u held over [t, t+Δt)
+            laws.identifier_flow_into(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt, self._forcing)
+        # laws.lowpass_flow with its constant factor e^{−ω_f Δt} taken once (u held over [t, t+Δt))
+        self.u_f = u + (self.u_f - u) * self._lowpass_decay
 
-    def _weight_norms(self) -> dict[str, FloatArray]:
-        """‖Ŵ_u‖, ‖Ŵ_c‖, ‖Ŵ_h‖, ‖Ŵ_u − Ŵ_c‖ of both steps per follower: one reduction, ``(N,)`` each."""
-        W = self._W  # (n, 4, p, N)
+    def _weight_norms(self, block: FloatArray) -> dict[str, FloatArray]:
+        """‖Ŵ_u‖, ‖Ŵ_c‖, ‖Ŵ_h‖, ‖Ŵ_u − Ŵ_c‖ of both steps per follower (one reduction) and the
+        diagnostics, ``(N,)`` each: rows of this period's ``block`` (ĥ_k already written by
+        :meth:`_network_outputs`). Leaves the gap Ŵ_u − Ŵ_c in ``_W[:, 3]`` for :meth:`_integrate`."""
+        W, order, n = self._W, self.order, self.n_followers  # W: (n, 4, p, N)
+        nw = len(WEIGHT_NAMES)
         np.subtract(W[:, 0], W[:, 1], W[:, 3])
-        norms = np.add.reduce(np.multiply(W, W, self._W2), -2)  # Σ_l Ŵ_l², (n, 4, N)
+        norms = block[:nw].reshape(order, 4, n)
+        np.add.reduce(np.multiply(W, W, self._W2), -2, None, norms)  # Σ_l Ŵ_l², (n, 4, N)
         np.sqrt(norms, norms)
-        norms = norms.reshape(len(WEIGHT_NAMES), self.n_followers)
-        out = dict(zip(WEIGHT_NAMES, norms))
-        # ĥ_k = Ŵ_h,kᵀQ_h,k (node-major: a sum over axis 1 of (n, p, N)) and max_l of every basis
-        h_hat = np.add.reduce(W[:, 2] * self._Q[1], 1)  # (n, N)
-        peaks = np.max(self._Q, axis=2).reshape(2 * self.order, self.n_followers)  # [J_1, J_2, h_1, h_2]
-        out.update(zip(DIAGNOSTIC_NAMES, (*h_hat, *peaks)))
-        return out
+        # max_l of every basis, [J_1, J_2, h_1, h_2] (ĥ_k = Ŵ_h,kᵀQ_h,k sits in rows nw, nw + 1)
+        np.maximum.reduce(self._Q, 2, None, block[nw + order : nw + 3 * order].reshape(2, order, n))
+        return dict(zip(self.weight_names, block))
 
     def step(self, obs: Observation) -> ControlOutput:
         """Errors → u* → κ and event test → held u → torque; then the weights advance over Δt."""
         e = self._errors_and_bases(obs)
         u, kappa, fired, mode = self.trigger.step(obs.t, e["u_star"], e["z2"], self.ff_rate)
-        weights = self._weight_norms()  # the weights used this period
+        weights = self._weight_norms(e["block"])  # the weights used this period
         u_f = self.u_f
         self._integrate(e, u)  # rebinds self.u_f: the u_f used this period stays in the output
         self._y_dot_prev = np.array(obs.y_dot, float)

@@ -170,10 +170,19 @@ def virtual_control(
         z1, eta: ``(N,)``; W_h, Q_h: ``(N, p)``; W_u, Q_J: ``(N, p)``, or ``None`` to drop the
         actor term (the non-optimal baseline).
     """
-    inner = zeta1 * z1 + _dot(W_h, Q_h)
     if W_u is not None:
         assert Q_J is not None, "the actor term needs Q_J"
-        inner = inner + 0.5 * _dot(W_u, Q_J)
+    return virtual_control_of(z1, eta, zeta1, _dot(W_h, Q_h), None if W_u is None else _dot(W_u, Q_J))  # type: ignore[arg-type]
+
+
+def virtual_control_of(
+    z1: FloatArray, eta: FloatArray, zeta1: float, h: FloatArray, actor: FloatArray | None
+) -> FloatArray:
+    """Eq. (12) from the network outputs h = Ŵ_hᵀQ_h and actor = Ŵ_uᵀQ_J (``None``: no actor term),
+    ``(N,)`` each — :func:`virtual_control` with the dot products already taken (the same bits)."""
+    inner = zeta1 * z1 + h
+    if actor is not None:
+        inner = inner + 0.5 * actor
     return -inner / eta
 
 
@@ -186,10 +195,16 @@ def optimal_control(
 
     ``W_u = None`` drops the actor term (non-optimal baseline). Shapes as :func:`virtual_control`.
     """
-    out = -zeta_n * zn - _dot(W_h, Q_h)
     if W_u is not None:
         assert Q_J is not None, "the actor term needs Q_J"
-        out = out - 0.5 * _dot(W_u, Q_J)
+    return optimal_control_of(zn, zeta_n, _dot(W_h, Q_h), None if W_u is None else _dot(W_u, Q_J))  # type: ignore[arg-type]
+
+
+def optimal_control_of(zn: FloatArray, zeta_n: float, h: FloatArray, actor: FloatArray | None) -> FloatArray:
+    """Eq. (16) from the network outputs (as :func:`virtual_control_of`; the same bits as :func:`optimal_control`)."""
+    out = -zeta_n * zn - h
+    if actor is not None:
+        out = out - 0.5 * actor
     return out
 
 
@@ -298,6 +313,24 @@ def actor_critic_flow(
     return W_c_new + gap, W_c_new
 
 
+def actor_critic_flow_into(
+    W_u: FloatArray, W_c: FloatArray, gap: FloatArray, Q_J: FloatArray, phi_u: float, phi_c: float, dt: float
+) -> None:
+    """:func:`actor_critic_flow` in place, the same bits: ``gap`` must hold Ŵ_u − Ŵ_c on entry;
+    Ŵ_c, the gap and Ŵ_u (= Ŵ_c + gap) are overwritten with their values at t + Δt.
+
+    All three may be views (the controller's node-major weights); the two decay factors
+    e^{−φ s Δt} come from one multiply and one ``exp`` (−φ s Δt is formed in the same order).
+    """
+    s = _dot(Q_J, Q_J)
+    rates = np.multiply.outer(np.array([-phi_u, -phi_c]), s)  # (−φ_u s, −φ_c s), as −φ * s
+    rates *= dt
+    decay = np.exp(rates, rates)[..., None]
+    np.multiply(gap, decay[0], gap)
+    np.multiply(W_c, decay[1], W_c)
+    np.add(W_c, gap, W_u)
+
+
 def identifier_flow(
     W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float, dt: float
 ) -> FloatArray:
@@ -311,6 +344,20 @@ def identifier_flow(
         return W_h + delta * dt * forcing
     decay = math.exp(-delta * sigma * dt)
     return decay * W_h + (-math.expm1(-delta * sigma * dt) / sigma) * forcing
+
+
+def identifier_flow_into(
+    W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float, dt: float, scratch: FloatArray
+) -> None:
+    """:func:`identifier_flow` in place (``W_h`` overwritten, the same bits); ``scratch`` is an
+    array of ``W_h``'s shape for the forcing term."""
+    forcing = np.multiply(Q_h, (z**3)[..., None], scratch)
+    if sigma == 0.0:
+        np.multiply(forcing, delta * dt, forcing)
+    else:
+        np.multiply(W_h, math.exp(-delta * sigma * dt), W_h)
+        np.multiply(forcing, -math.expm1(-delta * sigma * dt) / sigma, forcing)
+    np.add(W_h, forcing, W_h)
 
 
 def lowpass_flow(u_f: FloatArray, u: FloatArray, omega_f: float, dt: float) -> FloatArray:

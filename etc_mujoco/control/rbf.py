@@ -73,7 +73,9 @@ class RBFBasis:
         sq = np.sum((chi[:, :, None] - self.centres[None, None, :]) ** 2, axis=1)
         return np.exp(-sq / self.width**2)
 
-    def first_and_all(self, chi: FloatArray, out: FloatArray | None = None) -> FloatArray:
+    def first_and_all(
+        self, chi: FloatArray, out: FloatArray | None = None, scratch: FloatArray | None = None
+    ) -> FloatArray:
         """Q(χ_1) and Q(χ) together, with one exponential: ``out[0]`` = Q of the first input
         column alone, ``out[1]`` = Q of every column, each ``(N, p)``.
 
@@ -86,11 +88,12 @@ class RBFBasis:
             chi: network inputs, ``(N, d)`` (a transposed ``(d, N)`` array is the fastest).
             out: where to write the result, ``(2, N, p)``, ideally a view of a ``(2, p, N)``
                 array (``.swapaxes(-1, -2)``); ``None`` allocates one like that.
+            scratch: a ``(d, p, N)`` array for the squared distances (``None``: allocated).
         """
         chi = np.asarray(chi, dtype=float)
         if out is None:
             out = np.empty((2, self.nodes, chi.shape[0])).swapaxes(-1, -2)
-        sq = np.subtract(chi.T[:, None, :], self.centres[:, None])  # (d, p, N): χ_d − c̄_l
+        sq = np.subtract(chi.T[:, None, :], self.centres[:, None], scratch)  # (d, p, N): χ_d − c̄_l
         np.multiply(sq, sq, sq)
         node_major = out.swapaxes(-1, -2)  # (2, p, N)
         node_major[0] = sq[0]

@@ -220,7 +220,9 @@ def candidates(u_star: FloatArray, zn: FloatArray, p: TriggerParams) -> FloatArr
     k_static = laws.kappa_static(u_star, zn, p.lam_bar, p.upsilon)  # type: ignore[arg-type]
     law = laws.kappa_dynamic if p.dynamic_law == "literal" else laws.kappa_dynamic_signed
     k_dynamic = law(u_star, zn, p.rho, p.rho_bar, p.upsilon)  # type: ignore[arg-type]
-    return np.stack([k_static, k_dynamic])
+    both = np.empty((2, *np.broadcast_shapes(np.shape(k_static), np.shape(k_dynamic))))
+    both[0], both[1] = k_static, k_dynamic
+    return both
 
 
 def candidate(u_star: FloatArray, zn: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams) -> FloatArray:
@@ -232,7 +234,7 @@ def candidate(u_star: FloatArray, zn: FloatArray, dynamic: npt.NDArray[np.bool_]
 def threshold(u_held: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams) -> FloatArray:
     """The hybrid threshold of eq. (17): ϱ|u| + λ* where dynamic, λ where static, ``(N,)``."""
     # static threshold: the constant λ (laws.threshold_static), broadcast by np.where
-    lam = float(p.lam) if np.ndim(p.lam) == 0 else p.lam  # type: ignore[arg-type]
+    lam = float(p.lam) if isinstance(p.lam, (float, int)) or np.ndim(p.lam) == 0 else p.lam  # type: ignore[arg-type]
     return np.where(dynamic, laws.threshold_dynamic(u_held, p.rho, p.lam_star), lam)  # type: ignore[arg-type]
 
 
@@ -317,11 +319,26 @@ class HybridTrigger:
         self.next_event = np.zeros(self.n, np.int64)  #: self-triggered: period index of the next event
         self._kappa_hist: list[FloatArray] = []  # the controller's last two (κ_static, κ_dynamic), each (2, N)
         self.started = False
-        self.static_events = np.zeros(self.n, int)
-        self.dynamic_events = np.zeros(self.n, int)
         self.periods = 0
         self._times: list[float] = []
         self._fired: list[npt.NDArray[np.bool_]] = []
+        self._dynamic: list[npt.NDArray[np.bool_]] = []  # the regime of every period (counting, below)
+
+    @property
+    def static_events(self) -> npt.NDArray[np.int_]:
+        """Events so far counted in the static regime, per follower, ``(N,)`` ints."""
+        return self._counts(False)
+
+    @property
+    def dynamic_events(self) -> npt.NDArray[np.int_]:
+        """Events so far counted in the dynamic regime, per follower, ``(N,)`` ints."""
+        return self._counts(True)
+
+    def _counts(self, dynamic: bool) -> npt.NDArray[np.int_]:
+        if not self._fired:
+            return np.zeros(self.n, int)
+        fired, regime_ = np.asarray(self._fired), np.asarray(self._dynamic)
+        return np.count_nonzero(fired & (regime_ if dynamic else ~regime_), axis=0).astype(int)
 
     def _held(self, t: float) -> FloatArray:
         """What the actuator applies at t without a new transmission (transmitted values only)."""
@@ -409,11 +426,10 @@ class HybridTrigger:
             self._next_self(k, fired, kappa, both)
         if p.hold != "zero" or p.mode == "self":
             self._kappa_hist = [*self._kappa_hist[-1:], both]
-        self.static_events += fired & ~dynamic
-        self.dynamic_events += fired & dynamic
-        self.periods += 1
+        self.periods += 1  # the events are counted from these lists when asked (static/dynamic_events)
         self._times.append(float(t))
         self._fired.append(fired)
+        self._dynamic.append(dynamic)
         if p.mode == "continuous":
             mode = np.full(self.n, MODE_CONTINUOUS, np.int8)
         else:
