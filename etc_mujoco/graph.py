@@ -73,7 +73,8 @@ def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:
     from .config import MAX_ABS_VALUE
 
     for name, arr in (("adjacency", a), ("pinning", b)):
-        if arr.size and np.all(np.isfinite(arr)) and np.abs(arr).max() > MAX_ABS_VALUE:
+        # max |a| as max(max a, −min a): no N² temporary of |a|
+        if arr.size and np.all(np.isfinite(arr)) and max(arr.max(), -arr.min()) > MAX_ABS_VALUE:
             at = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
             raise ConfigError(
                 f"graph {name}{''.join(f'[{int(k)}]' for k in at)} = {arr[at]!r} is out of range: "

@@ -68,6 +68,7 @@ def make_controller(
     *,
     ranges: InputRanges | None = None,
     nominal: NominalModel | None = None,
+    checked: bool = False,
 ) -> Controller:
     """Build the controller ``cfg.kind`` names for the graph (𝒜, b) and control period Δt.
 
@@ -80,6 +81,8 @@ def make_controller(
             ``cfg.rbf_inputs = "scaled"`` (ignored otherwise).
         nominal: the numbers the loop derived from the models (``nominal_inertia = "auto"``,
             ``bias_feedforward = "model"``, ``scale = "auto"`` need it).
+        checked: (𝒜, b) come from a :class:`~etc_mujoco.graph.Graph`, which validated them already
+            (the checks read all N² entries: at N = 3000 they are a visible part of a short run).
 
     Raises:
         ConfigError: what :func:`etc_mujoco.graph.validate` refuses (bad shapes, a self-loop, negative
@@ -89,7 +92,8 @@ def make_controller(
     A = np.asarray(adjacency, float)
     b = np.asarray(pinning, float)
     # square, finite, >= 0, no self-loops, every follower reached from the leader (so every η_i > 0)
-    validate_graph(A, b)
+    if not checked:
+        validate_graph(A, b)
     if not control_dt > 0:
         raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
     if cfg.kind == "pd":

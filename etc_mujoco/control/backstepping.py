@@ -376,6 +376,7 @@ class BacksteppingController:
             triggered=fired,
             mode=mode,
             weights=weights,
+            weight_block=e["block"][: len(weights)],
         )
 
     @staticmethod

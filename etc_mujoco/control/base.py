@@ -88,6 +88,8 @@ class ControlOutput:
         mode: regime used for the trigger test this period (MODE_*), ``(N,)`` int.
         weights: weight norms per follower, e.g. ``"W_u_1"``, ``"W_c_2"``, ``"W_h_1"``,
             ``"gap_1"`` (‖Ŵ_u − Ŵ_c‖), each ``(N,)``.
+        weight_block: optional ``(m, N)`` array whose rows *are* the first m values of ``weights``
+            (the same arrays, in order), so a trajectory can store them in one assignment.
     """
 
     u: FloatArray
@@ -99,6 +101,7 @@ class ControlOutput:
     triggered: npt.NDArray[np.bool_]
     mode: npt.NDArray[np.int8]
     weights: dict[str, FloatArray] = field(default_factory=dict)
+    weight_block: FloatArray | None = None
 
 
 def non_finite_state(out: ControlOutput) -> tuple[int, str, float] | None:
@@ -112,7 +115,10 @@ def non_finite_state(out: ControlOutput) -> tuple[int, str, float] | None:
     Returns:
         (1-based follower, quantity, value), e.g. ``(1, "z_1", nan)`` or ``(2, "weight W_h_2", inf)``.
     """
-    parts = [out.z.ravel(), out.u_star, out.kappa, out.u_f, *out.weights.values()]
+    block = out.weight_block
+    m = 0 if block is None else len(block)  # the first m weights are the rows of the block
+    weights = list(out.weights.values())[m:] if m < len(out.weights) else []
+    parts = [out.z.ravel(), out.u_star, out.kappa, out.u_f, *([block.ravel()] if m else []), *weights]  # type: ignore[union-attr]
     if math.isfinite(float(np.add.reduce(np.concatenate(parts)))):
         return None
     named: list[tuple[str, FloatArray]] = [(f"z_{k + 1}", out.z[:, k]) for k in range(out.z.shape[1])]

@@ -72,6 +72,7 @@ def build_controller(
         cfg.sim.control_dt,
         ranges=ranges,
         nominal=nominal_model(resolution),
+        checked=isinstance(graph, Graph),
     )
     return wrap_for_target(cfg, ctrl, plant)
 

@@ -141,13 +141,9 @@ def tracking(
 def _causes(bad: list[int], sat: FloatArray, d_share: FloatArray, c_share: FloatArray, diverged: BoolArray) -> str:
     """The likely cause of each untracked follower (0-based ``bad``), followers of one cause together."""
     causes: dict[str, list[tuple[int, float]]] = {}
+    d_known, c_known = np.nan_to_num(d_share), np.nan_to_num(c_share, nan=1.0)  # once, not per follower
     for i in bad:
-        kind, value = metrics.likely_cause(
-            float(sat[i]),
-            float(np.nan_to_num(d_share[i])),
-            float(np.nan_to_num(c_share[i], nan=1.0)),
-            bool(diverged[i]),
-        )
+        kind, value = metrics.likely_cause(float(sat[i]), float(d_known[i]), float(c_known[i]), bool(diverged[i]))
         causes.setdefault(kind, []).append((i + 1, value))
     return "; ".join(
         f"{_who([i for i, _ in got])}: {metrics.say_cause(kind, [v for _, v in got])}" for kind, got in causes.items()

@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -42,10 +42,13 @@ class Trajectory:
     weights: dict[str, FloatArray]
     disturbance: dict[str, FloatArray]
     length: int = 0
+    #: ``(n_weights, K, N)``: ``weights[name]`` are its rows (each a C-contiguous ``(K, N)`` array)
+    weight_rows: FloatArray | None = field(default=None, repr=False)
 
     @classmethod
     def empty(cls, k: int, n: int, order: int, weight_names: tuple[str, ...]) -> "Trajectory":
         z = lambda: np.zeros((k, n))  # noqa: E731
+        rows = np.zeros((len(weight_names), k, n))
         return cls(
             t=np.zeros(k),
             y=z(),
@@ -62,8 +65,9 @@ class Trajectory:
             triggered=np.zeros((k, n), bool),
             mode=np.zeros((k, n), np.int8),
             saturated=np.zeros((k, n), bool),
-            weights={w: z() for w in weight_names},
+            weights=dict(zip(weight_names, rows)),
             disturbance={d: z() for d in ("deterministic", "fault", "noise")},
+            weight_rows=rows,
         )
 
     def store(
@@ -84,8 +88,13 @@ class Trajectory:
         self.triggered[k], self.mode[k] = out.triggered, out.mode
         if saturated is not None:
             self.saturated[k] = saturated
-        for name, arr in self.weights.items():
-            arr[k] = out.weights[name]
+        block, rows = out.weight_block, self.weight_rows
+        m = 0 if block is None or rows is None else len(block)  # the first m weights in one assignment
+        if m:
+            rows[:m, k] = block  # type: ignore[index]
+        if m < len(self.weights):
+            for name in list(self.weights)[m:]:
+                self.weights[name][k] = out.weights[name]
         for name, arr in self.disturbance.items():
             arr[k] = dist[name]
         self.length = k + 1
@@ -105,6 +114,7 @@ class Trajectory:
                     else v
                 )
                 for name, v in self.__dict__.items()
+                if name != "weight_rows"  # its rows are the weights (cut above); not stored into again
             }
         )
 
