@@ -243,6 +243,34 @@ def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar
     return (1.0 + rho) * (u_star - rho_bar * np.tanh(rho_bar * zn / upsilon))
 
 
+def kappa_both(
+    u_star: FloatArray, zn: FloatArray, lam_bar: float, rho: float, rho_bar: float, upsilon: float, signed: bool
+) -> FloatArray:
+    """Both ETC candidates, ``(2, N)``: row 0 :func:`kappa_static` (eq. 18), row 1
+    :func:`kappa_dynamic` (eq. 19; ``signed``: :func:`kappa_dynamic_signed`), the same bits.
+
+    Every tanh argument is formed in the same order as in those functions (gain · z_n, then / Υ)
+    and the two or three tanh of a period are one call; the constants may be per-follower ``(N,)``.
+    """
+    u_star, zn = np.asarray(u_star, float), np.asarray(zn, float)
+    shape = np.broadcast_shapes(u_star.shape, zn.shape, np.shape(lam_bar), np.shape(rho_bar), np.shape(upsilon))
+    gain = np.empty((2 if signed else 3, *shape))  # (λ̄, ϱ̄[, u*]) row by row
+    gain[0], gain[1] = lam_bar, rho_bar
+    if not signed:
+        gain[2] = u_star
+    t = np.multiply(gain, zn)
+    np.divide(t, upsilon, t)
+    np.tanh(t, t)
+    np.multiply(gain, t, t)  # λ̄ tanh(λ̄ z/Υ), ϱ̄ tanh(ϱ̄ z/Υ)[, u* tanh(u* z/Υ)]
+    out = np.empty((2, *shape))
+    np.subtract(u_star, t[0], out[0])
+    if signed:
+        out[1] = (1.0 + rho) * (u_star - t[1])
+    else:
+        out[1] = -(1.0 + rho) * (t[2] + t[1])
+    return out
+
+
 def threshold_static(lam: float, u: FloatArray) -> FloatArray:
     """Fixed threshold of eq. (17): next event when |π_i| ≥ λ_i, ``(N,)``."""
     return np.full(np.shape(u), float(lam))

@@ -216,13 +216,17 @@ def regime(u_held: FloatArray, p: TriggerParams) -> npt.NDArray[np.bool_]:
 
 
 def candidates(u_star: FloatArray, zn: FloatArray, p: TriggerParams) -> FloatArray:
-    """Both candidates, ``(2, N)``: row 0 eq. (18) (static), row 1 eq. (19) or its signed reading (dynamic)."""
-    k_static = laws.kappa_static(u_star, zn, p.lam_bar, p.upsilon)  # type: ignore[arg-type]
-    law = laws.kappa_dynamic if p.dynamic_law == "literal" else laws.kappa_dynamic_signed
-    k_dynamic = law(u_star, zn, p.rho, p.rho_bar, p.upsilon)  # type: ignore[arg-type]
-    both = np.empty((2, *np.broadcast_shapes(np.shape(k_static), np.shape(k_dynamic))))
-    both[0], both[1] = k_static, k_dynamic
-    return both
+    """Both candidates, ``(2, N)``: row 0 eq. (18) (static), row 1 eq. (19) or its signed reading (dynamic)
+    (:func:`~.laws.kappa_both`: the bits of :func:`~.laws.kappa_static` and :func:`~.laws.kappa_dynamic`)."""
+    return laws.kappa_both(
+        u_star,
+        zn,
+        p.lam_bar,  # type: ignore[arg-type]
+        p.rho,  # type: ignore[arg-type]
+        p.rho_bar,  # type: ignore[arg-type]
+        p.upsilon,  # type: ignore[arg-type]
+        signed=p.dynamic_law != "literal",
+    )
 
 
 def candidate(u_star: FloatArray, zn: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams) -> FloatArray:
