@@ -230,8 +230,11 @@ class Plant:
 
     def command(self, torque: FloatArray) -> None:
         """Hold ``torque`` (joint generalized force) on the actuators: ctrl = torque / (gain · gear)."""
-        self._ctrl[:] = torque / self._gain
-        self.data.ctrl[self.index.actuator_id] = self._ctrl
+        np.divide(torque, self._gain, self._ctrl)
+        if self._ctrl_view is not None:
+            self._ctrl_view[...] = self._ctrl
+        else:
+            self.data.ctrl[self.index.actuator_id] = self._ctrl
 
     # ----------------------------------------------------------------------------------------
     def disturbance(
@@ -290,6 +293,7 @@ class Plant:
         self._y_view = _view(dta.qpos, idx.qpos_adr)
         self._yd_view = _view(dta.qvel, idx.dof_adr)
         self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
+        self._ctrl_view = _view(dta.ctrl, idx.actuator_id)
         self._no_draws = np.zeros((0, n))
         self._neg_mu = -self.fault_mu
         self._fault_rows_zero = True  # the fault rows of _terms hold zeros (no fault period written yet)

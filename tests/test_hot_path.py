@@ -1,0 +1,179 @@
+"""The loop's fused and in-place forms (issue 15, item 5) are the reference formulas bit for bit.
+
+The hot path computes the paper's laws with fewer numpy calls: both steps' network outputs from
+one multiply and one reduction, the exact flows in place, both ETC candidates in one pass, the
+weight norms and diagnostics written into one block that the trajectory stores in one assignment.
+Each is compared here with the plain function of :mod:`etc_mujoco.control.laws` (the oracle the
+rest of the suite checks by hand) by its bytes, for follower counts where numpy's reduction order
+could differ (N = 1: pairwise over the nodes; N > 1: sequential), on the controller's node-major
+layout. A single run is also compared with the same run written through the per-name paths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from etc_mujoco import config as C, graph as G
+from etc_mujoco.control import laws, make_controller
+from etc_mujoco.control.base import Observation
+from etc_mujoco.plant import Plant
+from etc_mujoco.sim import simulate
+from etc_mujoco.sim.build import build_controller, make_graph
+
+SIZES = (1, 2, 3, 8, 300)
+
+
+def _node_major(rng: np.random.Generator, n_steps: int, n: int, p: int = 9) -> np.ndarray:
+    """An ``(n_steps, N, p)`` view of a ``(n_steps, p, N)`` array, as the controller stores weights."""
+    return rng.normal(size=(n_steps, p, n)).swapaxes(-1, -2)
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+
+
+@pytest.mark.parametrize("n", SIZES)
+def test_in_place_flows_equal_the_returning_flows(n):
+    rng = np.random.default_rng(n)
+    W_u, W_c, W_h = (_node_major(rng, 2, n) for _ in range(3))
+    Q_J, Q_h = (np.abs(_node_major(rng, 2, n)) for _ in range(2))
+    z = rng.normal(size=(2, n))
+    ref_u, ref_c = laws.actor_critic_flow(W_u, W_c, Q_J, 13.0, 15.0, 0.01)
+    gap = _node_major(rng, 2, n)
+    np.subtract(W_u, W_c, gap)
+    laws.actor_critic_flow_into(W_u, W_c, gap, Q_J, 13.0, 15.0, 0.01)
+    assert _same(W_u, ref_u) and _same(W_c, ref_c)
+    for sigma in (0.0, 0.6):
+        ref_h = laws.identifier_flow(W_h, Q_h, z, 2.0, sigma, 0.01)
+        laws.identifier_flow_into(W_h, Q_h, z, 2.0, sigma, 0.01, _node_major(rng, 2, n))
+        assert _same(W_h, ref_h)
+
+
+@pytest.mark.parametrize("n", SIZES)
+def test_fused_candidates_equal_eq18_and_eq19(n):
+    rng = np.random.default_rng(10 + n)
+    for scale in (1e-3, 1.0, 1e3):
+        u, z = rng.normal(0.0, 10.0 * scale, n), rng.normal(0.0, scale, n)
+        for lb, rho, rb, ups in ((3.0, 0.28, 3.0, 0.3), tuple(rng.uniform(0.1, 5.0, n) for _ in range(4))):
+            both = laws.kappa_both(u, z, lb, rho, rb, ups, signed=False)
+            signed = laws.kappa_both(u, z, lb, rho, rb, ups, signed=True)
+            assert _same(both[0], laws.kappa_static(u, z, lb, ups))
+            assert _same(both[1], laws.kappa_dynamic(u, z, rho, rb, ups))
+            assert _same(signed[0], both[0])
+            assert _same(signed[1], laws.kappa_dynamic_signed(u, z, rho, rb, ups))
+
+
+@pytest.mark.parametrize("actor", [True, False])
+def test_control_laws_from_network_outputs_equal_the_laws(actor):
+    rng = np.random.default_rng(3)
+    n = 5
+    W_h, Q_h, W_u, Q_J = (_node_major(rng, 1, n)[0] for _ in range(4))
+    z, eta = rng.normal(size=n), rng.uniform(1.0, 3.0, n)
+    h = laws._dot(W_h, Q_h)
+    a = laws._dot(W_u, Q_J) if actor else None
+    W, Q = (W_u, Q_J) if actor else (None, None)
+    assert _same(laws.virtual_control_of(z, eta, 1.2, h, a), laws.virtual_control(z, eta, 1.2, W_h, Q_h, W, Q))
+    assert _same(laws.optimal_control_of(z, 1.5, h, a), laws.optimal_control(z, 1.5, W_h, Q_h, W, Q))
+
+
+def _controller(n: int, **over):
+    cfg = dataclasses.replace(C.RunConfig().controller, **over)
+    if n == 3:
+        return make_controller(cfg, G.PAPER_ADJACENCY, G.PAPER_PINNING, 0.01)
+    b = np.zeros(n)
+    b[0] = 1.0
+    return make_controller(cfg, G.chain(n), b, 0.01)
+
+
+@pytest.mark.parametrize("n", SIZES)
+@pytest.mark.parametrize("kind", ["optimal", "non-optimal"])
+def test_controller_network_outputs_and_block_are_the_laws(n, kind):
+    """ĥ_k (the diagnostic) and the weight norms of a period equal laws._dot and a norm of the
+    weights before the period's flows; the output block's rows are the weight arrays themselves."""
+    ctrl = _controller(n, kind=kind)
+    rng = np.random.default_rng(n)
+    obs = [
+        Observation(t=0.01 * k, y=rng.normal(size=n), y_dot=rng.normal(size=n), y_r=0.2, y_r_dot=0.1, y_r_ddot=0.0)
+        for k in range(4)
+    ]
+    ctrl.reset(obs[0])
+    for o in obs:
+        W_u, W_h = ctrl.W_u.copy(order="K"), ctrl.W_h.copy(order="K")  # node-major, as the controller's
+        out = ctrl.step(o)
+        Q_J, Q_h = ctrl._Q[0].swapaxes(-1, -2), ctrl._Q[1].swapaxes(-1, -2)  # this period's bases
+        for k in range(2):
+            assert _same(out.weights[f"h_hat_{k + 1}"], laws._dot(W_h[k], Q_h[k]))
+            assert _same(out.weights[f"W_u_{k + 1}"], np.sqrt(np.add.reduce(W_u[k] * W_u[k], axis=-1)))
+        u_star = laws.optimal_control(
+            out.z[:, 1], ctrl.zeta[1], W_h[1], Q_h[1], W_u[1] if kind == "optimal" else None, Q_J[1]
+        )
+        assert _same(out.u_star, u_star)
+        block = out.weight_block
+        assert block is not None and len(block) == len(ctrl.weight_names) == len(out.weights)
+        for row, (name, w) in zip(block, out.weights.items()):
+            assert np.shares_memory(row, w) and _same(row, w), name
+
+
+def test_trajectory_rows_equal_the_per_name_store():
+    """A run stored through the output block (one assignment per period) and the same run with the
+    block withheld (every weight row by name, the path of controllers without a block) are equal."""
+    cfg = C.load(
+        overrides={"sim.duration": 1.0, "record.mcap": False, "record.rerun": False, "record.identifier_target": True}
+    )
+    fast = simulate(cfg)
+    plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
+    ctrl = build_controller(cfg, make_graph(cfg), plant)
+
+    class NoBlock:
+        order, weight_names = ctrl.order, ctrl.weight_names
+
+        def reset(self, obs):
+            ctrl.reset(obs)
+
+        def step(self, obs):
+            return dataclasses.replace(ctrl.step(obs), weight_block=None)
+
+        def summary(self):
+            return ctrl.summary()
+
+    slow = simulate(cfg, controller=NoBlock(), plant=plant)
+    assert list(fast.trajectory.weights) == list(slow.trajectory.weights)
+    assert "h_true_1" in fast.trajectory.weights  # names beyond the block are stored by name
+    for name, w in fast.trajectory.weights.items():
+        assert w.flags.c_contiguous and _same(w, slow.trajectory.weights[name]), name
+    assert _same(fast.trajectory.y, slow.trajectory.y)
+
+
+def test_event_counts_equal_a_count_of_the_history():
+    ctrl = _controller(3)
+    rng = np.random.default_rng(7)
+    fired, dynamic = [], []
+    for k in range(200):
+        o = Observation(t=0.01 * k, y=rng.normal(size=3), y_dot=rng.normal(size=3), y_r=0.0, y_r_dot=0.0, y_r_ddot=0.0)
+        out = ctrl.step(o)
+        fired.append(out.triggered)
+        dynamic.append(out.mode == 1)
+    f, d = np.array(fired), np.array(dynamic)
+    tr = ctrl.trigger
+    assert 0 < f.sum() < f.size and 0 < d.sum() < d.size  # both regimes and both outcomes occur
+    np.testing.assert_array_equal(tr.static_events, (f & ~d).sum(axis=0))
+    np.testing.assert_array_equal(tr.dynamic_events, (f & d).sum(axis=0))
+    s = ctrl.summary()
+    assert s["events"] == f.sum(axis=0).tolist() and s["static_events"] == (f & ~d).sum(axis=0).tolist()
+
+
+def test_graph_checks_read_once_and_same_verdicts():
+    """make_controller(checked=True) skips the N² checks a Graph already made; without it the
+    same refusals as before (a follower the leader cannot reach)."""
+    a = G.chain(4)
+    a[2, 1] = 0.0  # followers 3 and 4 cut off
+    b = np.array([1.0, 0.0, 0.0, 0.0])
+    assert G.unreachable(a, b) == [2, 3]
+    with pytest.raises(C.ConfigError, match="followers 3, 4 cannot be reached"):
+        make_controller(C.RunConfig().controller, a, b, 0.01)
+    for big in (2e12, -2e12):  # max |a| from max and min: both signs are caught, the entry is named
+        with pytest.raises(C.ConfigError, match=r"adjacency\[1\]\[0\] = .* is out of range"):
+            G.validate(np.array([[0.0, 0.0], [big, 0.0]]), np.ones(2))
