@@ -359,7 +359,7 @@ class Plant:
         n_sub = self.n_substeps
         poll = self.interrupt_check if n_sub > POLL_SUBSTEPS else None
         gather = yv is None or ydv is None
-        y, yd = yv, ydv
+        y, yd = (yv, ydv) if yv is not None and ydv is not None else (dta.qpos[:0], dta.qvel[:0])
         for k in range(n_sub):
             if poll is not None and k % POLL_SUBSTEPS == POLL_SUBSTEPS - 1 and poll():
                 raise KeyboardInterrupt  # the loop ends the run at t0: this period is not recorded

@@ -243,11 +243,11 @@ class BacksteppingController:
         W, Q, nw = self._W, self._Q, len(WEIGHT_NAMES)
         if not self.optimal:
             out = block[nw + k]
-            np.add.reduce(np.multiply(W[k, 2], Q[1, k], self._prod[0]), 0, None, out)
+            np.add.reduce(np.multiply(W[k, 2], Q[1, k], self._prod[0]), axis=0, out=out)
             return out, None
         # rows (h_hat_k, actor_k) of the block are 2 + order rows apart; W[k, 2::-2] = (Ŵ_h, Ŵ_u)
         rows = block[nw + k :: len(DIAGNOSTIC_NAMES)][:2]
-        np.add.reduce(np.multiply(W[k, 2::-2], Q[::-1, k], self._prod), 1, None, rows)
+        np.add.reduce(np.multiply(W[k, 2::-2], Q[::-1, k], self._prod), axis=1, out=rows)
         return rows[0], rows[1]
 
     def _errors_and_bases(self, obs: Observation) -> dict[str, FloatArray]:
@@ -346,10 +346,10 @@ class BacksteppingController:
         nw = len(WEIGHT_NAMES)
         np.subtract(W[:, 0], W[:, 1], W[:, 3])
         norms = block[:nw].reshape(order, 4, n)
-        np.add.reduce(np.multiply(W, W, self._W2), -2, None, norms)  # Σ_l Ŵ_l², (n, 4, N)
+        np.add.reduce(np.multiply(W, W, self._W2), axis=-2, out=norms)  # Σ_l Ŵ_l², (n, 4, N)
         np.sqrt(norms, norms)
         # max_l of every basis, [J_1, J_2, h_1, h_2] (ĥ_k = Ŵ_h,kᵀQ_h,k sits in rows nw, nw + 1)
-        np.maximum.reduce(self._Q, 2, None, block[nw + order : nw + 3 * order].reshape(2, order, n))
+        np.maximum.reduce(self._Q, axis=2, out=block[nw + order : nw + 3 * order].reshape(2, order, n))
         return dict(zip(self.weight_names, block))
 
     def step(self, obs: Observation) -> ControlOutput:
