@@ -78,30 +78,24 @@ def simulate_batch(
     ETC constants for all N·M_b followers) replaces ``cfg.controller`` in the batch: each replica
     block then runs with its own parameters.
     """
-    from ..control import make_controller
-    from ..control.scaling import run_input_ranges
-    from ..identifier_target import wrap_for_target
+    from ..graph import Graph
     from ..noise import NormalSource
     from ..plant import Plant
-    from ..sim import make_graph, nominal_model, prepare, simulate
+    from ..sim import build_controller, make_graph, prepare, simulate
 
     n, m = cfg.scene.n_followers, len(replicas)
     graph = make_graph(cfg, base)
-    A, b = block_graph(graph.adjacency, graph.pinning, m)
     noise = NormalSource([np.random.default_rng(cfg.sim.seed + r) for r in replicas], [n] * m)
     # every replica block at the single run's positions (the layout repeats every N followers)
     bcfg = batched_config(cfg, replicas, spacing=cfg.scene.spacing)
     plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise, layout_period=n)
     if _can_collide(plant.model):  # overlapping replicas would touch: space them all apart
         plant = Plant(bcfg, np.random.default_rng(bcfg.sim.seed), base, noise=noise)
-    ccfg = cfg.controller if controller is None else controller
-    bcfg = bcfg.replace(controller=ccfg)
+    bcfg = bcfg.replace(controller=cfg.controller if controller is None else controller)
     res = prepare(bcfg, plant)  # model-derived settings ("auto"), the same for every replica
-    ref = res.reference(cfg.leader)
-    ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
-    ctrl = wrap_for_target(
-        bcfg, make_controller(ccfg, A, b, cfg.sim.control_dt, ranges=ranges, nominal=nominal_model(res)), plant
-    )
+    # the single run's controller, on m disconnected copies of its graph (input ranges, target and
+    # nominal model as a single run builds them: only per-follower constants differ in a batch)
+    ctrl = build_controller(bcfg, Graph(*block_graph(graph.adjacency, graph.pinning, m)), plant, res)
     return simulate(bcfg, base=base, controller=ctrl, plant=plant, resolution=res)
 
 
