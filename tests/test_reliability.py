@@ -353,6 +353,32 @@ def test_custom_controller_divergence_names_time_follower_quantity(law, quantity
     assert result.error.startswith(str(DivergenceError(d["t"], d["follower"], quantity, d["value"])))
 
 
+def test_divergence_cause_of_a_cart_in_a_mixed_scene_is_in_newtons(tmp_path):
+    """A mixed arm + cart scene whose cart (a slide joint, here without a ctrlrange so that its
+    force is not clipped) is pushed until its velocity passes 1e6 m/s (~0.04 s): the cause names the
+    cart's control force in N (the scene's joint_type is "mixed"; the follower's own joint is a slide)."""
+    cart = (C.MODELS_DIR / "cart.xml").read_text()
+    assert cart.count(' ctrlrange="-5 5"') == 1
+    (tmp_path / "free_cart.xml").write_text(cart.replace(' ctrlrange="-5 5"', ""))
+    cfg = C.load(
+        overrides={
+            "sim.duration": 1.0,
+            "scene.models": [str(C.MODELS_DIR / "arm.xml"), str(tmp_path / "free_cart.xml")],
+            "scene.n_followers": 2,
+            "scene.theta0": [0.0],
+            "graph.kind": "chain",
+            "disturbance.noise": False,
+            "disturbance.f_mode": "off",
+            "disturbance.fault": False,
+        }
+    )
+    law = lambda t, y: np.where(np.arange(y.size) == 1, 5e7, 0.0)  # noqa: E731  # 2.5e7 m/s² on the 2 kg cart
+    result = sim.simulate(cfg, controller=_Feedback(law))
+    d = result.summary["divergence"]
+    assert result.summary["joint_type"] == "mixed" and (d["quantity"], d["follower"]) == ("qvel", 2)
+    assert "the largest torque on follower 2 in the last period was control 5e+07 N (" in result.error
+
+
 # --------------------------------------------------------------------------------------------
 # Interruption (real signals to a real process)
 # --------------------------------------------------------------------------------------------

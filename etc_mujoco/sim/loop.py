@@ -19,6 +19,7 @@ import numpy.typing as npt
 from ..config import RunConfig
 from ..control.base import Controller, ControlOutput, Observation, non_finite_state
 from ..errors import DivergenceError, ParameterConditionWarning
+from ..follower_index import FollowerIndex
 from ..interrupts import StopRequest, deferred_interrupts
 from ..plant import Plant
 from ..records import StepRecord
@@ -237,7 +238,7 @@ def run_loop(
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * dt, cfg.sim.duration)
     except DivergenceError as exc:
-        status, error, divergence = "diverged", *_diverged(exc, traj, plant.index.joint_type)
+        status, error, divergence = "diverged", *_diverged(exc, traj, plant.index)
     except KeyboardInterrupt:
         status, error = "interrupted", f"interrupted at t = {t:.4f} s ({stop.signal or 'KeyboardInterrupt'})"
     finally:
@@ -248,9 +249,12 @@ def run_loop(
     return _result(cfg, parts, traj, status, error, divergence, wall=wall, recorded=recorded is not None)
 
 
-def _diverged(exc: DivergenceError, traj: Trajectory, joint_type: str) -> tuple[str, dict]:
-    """The error line of a divergence (with its likely cause unless the torque itself exploded) and
-    summary.json's ``divergence``: t [s], 1-based follower, quantity, value."""
+def _diverged(exc: DivergenceError, traj: Trajectory, index: FollowerIndex) -> tuple[str, dict]:
+    """The error line of a divergence (with its likely cause, in the diverged follower's force unit,
+    unless the torque itself exploded) and summary.json's ``divergence``: t [s], 1-based follower,
+    quantity, value."""
+    i = (exc.follower or 1) - 1
+    joint_type = index.joint_types[i] if index.joint_types else index.joint_type
     cause = "" if exc.quantity == "control torque" else divergence_cause(traj, exc.follower, joint_type)
     return str(exc) + cause, {"t": exc.t, "follower": exc.follower, "quantity": exc.quantity, "value": exc.value}
 

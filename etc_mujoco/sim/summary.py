@@ -160,7 +160,7 @@ def _who(ids: list[int]) -> str:
 
 def divergence_cause(traj: Trajectory, follower: int | None, joint_type: str) -> str:
     """Which torque was largest on the diverged follower in the last complete period (noise, fault,
-    the paper's f, or the control), with the fix for it."""
+    the paper's f, or the control), with the fix for it; ``joint_type``: that follower's joint."""
     if traj.length == 0 or follower is None:
         return ""
     k, i = traj.length - 1, follower - 1
@@ -173,7 +173,7 @@ def divergence_cause(traj: Trajectory, follower: int | None, joint_type: str) ->
     name, value = max(parts.items(), key=lambda kv: abs(kv[1]) if np.isfinite(kv[1]) else np.inf)
     if not abs(value) > 0:
         return ""
-    force = "N" if joint_type == "slide" else "N·m"
+    force = joint_units(joint_type)[1]
     fix = {
         "noise": "--set disturbance.wiener_intensity=auto (relative to the actuator), a smaller number, or --no-noise",
         "fault": "--set disturbance.fault=false",
