@@ -15,6 +15,10 @@ topic                      schema                          one message
 ``/scene``                 ``foxglove.SceneUpdate``        once, at the first period (protobuf)
 =========================  ==============================  =====================================
 
+Above :data:`PACK_ABOVE` followers the *packed* layout replaces the three per-follower topics by
+``/followers/state``, ``/followers/weights`` and ``/followers/disturbance``: one message per
+recorded period whose arrays hold every follower (element ``i - 1`` is follower ``i``).
+
 ``i`` is 1-based. ``log_time = publish_time = round(t · 1e9)``: integer nanoseconds of *simulation*
 time. A period is *recorded* when its index is a multiple of ``RunMeta.record_every`` (K, default 1).
 Every JSON field has one JSON type (what Foxglove's JSON-Schema parser accepts); a non-finite

@@ -4,7 +4,8 @@ Timeline ``sim_time`` (duration, seconds of *simulation* time). Entity tree (``i
 
     /world                         ViewCoordinates RIGHT_HAND_Z_UP (static)
     /world/followers/<i>/<geom>    the follower's geoms in their local frame (static)
-                                   + Transform3D(translation, quaternion from geom_xmat) per control period
+                                   + Transform3D(translation, quaternion from geom_xmat) per recorded
+                                   period (once for a geom fixed to the world)
     /world/scene/<geom>            scene geometry (follower 0), transform logged at the first period
     /world/leader_target           Arrows3D per period: from each arm's pivot to where y_r would put
                                    the tip (only when meta.extra has "pivots" and "arm_length")

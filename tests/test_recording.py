@@ -957,3 +957,18 @@ def test_foxglove_typescript_reader_reads_the_run(paper_run: Path) -> None:
     assert got["encodings"]["/tf"] == ["protobuf", "protobuf"] and got["encodings"]["/leader"] == ["json", "jsonschema"]
     assert set(got["metadata"]) == set(metadata)
     assert got["lastJson"]["/leader"] == msgs["/leader"][-1][1]
+
+
+def test_number_tokens_spell_every_double_as_repr() -> None:
+    """The MCAP writer's one-call number formatting (orjson + exponent respelling) equals Python's
+    repr — what compact json.dumps writes — for doubles of every magnitude, sign and edge."""
+    from etc_mujoco.recording_encode import number_tokens
+
+    rng = np.random.default_rng(7)
+    mantissa = rng.uniform(1.0, 10.0, 40_000) * rng.choice([-1.0, 1.0], 40_000)
+    v = mantissa * 10.0 ** rng.integers(-320, 308, 40_000).astype(float)
+    edges = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 1e-4, 1e-5, 1.5e-05]
+    edges += [9.999999999999999e-05, 1e-6, 1e-7, 1e15, 1e16, 9999999999999998.0, 1e22, 0.1 + 0.2, 1 / 3, 2.0**53]
+    v = np.concatenate([v[np.isfinite(v)], edges, -np.array(edges), rng.standard_normal(5000) * 1e-5])
+    for chunk in np.array_split(v, 97):  # periods of different sizes
+        assert number_tokens(chunk) == [repr(x).encode() for x in chunk.tolist()]
