@@ -159,13 +159,12 @@ class PeriodEncoder:
         # slot j takes token perm[j] of [*number tokens, *extra tokens] (a constant permutation)
         where = {j: k for k, j in enumerate(nums + extras)}
         self.perm = [where[j] for j in range(len(slots))]
-        self.offset = np.array([0, 0, 2], dtype=np.intp)  # extra token = _CONSTS[value + offset]
 
     def encode(self, src: np.ndarray, saturated: np.ndarray, triggered: np.ndarray, modes: np.ndarray) -> list[bytes]:
         """The 3 N + 1 messages of a period; ``src = [t, y_r, y_r_dot, *block.ravel()]``, all finite."""
         toks = number_tokens(src[self.gather])
-        extra = (np.column_stack((saturated, triggered, modes)) + self.offset).ravel().tolist()
-        toks += map(_CONSTS.__getitem__, extra)
+        for s, tr, m in zip(saturated.tolist(), triggered.tolist(), modes.tolist()):  # N <= 12: plain Python
+            toks += (_CONSTS[s], _CONSTS[tr], _CONSTS[2 + m])
         return (self.template % tuple(map(toks.__getitem__, self.perm))).split(b"\n")
 
     def encode_non_finite(

@@ -200,6 +200,7 @@ class Scene3D:
         self._ident = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
         self._zero = Vector3(x=0.0, y=0.0, z=0.0)
         self._jt: tuple[np.ndarray, list[bool], list[str], list[str]] | None = None
+        self._values = np.zeros(2 * self.n)  # y_1..y_N, then N times y_r
 
     # -- per period ---------------------------------------------------------------------------
     def _joint_transforms(self, ts: Timestamp, y: np.ndarray, y_r: float) -> list[FrameTransform]:
@@ -216,9 +217,11 @@ class Scene3D:
                 [joint_frame(i + 1) for i in range(n)] + [target_frame(i + 1) for i in range(n)],
             )
         a, slide, parents, children = self._jt
-        values = np.concatenate([y, np.full(self.n, y_r)])
+        values = self._values
+        values[: self.n] = y
+        values[self.n :] = y_r
         half = 0.5 * values
-        q = np.concatenate([a * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1).tolist()
+        xyz, w = (a * np.sin(half)[:, None]).tolist(), np.cos(half).tolist()
         ident, zero = self._ident, self._zero
         if not any(slide):
             return [
@@ -227,9 +230,9 @@ class Scene3D:
                     parent_frame_id=par,
                     child_frame_id=ch,
                     translation=zero,
-                    rotation=Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]),
+                    rotation=Quaternion(x=qj[0], y=qj[1], z=qj[2], w=wj),
                 )
-                for par, ch, qj in zip(parents, children, q)
+                for par, ch, qj, wj in zip(parents, children, xyz, w)
             ]
         tr = (a * values[:, None]).tolist()
         return [
@@ -238,9 +241,9 @@ class Scene3D:
                 parent_frame_id=par,
                 child_frame_id=ch,
                 translation=Vector3(x=tj[0], y=tj[1], z=tj[2]) if sl else zero,
-                rotation=ident if sl else Quaternion(x=qj[0], y=qj[1], z=qj[2], w=qj[3]),
+                rotation=ident if sl else Quaternion(x=qj[0], y=qj[1], z=qj[2], w=wj),
             )
-            for par, ch, qj, tj, sl in zip(parents, children, q, tr, slide)
+            for par, ch, qj, wj, tj, sl in zip(parents, children, xyz, w, tr, slide)
         ]
 
     def transforms(self, ns: int, y: np.ndarray, y_r: float, xpos: np.ndarray, xmat: np.ndarray) -> FrameTransforms:
