@@ -12,7 +12,8 @@ from .claims import PAPER_TABLE_I
 from .markdown import ReportInputs, md_table
 
 
-def _f(x: float | None, nd: int = 4) -> str:
+def _decimals(x: float | None, nd: int = 4) -> str:
+    """``x`` with ``nd`` decimals; "–" for a missing or non-finite number."""
     return "–" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
 
 
@@ -36,8 +37,8 @@ def _variants_lines(b: dict[str, Any], rel: Callable[[Any], str]) -> list[str]:
                 v["variant"],
                 v["trial"],
                 " / ".join(f"{s:.2f}" for s in h["savings"]) if h["status"] == "ok" else h["status"],
-                " / ".join(_f(e) for e in h["rms"]) if h["status"] == "ok" else "–",
-                _f(min(gaps), 2) if gaps else "–",
+                " / ".join(_decimals(e) for e in h["rms"]) if h["status"] == "ok" else "–",
+                _decimals(min(gaps), 2) if gaps else "–",
                 f"{fr['worst_margin']:+.2f} pp, {fr['worst_rms']:.4f} rad",
             )
         )
@@ -66,7 +67,7 @@ def _dominant_lines(b: dict[str, Any]) -> list[str]:
                 d["events"][i],
                 d["continuous"][i],
                 f"{d['savings'][i]:.2f} %",
-                _f(d["rms"][i]),
+                _decimals(d["rms"][i]),
                 f"{p['static']}/{p['dynamic']}/{p['hybrid']}" if p else "–",
                 f"{paper[i]:.2f} %",
                 f"{d['savings'][i] - paper[i]:+.2f} pp",
@@ -94,9 +95,9 @@ def _band_lines(b: dict[str, Any]) -> list[str]:
             f"{bd['mean'][i]:.2f} %",
             f"{bd['q05'][i]:.2f}–{bd['q95'][i]:.2f} %",
             f"{paper[i]:.2f} %",
-            _f(bd["rms_mean"][i]),
-            _f(bd["rms_q95"][i]),
-            _f(bd["rms_max"][i]),
+            _decimals(bd["rms_mean"][i]),
+            _decimals(bd["rms_q95"][i]),
+            _decimals(bd["rms_max"][i]),
             "yes" if bd["ok"][i] else "**no**",
         )
         for i in range(n)
