@@ -23,6 +23,11 @@ def _grade(full: bool, some: bool) -> str:
     return "reproduced" if full else "partly" if some else "not reproduced"
 
 
+def _listed(xs: Any, nd: int) -> str:
+    """The numbers ``xs`` (one per follower) with ``nd`` digits, comma-separated."""
+    return ", ".join(fmt(x, nd) for x in xs)
+
+
 def _per_step(w: dict[str, Any], text: Callable[[dict[str, Any]], str]) -> str:
     """``step k: text(s)`` for the weight statistics ``s`` of every backstepping step k, joined by "; "."""
     return "; ".join(f"step {k[-1]}: {text(s)}" for k, s in w.items())
@@ -155,10 +160,8 @@ def identifier(family: dict[str, Any], band: float) -> list[Verdict]:
             "measured": _per_step(
                 w,
                 lambda s: (
-                    "‖Ŵ_h‖ 0 → max "
-                    + ", ".join(fmt(x, 2) for x in s["W_h_max"])
-                    + ", late/early max "
-                    + ", ".join(fmt(x, 2) for x in s["W_h_late_over_early_max"])
+                    f"‖Ŵ_h‖ 0 → max {_listed(s['W_h_max'], 2)}, "
+                    f"late/early max {_listed(s['W_h_late_over_early_max'], 2)}"
                 ),
             )
             + work,
@@ -206,12 +209,7 @@ def gap(family: dict[str, Any], band: float) -> list[Verdict]:
             "claim": "actor–critic gap near zero (Fig. 3)",
             "measured": _per_step(
                 w,
-                lambda s: (
-                    "gap at 0 s "
-                    + ", ".join(fmt(x, 3) for x in s["gap_initial"])
-                    + ", max after 2 s "
-                    + ", ".join(fmt(x, 3) for x in s["gap_max_after"])
-                ),
+                lambda s: f"gap at 0 s {_listed(s['gap_initial'], 3)}, max after 2 s {_listed(s['gap_max_after'], 3)}",
             ),
             "verdict": "reproduced" if near0 else "not reproduced",
         }
