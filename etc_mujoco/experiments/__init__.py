@@ -11,7 +11,8 @@ continuous     the same optimal controller updated every period (Table I, K_u)  
 non-optimal    backstepping + identifier + hybrid ETC, no actor–critic (Figs. 7–8)  kind
 fixed          ablation: fixed threshold |π| ≥ λ only                               trigger
 relative       ablation: relative threshold |π| ≥ ϱ|u| + λ* only                    trigger
-prose          ablation: Sec. II-B prose reading of the switch direction             switch
+prose          ablation: Sec. II-B prose reading of the switch direction            switch
+no-identifier  ablation: identifier laws off (Ŵ_h stays at its initial value)       identifier
 =============  ==================================================================  ===========
 
 and writes, into a new directory under ``logs/``, every run's directory, ``results.json``,
