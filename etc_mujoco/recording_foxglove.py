@@ -289,15 +289,13 @@ class Scene3D:
         return FrameTransforms(transforms=out)
 
     # -- once -----------------------------------------------------------------------------------
-    def scene(self, ns: int) -> SceneUpdate:
-        """The arm geometry and the target arrows (frame-locked: they follow their frames); call
-        after the first :meth:`transforms` (the pose of the first period places the geoms)."""
-        assert self._first is not None, "Scene3D.scene() before the first transforms()"
+    def _geom_poses(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """(frame, position, rotation) of every geom in the frame it is drawn in, from the pose of
+        the first recorded period."""
+        assert self._first is not None
         y0, xpos, xmat = self._first
-        ts = timestamp(ns)
-        entities = []
         free_index = {k: j for j, k in enumerate(self.free.tolist())}
-        poses = []  # (frame, position, rotation) of every geom, then all quaternions in one call
+        poses = []
         for k, g in enumerate(self.meta.geoms):
             p, rot = xpos[k], xmat[k].reshape(3, 3)
             mode = self.mode[k]
@@ -314,6 +312,45 @@ class Scene3D:
             else:
                 frame, p, rot = self.free_frames[free_index[k]], np.zeros(3), np.eye(3)
             poses.append((frame, p, rot))
+        return poses
+
+    def _target_entities(self, ts: Timestamp) -> list[SceneEntity]:
+        """One arrow per follower in ``follower<i>/target``: from the pivot along the rest
+        direction for the arm's length (where y_r puts the tip)."""
+        if self.target is None or self.axes is None:
+            return []
+        _, _, rest = self.target  # (N, 3): rest direction times the arm length
+        out = []
+        for i in range(self.n):
+            length = float(np.linalg.norm(rest[i]))
+            head = 0.15 * length
+            pose = Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=_quat(_x_to(rest[i])))
+            arrow = ArrowPrimitive(
+                pose=pose,
+                shaft_length=length - head,
+                shaft_diameter=0.02 * length,
+                head_length=head,
+                head_diameter=0.06 * length,
+                color=Color(r=0.84, g=0.15, b=0.16, a=0.9),
+            )
+            out.append(
+                SceneEntity(
+                    timestamp=ts,
+                    frame_id=target_frame(i + 1),
+                    id=f"leader_target/{i + 1}",
+                    frame_locked=True,
+                    arrows=[arrow],
+                )
+            )
+        return out
+
+    def scene(self, ns: int) -> SceneUpdate:
+        """The arm geometry and the target arrows (frame-locked: they follow their frames); call
+        after the first :meth:`transforms` (the pose of the first period places the geoms)."""
+        assert self._first is not None, "Scene3D.scene() before the first transforms()"
+        ts = timestamp(ns)
+        entities = []
+        poses = self._geom_poses()  # then all quaternions in one call
         quats = mat_to_quat_xyzw(np.array([r for _, _, r in poses]).reshape(-1, 3, 3)).tolist() if poses else []
         for k, (g, (frame, p, rot), q) in enumerate(zip(self.meta.geoms, poses, quats)):
             prims = geom_primitives(g, p, rot, q)
@@ -328,33 +365,50 @@ class Scene3D:
                     **prims,  # type: ignore[arg-type, unused-ignore]
                 )
             )
-        if self.target is not None and self.axes is not None:
-            _, _, rest = self.target  # (N, 3): rest direction times the arm length
-            for i in range(self.n):
-                length = float(np.linalg.norm(rest[i]))
-                head = 0.15 * length
-                pose = Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=_quat(_x_to(rest[i])))
-                arrow = ArrowPrimitive(
-                    pose=pose,
-                    shaft_length=length - head,
-                    shaft_diameter=0.02 * length,
-                    head_length=head,
-                    head_diameter=0.06 * length,
-                    color=Color(r=0.84, g=0.15, b=0.16, a=0.9),
-                )
-                entities.append(
-                    SceneEntity(
-                        timestamp=ts,
-                        frame_id=target_frame(i + 1),
-                        id=f"leader_target/{i + 1}",
-                        frame_locked=True,
-                        arrows=[arrow],
-                    )
-                )
-        return SceneUpdate(entities=entities)
+        return SceneUpdate(entities=entities + self._target_entities(ts))
 
 
 # -- the shipped layout -------------------------------------------------------------------------
+def _plot(title: str, series: list[tuple[str, str]]) -> Any:
+    import foxglove.layouts as fl
+
+    return fl.PlotPanel(
+        title=title,
+        config=fl.PlotConfig(
+            paths=[fl.PlotSeries(value=v, label=lab, timestamp_method="receiveTime") for v, lab in series],
+            show_legend=True,
+        ),
+    )
+
+
+def _follower_tab(i: int, packed: bool) -> Any:
+    """Follower ``i``'s tab: tracking, control & events, weights (packed: element i - 1 of the arrays)."""
+    import foxglove.layouts as fl
+
+    if packed:
+        s, w, at = "/followers/state", "/followers/weights", f"[{i - 1}]"
+    else:
+        s, w, at = f"/follower/{i}/state", f"/follower/{i}/weights", ""
+    control = [
+        (f"{s}.u{at}", f"u_{i} (held)"),
+        (f"{s}.kappa{at}", f"kappa_{i}"),
+        (f"/events{{follower=={i}}}.kappa", "event"),
+    ]
+    return fl.TabItem(
+        title=f"follower {i}",
+        content=fl.SplitContainer(
+            direction="column",
+            items=[
+                fl.SplitItem(content=_plot(f"{i}: tracking", [(f"{s}.y{at}", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
+                fl.SplitItem(content=_plot(f"{i}: control & events", control)),
+                fl.SplitItem(
+                    content=_plot(f"{i}: weights", [(f"{w}.{k}{at}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])
+                ),
+            ],
+        ),
+    )
+
+
 def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
     """The Foxglove layout (JSON) of ``docs/foxglove-layout.json``: the 3D panel beside one tab per
     follower (the first ``tabs``) with tracking, control & events and weight-norm plots.
@@ -366,45 +420,7 @@ def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
     """
     import foxglove.layouts as fl
 
-    def plot(title: str, series: list[tuple[str, str]]) -> fl.PlotPanel:
-        return fl.PlotPanel(
-            title=title,
-            config=fl.PlotConfig(
-                paths=[fl.PlotSeries(value=v, label=lab, timestamp_method="receiveTime") for v, lab in series],
-                show_legend=True,
-            ),
-        )
-
-    items = []
-    for i in range(1, min(n_followers, tabs) + 1):
-        if n_followers > PACK_ABOVE:  # packed layout: element i - 1 of the arrays of /followers/*
-            s, w, at = "/followers/state", "/followers/weights", f"[{i - 1}]"
-        else:
-            s, w, at = f"/follower/{i}/state", f"/follower/{i}/weights", ""
-        items.append(
-            fl.TabItem(
-                title=f"follower {i}",
-                content=fl.SplitContainer(
-                    direction="column",
-                    items=[
-                        fl.SplitItem(content=plot(f"{i}: tracking", [(f"{s}.y{at}", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
-                        fl.SplitItem(
-                            content=plot(
-                                f"{i}: control & events",
-                                [
-                                    (f"{s}.u{at}", f"u_{i} (held)"),
-                                    (f"{s}.kappa{at}", f"kappa_{i}"),
-                                    (f"/events{{follower=={i}}}.kappa", "event"),
-                                ],
-                            )
-                        ),
-                        fl.SplitItem(
-                            content=plot(f"{i}: weights", [(f"{w}.{k}{at}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])
-                        ),
-                    ],
-                ),
-            )
-        )
+    items = [_follower_tab(i, n_followers > PACK_ABOVE) for i in range(1, min(n_followers, tabs) + 1)]
     three_d = fl.ThreeDeePanel(
         title="arms",
         config=fl.ThreeDeeConfig(

@@ -93,6 +93,47 @@ def _packed_blueprint(meta: RunMeta) -> rrb.Blueprint:
     )
 
 
+def _follower_tab(i: int, groups: dict[str, list[str]]) -> rrb.Grid:
+    """Follower ``i``'s grid: tracking, control & events, weight norms, inter-event with K_u,
+    applied torque with saturation, and the identifier / RBF basis views when those are logged."""
+    o = f"/followers/{i}"
+    extra = []
+    if groups["identifier"]:
+        extra.append(
+            rrb.TimeSeriesView(
+                name=f"{i}: identifier ĥ_k vs true h*_k",
+                origin=f"{o}/weights",
+                contents=[f"$origin/{w}" for w in groups["identifier"]],
+            )
+        )
+    if groups["basis"]:
+        extra.append(
+            rrb.TimeSeriesView(
+                name=f"{i}: RBF basis activation max S",
+                origin=f"{o}/weights",
+                contents=[f"$origin/{w}" for w in groups["basis"]],
+            )
+        )
+    return rrb.Grid(
+        rrb.TimeSeriesView(name=f"{i}: tracking", origin=o, contents=["$origin/y", "$origin/y_ref", "$origin/error"]),
+        rrb.TimeSeriesView(
+            name=f"{i}: control & events", origin=o, contents=["$origin/u", "$origin/kappa", "$origin/events"]
+        ),
+        rrb.TimeSeriesView(
+            name=f"{i}: weights",
+            origin=f"{o}/weights",
+            contents=[f"$origin/{w}" for w in groups["norms"]] or None,  # type: ignore[arg-type]
+        ),
+        rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o, contents=["$origin/inter_event", "$origin/K_u"]),
+        rrb.TimeSeriesView(
+            name=f"{i}: applied torque, saturation", origin=o, contents=["$origin/applied", "$origin/saturated"]
+        ),
+        *extra,
+        grid_columns=2,
+        name=f"follower {i}",
+    )
+
+
 def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
     """The layout ``rerun run.rrd`` opens on: the arms in 3D beside one tab per follower.
 
@@ -102,7 +143,6 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
     """
     if packed(meta):
         return _packed_blueprint(meta)
-    tabs = []
     # the weights the controller reports: norms, the identifier's ĥ beside the true h* (when logged),
     # and how active each RBF basis is (max_l S_l) — each group in its own view
     groups = {
@@ -110,49 +150,7 @@ def default_blueprint(meta: RunMeta) -> rrb.Blueprint:
         "identifier": [w for w in meta.weight_names if w.startswith(("h_hat_", "h_true_"))],
         "basis": [w for w in meta.weight_names if w.startswith("S_max_")],
     }
-    for i in range(1, meta.n_followers + 1):
-        o = f"/followers/{i}"
-        extra = []
-        if groups["identifier"]:
-            extra.append(
-                rrb.TimeSeriesView(
-                    name=f"{i}: identifier ĥ_k vs true h*_k",
-                    origin=f"{o}/weights",
-                    contents=[f"$origin/{w}" for w in groups["identifier"]],
-                )
-            )
-        if groups["basis"]:
-            extra.append(
-                rrb.TimeSeriesView(
-                    name=f"{i}: RBF basis activation max S",
-                    origin=f"{o}/weights",
-                    contents=[f"$origin/{w}" for w in groups["basis"]],
-                )
-            )
-        tabs.append(
-            rrb.Grid(
-                rrb.TimeSeriesView(
-                    name=f"{i}: tracking", origin=o, contents=["$origin/y", "$origin/y_ref", "$origin/error"]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: control & events", origin=o, contents=["$origin/u", "$origin/kappa", "$origin/events"]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: weights",
-                    origin=f"{o}/weights",
-                    contents=[f"$origin/{w}" for w in groups["norms"]] or None,  # type: ignore[arg-type]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: inter-event, K_u", origin=o, contents=["$origin/inter_event", "$origin/K_u"]
-                ),
-                rrb.TimeSeriesView(
-                    name=f"{i}: applied torque, saturation", origin=o, contents=["$origin/applied", "$origin/saturated"]
-                ),
-                *extra,
-                grid_columns=2,
-                name=f"follower {i}",
-            )
-        )
+    tabs = [_follower_tab(i, groups) for i in range(1, meta.n_followers + 1)]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(name="arms", origin="/world", eye_controls=_eye(meta)),
