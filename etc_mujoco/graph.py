@@ -101,13 +101,26 @@ def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:
 
 
 def unreachable(adjacency: FloatArray, pinning: FloatArray) -> list[int]:
-    """0-based followers with no information path from the leader (breadth-first search)."""
+    """0-based followers with no information path from the leader (breadth-first search).
+
+    A sparse graph (at most 8 edges per follower) is searched over its edge list, O(N + E) after
+    one pass over 𝒜; a dense one column by column (each column one vectorised test).
+    """
     n = adjacency.shape[0]
+    edges = adjacency > 0
+    if np.count_nonzero(edges) <= 8 * n:
+        hears, told = np.nonzero(edges)  # edge e: follower hears[e] hears follower told[e]
+        by_teller = np.argsort(told, kind="stable")
+        listeners = hears[by_teller].tolist()
+        starts = np.searchsorted(told[by_teller], np.arange(n + 1)).tolist()
+        heard_by = lambda j: listeners[starts[j] : starts[j + 1]]  # noqa: E731
+    else:
+        heard_by = lambda j: np.flatnonzero(adjacency[:, j] > 0).tolist()  # noqa: E731
     reached = set(np.flatnonzero(pinning > 0).tolist())
     frontier = list(reached)
     while frontier:
         j = frontier.pop()
-        for i in np.flatnonzero(adjacency[:, j] > 0).tolist():  # i hears j
+        for i in heard_by(j):  # i hears j
             if i not in reached:
                 reached.add(i)
                 frontier.append(i)

@@ -177,3 +177,30 @@ def test_graph_checks_read_once_and_same_verdicts():
     for big in (2e12, -2e12):  # max |a| from max and min: both signs are caught, the entry is named
         with pytest.raises(C.ConfigError, match=r"adjacency\[1\]\[0\] = .* is out of range"):
             G.validate(np.array([[0.0, 0.0], [big, 0.0]]), np.ones(2))
+
+
+def test_unreachable_sparse_and_dense_paths_agree_with_a_plain_search():
+    """The edge-list search (≤ 8 edges per follower) and the column search give the followers a
+    plain breadth-first search over the dense matrix does not reach."""
+
+    def plain(a, b):
+        seen = {i for i in range(len(b)) if b[i] > 0}
+        todo = list(seen)
+        while todo:
+            j = todo.pop()
+            for i in range(len(b)):
+                if a[i, j] > 0 and i not in seen:
+                    seen.add(i)
+                    todo.append(i)
+        return sorted(set(range(len(b))) - seen)
+
+    rng = np.random.default_rng(5)
+    dense = 0
+    for trial in range(200):
+        n = int(rng.integers(1, 30))
+        a = (rng.random((n, n)) < rng.random() * (0.15 if trial % 2 else 1.0)) * rng.random((n, n))
+        np.fill_diagonal(a, 0.0)
+        b = (rng.random(n) < 0.2).astype(float)
+        dense += np.count_nonzero(a > 0) > 8 * n
+        assert G.unreachable(a, b) == plain(a, b)
+    assert 0 < dense < 200  # both paths ran
