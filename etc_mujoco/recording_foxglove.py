@@ -52,6 +52,10 @@ from .records import GeomInfo, RunMeta
 WORLD = "world"
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/scene"
+#: The layout file every run with a run.mcap gets beside it (for its N, its controller's weights).
+LAYOUT_FILE = "foxglove-layout.json"
+#: The weight norms a follower tab plots when they exist: the first backstepping step's.
+LAYOUT_WEIGHTS = ("W_u_1", "W_c_1", "W_h_1")
 
 
 def pivot_frame(i: int) -> str:
@@ -381,8 +385,9 @@ def _plot(title: str, series: list[tuple[str, str]]) -> Any:
     )
 
 
-def _follower_tab(i: int, packed: bool) -> Any:
-    """Follower ``i``'s tab: tracking, control & events, weights (packed: element i - 1 of the arrays)."""
+def _follower_tab(i: int, packed: bool, weights: tuple[str, ...]) -> Any:
+    """Follower ``i``'s tab: tracking, control & events, weights (packed: element i - 1 of the
+    arrays); no weights plot when ``weights`` is empty (a controller without networks)."""
     import foxglove.layouts as fl
 
     if packed:
@@ -394,33 +399,28 @@ def _follower_tab(i: int, packed: bool) -> Any:
         (f"{s}.kappa{at}", f"kappa_{i}"),
         (f"/events{{follower=={i}}}.kappa", "event"),
     ]
-    return fl.TabItem(
-        title=f"follower {i}",
-        content=fl.SplitContainer(
-            direction="column",
-            items=[
-                fl.SplitItem(content=_plot(f"{i}: tracking", [(f"{s}.y{at}", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
-                fl.SplitItem(content=_plot(f"{i}: control & events", control)),
-                fl.SplitItem(
-                    content=_plot(f"{i}: weights", [(f"{w}.{k}{at}", k) for k in ("W_u_1", "W_c_1", "W_h_1")])
-                ),
-            ],
-        ),
-    )
+    plots = [
+        fl.SplitItem(content=_plot(f"{i}: tracking", [(f"{s}.y{at}", f"y_{i}"), (f"{s}.y_ref", "y_r")])),
+        fl.SplitItem(content=_plot(f"{i}: control & events", control)),
+    ]
+    if weights:
+        plots.append(fl.SplitItem(content=_plot(f"{i}: weights", [(f"{w}.{k}{at}", k) for k in weights])))
+    return fl.TabItem(title=f"follower {i}", content=fl.SplitContainer(direction="column", items=plots))
 
 
-def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
+def foxglove_layout(n_followers: int = 3, tabs: int = 12, weights: tuple[str, ...] = LAYOUT_WEIGHTS) -> str:
     """The Foxglove layout (JSON) of ``docs/foxglove-layout.json``: the 3D panel beside one tab per
     follower (the first ``tabs``) with tracking, control & events and weight-norm plots.
 
-    Built with the official ``foxglove.layouts`` types; the weight plots list the paper
-    controller's norms ``W_u_1``, ``W_c_1``, ``W_h_1`` (the first backstepping step). Above
+    Built with the official ``foxglove.layouts`` types; the weight plots list ``weights``, by
+    default the paper controller's norms ``W_u_1``, ``W_c_1``, ``W_h_1`` (the first backstepping
+    step). Above
     :data:`PACK_ABOVE` followers the paths address the packed topics' arrays
     (``/followers/state.y[0]`` is follower 1's y).
     """
     import foxglove.layouts as fl
 
-    items = [_follower_tab(i, n_followers > PACK_ABOVE) for i in range(1, min(n_followers, tabs) + 1)]
+    items = [_follower_tab(i, n_followers > PACK_ABOVE, weights) for i in range(1, min(n_followers, tabs) + 1)]
     three_d = fl.ThreeDeePanel(
         title="arms",
         config=fl.ThreeDeeConfig(
@@ -441,10 +441,21 @@ def foxglove_layout(n_followers: int = 3, tabs: int = 12) -> str:
     return layout.to_json()
 
 
-def write_layout(path: Path, n_followers: int = 3) -> None:
+def write_layout(path: Path, n_followers: int = 3, weights: tuple[str, ...] = LAYOUT_WEIGHTS) -> None:
+    """Write :func:`foxglove_layout` to ``path``, atomically (a reader never sees half a file)."""
     import json
+    import os
 
-    Path(path).write_text(json.dumps(json.loads(foxglove_layout(n_followers)), indent=2) + "\n")
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(json.loads(foxglove_layout(n_followers, weights=weights)), indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def run_layout(path: Path, meta: RunMeta) -> None:
+    """The layout of one run, written to ``path``: its N (packed paths above :data:`PACK_ABOVE`)
+    and the weight norms of :data:`LAYOUT_WEIGHTS` its controller has (none for e.g. PD)."""
+    write_layout(path, meta.n_followers, weights=tuple(w for w in LAYOUT_WEIGHTS if w in meta.weight_names))
 
 
 if __name__ == "__main__":  # regenerate the shipped layout: python -m etc_mujoco.recording_foxglove

@@ -50,7 +50,7 @@ from mcap.reader import NonSeekingReader
 
 from .control.base import MODE_NAMES
 from .recording_encode import PackedEncoder, PeriodEncoder, event_message, leader_message, to_ns
-from .recording_foxglove import SCENE_TOPIC, TF_TOPIC, Scene3D
+from .recording_foxglove import LAYOUT_FILE, SCENE_TOPIC, TF_TOPIC, Scene3D, run_layout
 from .recording_schemas import (
     CONTRACT_VERSION,
     DISTURBANCE_KEYS,
@@ -139,7 +139,8 @@ class McapRecorder:
     # -- lifecycle ---------------------------------------------------------------------------
     def open(self, run_dir: Path, meta: RunMeta) -> None:
         """Open the file, create the channels (schemas and channels go to the file), write the
-        ``config``/``versions``/``run``/``recording`` metadata.
+        ``config``/``versions``/``run``/``recording`` metadata, and write the run's Foxglove
+        layout (``foxglove-layout.json``, for its N and weights) beside the file.
 
         ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.Recorder` interface;
         the file goes to :attr:`path`.
@@ -153,6 +154,8 @@ class McapRecorder:
             )
         try:
             self._start(meta)
+            if self.path is not None:  # the Foxglove layout for this run, beside it
+                run_layout(self.path.with_name(LAYOUT_FILE), meta)
         except BaseException:
             self._close_writer()
             raise

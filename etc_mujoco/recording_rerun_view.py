@@ -97,6 +97,13 @@ def _follower_tab(i: int, groups: dict[str, list[str]]) -> rrb.Grid:
     """Follower ``i``'s grid: tracking, control & events, weight norms, inter-event with K_u,
     applied torque with saturation, and the identifier / RBF basis views when those are logged."""
     o = f"/followers/{i}"
+    weights = []
+    if groups["norms"]:  # a controller without networks (PD) has none: no empty view (rerun warns on one)
+        weights.append(
+            rrb.TimeSeriesView(
+                name=f"{i}: weights", origin=f"{o}/weights", contents=[f"$origin/{w}" for w in groups["norms"]]
+            )
+        )
     extra = []
     if groups["identifier"]:
         extra.append(
@@ -119,11 +126,7 @@ def _follower_tab(i: int, groups: dict[str, list[str]]) -> rrb.Grid:
         rrb.TimeSeriesView(
             name=f"{i}: control & events", origin=o, contents=["$origin/u", "$origin/kappa", "$origin/events"]
         ),
-        rrb.TimeSeriesView(
-            name=f"{i}: weights",
-            origin=f"{o}/weights",
-            contents=[f"$origin/{w}" for w in groups["norms"]] or None,  # type: ignore[arg-type]
-        ),
+        *weights,
         rrb.TimeSeriesView(name=f"{i}: inter-event, K_u", origin=o, contents=["$origin/inter_event", "$origin/K_u"]),
         rrb.TimeSeriesView(
             name=f"{i}: applied torque, saturation", origin=o, contents=["$origin/applied", "$origin/saturated"]

@@ -62,24 +62,33 @@ def _reaches_world(frame: str, parent_of: dict[str, str]) -> bool:
     return True
 
 
-@pytest.fixture(scope="module", params=[3, 13], ids=["paper-3", "chain-13"])
+SCENARIOS = {
+    "paper-3": {},
+    "pd-3": {"controller": "pd"},  # no networks: its layout has no weights plot
+    "chain-13": {"scene.n_followers": 13, "graph.kind": "chain", "scene.theta0": [0.0]},  # packed layout
+}
+
+
+@pytest.fixture(scope="module", params=list(SCENARIOS))
 def recorded(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
-    """A short real run (N = 3, the paper scene; N = 13, above the packed-view threshold) and what
-    Lichtblick's code makes of it."""
-    from etc_mujoco.config import RunConfig
+    """A short real run and what Lichtblick's code makes of it and of the layout the run wrote
+    beside its run.mcap (foxglove-layout.json: for its N and its controller's weights)."""
+    from etc_mujoco.config import load
     from etc_mujoco.sim import run
 
-    over: dict[str, object] = {"sim.duration": 0.3, "record.rerun": False}
-    if request.param != 3:
-        over.update({"scene.n_followers": request.param, "graph.kind": "chain", "scene.theta0": [0.0]})
-    run_dir = run(RunConfig().with_overrides(over), out=tmp_path_factory.mktemp("fx")).run_dir
-    layout = ROOT / "docs/foxglove-layout.json"
-    if request.param != 3:  # the packed layout's own layout (foxglove_layout(n)): array elements
-        from etc_mujoco.recording_foxglove import write_layout
+    over: dict[str, object] = {"sim.duration": 0.3, "record.rerun": False, **SCENARIOS[request.param]}
+    preset = over.pop("controller", None)
+    run_dir = run(load(preset=preset, overrides=over), out=tmp_path_factory.mktemp("fx")).run_dir
+    return run_dir, _client(run_dir, run_dir / "foxglove-layout.json")
 
-        layout = run_dir / "layout.json"
-        write_layout(layout, request.param)
-    return run_dir, _client(run_dir, layout)
+
+def test_the_paper_run_writes_the_shipped_layout(recorded: tuple[Path, dict]) -> None:
+    run_dir, _ = recorded
+    layout = (run_dir / "foxglove-layout.json").read_text()
+    three_tabs = layout.count('"title": "follower ') == 3
+    if run_dir.name.endswith("-paper-s0") and three_tabs:  # the paper scenario: the layout docs/ ships
+        assert layout == (ROOT / "docs/foxglove-layout.json").read_text()
+    assert ("weights" in layout) == ("-pd-" not in run_dir.name)
 
 
 def test_every_channel_parses_and_every_message_decodes_in_lichtblick(recorded: tuple[Path, dict]) -> None:
@@ -120,6 +129,6 @@ def test_every_plot_path_of_the_layout_resolves_to_a_number(recorded: tuple[Path
     N > 12 foxglove_layout(N), whose paths index the packed arrays), and each one names a topic of
     the recording and walks its datatypes to a numeric field."""
     _, got = recorded
-    assert len(got["paths"]) >= 3 * 6
+    assert len(got["paths"]) >= 3 * 5  # per follower tab: y, y_r, u, kappa, events (+ 3 weights)
     bad = {path: r["error"] for path, r in got["paths"].items() if "error" in r}
     assert bad == {}

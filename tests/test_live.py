@@ -82,21 +82,44 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
                         info = msg
                     elif msg["op"] == "advertise":
                         channels.update({c["topic"]: c for c in msg["channels"]})
-                subs = {1: "/follower/1/state", 2: "/tf"}
-                await ws.send(
-                    json.dumps(
-                        {
-                            "op": "subscribe",
-                            "subscriptions": [{"id": k, "channelId": channels[t]["id"]} for k, t in subs.items()],
-                        }
-                    )
-                )
+                topics = {1: "/follower/1/state", 2: "/tf"}
                 got: dict[int, list[tuple[int, bytes]]] = {1: [], 2: []}
+                active: dict[int, int] = {}  # live subscription id -> key of got
+
+                async def subscribe(keys: list[int], attempt: int) -> None:
+                    for key in keys:
+                        active[10 * attempt + key] = key
+                    subs = [{"id": 10 * attempt + k, "channelId": channels[topics[k]]["id"]} for k in keys]
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+                # foxglove-sdk can lose a subscription made while it registers the client's sink
+                # (foxglove/foxglove-sdk#533, "messages being dropped"): a subscription that has
+                # delivered nothing 15 s after it was made is renewed, at most twice, as a client
+                # would on a stalled stream (the other one keeps streaming meanwhile)
+                loop = asyncio.get_running_loop()
+                since = dict.fromkeys(topics, loop.time())
+                await subscribe([1, 2], 0)
+                attempt, frames = 0, 0
                 while min(len(v) for v in got.values()) < 30:
-                    frame = await ws.recv()
+                    silent = [k for k in topics if not got[k] and loop.time() - since[k] > 15]
+                    if silent:
+                        assert attempt < 2, f"nothing on {silent} after {attempt + 1} subscriptions ({frames} frames)"
+                        attempt += 1
+                        stale = [sub for sub, k in active.items() if k in silent]
+                        await ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": stale}))
+                        for sub in stale:
+                            del active[sub]
+                        since.update(dict.fromkeys(silent, loop.time()))
+                        await subscribe(silent, attempt)
+                    try:
+                        frame = await asyncio.wait_for(ws.recv(), timeout=5)
+                    except TimeoutError:
+                        continue
+                    frames += 1
                     if isinstance(frame, bytes) and frame[0] == 0x01:  # MessageData
                         sub, ts = struct.unpack_from("<IQ", frame, 1)
-                        got[sub].append((ts, frame[13:]))
+                        if sub in active:
+                            got[active[sub]].append((ts, frame[13:]))
                 return {"info": info, "channels": channels}, got
 
         meta, got = asyncio.run(asyncio.wait_for(client(), timeout=240))  # a loaded machine builds slowly

@@ -972,3 +972,15 @@ def test_number_tokens_spell_every_double_as_repr() -> None:
     v = np.concatenate([v[np.isfinite(v)], edges, -np.array(edges), rng.standard_normal(5000) * 1e-5])
     for chunk in np.array_split(v, 97):  # periods of different sizes
         assert number_tokens(chunk) == [repr(x).encode() for x in chunk.tolist()]
+
+
+def test_a_controller_without_networks_records_without_rerun_warnings(tmp_path: Path) -> None:
+    """PD has no weight norms: its rerun tab has no weights view (an empty one made rerun print
+    'Dropping chunk without components' warnings), and its Foxglove layout no weights plot."""
+    from subprocess_cli import etc
+
+    r = etc("run", "--controller", "pd", "--duration", "0.1", "--quiet", "--out", str(tmp_path))
+    assert r.returncode == 0 and r.stderr == "", r.stderr[-2000:]
+    (run_dir,) = tmp_path.iterdir()
+    assert r.stdout.strip() == str(run_dir)
+    assert "weights" not in (run_dir / "foxglove-layout.json").read_text()
