@@ -132,6 +132,7 @@ def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
     build = time.perf_counter() - t0
     _PLANTS[cfg.digest()] = plant  # reused by peak_memory (N = 3000 takes a minute to compose)
     run = _median_time(lambda: simulate(cfg, plant=plant), repeats)
+    run_steps = round(plant.data.time / plant.model.opt.timestep)  # mj_step calls of the last run
     floor = _median_time(physics_floor(plant, cfg), repeats)
     return {
         "n": cfg.scene.n_followers,
@@ -140,6 +141,8 @@ def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
         "run_s": run,
         "floor_s": floor,
         "ratio": run / floor,
+        "run_steps": run_steps,
+        "floor_steps": round(plant.data.time / plant.model.opt.timestep),
     }
 
 

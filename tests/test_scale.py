@@ -163,7 +163,15 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
     assert f"= {r['recorders_large']['ratio']:.2f}x" in lines["(2b)"]
     assert f"= {r['montecarlo']['speedup']:.1f}x faster" in lines["(4)"]
     for loop in [r["paper_vs_floor"], *r["large"]]:
-        assert 0 < loop["floor_s"] < loop["run_s"] and math.isfinite(loop["run_s"])
+        # the floor is the same physics as the run (no timing comparison: a loaded machine can
+        # invert two short timings); each took time
+        periods = round(loop["duration"] / 0.01)  # control_dt = 0.01 s
+        assert (
+            loop["floor_steps"] == loop["run_steps"]
+            and loop["run_steps"] % periods == 0
+            and loop["run_steps"] >= periods
+        )
+        assert loop["floor_s"] > 0 and loop["run_s"] > 0 and math.isfinite(loop["run_s"])
         assert loop["ratio"] == pytest.approx(loop["run_s"] / loop["floor_s"], rel=1e-12)
     for rec in (r["recorders"], r["recorders_large"]):
         assert rec["with_s"] > 0 and rec["without_s"] > 0 and math.isfinite(rec["cpu_ratio"])

@@ -16,7 +16,7 @@ import os
 import signal
 import sys
 import traceback
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 # rerun's file sink reports a failed write from Rust, once per attempt, on stderr; the run notices a
@@ -81,8 +81,9 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Add every sub-command's parser, in the order ``--help`` lists them."""
+def register(sub: Any) -> None:
+    """Add every sub-command's parser, in the order ``--help`` lists them (``sub``: what
+    ``ArgumentParser.add_subparsers`` returns)."""
     _run.add_parsers(sub)
     _experiments.add_parsers(sub)
 

@@ -33,9 +33,8 @@ class DefaultsFormatter(argparse.HelpFormatter):
             or default is None
             or default is False
             or default == []
-            or default == argparse.SUPPRESS
+            or default == argparse.SUPPRESS  # also --help and --version
             or action.option_strings == []
-            or isinstance(action, (argparse._HelpAction, argparse._VersionAction))
         ):
             return text
         return text + " (default: %(default)s)"
