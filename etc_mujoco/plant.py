@@ -117,7 +117,29 @@ class Plant:
             list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt, period=layout_period
         )
         self.model = compile_scene(self.arena)
-        m = self.model
+        #: what the plant adapted on its own (one line each; the run prints them before it starts)
+        self.notes: list[str] = []
+        self._set_physics_step(force)
+        self.interrupt_check: Callable[[], bool] | None = None
+        self.data = mujoco.MjData(self.model)
+        self.index = self._index_followers()
+        self._gain = self.model.actuator_gainprm[self.index.actuator_id, 0] * self.index.gear  # force per unit ctrl
+        if np.any(self._gain == 0):
+            i = int(np.flatnonzero(self._gain == 0)[0])
+            raise ModelError(
+                f"actuator {self.index.actuator_names[i]!r} in {self.model_paths[i]} has gear · gain = 0: "
+                "it cannot apply any force"
+            )
+        self._disturbance_settings()
+        self._ctrl = np.zeros(n)
+        self._nominal: NominalTerms | None = None
+        self.geom_ids, self.geoms = visible_geoms(self.model, self.index.joint_id)
+        self._prepare_period_loop()
+
+    def _set_physics_step(self, force: bool) -> None:
+        """MuJoCo's step: ``sim.physics_dt``, else the model's ``<option timestep>`` (the control
+        period when that is longer); no auto-reset; the work it implies checked before any buffer."""
+        cfg, m = self.cfg, self.model
         # A diverged run must stop, not be reset silently by MuJoCo.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         if cfg.sim.physics_dt <= 0 and not (np.isfinite(m.opt.timestep) and m.opt.timestep > 0):
@@ -125,8 +147,6 @@ class Plant:
                 f"model {self.model_path}: <option timestep> = {float(m.opt.timestep)!r} must be a finite "
                 "number > 0 (or pass --physics-dt)"
             )
-        #: what the plant adapted on its own (one line each; the run prints them before it starts)
-        self.notes: list[str] = []
         model_dt, control_dt = float(m.opt.timestep), cfg.sim.control_dt
         self.physics_dt = cfg.sim.physics_dt if cfg.sim.physics_dt > 0 else model_dt
         if cfg.sim.physics_dt <= 0 and model_dt > control_dt:
@@ -140,10 +160,11 @@ class Plant:
         where = f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else ""
         self.n_substeps = check_divides(control_dt, self.physics_dt, where)
         check_work(cfg, self.physics_dt, force=force)  # before the period buffers (n_substeps x N) exist
-        self.interrupt_check: Callable[[], bool] | None = None
         m.opt.timestep = self.physics_dt
-        self.data = mujoco.MjData(m)
 
+    def _index_followers(self) -> FollowerIndex:
+        """Each follower's joint and actuator in the compiled scene (``f<i>/`` prefixes)."""
+        m, sc, n = self.model, self.cfg.scene, self.cfg.scene.n_followers
         joints, actuators = sc.follower_joints(), sc.follower_actuators()
         names = names_by_prefix(m)
         ids = [
@@ -153,7 +174,7 @@ class Plant:
         jid = np.array([j for j, _ in ids])
         aid = np.array([a for _, a in ids])
         jtypes = tuple("hinge" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "slide" for j in jid)
-        self.index = FollowerIndex(
+        return FollowerIndex(
             joint_id=jid,
             qpos_adr=m.jnt_qposadr[jid].astype(np.int64),
             dof_adr=m.jnt_dofadr[jid].astype(np.int64),
@@ -164,14 +185,10 @@ class Plant:
             gear=m.actuator_gear[aid, 0].copy(),
             joint_types=jtypes,
         )
-        self._gain = m.actuator_gainprm[aid, 0] * self.index.gear  # joint force per unit ctrl
-        if np.any(self._gain == 0):
-            i = int(np.flatnonzero(self._gain == 0)[0])
-            raise ModelError(
-                f"actuator {self.index.actuator_names[i]!r} in {self.model_paths[i]} has gear · gain = 0: "
-                "it cannot apply any force"
-            )
-        d = cfg.disturbance
+
+    def _disturbance_settings(self) -> None:
+        """Who gets the paper arm's f and fault, σ_w per follower, the fault's μ and onset."""
+        cfg, d = self.cfg, self.cfg.disturbance
         #: which followers receive the paper arm's f and fault, ``(N,)`` bool (``disturbance.paper_terms``)
         self.paper_mask = np.array(
             [d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p)) for p in self.model_paths]
@@ -184,10 +201,6 @@ class Plant:
         self.wiener = self._default_wiener()
         self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
-        self._ctrl = np.zeros(n)
-        self._nominal: NominalTerms | None = None
-        self.geom_ids, self.geoms = visible_geoms(m, jid)
-        self._prepare_period_loop()
 
     def _default_wiener(self) -> FloatArray:
         d = self.cfg.disturbance
@@ -397,17 +410,17 @@ class Plant:
             else:
                 dta.qfrc_applied[idx.dof_adr] = det_k + fault_k + noise_k
             mj_step(m, dta)
-            if warn[iq] == warn_before and warn[ic] == ctrl_before:
-                continue
-            if warn[iq] > warn_before:
-                raise DivergenceError(
-                    float(ts[k]), self._worst(), "MuJoCo warning BADQACC (bad acceleration)", "non-finite"
-                )
-            if warn[ic] > ctrl_before:
-                bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
-                raise DivergenceError(
-                    float(ts[k]), bad, "MuJoCo warning BADCTRL (actuator control)", "non-finite or > 1e10"
-                )
+            if warn[iq] != warn_before or warn[ic] != ctrl_before:
+                self._raise_divergence(float(ts[k]), warn_before, ctrl_before)
+
+    def _raise_divergence(self, t: float, warn_before: int, ctrl_before: int) -> None:
+        """MuJoCo counted a bad acceleration or a bad control in the step that just ran: stop."""
+        warn = self._warnings
+        if warn[_BADQACC] > warn_before:
+            raise DivergenceError(t, self._worst(), "MuJoCo warning BADQACC (bad acceleration)", "non-finite")
+        if warn[_BADCTRL] > ctrl_before:
+            bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
+            raise DivergenceError(t, bad, "MuJoCo warning BADCTRL (actuator control)", "non-finite or > 1e10")
 
     def _applied_force(self) -> FloatArray:
         """Joint force the actuators apply for the held ctrl, ``(N,)``: MuJoCo's own ``qfrc_actuator``.

@@ -161,7 +161,8 @@ class DiskWatch:
         if "StorageFull" in text or "No space left on device" in text or "os error 28" in text:
             self.full = True
             return False
-        return True
+        # after the failure it reported, the sink refuses every later message with this error
+        return not (self.full and "AttemptedWriteAfterFailure" in text)
 
     def disk_full(self) -> bool:
         if self.full:

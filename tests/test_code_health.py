@@ -42,19 +42,16 @@ def test_published_parameter_prose_matches_what_the_code_computes():
 
 
 def test_modules_and_functions_stay_small():
-    """Issue 17's size rule where it holds today: experiments/, config/, cli/, sim/, montecarlo/,
-    figures.py, scene.py, follower_index.py, nominal.py, rundir.py and executor.py have no module
-    over 500 lines and no function over 60 (docstring included). Split by job when it trips."""
+    """Issue 17's size rule over the whole package: no module over 500 lines and no function over
+    60 (docstring included). Split by job when it trips."""
     import ast
     from pathlib import Path
 
     import etc_mujoco
 
     pkg = Path(etc_mujoco.__file__).parent
-    files = [*pkg.glob("experiments/*.py"), *pkg.glob("config/*.py"), *pkg.glob("cli/*.py"), pkg / "figures.py"]
-    files += [*pkg.glob("sim/*.py"), *pkg.glob("montecarlo/*.py")]
-    files += [pkg / f"{m}.py" for m in ("scene", "follower_index", "nominal", "rundir", "executor")]
-    assert len(files) > 45 and all(f.exists() for f in files)
+    files = sorted(pkg.rglob("*.py"))
+    assert len(files) > 80
     too_long = []
     for path in files:
         text = path.read_text(encoding="utf-8")

@@ -494,10 +494,11 @@ def test_second_signal_after_the_loop_still_gives_a_matching_summary(tmp_path, m
 
 @pytest.fixture
 def tiny_disk(tmp_path):
-    """A 200 kB tmpfs (needs root and mount permission; skipped cleanly without)."""
+    """A 400 kB tmpfs (needs root and mount permission; skipped cleanly without): room for the run
+    directory's small files and the first MCAP chunks, full well before a 3 s run ends."""
     mnt = tmp_path / "tiny"
     mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)], capture_output=True, text=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(mnt)], capture_output=True, text=True)
     if r.returncode != 0:
         pytest.skip(f"cannot mount a 200 kB tmpfs here: {r.stderr.strip() or r.returncode}")
     try:

@@ -276,7 +276,8 @@ def test_divergence_exits_3_and_leaves_valid_files(tmp_path):
     assert all(t <= round(d["t"] * 1e9) for _, t, _ in msgs)
     assert json.loads(mcap_metadata(run_dir / "run.mcap")["summary"]["json"])["status"] == "diverged"
     assert rrd_verifies(run_dir / "run.rrd")
-    assert sorted(p.name for p in run_dir.iterdir()) == ["config.toml", "run.mcap", "run.rrd", "summary.json"]
+    names = ["config.toml", "foxglove-layout.json", "run.mcap", "run.rrd", "summary.json"]
+    assert sorted(p.name for p in run_dir.iterdir()) == names
 
 
 def test_mujoco_auto_reset_is_disabled_and_badqacc_stops_the_loop():

@@ -153,6 +153,14 @@ class BacksteppingController:
         self._fused_bases = self.basis_J.width == self.basis_h.width and np.array_equal(
             self.basis_J.centres, self.basis_h.centres
         )
+        self._set_input_scaling(ranges)
+        self._set_nominal(nominal)
+        self._allocate_buffers()
+        self._init_state()
+
+    def _set_input_scaling(self, ranges: InputRanges | None) -> None:
+        """``rbf_inputs = "scaled"``: the factors of the χ_k rows (scaling.py); ``"raw"``: none."""
+        cfg = self.cfg
         # rbf_inputs = "scaled": χ_k's rows times span/range (scaling.py); "raw": untouched (the same bits)
         self.ranges = ranges
         self._scale: tuple[FloatArray, FloatArray] | None = None
@@ -163,6 +171,11 @@ class BacksteppingController:
                     "(InputRanges.from_leader; the simulation builds them)"
                 )
             self._scale = ranges.factors(cfg.rbf_span)
+
+    def _set_nominal(self, nominal: NominalModel | None) -> None:
+        """The nominal model's numbers: 𝓘_nom, the q_bias feed-forward, ``scale = "auto"`` (which
+        rescales ζ and the u-unit trigger parameters per follower), then the trigger itself."""
+        cfg = self.cfg
         #: 𝓘_nom per follower from the loop (``nominal_inertia = "auto"``/``"auto-period"``: read from each
         #: Observation), else the configured number (1 for ``input_gain = "torque"``)
         self.inertia_from_model = isinstance(cfg.nominal_inertia, str)
@@ -188,6 +201,11 @@ class BacksteppingController:
             trigger_cfg = dataclasses.replace(cfg, **scaled)  # type: ignore[arg-type]
         self.trigger = make_trigger(trigger_cfg, self.n_followers, self.dt)
         self.conditions = check_conditions(cfg)
+
+    def _allocate_buffers(self) -> None:
+        """The weights of every step and the per-period scratch arrays (node-major, no allocation
+        in the loop)."""
+        cfg = self.cfg
         N, p = self.n_followers, cfg.rbf_nodes
         # Ŵ of every step, [step k][Ŵ_u, Ŵ_c, Ŵ_h, Ŵ_u − Ŵ_c] (flattened: WEIGHT_NAMES' order), stored
         # node-major (p, N) so that sums over the nodes are vector additions over all followers;
@@ -203,7 +221,6 @@ class BacksteppingController:
         self._lowpass_decay = math.exp(-cfg.lowpass_omega * self.dt)  # laws.lowpass_flow's factor
         self._chi1 = np.empty((3, N))  # χ_1 = (z_1, y, v), one row per input
         self._chi2 = np.empty((4, N))  # χ_2 = (z_2, y, ẏ, u_f)
-        self._init_state()
 
     # --------------------------------------------------------------------------------------
     def _init_state(self) -> None:
@@ -280,28 +297,7 @@ class BacksteppingController:
         h2, a2 = self._network_outputs(1, block)
         u_star = laws.optimal_control_of(z2, self.zeta[1], h2, a2)
         if known:
-            y_ddot = (
-                np.zeros_like(y_dot) if self._y_dot_prev is None else (y_dot - self._y_dot_prev) / self.dt
-            )  # backward difference of ẏ_j
-            v_dot = (nb.sum(y_ddot) + b * obs.y_r_ddot) / eta
-            # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
-            # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
-            if c.input_gain == "torque":
-                inertia = self._inertia(obs) if self.inertia_from_model else float(c.nominal_inertia)
-                ff = inertia * (v_dot - self.zeta[0] * (y_dot - v))
-                u_star = u_star + ff
-            else:  # summed as (u* + v̇) − ζ_1(ẏ − v): the order these bits have always had
-                ff = v_dot - self.zeta[0] * (y_dot - v)
-                u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
-            if c.hold_slope == "feedforward":
-                jerk = (
-                    np.zeros_like(y_dot) if self._y_ddot_prev is None else (y_ddot - self._y_ddot_prev) / self.dt
-                )  # backward difference of ŷ̈_j
-                ff_rate = (nb.sum(jerk) + b * obs.y_r_dddot) / eta - self.zeta[0] * (y_ddot - v_dot)
-                if c.hold_slope_terms == "leader":  # only the exactly known term: b_i y⃛_r/η_i
-                    ff_rate = b * obs.y_r_dddot / eta
-                self.ff_rate = inertia * ff_rate if c.input_gain == "torque" else ff_rate
-                self._y_ddot = None if self._y_dot_prev is None else y_ddot
+            u_star, ff = self._known_feedforward(obs, y_dot, v, u_star)
         else:
             ff = np.zeros_like(u_star)
         self.u1, self.ff = u1, ff  # public: what this period's û*_1 and known feed-forward in u* were
@@ -319,6 +315,36 @@ class BacksteppingController:
             "u1": u1,
             "u_star": u_star,
         }
+
+    def _known_feedforward(
+        self, obs: Observation, y_dot: FloatArray, v: FloatArray, u_star: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """``feedforward = "known"``: u* plus the known part of d/dt[v − ζ_1 z_1/η] (and, for
+        ``hold_slope = "feedforward"``, its rate for the hold); returns (u*, that feed-forward)."""
+        c, nb, b, eta = self.cfg, self.neighbours, self.b, self.eta
+        y_ddot = (
+            np.zeros_like(y_dot) if self._y_dot_prev is None else (y_dot - self._y_dot_prev) / self.dt
+        )  # backward difference of ẏ_j
+        v_dot = (nb.sum(y_ddot) + b * obs.y_r_ddot) / eta
+        # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
+        # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.
+        if c.input_gain == "torque":
+            inertia = self._inertia(obs) if self.inertia_from_model else float(c.nominal_inertia)
+            ff = inertia * (v_dot - self.zeta[0] * (y_dot - v))
+            u_star = u_star + ff
+        else:  # summed as (u* + v̇) − ζ_1(ẏ − v): the order these bits have always had
+            ff = v_dot - self.zeta[0] * (y_dot - v)
+            u_star = u_star + v_dot - self.zeta[0] * (y_dot - v)
+        if c.hold_slope == "feedforward":
+            jerk = (
+                np.zeros_like(y_dot) if self._y_ddot_prev is None else (y_ddot - self._y_ddot_prev) / self.dt
+            )  # backward difference of ŷ̈_j
+            ff_rate = (nb.sum(jerk) + b * obs.y_r_dddot) / eta - self.zeta[0] * (y_ddot - v_dot)
+            if c.hold_slope_terms == "leader":  # only the exactly known term: b_i y⃛_r/η_i
+                ff_rate = b * obs.y_r_dddot / eta
+            self.ff_rate = inertia * ff_rate if c.input_gain == "torque" else ff_rate
+            self._y_ddot = None if self._y_dot_prev is None else y_ddot
+        return u_star, ff
 
     def _integrate(self, e: dict[str, FloatArray], u: FloatArray) -> None:
         """The one place that integrates: exact flows of eqs. (12)–(14), (16) and the filter over Δt.
