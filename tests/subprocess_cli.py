@@ -8,6 +8,22 @@ import sys
 from pathlib import Path
 
 
+def ctrl_c_group(proc: subprocess.Popen, timeout: float = 45) -> str:
+    """Ctrl-C to the child's process group (as a terminal sends it); its stderr once it ended.
+    Fails the test (after SIGKILL) if it does not stop within ``timeout`` seconds."""
+    import os
+
+    import pytest
+
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail(f"the command did not stop within {timeout:g} s of Ctrl-C")
+    return err
+
+
 def child_default_sigint() -> None:  # a parent started with SIGINT ignored would pass SIG_IGN on
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 

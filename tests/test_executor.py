@@ -8,7 +8,6 @@ real worker processes and send a real SIGINT to a real ``etc-mujoco`` process.
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from subprocess_cli import ctrl_c_group
 
 from etc_mujoco import cli, config as C
 from etc_mujoco.errors import ConfigError
@@ -175,12 +175,7 @@ def test_ctrl_c_cancels_ray_tasks_and_exits_130(local_ray, tmp_path):
         time.sleep(0.3)  # wait until both tasks hold a CPU
     assert ray.available_resources().get("CPU", 0) == 0, "the tasks never started"
     time.sleep(1.0)
-    os.killpg(proc.pid, signal.SIGINT)
-    try:
-        _, err = proc.communicate(timeout=45)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        pytest.fail("the command did not stop within 45 s of Ctrl-C")
+    err = ctrl_c_group(proc)
     assert proc.returncode == 130, err
     assert "Traceback" not in err, err
     deadline = time.monotonic() + 30

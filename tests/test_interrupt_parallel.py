@@ -1,13 +1,12 @@
 """Ctrl-C on the commands that run many simulations: they stop at once, exit 130, leave no workers."""
 
-import os
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from subprocess_cli import ctrl_c_group
 
 
 def _children(pid: int) -> list[int]:
@@ -50,12 +49,7 @@ def test_ctrl_c_stops_parallel_commands(tmp_path, argv, workers):
         if len(kids) >= workers and time.monotonic() > deadline - 54:
             break
         time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGINT)
-    try:
-        _, err = proc.communicate(timeout=45)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        pytest.fail("the command did not stop within 45 s of Ctrl-C")
+    err = ctrl_c_group(proc)
     assert proc.returncode == 130, err
     time.sleep(0.5)
     assert not [k for k in kids if _alive(k)], "worker processes left behind"
