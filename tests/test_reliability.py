@@ -428,11 +428,12 @@ def test_first_signal_is_deferred_second_one_raises():
     before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(KeyboardInterrupt):
         with interrupts.deferred_interrupts() as stop:
-            os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(0.01)
+            # raise_signal delivers to this (the main) thread, so the Python handler runs at the
+            # next bytecode; os.kill may pick another thread and lose a fixed sleep under load.
+            signal.raise_signal(signal.SIGTERM)
             assert stop.signal == "SIGTERM"
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.5)
+            signal.raise_signal(signal.SIGINT)
+            pytest.fail("the second signal did not raise")
     assert signal.getsignal(signal.SIGTERM) is before
 
 
