@@ -111,6 +111,22 @@ class NominalTerms:
         mujoco.mj_solveM(m, d, self._x, self._h)
         return inertia, inertia * self._x[0, self.dof] - d.qfrc_damper[self.dof]
 
+    def evaluate_first(self, qpos: FloatArray, qvel: FloatArray) -> tuple[float, float]:
+        """:meth:`evaluate` of the first dof only, as Python floats (the same operations on the same
+        doubles, so the same bits): the dry run's per-step call, without numpy's per-call cost."""
+        m, d, x, h = self.model, self.data, self._x, self._h[0]
+        dof = int(self.dof[0])
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_solveM(m, d, x, self._unit)
+        inertia = 1.0 / float(x[0, dof])
+        np.subtract(d.qfrc_bias, d.qfrc_passive, out=h)
+        np.add(h, d.qfrc_damper, out=h)
+        mujoco.mj_solveM(m, d, x, self._h)
+        return inertia, inertia * float(x[0, dof]) - float(d.qfrc_damper[dof])
+
 
 @dataclass(frozen=True)
 class DryRun:
@@ -165,20 +181,26 @@ def required_force(
     qpos[qadr] = offset
     _, bias = terms.evaluate(qpos, np.zeros(m.nv))
     hold = abs(float(bias[0]))
-    d.qpos[qadr], d.qvel[dof] = yr[0], yrd[0]
+    qpos, qvel, frc = d.qpos, d.qvel, d.qfrc_applied
+    qpos[qadr], qvel[dof] = yr[0], yrd[0]
     peak, when = 0.0, 0.0
+    # Python floats and scalar finiteness tests per step (the same doubles as numpy's: the same bits)
+    y_list, yd_list, ydd_list = yr.tolist(), yrd.tolist(), yrdd.tolist()
+    one_dof = m.nv == 1
+    step, evaluate = mujoco.mj_step, terms.evaluate_first
     for k in range(steps + 1):
-        inertia, bias = terms.evaluate(d.qpos, d.qvel)
-        tau = float(inertia[0] * yrdd[k] + bias[0])
-        if not (math.isfinite(tau) and np.all(np.isfinite(d.qvel))):
+        inertia, bias = evaluate(qpos, qvel)
+        tau = inertia * ydd_list[k] + bias
+        finite = math.isfinite(qvel[0]) if one_dof else bool(np.isfinite(qvel).all())
+        if not (math.isfinite(tau) and finite):
             return DryRun(math.inf, hold, float(t[k]))
         if abs(tau) > peak:
             peak, when = abs(tau), float(t[k])
         if k == steps:
             break
-        d.qfrc_applied[dof] = tau
-        mujoco.mj_step(m, d)
-        d.qpos[qadr], d.qvel[dof] = yr[k + 1], yrd[k + 1]
+        frc[dof] = tau
+        step(m, d)
+        qpos[qadr], qvel[dof] = y_list[k + 1], yd_list[k + 1]
     return DryRun(peak, hold, when)
 
 
