@@ -38,6 +38,7 @@ from .errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .plant_geoms import drawing_extra, visible_geoms  # noqa: E402
+from .plant_times import TimeTable  # noqa: E402
 from .scene import compile_scene, compose_scene, is_paper_arm, model_file  # noqa: E402
 
 if TYPE_CHECKING:
@@ -59,6 +60,13 @@ def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
     if step <= 0 or not np.array_equal(adr, adr[0] + step * np.arange(adr.size)):
         return None
     return field[int(adr[0]) : int(adr[-1]) + 1 : step]
+
+
+class _Constants(NamedTuple):
+    """The period's physics-step times and :class:`_Period`."""
+
+    ts: npt.NDArray[np.floating]  #: (n_sub,) t_k of the period's physics steps
+    period: "_Period"
 
 
 class _Period(NamedTuple):
@@ -303,12 +311,20 @@ class Plant:
         self._terms = np.zeros((n_sub, 3, n))
         self._rows = [tuple(self._terms[k]) for k in range(n_sub)]
         self._scratch = np.zeros((4, n))
+        self._times = TimeTable(
+            self.cfg.sim.control_dt,
+            self._sub_t,
+            self.fault_t0,
+            -self.fault_mu,
+            fault_on=self._fault_on,
+            fault_start=self._fault_start,
+            need_f=bool(self._f_det or self._f_diffusion),
+        )
         self._y_view = _view(dta.qpos, idx.qpos_adr)
         self._yd_view = _view(dta.qvel, idx.dof_adr)
         self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
         self._ctrl_view = _view(dta.ctrl, idx.actuator_id)
         self._no_draws = np.zeros((0, n))
-        self._neg_mu = -self.fault_mu
         self._fault_rows_zero = True  # the fault rows of _terms hold zeros (no fault period written yet)
         self._warnings = dta.warning.number  # MjData's warning counters (a live view)
 
@@ -325,35 +341,34 @@ class Plant:
         bad-acceleration warning.
         """
         applied = self._applied_force()  # ctrl is held over the period: the same force every substep
-        ts = t0 + self._sub_t  # t_k = t_0 + k Δt
-        self._physics_steps(ts, self._period_constants(ts, applied))
+        c = self._period_constants(t0, applied)
+        self._physics_steps(c.ts, c.period)
         self.check_finite()
         mean = np.add.reduce(self._terms, axis=0)  # Σ_k over the period, in step order
         mean /= self.n_substeps
         return {"deterministic": mean[0], "fault": mean[1], "noise": mean[2], "applied": applied}
 
-    def _period_constants(self, ts: npt.NDArray[np.floating], applied: FloatArray) -> _Period:
-        """What is constant over the period's physics steps ``ts``: the Wiener torques of every step
-        (written into the noise rows), −c_i(t_k), sin u of the held torque, 0.1 sin t_k."""
+    def _period_constants(self, t0: float, applied: FloatArray) -> "_Constants":
+        """What is constant over the period from ``t0``: the Wiener torques of every step (written
+        into the noise rows), the time-only constants (:class:`~.plant_times.TimeTable`: t_k,
+        −c_i(t_k), 0.1 sin t_k), sin u of the held torque."""
         terms = self._terms
         draws = self.noise.draw_block(self.n_substeps) if (self._wiener or self._f_diffusion) else self._no_draws
         if self._wiener:  # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt, for every step at once
             noise = terms[:, 2]
             np.multiply(self.wiener, draws, out=noise)
             np.divide(noise, self._sqrt_dt, out=noise)
-        fault = bool(self._fault_on and ts[-1] >= self._fault_start)
-        neg_c = sin_u = self._no_draws
-        if fault:  # −c_i(t_k) for every step: c = 1 − e^{−μ (t − T_0)} for t ≥ T_0, else 0
-            s = ts[:, None] - self.fault_t0
-            neg_c = -np.where(s >= 0.0, 1.0 - np.exp(self._neg_mu * np.maximum(s, 0.0)), 0.0)
+        times = self._times.period(t0)
+        sin_u = self._no_draws
+        if times.fault:
             sin_u = np.sin(applied)
             self._fault_rows_zero = False
         elif not self._fault_rows_zero:
             terms[:, 1] = 0.0
             self._fault_rows_zero = True
         need_f = bool(self._f_det or self._f_diffusion)
-        st: list[float] = (0.1 * np.sin(ts)).tolist() if need_f else []  # 0.1 sin t_k
-        return _Period(draws=draws, fault=fault, neg_c=neg_c, sin_u=sin_u, need_f=need_f, st=st)
+        period = _Period(draws=draws, fault=times.fault, neg_c=times.neg_c, sin_u=sin_u, need_f=need_f, st=times.st)
+        return _Constants(times.ts, period)
 
     def _physics_steps(self, ts: npt.NDArray[np.floating], c: _Period) -> None:
         """The period's physics steps: the disturbance terms from the state of each step into

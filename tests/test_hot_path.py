@@ -204,3 +204,33 @@ def test_unreachable_sparse_and_dense_paths_agree_with_a_plain_search():
         dense += np.count_nonzero(a > 0) > 8 * n
         assert G.unreachable(a, b) == plain(a, b)
     assert 0 < dense < 200  # both paths ran
+
+
+def _period_formula(t0: float, sub_t: np.ndarray, t0_fault: np.ndarray, mu: np.ndarray) -> tuple:
+    """The time-only constants of one period as the plant formed them per period before the table."""
+    ts = t0 + sub_t
+    s = ts[:, None] - t0_fault
+    neg_c = -np.where(s >= 0.0, 1.0 - np.exp(-mu * np.maximum(s, 0.0)), 0.0)
+    return ts, (0.1 * np.sin(ts)).tolist(), neg_c
+
+
+@pytest.mark.parametrize("n", (1, 3, 3000))
+def test_time_table_equals_the_per_period_formula(n):
+    from etc_mujoco.plant_times import TimeTable
+
+    rng = np.random.default_rng(n)
+    dt, n_sub = 0.01, 5
+    sub_t = np.arange(n_sub) * 0.002
+    t0_fault = rng.uniform(0.0, 0.5, n)
+    mu = rng.uniform(0.5, 5.0, n)
+    table = TimeTable(dt, sub_t, t0_fault, -mu, fault_on=True, fault_start=float(t0_fault.min()), need_f=True)
+    # the loop's grid times across several blocks, then times off the grid and a jump back onto it
+    times = [k * dt for k in range(2 * table.block + 7)] + [0.123, 0.5 + 1e-13, 17 * dt, 18 * dt]
+    for t0 in times:
+        got = table.period(t0)
+        ts, st, neg_c = _period_formula(t0, sub_t, t0_fault, mu)
+        assert _same(got.ts, ts) and got.st == st
+        assert got.fault == bool(ts[-1] >= t0_fault.min())
+        if got.fault:
+            assert _same(got.neg_c, neg_c)
+    assert table.block >= 1 and table.block * n_sub * n <= max(1 << 16, n_sub * n)
