@@ -189,8 +189,8 @@ def required_force(
     one_dof = m.nv == 1
     step, evaluate = mujoco.mj_step, terms.evaluate_first
     for k in range(steps + 1):
-        inertia, bias = evaluate(qpos, qvel)
-        tau = inertia * ydd_list[k] + bias
+        inertia_k, bias_k = evaluate(qpos, qvel)
+        tau = inertia_k * ydd_list[k] + bias_k
         finite = math.isfinite(qvel[0]) if one_dof else bool(np.isfinite(qvel).all())
         if not (math.isfinite(tau) and finite):
             return DryRun(math.inf, hold, float(t[k]))

@@ -28,7 +28,7 @@ BLOCK_PERIODS = 100
 class PeriodTimes(NamedTuple):
     """The time-only constants of one period."""
 
-    ts: FloatArray  #: (n_sub,) t_k = t_0 + k Δt
+    ts: npt.NDArray[np.floating]  #: (n_sub,) t_k = t_0 + k Δt
     fault: bool  #: some follower's fault has started by the period's last step
     neg_c: FloatArray  #: (n_sub, N) −c_i(t_k) when ``fault``
     st: list[float]  #: 0.1 sin t_k per step (empty unless f is computed)
@@ -48,7 +48,7 @@ class TimeTable:
     def __init__(
         self,
         control_dt: float,
-        sub_t: FloatArray,
+        sub_t: npt.NDArray[np.floating],
         fault_t0: FloatArray,
         neg_mu: FloatArray,
         *,
