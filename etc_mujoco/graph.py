@@ -68,20 +68,23 @@ def validate(adjacency: npt.ArrayLike, pinning: npt.ArrayLike) -> None:
     n = a.shape[0]
     if n == 0:
         raise ConfigError("graph adjacency is empty")
-    if not np.all(np.isfinite(a)):
+    # one max and one min over 𝒜 answer finiteness (NaN/±inf reach them), range and sign: two
+    # passes over the N² entries instead of five, and no N² temporary
+    a_max, a_min = float(a.max()), float(a.min())
+    if not (np.isfinite(a_max) and np.isfinite(a_min)):
         raise ConfigError("graph adjacency has a non-finite entry")
     from .config import MAX_ABS_VALUE
 
-    for name, arr in (("adjacency", a), ("pinning", b)):
-        # max |a| as max(max a, −min a): no N² temporary of |a|
-        if arr.size and np.all(np.isfinite(arr)) and max(arr.max(), -arr.min()) > MAX_ABS_VALUE:
+    b_big = max(b.max(), -b.min()) if b.size and np.all(np.isfinite(b)) else 0.0  # max |b|
+    for name, arr, big in (("adjacency", a, max(a_max, -a_min)), ("pinning", b, b_big)):
+        if big > MAX_ABS_VALUE:
             at = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
             raise ConfigError(
                 f"graph {name}{''.join(f'[{int(k)}]' for k in at)} = {arr[at]!r} is out of range: "
                 f"graph weights must lie within ±{MAX_ABS_VALUE:.0e} (larger ones overflow the "
                 "controller's squares)"
             )
-    if np.any(a < 0):
+    if a_min < 0:
         i, j = np.argwhere(a < 0)[0]
         raise ConfigError(f"graph adjacency[{i}][{j}] must be >= 0, got {a[i, j]!r}")
     if np.any(np.diag(a) != 0):
