@@ -39,13 +39,14 @@ def settling_time(t: FloatArray, e: FloatArray, band: float) -> FloatArray:
     """
     t = np.asarray(t)
     out = np.full(np.shape(e)[1], np.nan)
-    inside = np.abs(np.asarray(e)) <= band
-    for i in range(inside.shape[1]):
-        outside = np.flatnonzero(~inside[:, i])
-        if outside.size == 0:
-            out[i] = t[0] if t.size else np.nan
-        elif outside[-1] + 1 < t.size:
-            out[i] = t[outside[-1] + 1]
+    outside = ~(np.abs(np.asarray(e)) <= band)  # (K, N); NaN counts as outside
+    if outside.shape[0] == 0:
+        return out
+    ever = outside.any(axis=0)
+    after = outside.shape[0] - np.argmax(outside[::-1], axis=0)  # one past each column's last outside row
+    out[~ever] = t[0] if t.size else np.nan
+    ok = ever & (after < t.size)
+    out[ok] = t[after[ok]]
     return out
 
 

@@ -43,22 +43,22 @@ def summarize(
     per["saturated_time"] = (traj.saturated.sum(axis=0) * dt).tolist()
     per["max_abs_torque"] = (np.abs(traj.applied).max(axis=0) if traj.length else np.zeros(plant.n)).tolist()
     ctrl_summary = ctrl.summary()
-    followers = []
-    for i in range(plant.n):
-        row = {k: v[i] for k, v in per.items()}
-        for key, val in ctrl_summary.items():
-            if isinstance(val, (list, tuple)) and len(val) == plant.n:
-                row[key] = val[i]
-        row["follower"] = i + 1
-        followers.append(row)
+    # one row per follower: the per-follower numbers, then the controller's per-follower lists, then
+    # "follower" (this key order is summary.json's); built column-wise with zip, not index by index
+    columns: dict[str, object] = dict(per)
+    columns.update({k: v for k, v in ctrl_summary.items() if isinstance(v, (list, tuple)) and len(v) == plant.n})
+    columns["follower"] = range(1, plant.n + 1)
+    keys = list(columns)
+    followers = [dict(zip(keys, values)) for values in zip(*columns.values())]
     sat_warn = [
         f"follower {i + 1} was saturated {s:.2f} s ({100 * s / max(traj.length * dt, dt):.0f} % of the run)"
         for i, s in enumerate(per["saturated_time"])
         if s > 0.05 * max(traj.length * dt, dt)
     ]
     verdict = tracking(cfg, traj, per, status, plant, resolution)
-    for i, row in enumerate(followers):
-        row.update({k: v[i] for k, v in verdict.items() if isinstance(v, list)})
+    listed = {k: v for k, v in verdict.items() if isinstance(v, list)}
+    for row, values in zip(followers, zip(*listed.values())):
+        row.update(zip(listed, values))
     return {
         "status": status,
         "error": error,
