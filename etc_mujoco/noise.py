@@ -36,11 +36,15 @@ class NormalSource:
         self._pos = 0
 
     def _refill(self) -> None:
-        buf = np.empty((self.chunk, self.n))
-        start = 0
-        for rng, size in zip(self.rngs, self.sizes):
-            buf[:, start : start + size] = rng.standard_normal((self.chunk, size))
-            start += size
+        """The next chunk, into the same buffer (its pages stay mapped; one block fills it in place)."""
+        buf = self._buf if self._buf.shape == (self.chunk, self.n) else np.empty((self.chunk, self.n))
+        if len(self.rngs) == 1:
+            self.rngs[0].standard_normal(out=buf)  # row-major, the numbers of standard_normal((chunk, n))
+        else:
+            start = 0
+            for rng, size in zip(self.rngs, self.sizes):
+                buf[:, start : start + size] = rng.standard_normal((self.chunk, size))
+                start += size
         self._buf, self._pos = buf, 0
 
     def draw(self) -> FloatArray:
@@ -55,10 +59,20 @@ class NormalSource:
         """The next ``k`` steps' vectors, ``(k, n)``: the same numbers as ``k`` calls of :meth:`draw`.
 
         A view into the chunk buffer when the chunk holds them (use it before the next draw),
-        else a new array joining the end of this chunk and the start of the next ones.
+        else a new array joining the end of this chunk and the start of the next ones (copied
+        before each refill: the buffer is reused).
         """
         if self._pos + k <= self._buf.shape[0]:
             block = self._buf[self._pos : self._pos + k]
             self._pos += k
             return block
-        return np.stack([self.draw() for _ in range(k)])
+        out = np.empty((k, self.n))
+        got = 0
+        while got < k:
+            if self._pos >= self._buf.shape[0]:
+                self._refill()
+            take = min(k - got, self._buf.shape[0] - self._pos)
+            out[got : got + take] = self._buf[self._pos : self._pos + take]
+            self._pos += take
+            got += take
+        return out

@@ -264,3 +264,21 @@ def test_summary_columns_equal_their_per_follower_loops():
     times = np.asarray(trig._times)
     plain = [float(np.min(np.diff(times[fired[:, i]]))) if fired[:, i].sum() > 1 else None for i in range(n)]
     assert trig._min_gaps() == plain and plain[0] is None and plain[1] is None
+
+
+@pytest.mark.parametrize("sizes", ([4], [2, 3, 1]))
+def test_noise_chunks_reused_give_the_one_stream(sizes):
+    """The reused chunk buffer (filled in place for one block) and blocks that straddle refills give
+    the numbers of one standard_normal((steps, size)) call per block, in order."""
+    from etc_mujoco.noise import NormalSource
+
+    ref = np.concatenate([np.random.default_rng(10 + i).standard_normal((200, s)) for i, s in enumerate(sizes)], 1)
+    src = NormalSource([np.random.default_rng(10 + i) for i in range(len(sizes))], sizes, chunk=7)
+    rng, got, pos = np.random.default_rng(0), [], 0
+    while pos < 190:
+        k = int(rng.integers(1, 12))
+        block = src.draw()[None].copy() if rng.random() < 0.3 else np.array(src.draw_block(k))
+        got.append(block)
+        pos += block.shape[0]
+    drawn = np.concatenate(got)
+    assert _same(drawn, ref[: drawn.shape[0]])
