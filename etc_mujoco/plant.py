@@ -454,7 +454,8 @@ class Plant:
         y, yd = self._y_view, self._yd_view  # no copies for the common case
         if y is None or yd is None:
             y, yd = self.observe()
-        if np.abs(y).max() <= 1e6 and np.abs(yd).max() <= 1e6:  # one test for the common case (NaN fails it)
+        top = np.maximum.reduce  # ndarray.max without its Python wrapper
+        if top(np.abs(y)) <= 1e6 and top(np.abs(yd)) <= 1e6:  # one test for the common case (NaN fails it)
             return
         y, yd = self.observe()
         bad = ~np.isfinite(y) | ~np.isfinite(yd) | (np.abs(yd) > 1e6) | (np.abs(y) > 1e6)

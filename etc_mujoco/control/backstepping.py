@@ -299,7 +299,7 @@ class BacksteppingController:
         if known:
             u_star, ff = self._known_feedforward(obs, y_dot, v, u_star)
         else:
-            ff = np.zeros_like(u_star)
+            ff = np.zeros(u_star.shape)  # np.zeros_like's zeros without its Python-level cost
         self.u1, self.ff = u1, ff  # public: what this period's û*_1 and known feed-forward in u* were
         z = np.empty((self.order, self.n_followers))  # z[k] = z_{i,k+1}; the output is its transpose
         z[0], z[1] = z1, z2

@@ -243,6 +243,13 @@ def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar
     return (1.0 + rho) * (u_star - rho_bar * np.tanh(rho_bar * zn / upsilon))
 
 
+def _shape(c: object) -> tuple[int, ...]:
+    """np.shape(c), without its Python-level cost for the arrays and floats of the hot path."""
+    if isinstance(c, np.ndarray):
+        return c.shape
+    return () if isinstance(c, (float, int)) else np.shape(c)
+
+
 def kappa_both(
     u_star: FloatArray, zn: FloatArray, lam_bar: float, rho: float, rho_bar: float, upsilon: float, signed: bool
 ) -> FloatArray:
@@ -253,7 +260,10 @@ def kappa_both(
     and the two or three tanh of a period are one call; the constants may be per-follower ``(N,)``.
     """
     u_star, zn = np.asarray(u_star, float), np.asarray(zn, float)
-    shape = np.broadcast_shapes(u_star.shape, zn.shape, np.shape(lam_bar), np.shape(rho_bar), np.shape(upsilon))
+    shapes = {u_star.shape, zn.shape} | {_shape(c) for c in (lam_bar, rho_bar, upsilon)}
+    shapes.discard(())
+    # the common case, one shape (or all scalars), without np.broadcast_shapes' Python-level cost
+    shape = next(iter(shapes)) if len(shapes) == 1 else () if not shapes else np.broadcast_shapes(*shapes)
     gain = np.empty((2 if signed else 3, *shape))  # (λ̄, ϱ̄[, u*]) row by row
     gain[0], gain[1] = lam_bar, rho_bar
     if not signed:

@@ -238,7 +238,8 @@ def candidate(u_star: FloatArray, zn: FloatArray, dynamic: npt.NDArray[np.bool_]
 def threshold(u_held: FloatArray, dynamic: npt.NDArray[np.bool_], p: TriggerParams) -> FloatArray:
     """The hybrid threshold of eq. (17): ϱ|u| + λ* where dynamic, λ where static, ``(N,)``."""
     # static threshold: the constant λ (laws.threshold_static), broadcast by np.where
-    lam = float(p.lam) if isinstance(p.lam, (float, int)) or np.ndim(p.lam) == 0 else p.lam  # type: ignore[arg-type]
+    scalar = isinstance(p.lam, (float, int)) or (isinstance(p.lam, np.ndarray) and p.lam.ndim == 0)  # np.ndim(λ) == 0
+    lam = float(p.lam) if scalar else p.lam  # type: ignore[arg-type]
     return np.where(dynamic, laws.threshold_dynamic(u_held, p.rho, p.lam_star), lam)  # type: ignore[arg-type]
 
 

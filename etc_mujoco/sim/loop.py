@@ -93,7 +93,9 @@ def _leader_jerk(cfg: RunConfig, res: "Resolution") -> FloatArray:
 
 def _check_torque(t: float, torque: FloatArray, abs_torque: FloatArray) -> None:
     """:class:`DivergenceError` naming the first follower whose torque is non-finite or above U_EXPLODE."""
-    if not abs_torque.max() <= U_EXPLODE:  # one reduction; NaN compares False
+    if (
+        not np.maximum.reduce(abs_torque) <= U_EXPLODE
+    ):  # one reduction (ndarray.max without its wrapper); NaN compares False
         bad = ~np.isfinite(torque) | (abs_torque > U_EXPLODE)
         i = int(np.flatnonzero(bad)[0])
         raise DivergenceError(t, i + 1, "control torque", float(torque[i]))
