@@ -188,6 +188,24 @@ def fraction_in_band(t: FloatArray, x: FloatArray, lo: float, hi: float, after: 
     return inside.mean(axis=0)
 
 
+def min_gaps(times: list[float], fired: list[npt.NDArray[np.bool_]], n: int) -> list[float | None]:
+    """The shortest time between two events of each of ``n`` followers [s] (None: fewer than two),
+    from the period times and each period's ``(N,)`` event mask: every follower's consecutive
+    differences in one subtraction (the doubles np.diff of its event times gives) and their minimum
+    per follower (exact), without a loop over followers."""
+    out: list[float | None] = [None] * n
+    if not fired:
+        return out
+    who, when = np.nonzero(np.asarray(fired).T)  # follower-major, times ascending
+    t_ev = np.asarray(times)[when]
+    same = who[1:] == who[:-1]
+    gaps = np.full(n, np.inf)
+    np.minimum.at(gaps, who[1:][same], (t_ev[1:] - t_ev[:-1])[same])
+    for i in np.flatnonzero(np.bincount(who, minlength=n) > 1).tolist():
+        out[i] = float(gaps[i])
+    return out
+
+
 def inter_event_intervals(event_times: npt.ArrayLike) -> FloatArray:
     """Gaps t_{s+1} − t_s between consecutive events of one follower [s], ``(n_events − 1,)``."""
     return np.diff(np.asarray(event_times, float))

@@ -240,7 +240,6 @@ def test_summary_columns_equal_their_per_follower_loops():
     """settling_time and the trigger's shortest inter-event gap, computed column-wise, equal the
     per-follower loops they replaced (NaN errors, never/always settled, 0/1/many events)."""
     from etc_mujoco import metrics
-    from etc_mujoco.control.trigger import HybridTrigger
 
     rng = np.random.default_rng(5)
     k, n = 60, 7
@@ -254,16 +253,12 @@ def test_summary_columns_equal_their_per_follower_loops():
         out = np.flatnonzero(~(np.abs(e[:, i]) <= 0.05))
         want[i] = t[0] if out.size == 0 else (t[out[-1] + 1] if out[-1] + 1 < k else np.nan)
     assert _same(metrics.settling_time(t, e, 0.05), want)
-    trig = HybridTrigger.__new__(HybridTrigger)
-    trig.n = n
-    trig._times = (np.cumsum(rng.uniform(0.005, 0.02, k))).tolist()
+    times = np.cumsum(rng.uniform(0.005, 0.02, k))
     fired = rng.random((k, n)) < 0.3
     fired[:, 0], fired[:, 1] = False, False
     fired[7, 1] = True  # one event
-    trig._fired = list(fired)
-    times = np.asarray(trig._times)
     plain = [float(np.min(np.diff(times[fired[:, i]]))) if fired[:, i].sum() > 1 else None for i in range(n)]
-    assert trig._min_gaps() == plain and plain[0] is None and plain[1] is None
+    assert metrics.min_gaps(times.tolist(), list(fired), n) == plain and plain[0] is None and plain[1] is None
 
 
 @pytest.mark.parametrize("sizes", ([4], [2, 3, 1]))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -243,7 +244,7 @@ def kappa_dynamic_signed(u_star: FloatArray, zn: FloatArray, rho: float, rho_bar
     return (1.0 + rho) * (u_star - rho_bar * np.tanh(rho_bar * zn / upsilon))
 
 
-def _shape(c: object) -> tuple[int, ...]:
+def _shape(c: Any) -> tuple[int, ...]:
     """np.shape(c), without its Python-level cost for the arrays and floats of the hot path."""
     if isinstance(c, np.ndarray):
         return c.shape

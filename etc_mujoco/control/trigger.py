@@ -87,6 +87,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import numpy.typing as npt
 
+from .. import metrics
 from ..config import (
     DYNAMIC_LAWS,
     HOLD_SLOPES,
@@ -449,30 +450,12 @@ class HybridTrigger:
         fired = np.asarray(self._fired)  # (steps, N)
         return [times[fired[:, i]].tolist() for i in range(self.n)]
 
-    def _min_gaps(self) -> list[float | None]:
-        """The shortest time between two events of each follower [s] (None: fewer than two events):
-        every follower's consecutive differences in one subtraction (the doubles np.diff of its
-        event times gives) and their minimum per follower (exact), without a loop over followers."""
-        out: list[float | None] = [None] * self.n
-        if not self._fired:
-            return out
-        times = np.asarray(self._times)
-        who, when = np.nonzero(np.asarray(self._fired).T)  # follower-major, times ascending
-        t_ev = times[when]
-        same = who[1:] == who[:-1]
-        gaps = np.full(self.n, np.inf)
-        np.minimum.at(gaps, who[1:][same], (t_ev[1:] - t_ev[:-1])[same])
-        counts = np.bincount(who, minlength=self.n)
-        for i in np.flatnonzero(counts > 1).tolist():
-            out[i] = float(gaps[i])
-        return out
-
     def summary(self) -> dict[str, list]:
         """Per-follower counts (Table I), rate and the Zeno check."""
         events = self.static_events + self.dynamic_events
         cont = self.periods
         times = self.event_times()
-        min_gap = self._min_gaps()
+        min_gap = metrics.min_gaps(self._times, self._fired, self.n)
         rate = [(cont - int(e)) / cont if cont else 0.0 for e in events]
         return {
             "static_events": self.static_events.tolist(),
