@@ -110,7 +110,7 @@ def non_finite_state(out: ControlOutput) -> tuple[int, str, float] | None:
     Covers the errors z, u*, κ, the filtered u_f and every weight norm (a NaN or ±inf weight has a
     non-finite norm). The held torque is checked by the loop itself; this catches the case where the
     controller's state has blown up but the trigger keeps holding a finite u (a NaN κ never fires).
-    One concatenation and one reduction when everything is finite (a few µs per period).
+    One reduction per part when everything is finite (a few µs per period).
 
     Returns:
         (1-based follower, quantity, value), e.g. ``(1, "z_1", nan)`` or ``(2, "weight W_h_2", inf)``.
@@ -118,8 +118,10 @@ def non_finite_state(out: ControlOutput) -> tuple[int, str, float] | None:
     block = out.weight_block
     m = 0 if block is None else len(block)  # the first m weights are the rows of the block
     weights = list(out.weights.values())[m:] if m < len(out.weights) else []
-    parts = [out.z.ravel(), out.u_star, out.kappa, out.u_f, *([block.ravel()] if m else []), *weights]  # type: ignore[union-attr]
-    if math.isfinite(float(np.add.reduce(np.concatenate(parts)))):
+    parts = [out.z, out.u_star, out.kappa, out.u_f, *([block] if m else []), *weights]
+    # one sum per part, no concatenated copy (26 rows × N at N = 3000); only finite parts give a finite
+    # total, and a total that overflowed falls through to the entry-by-entry search below (None)
+    if math.isfinite(sum(float(np.add.reduce(p, axis=None)) for p in parts)):
         return None
     named: list[tuple[str, FloatArray]] = [(f"z_{k + 1}", out.z[:, k]) for k in range(out.z.shape[1])]
     named += [("u*", out.u_star), ("kappa", out.kappa), ("u_f", out.u_f)]
