@@ -39,7 +39,7 @@ from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve
 from .noise import NormalSource  # noqa: E402
 from .plant_geoms import drawing_extra, visible_geoms  # noqa: E402
 from .plant_times import TimeTable  # noqa: E402
-from .scene import compile_scene, compose_scene, is_paper_arm, model_file  # noqa: E402
+from .scene import compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
 
 if TYPE_CHECKING:
     from .nominal import NominalTerms
@@ -119,7 +119,7 @@ class Plant:
         self.noise = noise if noise is not None else NormalSource([rng], [n])
         sc = cfg.scene
         #: each follower's MJCF file, ``(N,)`` (all equal unless ``scene.models`` mixes models)
-        self.model_paths = tuple(model_file(p, base) for p in sc.follower_models())
+        self.model_paths = model_files(sc.follower_models(), base)
         self.model_path = self.model_paths[0]
         self.arena = compose_scene(
             list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt, period=layout_period
@@ -198,12 +198,13 @@ class Plant:
         """Who gets the paper arm's f and fault, σ_w per follower, the fault's μ and onset."""
         cfg, d = self.cfg, self.cfg.disturbance
         #: which followers receive the paper arm's f and fault, ``(N,)`` bool (``disturbance.paper_terms``)
+        arm = {p: is_paper_arm(p) for p in set(self.model_paths)}  # one file test per distinct model
         self.paper_mask = np.array(
-            [d.paper_terms == "on" or (d.paper_terms == "auto" and is_paper_arm(p)) for p in self.model_paths]
+            [d.paper_terms == "on" or (d.paper_terms == "auto" and arm[p]) for p in self.model_paths]
         )
         self.any_paper_terms = bool(self.paper_mask.any())  #: some follower gets f and the fault
         #: which followers are the paper's arm, ``(N,)`` bool (``wiener_intensity = "auto"`` gives them 1 N·m·s^½)
-        self.is_paper_arm = np.array([is_paper_arm(p) for p in self.model_paths])
+        self.is_paper_arm = np.array([arm[p] for p in self.model_paths])
         #: σ_w per follower, ``(N,)``: a number for all, or "auto" (1 on the paper's arm, else relative to the
         #: actuator's force limit; :func:`etc_mujoco.nominal.resolve` completes unlimited actuators)
         self.wiener = self._default_wiener()

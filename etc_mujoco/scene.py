@@ -416,6 +416,13 @@ def model_file(given: str, base: Path | None = None) -> Path:
     return path
 
 
+def model_files(given: tuple[str, ...], base: Path | None = None) -> tuple[Path, ...]:
+    """:func:`model_file` of every name in ``given``, each distinct name resolved once (3000 followers
+    of one model: one lookup, not 3000)."""
+    found = {name: model_file(name, base) for name in dict.fromkeys(given)}
+    return tuple(found[name] for name in given)
+
+
 def is_paper_arm(path: Path) -> bool:
     """Whether ``path`` is the paper's arm, ``models/arm.xml`` (``disturbance.paper_terms = "auto"``)."""
     try:
@@ -428,6 +435,7 @@ __all__ = [
     "compose_scene",
     "compile_scene",
     "model_file",
+    "model_files",
     "is_paper_arm",
     "PAPER_ARM",
     "quiet_mujoco_log",

@@ -261,7 +261,7 @@ def test_summary_columns_equal_their_per_follower_loops():
     assert metrics.min_gaps(times.tolist(), list(fired), n) == plain and plain[0] is None and plain[1] is None
 
 
-@pytest.mark.parametrize("sizes", ([4], [2, 3, 1]))
+@pytest.mark.parametrize("sizes", ([4], [2, 3, 1], [3, 3, 3, 3]))
 def test_noise_chunks_reused_give_the_one_stream(sizes):
     """The reused chunk buffer (filled in place for one block) and blocks that straddle refills give
     the numbers of one standard_normal((steps, size)) call per block, in order."""
