@@ -118,10 +118,13 @@ def non_finite_state(out: ControlOutput) -> tuple[int, str, float] | None:
     block = out.weight_block
     m = 0 if block is None else len(block)  # the first m weights are the rows of the block
     weights = list(out.weights.values())[m:] if m < len(out.weights) else []
-    parts = [out.z, out.u_star, out.kappa, out.u_f, *([block] if m else []), *weights]
+    parts: list[FloatArray] = [out.z, out.u_star, out.kappa, out.u_f, *([block] if block is not None else []), *weights]
     # one sum per part, no concatenated copy (26 rows × N at N = 3000); only finite parts give a finite
     # total, and a total that overflowed falls through to the entry-by-entry search below (None)
-    if math.isfinite(sum(float(np.add.reduce(p, axis=None)) for p in parts)):
+    total = 0.0
+    for part in parts:
+        total += float(np.add.reduce(part, axis=None))
+    if math.isfinite(total):
         return None
     named: list[tuple[str, FloatArray]] = [(f"z_{k + 1}", out.z[:, k]) for k in range(out.z.shape[1])]
     named += [("u*", out.u_star), ("kappa", out.kappa), ("u_f", out.u_f)]
