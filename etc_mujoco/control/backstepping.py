@@ -221,6 +221,18 @@ class BacksteppingController:
         self._lowpass_decay = math.exp(-cfg.lowpass_omega * self.dt)  # laws.lowpass_flow's factor
         self._chi1 = np.empty((3, N))  # χ_1 = (z_1, y, v), one row per input
         self._chi2 = np.empty((4, N))  # χ_2 = (z_2, y, ẏ, u_f)
+        # the views the fused bases of step k write through, made once: (χ_k, χ_k as (d, 1, N), its
+        # squared distances (d, p, N) and their first row, Q_k node-major (2, p, N), Q_J,k and Q_h,k)
+        self._plan = [
+            (chi, chi[:, None, :], sq, sq[0], self._Q[:, k], self._Q[0, k], self._Q[1, k])
+            for k, (chi, sq) in enumerate(zip((self._chi1, self._chi2), self._sq))
+        ]
+        self._Q_views = [(out[0], out[1]) for out in self._Q_out]  # (Q_J,k, Q_h,k), (N, p) each
+        self._centres = self.basis_J.centres[:, None]  # c̄_l as a (p, 1) column
+        W, Q = self._W, self._Q
+        self._out_plan = [(W[k, 2::-2], Q[::-1, k], W[k, 2], Q[1, k]) for k in range(self.order)]  # (Ŵ_h, Ŵ_u), …
+        self._W_u_c_gap = (W[:, 0], W[:, 1], W[:, 3])
+        self._flow_views = (Q[0].swapaxes(-1, -2), Q[1].swapaxes(-1, -2), W[:, 3].swapaxes(-1, -2))  # Q_J, Q_h, gap
 
     # --------------------------------------------------------------------------------------
     def _init_state(self) -> None:
@@ -245,26 +257,35 @@ class BacksteppingController:
     def _bases(self, chi: FloatArray, k: int) -> tuple[FloatArray, FloatArray]:
         """Q_J,k (fed z_k, χ's first row) and Q_h,k (fed all of χ, ``(d, N)``), each ``(N, p)``,
         written into this period's buffer."""
-        out = self._Q_out[k]  # (2, N, p) view of the node-major buffer
-        if self._fused_bases:
-            self.basis_J.first_and_all(chi.T, out=out, scratch=self._sq[k])
+        rows, chi_b, sq, sq_first, q, q_J, q_h = self._plan[k]
+        if self._fused_bases and chi is rows:  # RBFBasis.first_and_all's operations through the planned views
+            np.subtract(chi_b, self._centres, sq)  # χ_d − c̄_l
+            np.multiply(sq, sq, sq)
+            np.copyto(q_J, sq_first)  # Q_J,k is fed z_k alone
+            np.add.reduce(sq, 0, None, q_h)  # Σ_d (χ_d − c̄_l)², in the order of RBFBasis.__call__
+            np.divide(q, -(self.basis_J.width**2), q)
+            np.exp(q, q)
+        elif self._fused_bases:
+            self.basis_J.first_and_all(chi.T, out=self._Q_out[k], scratch=sq)
         else:
+            out = self._Q_out[k]  # (2, N, p) view of the node-major buffer
             out[0] = self.basis_J(chi[0])
             out[1] = self.basis_h(chi.T)
-        return out[0], out[1]
+        return self._Q_views[k]
 
     def _network_outputs(self, k: int, block: FloatArray) -> tuple[FloatArray, FloatArray | None]:
         """ĥ_k = Ŵ_h,kᵀQ_h,k and (optimal only) Ŵ_u,kᵀQ_J,k, ``(N,)`` each, from one multiply and
         one reduction over the nodes (laws._dot's operations, the same bits), written into rows
         of this period's output ``block`` (ĥ_k is also the diagnostic ``h_hat_k``)."""
-        W, Q, nw = self._W, self._Q, len(WEIGHT_NAMES)
+        nw = len(WEIGHT_NAMES)
+        W_hu, Q_hJ, W_h, Q_h = self._out_plan[k]  # W[k, 2::-2] = (Ŵ_h, Ŵ_u), Q[::-1, k] = (Q_h, Q_J)
         if not self.optimal:
             out = block[nw + k]
-            np.add.reduce(np.multiply(W[k, 2], Q[1, k], self._prod[0]), axis=0, out=out)
+            np.add.reduce(np.multiply(W_h, Q_h, self._prod[0]), axis=0, out=out)
             return out, None
-        # rows (h_hat_k, actor_k) of the block are 2 + order rows apart; W[k, 2::-2] = (Ŵ_h, Ŵ_u)
+        # rows (h_hat_k, actor_k) of the block are 2 + order rows apart
         rows = block[nw + k :: len(DIAGNOSTIC_NAMES)][:2]
-        np.add.reduce(np.multiply(W[k, 2::-2], Q[::-1, k], self._prod), axis=1, out=rows)
+        np.add.reduce(np.multiply(W_hu, Q_hJ, self._prod), axis=1, out=rows)
         return rows[0], rows[1]
 
     def _errors_and_bases(self, obs: Observation) -> dict[str, FloatArray]:
@@ -355,9 +376,8 @@ class BacksteppingController:
         the returning flows). The gap Ŵ_u − Ŵ_c is the one :meth:`_weight_norms` left in ``_W``.
         """
         c, dt = self.cfg, self.dt
-        Q_J, Q_h = self._Q[0].swapaxes(-1, -2), self._Q[1].swapaxes(-1, -2)  # (n, N, p)
+        Q_J, Q_h, gap = self._flow_views  # (n, N, p) views of the node-major Q and of the gap in _W
         if self.optimal:
-            gap = self._W[:, 3].swapaxes(-1, -2)
             laws.actor_critic_flow_into(self.W_u, self.W_c, gap, Q_J, c.phi_u, c.phi_c, dt)
         if c.identifier:
             laws.identifier_flow_into(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt, self._forcing)
@@ -370,7 +390,7 @@ class BacksteppingController:
         :meth:`_network_outputs`). Leaves the gap Ŵ_u − Ŵ_c in ``_W[:, 3]`` for :meth:`_integrate`."""
         W, order, n = self._W, self.order, self.n_followers  # W: (n, 4, p, N)
         nw = len(WEIGHT_NAMES)
-        np.subtract(W[:, 0], W[:, 1], W[:, 3])
+        np.subtract(*self._W_u_c_gap)  # W[:, 3] = W[:, 0] − W[:, 1]
         norms = block[:nw].reshape(order, 4, n)
         np.add.reduce(np.multiply(W, W, self._W2), axis=-2, out=norms)  # Σ_l Ŵ_l², (n, 4, N)
         np.sqrt(norms, norms)
