@@ -452,14 +452,15 @@ class HybridTrigger:
 
     def summary(self) -> dict[str, list]:
         """Per-follower counts (Table I), rate and the Zeno check."""
-        events = self.static_events + self.dynamic_events
+        static, dynamic = self.static_events, self.dynamic_events  # each counted from the history once
+        events = static + dynamic
         cont = self.periods
         times = self.event_times()
         min_gap = metrics.min_gaps(self._times, self._fired, self.n)
         rate = [(cont - int(e)) / cont if cont else 0.0 for e in events]
         return {
-            "static_events": self.static_events.tolist(),
-            "dynamic_events": self.dynamic_events.tolist(),
+            "static_events": static.tolist(),
+            "dynamic_events": dynamic.tolist(),
             "events": events.tolist(),
             "continuous_count": [cont] * self.n,
             "rate": rate,
