@@ -277,3 +277,18 @@ def test_noise_chunks_reused_give_the_one_stream(sizes):
         pos += block.shape[0]
     drawn = np.concatenate(got)
     assert _same(drawn, ref[: drawn.shape[0]])
+
+
+@pytest.mark.parametrize("n", SIZES)
+@pytest.mark.parametrize("weighted", (False, True))
+def test_both_neighbour_sums_equal_two_single_sums(n, weighted):
+    """The controller's z_1 and v take both neighbour sums from one bincount over the doubled edge
+    list: each equals Neighbours.sum by its bytes (unit weights and weights that are not 1)."""
+    rng = np.random.default_rng(n)
+    a = (rng.random((n, n)) < min(1.0, 3.0 / n)) * (rng.uniform(0.1, 3.0, (n, n)) if weighted else 1.0)
+    np.fill_diagonal(a, 0.0)
+    nb = laws.Neighbours.from_dense(a)
+    x, y = rng.normal(size=n) * 1e3, rng.normal(size=n)
+    sx, sy = nb.sum_both(x, y)
+    assert _same(sx, nb.sum(x)) and _same(sy, nb.sum(y))
+    assert _same(sx, laws.neighbour_sum(nb, x))

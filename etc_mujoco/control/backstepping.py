@@ -295,8 +295,10 @@ class BacksteppingController:
         y_dot = np.asarray(obs.y_dot, float)
         nb, b, eta = self.neighbours, self.b, self.eta
         # step 1 -------------------------------------------------------------------------
-        z1 = laws.consensus_error(y, obs.y_r, nb, b, eta)  # Σa_ij(y_i−y_j) + b_i(y_i−y_r)
-        v = laws.neighbourhood_velocity(y_dot, obs.y_r_dot, nb, b, eta)  # (Σa_ij ẏ_j + b_i ẏ_r)/η_i
+        # laws.consensus_error and laws.neighbourhood_velocity, both neighbour sums in one pass:
+        sum_y, sum_yd = nb.sum_both(y, y_dot)
+        z1 = eta * y - sum_y - b * obs.y_r  # Σa_ij(y_i−y_j) + b_i(y_i−y_r) = η_i y_i − Σa_ij y_j − b_i y_r
+        v = (sum_yd + b * obs.y_r_dot) / eta  # (Σa_ij ẏ_j + b_i ẏ_r)/η_i
         chi1 = self._chi1
         chi1[0], chi1[1], chi1[2] = z1, y, v
         if self._scale is not None:

@@ -85,6 +85,27 @@ class Neighbours:
             xj *= self.weights
         return np.bincount(self.rows, weights=xj, minlength=self.n).astype(float, copy=False)
 
+    def sum_both(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(:meth:`sum` of x, :meth:`sum` of y) from one gather and one bincount over the edge list
+        doubled (y's edges into bins n … 2n − 1): every bin adds the same terms in the same order."""
+        rows2, cols2, weights2 = self._doubled()
+        xy = np.concatenate((x, y))[cols2]
+        if not self.unit:
+            xy *= weights2
+        both = np.bincount(rows2, weights=xy, minlength=2 * self.n).astype(float, copy=False)
+        return both[: self.n], both[self.n :]
+
+    def _doubled(self) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], FloatArray]:
+        doubled = self.__dict__.get("_doubled_edges")
+        if doubled is None:
+            doubled = (
+                np.concatenate((self.rows, self.rows + self.n)),
+                np.concatenate((self.cols, self.cols + self.n)),
+                np.concatenate((self.weights, self.weights)),
+            )
+            object.__setattr__(self, "_doubled_edges", doubled)  # a cache on the frozen edge list
+        return doubled
+
 
 def neighbour_sum(adjacency: "FloatArray | Neighbours", x: FloatArray) -> FloatArray:
     """Σ_j a_ij x_j, ``(N,)``, from a :class:`Neighbours` or a dense ``(N, N)`` adjacency."""
