@@ -21,6 +21,7 @@ the measured numbers.
 from __future__ import annotations
 
 import dataclasses
+import os
 import resource
 import shutil
 import statistics
@@ -146,19 +147,24 @@ def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
     }
 
 
-def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) -> dict[str, float]:
+def recorders_vs_none(
+    cfg: RunConfig, repeats: int, every: int | None = None, encoder: str | None = None
+) -> dict[str, Any]:
     """The loop with both recorders (MCAP + rerun: open, every period, close) against the loop
     without them — ``simulate`` on one plant built outside the timing (so a large scene's build
     does not dilute the ratio), runs interleaved, medians — and the sizes of the two files.
 
-    ``every``: ``record.every`` of the recording run (default: the config's).
+    ``every``: ``record.every`` of the recording run (default: the config's); ``encoder``:
+    ``record.encoder`` (default: the config's; ``"encoder"`` in the result says which mode ran).
+    CPU time counts the recorder process too (``os.times`` of the waited-for children).
     """
     from .plant import Plant
-    from .recording import make_recorders
+    from .recording import encoder_mode, recorders_for
     from .sim import build_controller, make_graph, run_meta, simulate
 
     k = cfg.record.every if every is None else every
-    cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k))
+    enc = cfg.record.encoder if encoder is None else encoder
+    cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k, encoder=enc))
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
     graph = make_graph(cfg)
     t_on, t_off, c_on, c_off, sizes = [], [], [], [], {}
@@ -168,7 +174,7 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
             run_dir.mkdir()
             ctrl = build_controller(cfg, graph, plant)
             meta = run_meta(cfg, plant, graph, ctrl)
-            wall, cpu = _timed(_recorded_run, make_recorders, cfg, run_dir, meta, ctrl, plant)
+            wall, cpu = _timed(_recorded_run, recorders_for, cfg, run_dir, meta, ctrl, plant)
             t_on.append(wall)
             c_on.append(cpu)
             sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
@@ -182,6 +188,7 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
         "n": cfg.scene.n_followers,
         "duration": cfg.sim.duration,
         "every": k,
+        "encoder": encoder_mode(enc),
         "with_s": a,
         "without_s": b,
         "ratio": a / b,
@@ -192,19 +199,26 @@ def recorders_vs_none(cfg: RunConfig, repeats: int, every: int | None = None) ->
 
 
 def _timed(fn: Callable[..., object], *args: object, **kwargs: object) -> tuple[float, float]:
-    """Wall and process CPU time [s] of one call ``fn(*args, **kwargs)`` (the arguments are made before)."""
-    t0, c0 = time.perf_counter(), time.process_time()
+    """Wall and CPU time [s] of one call ``fn(*args, **kwargs)`` (the arguments are made before): this
+    process's and that of the child processes it waited for (the recorder process)."""
+    t0, c0 = time.perf_counter(), _cpu()
     fn(*args, **kwargs)
-    return time.perf_counter() - t0, time.process_time() - c0
+    return time.perf_counter() - t0, _cpu() - c0
+
+
+def _cpu() -> float:
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def _recorded_run(
-    make_recorders: Callable[..., Any], cfg: RunConfig, run_dir: Path, meta: RunMeta, ctrl: Controller, plant: "Plant"
+    recorders_for: Callable[..., Any], cfg: RunConfig, run_dir: Path, meta: RunMeta, ctrl: Controller, plant: "Plant"
 ) -> None:
-    """One ``simulate`` with both recorders, opened and closed around it (case 2's timed unit)."""
+    """One ``simulate`` with both recorders (in ``record.encoder``'s mode), opened and closed
+    around it (case 2's timed unit)."""
     from .sim import simulate
 
-    with make_recorders(run_dir, mcap=True, rerun=True) as rec:
+    with recorders_for(run_dir, mcap=True, rerun=True, encoder=cfg.record.encoder) as rec:
         rec.open(run_dir, meta)
         res = simulate(cfg, recorder=rec, controller=ctrl, plant=plant)
         rec.close(res.summary)
@@ -212,7 +226,8 @@ def _recorded_run(
 
 def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
     return (
-        f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}: MCAP + rerun "
+        f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}, "
+        f"encoder {r['encoder']}: MCAP + rerun "
         f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x; "
         f"process CPU time {r['cpu_ratio']:.2f}x); "
         f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)"

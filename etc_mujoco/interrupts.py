@@ -42,6 +42,11 @@ def mark_pool_worker() -> None:
     _POOL_WORKER = True
 
 
+def is_pool_worker() -> bool:
+    """Whether :func:`mark_pool_worker` marked this process (a worker of a parallel many-run command)."""
+    return _POOL_WORKER
+
+
 @contextmanager
 def deferred_interrupts() -> Iterator[StopRequest]:
     """Turn SIGINT and SIGTERM into a request the loop acts on at the next control period.
@@ -84,4 +89,4 @@ def deferred_interrupts() -> Iterator[StopRequest]:
             signal.signal(sig, old if old is not None else signal.SIG_DFL)
 
 
-__all__ = ["StopRequest", "deferred_interrupts", "mark_pool_worker"]
+__all__ = ["StopRequest", "deferred_interrupts", "is_pool_worker", "mark_pool_worker"]

@@ -17,19 +17,24 @@ its arrays). Topics, schemas and the entity tree are documented in ``docs/record
 
 from __future__ import annotations
 
+import functools
+import multiprocessing
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from .errors import ConfigError, EtcError
 from .recording_live import Live
 from .recording_mcap import McapRecorder, read_mcap_recovering
 from .recording_rerun import RerunRecorder
 from .records import RunMeta, StepRecord
+
+if TYPE_CHECKING:
+    from .rundir import DiskWatch
 
 __all__ = [
     "MCAP_FILE",
@@ -39,8 +44,10 @@ __all__ = [
     "Recorder",
     "RerunRecorder",
     "ViewerError",
+    "encoder_mode",
     "make_recorders",
     "read_mcap_recovering",
+    "recorders_for",
     "view",
 ]
 
@@ -138,6 +145,58 @@ def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None 
     if rerun or rerun_url:
         recorders.append(RerunRecorder(run_dir / RRD_FILE if rerun else None, live_url=rerun_url))
     return MultiRecorder(recorders)
+
+
+#: ``record.encoder`` values.
+ENCODERS = ("auto", "process", "inline")
+
+
+def encoder_mode(setting: str, live: Live | None = None) -> str:
+    """``"process"`` or ``"inline"``: where a run's recorders encode (``record.encoder``).
+
+    ``"auto"`` is ``"process"`` on Linux when this process may use at least 2 CPUs
+    (``os.sched_getaffinity``), is not a worker of a parallel many-run command (reproduce, sweep,
+    Monte Carlo run their runs on every core already) and streams to no live Foxglove server (its
+    threads live in this process; a fork cannot take them along); else ``"inline"``.
+
+    Raises:
+        ConfigError: ``"process"`` with a live Foxglove server, or where ``fork`` does not exist.
+    """
+    from .interrupts import is_pool_worker
+
+    fox = live is not None and live.context is not None
+    if setting == "process":
+        if fox:
+            raise ConfigError(
+                'record.encoder = "process" cannot feed --live foxglove (its server runs in this '
+                'process); use record.encoder = "inline" or "auto"'
+            )
+        if "fork" not in multiprocessing.get_all_start_methods():
+            raise ConfigError(f'record.encoder = "process" needs fork, which {sys.platform} does not have')
+        return "process"
+    if setting == "inline" or fox or is_pool_worker() or not sys.platform.startswith("linux"):
+        return "inline"
+    return "process" if len(os.sched_getaffinity(0)) >= 2 else "inline"
+
+
+def recorders_for(
+    run_dir: Path,
+    mcap: bool,
+    rerun: bool,
+    *,
+    live: Live | None = None,
+    encoder: str = "auto",
+    disk: DiskWatch | None = None,
+) -> Recorder:
+    """:func:`make_recorders` in the mode :func:`encoder_mode` gives ``encoder``: inline, or in a
+    recorder process (:class:`~etc_mujoco.recording_process.ProcessRecorder`, which calls
+    ``make_recorders`` in the child) — the same messages either way. ``disk``: the run's
+    :class:`~etc_mujoco.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
+    if encoder_mode(encoder, live) == "inline":
+        return make_recorders(run_dir, mcap, rerun, live=live)
+    from .recording_process import ProcessRecorder
+
+    return ProcessRecorder(functools.partial(make_recorders, run_dir, mcap, rerun, live=live), disk=disk)
 
 
 class ViewerError(EtcError):

@@ -51,8 +51,18 @@ class RecordConfig:
         "write every K-th control period (0, K, 2K, ...) to run.mcap, run.rrd and --live; "
         "events are always all written",
     )
+    encoder: str = _f(
+        "auto",
+        "",
+        "",
+        "where the recorders encode: process (a recorder process on the other core; the run only "
+        "copies numbers), inline (in the run's process), auto (process for a run on >= 2 CPUs, "
+        "inline inside parallel many-run workers and with --live foxglove). The files' messages "
+        "are the same (docs/recordings.md#the-recorder-process)",
+    )
 
     def __post_init__(self) -> None:
+        _one_of("record", "encoder", self.encoder, ("auto", "process", "inline"))
         if isinstance(self.every, bool) or not isinstance(self.every, int) or self.every < 1:
             raise ConfigError(f"record.every must be an integer >= 1, got {self.every!r}")
         _positive("record", "flush_every", self.flush_every)

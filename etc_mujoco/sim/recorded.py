@@ -98,10 +98,11 @@ def run(
     ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
     the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`).
     """
-    from ..recording import make_recorders
+    from ..recording import encoder_mode, recorders_for
 
     parts = build_run(cfg, base=base, strict=strict, force=force)  # validates model, graph, controller, work
     assert parts.graph is not None
+    encoder = encoder_mode(cfg.record.encoder, live)  # "process" with --live foxglove: ConfigError here
     meta = run_meta(cfg, parts.plant, parts.graph, parts.controller)
     parent = Path(out) if out is not None else default_logs_dir()
     with deferred_interrupts() as stop:  # from here a signal stops the loop; it never cuts a file short
@@ -115,7 +116,10 @@ def run(
             if on_start is not None:  # before anything runs: where, and what the pre-run check found
                 on_start(run_dir, parts.resolution.notes + parts.resolution.messages)
             recorders = _Counting(
-                make_recorders(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live), disk
+                recorders_for(
+                    run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live, encoder=encoder, disk=disk
+                ),
+                disk,
             )
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
