@@ -93,6 +93,11 @@ class ProcessRecorder:
         self._closed = False
         self._error: BaseException | None = None
 
+    @property
+    def pid(self) -> int | None:
+        """The recorder process's pid (``None`` before :meth:`open`)."""
+        return None if self._proc is None else int(self._proc.pid)
+
     # -- lifecycle ---------------------------------------------------------------------------
     def open(self, run_dir: Path, meta: RunMeta) -> None:
         """Fork the child (SIGINT/SIGTERM blocked across the fork, ignored in the child) and have it
@@ -166,11 +171,14 @@ class ProcessRecorder:
         return found
 
     def flush(self) -> None:
-        """Send the rows so far and have the child flush its recorders."""
+        """Send the rows so far and wait until the child has flushed its recorders: what is
+        flushed survives a SIGKILL, as inline (flushes are ``record.flush_wall`` apart)."""
         if self._proc is None or self._closed:
             return
         self._send_block()
         self._send(("flush",))
+        while self._receive() != "flushed":
+            pass
 
     def close(self, summary: dict | None = None) -> None:
         """Send the last rows and ``close``; wait for the child to finish the files. Idempotent.
@@ -312,6 +320,8 @@ class _Child:
                     self._run(msg)
                 if msg[0] == "rows":
                     self._tell(("done",))
+                elif msg[0] == "flush" and self.failed:
+                    self._tell(("flushed",))
                 self._tell_disk()
         finally:  # whatever happened, the files are finished
             error = self._close(summary)
@@ -332,6 +342,7 @@ class _Child:
                 self._recorder().record(msg[1])
             elif kind == "flush":
                 self._recorder().flush()
+                self._tell(("flushed",))
             elif kind == "open":
                 self._open(msg[1], msg[2])
         except BaseException as e:  # noqa: BLE001 - the parent raises it; we keep draining until close

@@ -507,11 +507,12 @@ def tiny_disk(tmp_path):
         subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
-def test_full_disk_is_one_line_exit_1_summary_failed_and_partial_files(tiny_disk):
+@pytest.mark.parametrize("encoder", ["process", "inline"])
+def test_full_disk_is_one_line_exit_1_summary_failed_and_partial_files(tiny_disk, encoder):
     from etc_mujoco.recording_mcap import read_mcap_recovering
 
     out = tiny_disk / "out"
-    r = etc("run", "--duration", "3", "--out", str(out))
+    r = etc("run", "--duration", "3", "--out", str(out), "--set", f"record.encoder={encoder}")
     assert r.returncode == 1, r.stderr[-3000:]
     line = one_line(r.stderr)
     assert line.startswith("etc-mujoco: error: disk full writing ") and "No space left on device" in line, line
