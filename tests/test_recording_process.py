@@ -148,7 +148,7 @@ def test_a_run_writes_the_same_messages_in_both_modes(tmp_path: Path) -> None:
     diff = set(a[1]["config"]["toml"].splitlines()) ^ set(b[1]["config"]["toml"].splitlines())
     assert diff == {'encoder = "inline"', 'encoder = "process"'}
     sa, sb = (json.loads(m[1]["summary"]["json"]) for m in (a, b))
-    for k in ("wall_time", "config_hash", "realtime_factor", "files"):
+    for k in ("written", "config_hash", "files"):
         sa.pop(k, None), sb.pop(k, None)
     assert {k: v for k, v in sa.items() if "wall" not in k} == {k: v for k, v in sb.items() if "wall" not in k}
 
