@@ -135,22 +135,23 @@ def test_process_and_inline_recorders_write_the_same_messages(tmp_path: Path) ->
     assert rrd_rows(dirs["inline"] / "run.rrd") == rrd_rows(dirs["process"] / "run.rrd") != {}
 
 
-def test_a_run_writes_the_same_messages_in_both_modes(tmp_path: Path) -> None:
+def test_a_run_writes_the_same_files_in_both_modes(tmp_path: Path) -> None:
+    """Every MCAP message and metadata record and summary.json are the same (record.encoder is
+    not part of config.toml nor of the config hash); only the time stamp of writing differs."""
     results = {}
     for mode in ("inline", "process"):
         cfg = C.load(overrides={"sim.duration": 1.0, "record.encoder": mode})
         results[mode] = sim.run(cfg, out=tmp_path / mode)
     a, b = (mcap_content(results[m].run_dir / "run.mcap") for m in ("inline", "process"))
     assert a[0] == b[0] and len(a[0]) > 100 * 10
-    for name in a[1]:  # the metadata: only the config's record.encoder line (and its hash) differ
-        if name != "config":
-            assert a[1][name] == b[1][name] or name == "summary", name
-    diff = set(a[1]["config"]["toml"].splitlines()) ^ set(b[1]["config"]["toml"].splitlines())
-    assert diff == {'encoder = "inline"', 'encoder = "process"'}
-    sa, sb = (json.loads(m[1]["summary"]["json"]) for m in (a, b))
-    for k in ("written", "config_hash", "files"):
-        sa.pop(k, None), sb.pop(k, None)
+    sa, sb = (json.loads(m[1].pop("summary")["json"]) for m in (a, b))
+    assert a[1] == b[1] and "encoder" not in a[1]["config"]["toml"]
+    assert C.load(overrides={"record.encoder": "process"}).digest() == C.load().digest()
+    for s in (sa, sb):
+        s.pop("written", None)
     assert {k: v for k, v in sa.items() if "wall" not in k} == {k: v for k, v in sb.items() if "wall" not in k}
+    ra, rb = (results[m].run_dir for m in ("inline", "process"))
+    assert (ra / "config.toml").read_bytes() == (rb / "config.toml").read_bytes()
 
 
 class _Dies(recording.MultiRecorder):

@@ -57,8 +57,10 @@ class RecordConfig:
         "",
         "where the recorders encode: process (a recorder process on the other core; the run only "
         "copies numbers), inline (in the run's process), auto (process for a run on >= 2 CPUs, "
-        "inline inside parallel many-run workers and with --live foxglove). The files' messages "
-        "are the same (docs/recordings.md#the-recorder-process)",
+        "inline inside parallel many-run workers and with --live foxglove). The files are the "
+        "same either way: not written to config.toml, not part of the config hash "
+        "(docs/recordings.md#the-recorder-process)",
+        in_toml=False,
     )
 
     def __post_init__(self) -> None:
@@ -274,10 +276,12 @@ def _toml_value(v: Any) -> str:
 
 
 def to_toml(cfg: RunConfig) -> str:
-    """The resolved config as TOML (every field, so the file alone reproduces the run)."""
+    """The resolved config as TOML (every field that can change what a run writes, so the file alone
+    reproduces the run; fields made with ``_f(..., in_toml=False)`` — how it executes — are left out)."""
     lines = ["# etc-mujoco resolved run configuration", ""]
     for name, values in to_dict(cfg).items():
+        skip = {f.name for f in dataclasses.fields(_SECTION_TYPES[name]) if f.metadata.get("in_toml") is False}
         lines.append(f"[{name}]")
-        lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items())
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items() if k not in skip)
         lines.append("")
     return "\n".join(lines)

@@ -15,11 +15,24 @@ from .paths import MODELS_DIR, _exists
 from .toml_io import read_toml
 
 
-def _f(default: Any, unit: str = "", symbol: str = "", doc: str = "", *, per_follower: bool = False, **kw: Any) -> Any:
-    """A dataclass field with unit / paper symbol / doc metadata (``per_follower``: may be a list of 1 or N)."""
+def _f(
+    default: Any,
+    unit: str = "",
+    symbol: str = "",
+    doc: str = "",
+    *,
+    per_follower: bool = False,
+    in_toml: bool = True,
+    **kw: Any,
+) -> Any:
+    """A dataclass field with unit / paper symbol / doc metadata (``per_follower``: may be a list of 1
+    or N; ``in_toml=False``: how a run executes, never what it writes — left out of the resolved
+    TOML and so of the config hash)."""
     meta: dict[str, Any] = {"unit": unit, "symbol": symbol, "doc": doc}
     if per_follower:
         meta["per_follower"] = True
+    if not in_toml:
+        meta["in_toml"] = False
     if isinstance(default, (list, dict)):
         raise TypeError("use tuples for defaults")
     return field(default=default, metadata=meta, **kw)
