@@ -10,6 +10,7 @@
   :func:`_forget_unhandled_interrupt` clears that mark.
 * ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` values the rendering stack cannot import with are refused
   with one line naming the variable (exit 2) before anything imports it.
+* ``NUMPY_MADVISE_HUGEPAGE`` defaults to 0 (:data:`NO_HUGEPAGES`), before numpy is imported.
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ import contextlib
 import os
 import signal
 import sys
+
+#: numpy's madvise(MADV_HUGEPAGE) on its arrays of 4 MB and more made the kernel compact memory for
+#: every fresh trajectory (N = 3000, 3 s: ~2 s of system time per run, end to end 8-11 s instead of
+#: 11-14 s; docs/performance.md "Loop"): off for the CLI's processes unless the variable is set.
+NO_HUGEPAGES = ("NUMPY_MADVISE_HUGEPAGE", "0")
 
 
 def _caused_by_interrupt(exc: BaseException | None) -> bool:
@@ -56,6 +62,7 @@ def entry() -> int:
         if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
             signal.signal(signal.SIGTERM, _sigterm)
         os.environ.setdefault("MUJOCO_GL", "egl")
+        os.environ.setdefault(*NO_HUGEPAGES)  # before numpy is imported (it reads it once, at import)
         from .environment import check_render_env
         from .errors import ConfigError
 

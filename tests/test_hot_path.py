@@ -292,3 +292,25 @@ def test_both_neighbour_sums_equal_two_single_sums(n, weighted):
     sx, sy = nb.sum_both(x, y)
     assert _same(sx, nb.sum(x)) and _same(sy, nb.sum(y))
     assert _same(sx, laws.neighbour_sum(nb, x))
+
+
+@pytest.mark.parametrize(("preset", "want"), ((None, "0"), ("1", "1")))
+def test_cli_turns_numpy_hugepages_off_before_numpy_is_imported(preset, want):
+    """The CLI's processes run with NUMPY_MADVISE_HUGEPAGE=0 unless it is set (numpy reads it once,
+    at import: the entry point must set it before anything imports numpy)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys; sys.argv = ['etc-mujoco', '--version']\n"
+        "from etc_mujoco.__main__ import entry\n"
+        "assert 'numpy' not in sys.modules\n"
+        "try:\n    entry()\nexcept SystemExit:\n    pass\n"
+        "print(os.environ['NUMPY_MADVISE_HUGEPAGE'])\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    if preset is not None:
+        env["NUMPY_MADVISE_HUGEPAGE"] = preset
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == want
