@@ -164,7 +164,8 @@ def recorders_vs_none(
 
     k = cfg.record.every if every is None else every
     enc = cfg.record.encoder if encoder is None else encoder
-    cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k, encoder=enc))
+    mode = encoder_mode(enc, every=k)  # resolved once: every repeat runs the same mode
+    cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k, encoder=mode))
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
     graph = make_graph(cfg)
     t_on, t_off, c_on, c_off, sizes = [], [], [], [], {}
@@ -188,7 +189,7 @@ def recorders_vs_none(
         "n": cfg.scene.n_followers,
         "duration": cfg.sim.duration,
         "every": k,
-        "encoder": encoder_mode(enc),
+        "encoder": mode,
         "with_s": a,
         "without_s": b,
         "ratio": a / b,

@@ -151,13 +151,16 @@ def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None 
 ENCODERS = ("auto", "process", "inline")
 
 
-def encoder_mode(setting: str, live: Live | None = None) -> str:
+def encoder_mode(setting: str, live: Live | None = None, *, every: int = 1) -> str:
     """``"process"`` or ``"inline"``: where a run's recorders encode (``record.encoder``).
 
-    ``"auto"`` is ``"process"`` on Linux when this process may use at least 2 CPUs
-    (``os.sched_getaffinity``), is not a worker of a parallel many-run command (reproduce, sweep,
-    Monte Carlo run their runs on every core already) and streams to no live Foxglove server (its
-    threads live in this process; a fork cannot take them along); else ``"inline"``.
+    ``"auto"`` is ``"process"`` only where a recorder process can take work off the run's core: on
+    Linux, when this process may use at least 2 CPUs (``os.sched_getaffinity``) and the 1-minute
+    load average leaves one free (< CPUs - 0.5), every period is recorded (``every`` = K = 1: with
+    K > 1 the recorders do almost nothing on most periods, while the process still copies each
+    one), it is not a worker of a parallel many-run command (reproduce, sweep, Monte Carlo use
+    every core already) and no live Foxglove server is fed (its threads live in this process; a
+    fork cannot take them along). Else ``"inline"``. Either way the files are the same.
 
     Raises:
         ConfigError: ``"process"`` with a live Foxglove server, or where ``fork`` does not exist.
@@ -174,9 +177,10 @@ def encoder_mode(setting: str, live: Live | None = None) -> str:
         if "fork" not in multiprocessing.get_all_start_methods():
             raise ConfigError(f'record.encoder = "process" needs fork, which {sys.platform} does not have')
         return "process"
-    if setting == "inline" or fox or is_pool_worker() or not sys.platform.startswith("linux"):
+    if setting == "inline" or fox or every != 1 or is_pool_worker() or not sys.platform.startswith("linux"):
         return "inline"
-    return "process" if len(os.sched_getaffinity(0)) >= 2 else "inline"
+    cpus = len(os.sched_getaffinity(0))
+    return "process" if cpus >= 2 and os.getloadavg()[0] < cpus - 0.5 else "inline"
 
 
 def recorders_for(
@@ -185,14 +189,16 @@ def recorders_for(
     rerun: bool,
     *,
     live: Live | None = None,
-    encoder: str = "auto",
+    encoder: str = "inline",
     disk: DiskWatch | None = None,
 ) -> Recorder:
-    """:func:`make_recorders` in the mode :func:`encoder_mode` gives ``encoder``: inline, or in a
-    recorder process (:class:`~etc_mujoco.recording_process.ProcessRecorder`, which calls
+    """:func:`make_recorders` in mode ``encoder`` (``"inline"`` or ``"process"``, what
+    :func:`encoder_mode` resolved ``record.encoder`` to): inline, or in a recorder process (:class:`~etc_mujoco.recording_process.ProcessRecorder`, which calls
     ``make_recorders`` in the child) — the same messages either way. ``disk``: the run's
     :class:`~etc_mujoco.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
-    if encoder_mode(encoder, live) == "inline":
+    if encoder not in ("process", "inline"):
+        raise ValueError(f"recorders_for: encoder {encoder!r} (resolve auto with encoder_mode first)")
+    if encoder == "inline":
         return make_recorders(run_dir, mcap, rerun, live=live)
     from .recording_process import ProcessRecorder
 

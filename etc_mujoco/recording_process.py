@@ -52,6 +52,8 @@ BLOCK_ROWS = 32
 #: the recordings lag the loop by at most ``IN_FLIGHT * BLOCK_ROWS`` periods plus the block being
 #: filled, and a failure in the child (a full disk) stops the run within as many periods.
 IN_FLIGHT = 2
+#: Rows after which an idle child sends rerun's buffered series (:meth:`_Child._spare_flush`).
+SPARE_FLUSH_ROWS = 256
 #: Pipe buffer asked for (Linux ``F_SETPIPE_SZ``; the system's limit caps it): the parent runs ahead by that much.
 PIPE_BYTES = 1 << 20
 _F_SETPIPE_SZ = 1031
@@ -302,6 +304,7 @@ class _Child:
         self.layouts: dict[int, RowLayout] = {}
         self.failed = False
         self.disk_told = False
+        self.unflushed = 0  # rows since the last flush of the rerun recorders
 
     def serve(self, conn: Any) -> None:
         summary = None
@@ -320,12 +323,29 @@ class _Child:
                     self._run(msg)
                 if msg[0] == "rows":
                     self._tell(("done",))
+                    self.unflushed += len(msg[2]) and sum(c for _, c in msg[2])
+                    if self.unflushed >= SPARE_FLUSH_ROWS and not self.failed and not conn.poll():
+                        self._spare_flush()
                 elif msg[0] == "flush" and self.failed:
                     self._tell(("flushed",))
                 self._tell_disk()
         finally:  # whatever happened, the files are finished
             error = self._close(summary)
         self._tell(("closed", error, self._disk_full()))
+
+    def _spare_flush(self) -> None:
+        """Send rerun's buffered series while the child waits for rows anyway (a flush at close
+        costs the run's wall time; one now costs nothing): the same rows, in more chunks."""
+        from .recording_rerun import RerunRecorder
+
+        self.unflushed = 0
+        try:
+            for r in getattr(self.recorder, "recorders", ()):
+                if isinstance(r, RerunRecorder):
+                    r.flush()
+        except BaseException as e:  # noqa: BLE001 - as any recorder error: the parent raises it
+            self.failed = True
+            self._tell(("error", _picklable(e), self._disk_full()))
 
     def _tell(self, msg: tuple[Any, ...]) -> None:
         try:

@@ -200,7 +200,12 @@ def test_a_recorder_killed_from_outside_is_noticed_at_the_next_send(tmp_path: Pa
 def test_encoder_mode_auto_is_inline_where_a_process_buys_nothing(monkeypatch) -> None:
     monkeypatch.setattr(recording.sys, "platform", "linux")
     monkeypatch.setattr(recording.os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(recording.os, "getloadavg", lambda: (0.9, 2.0, 2.0))
     assert encoder_mode("auto") == "process" and encoder_mode("inline") == "inline"
+    assert encoder_mode("auto", every=10) == "inline" and encoder_mode("process", every=10) == "process"
+    monkeypatch.setattr(recording.os, "getloadavg", lambda: (1.6, 0.5, 0.5))  # no core free
+    assert encoder_mode("auto") == "inline"
+    monkeypatch.setattr(recording.os, "getloadavg", lambda: (0.9, 2.0, 2.0))
     monkeypatch.setattr(recording.os, "sched_getaffinity", lambda pid: {1})
     assert encoder_mode("auto") == "inline" and encoder_mode("process") == "process"
     monkeypatch.setattr(recording.os, "sched_getaffinity", lambda pid: {0, 1})

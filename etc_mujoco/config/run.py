@@ -55,10 +55,11 @@ class RecordConfig:
         "auto",
         "",
         "",
-        "where the recorders encode: process (a recorder process on the other core; the run only "
-        "copies numbers), inline (in the run's process), auto (process for a run on >= 2 CPUs, "
-        "inline inside parallel many-run workers and with --live foxglove). The files are the "
-        "same either way: not written to config.toml, not part of the config hash "
+        "where the recorders encode: process (a forked recorder process on another core; the run "
+        "only copies numbers), inline (in the run's process), auto (process on Linux with a free "
+        "CPU — >= 2 CPUs, load average below CPUs - 0.5 — when record.every = 1, outside parallel "
+        "many-run workers and without --live foxglove; else inline). The files are the same either "
+        "way: not written to config.toml, not part of the config hash "
         "(docs/recordings.md#the-recorder-process)",
         in_toml=False,
     )

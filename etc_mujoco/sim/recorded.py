@@ -102,7 +102,7 @@ def run(
 
     parts = build_run(cfg, base=base, strict=strict, force=force)  # validates model, graph, controller, work
     assert parts.graph is not None
-    encoder = encoder_mode(cfg.record.encoder, live)  # "process" with --live foxglove: ConfigError here
+    encoder = encoder_mode(cfg.record.encoder, live, every=cfg.record.every)  # process + live foxglove: ConfigError
     meta = run_meta(cfg, parts.plant, parts.graph, parts.controller)
     parent = Path(out) if out is not None else default_logs_dir()
     with deferred_interrupts() as stop:  # from here a signal stops the loop; it never cuts a file short
