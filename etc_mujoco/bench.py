@@ -168,14 +168,16 @@ def recorders_vs_none(
     cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k, encoder=mode))
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
     graph = make_graph(cfg)
-    t_on, t_off, c_on, c_off, sizes = [], [], [], [], {}
+    t_on, t_off, c_on, c_off, p_on, sizes = [], [], [], [], [], {}
     with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
         for rep in range(repeats):
             run_dir = Path(tmp) / f"r{rep}"
             run_dir.mkdir()
             ctrl = build_controller(cfg, graph, plant)
             meta = run_meta(cfg, plant, graph, ctrl)
+            own = time.process_time()
             wall, cpu = _timed(_recorded_run, recorders_for, cfg, run_dir, meta, ctrl, plant)
+            p_on.append(time.process_time() - own)  # the run's process alone (not the recorder process)
             t_on.append(wall)
             c_on.append(cpu)
             sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
@@ -194,6 +196,7 @@ def recorders_vs_none(
         "without_s": b,
         "ratio": a / b,
         "cpu_ratio": statistics.median(c_on) / statistics.median(c_off),
+        "run_cpu_ratio": statistics.median(p_on) / statistics.median(c_off),
         "mcap_mb": sizes.get("run.mcap", 0) / 1e6,
         "rrd_mb": sizes.get("run.rrd", 0) / 1e6,
     }
@@ -230,7 +233,7 @@ def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
         f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}, "
         f"encoder {r['encoder']}: MCAP + rerun "
         f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x; "
-        f"process CPU time {r['cpu_ratio']:.2f}x); "
+        f"CPU time {r['cpu_ratio']:.2f}x, of the run's process alone {r['run_cpu_ratio']:.2f}x); "
         f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)"
     )
 

@@ -53,7 +53,7 @@ BLOCK_ROWS = 32
 #: filled, and a failure in the child (a full disk) stops the run within as many periods.
 IN_FLIGHT = 2
 #: Rows after which an idle child sends rerun's buffered series (:meth:`_Child._spare_flush`).
-SPARE_FLUSH_ROWS = 256
+SPARE_FLUSH_ROWS = 512
 #: Pipe buffer asked for (Linux ``F_SETPIPE_SZ``; the system's limit caps it): the parent runs ahead by that much.
 PIPE_BYTES = 1 << 20
 _F_SETPIPE_SZ = 1031

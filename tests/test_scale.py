@@ -159,7 +159,9 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
     assert (r["recorders_large"]["n"], r["recorders_large"]["every"]) == (QUICK.recorders_n[0], RECORD_EVERY_LARGE)
     assert r["montecarlo"]["seeds"] == QUICK.mc_seeds and r["memory"]["n"] == QUICK.large_n[-1]
     assert f"= {r['paper_vs_floor']['ratio']:.1f}x" in lines["(1)"]
-    assert f"= {r['recorders']['ratio']:.2f}x" in lines["(2)"]
+    assert (
+        f"= {r['recorders']['ratio']:.2f}x" in lines["(2)"] and f"encoder {r['recorders']['encoder']}" in lines["(2)"]
+    )
     assert f"= {r['recorders_large']['ratio']:.2f}x" in lines["(2b)"]
     assert f"= {r['montecarlo']['speedup']:.1f}x faster" in lines["(4)"]
     for loop in [r["paper_vs_floor"], *r["large"]]:
@@ -177,6 +179,7 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
         assert rec["with_s"] > 0 and rec["without_s"] > 0 and math.isfinite(rec["cpu_ratio"])
         assert rec["ratio"] == pytest.approx(rec["with_s"] / rec["without_s"], rel=1e-12)
         assert rec["mcap_mb"] > 0 and rec["rrd_mb"] > 0  # the recorders really wrote their files
+        assert rec["encoder"] in ("process", "inline") and 0 < rec["run_cpu_ratio"] <= rec["cpu_ratio"] * 1.05
     mc = r["montecarlo"]
     assert mc["speedup"] == pytest.approx(mc["sequential_s"] / mc["batched_s"], rel=1e-12) and mc["speedup"] > 0
     assert r["sweep"]["identical"] is True and r["sweep"]["points"] > 1
