@@ -19,6 +19,7 @@ with any other leaf (an int64 array, an object that is not hashable, …) has no
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import operator
 from typing import Any, Callable
 
@@ -54,6 +55,8 @@ def _tree(obj: Any, path: str, paths: list[str]) -> Any:
     """The dataclass skeleton of ``obj``: ``("obj", cls, ((field, subtree), ...))`` or ``("leaf", slot)``
     (``slot``: index into ``paths``, where the leaf's attribute path is appended)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        if not all(f.init for f in dataclasses.fields(obj)):
+            raise Unpackable(f"{type(obj).__name__} has a field its __init__ does not take")
         fields = tuple(
             (f.name, _tree(getattr(obj, f.name), f"{path}{f.name}.", paths)) for f in dataclasses.fields(obj)
         )
@@ -192,35 +195,66 @@ class RowLayout:
             np.concatenate(arrays, axis=None, out=row[n : self.size], casting="safe")
 
     def unpack(self, rows: np.ndarray) -> list[StepRecord]:
-        """The records of ``rows`` (``(R, size)``; float64 arrays are views of it, the others copies)."""
+        """The records of ``rows`` (``(R, size)``; float64 arrays are views of it, the others copies).
+
+        Column by column: per leaf, the values of all R records (numbers converted back to their
+        type, arrays as row views of one ``(R, *shape)`` array), then one constructor call per
+        dataclass and record."""
         count = len(rows)
-        numbers = rows[:, : self.n_numbers].tolist()
         columns = []
         for a, b, shape, dtype in self.spans:
             col = rows[:, a:b].reshape((count, *shape))
             columns.append(col if dtype == np.float64 else col.astype(dtype))
-        template: list[Any] = [None] * self.n_leaves
+        leaves: list[Any] = [None] * self.n_leaves
+        for j, (i, tp) in enumerate(self.numbers):
+            leaves[i] = list(map(tp, rows[:, j].tolist()))
+        for i, col in zip(self.arrays, columns, strict=False):
+            leaves[i] = col  # iterating an (R, ...) array gives its rows: views
+        at = len(self.arrays)
+        for i, keys in self.dicts:
+            leaves[i] = [dict(zip(keys, vals, strict=True)) for vals in zip(*columns[at : at + len(keys)], strict=True)]
+            at += len(keys)
         for i, v in self.consts:
-            template[i] = v
-        n_arrays = len(self.arrays)
-        out = []
-        for r in range(count):
-            values = template.copy()
-            for (i, tp), x in zip(self.numbers, numbers[r]):
-                values[i] = tp(x)
-            arrays = [c[r] for c in columns]
-            for i, a in zip(self.arrays, arrays):
-                values[i] = a
-            at = n_arrays
-            for i, keys in self.dicts:
-                values[i] = dict(zip(keys, arrays[at : at + len(keys)]))
-                at += len(keys)
-            out.append(_build(self.tree, values))
-        return out
+            leaves[i] = itertools.repeat(v, count)
+        build = self._builder()
+        return [build(values) for values in zip(*leaves)]
+
+    def _builder(self) -> Callable[[tuple[Any, ...]], StepRecord]:
+        builder = getattr(self, "_build", None)
+        if builder is None:
+            builder = self._build = _builder(self.tree)
+        return builder
+
+    def __getstate__(self) -> dict[str, Any]:  # the compiled builder is made again where it is used
+        return {k: v for k, v in self.__dict__.items() if k != "_build"}
 
 
-def _build(node: Any, values: list[Any]) -> Any:
+def _builder(node: Any) -> Callable[[tuple[Any, ...]], Any]:
+    """``values -> the object of node``: a dataclass from its fields' values — positionally (runs of
+    leaves as slices of ``values``), by keyword when it has keyword-only fields."""
     if node[0] == "leaf":
-        return values[node[1]]
+        return operator.itemgetter(node[1])
     _, cls, fields = node
-    return cls(**{name: _build(sub, values) for name, sub in fields})
+    if any(f.kw_only for f in dataclasses.fields(cls)):
+        names, subs = [name for name, _ in fields], [_builder(sub) for _, sub in fields]
+        return lambda values: cls(**{name: sub(values) for name, sub in zip(names, subs, strict=True)})
+    parts: list[tuple[int, int] | Callable[[tuple[Any, ...]], Any]] = []
+    for _, sub in fields:  # leaves are numbered depth first: a run of leaf fields is one slice
+        if sub[0] == "leaf" and parts and isinstance(parts[-1], tuple) and parts[-1][1] == sub[1]:
+            parts[-1] = (parts[-1][0], sub[1] + 1)
+        else:
+            parts.append((sub[1], sub[1] + 1) if sub[0] == "leaf" else _builder(sub))
+    if len(parts) == 1 and isinstance(parts[0], tuple):
+        a, b = parts[0]
+        return lambda values: cls(*values[a:b])
+
+    def build(values: tuple[Any, ...]) -> Any:
+        args: list[Any] = []
+        for part in parts:
+            if isinstance(part, tuple):
+                args.extend(values[part[0] : part[1]])
+            else:
+                args.append(part(values))
+        return cls(*args)
+
+    return build

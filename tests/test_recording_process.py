@@ -101,6 +101,30 @@ def test_a_row_gives_back_every_leaf_exactly() -> None:
         flat.layout(flat.split(bad)[0])
 
 
+@dataclasses.dataclass
+class _KwOnly:
+    a: np.ndarray
+    b: float = dataclasses.field(kw_only=True, default=0.0)
+
+
+@dataclasses.dataclass
+class _Derived:
+    a: np.ndarray
+    c: float = dataclasses.field(init=False, default=1.0)
+
+
+def test_rows_of_other_dataclasses_keyword_only_fields_and_refusals() -> None:
+    rec = _KwOnly(np.arange(3.0), b=np.float32(2.5))
+    flat = Flattener(rec)  # type: ignore[arg-type]
+    key, numbers, arrays = flat.split(rec)  # type: ignore[arg-type]
+    layout = flat.layout(key)
+    row = np.zeros((2, layout.size))
+    layout.pack(numbers, arrays, row[1])
+    same_leaves(rec, layout.unpack(row)[1])
+    with pytest.raises(Unpackable, match="__init__"):
+        Flattener(_Derived(np.zeros(2)))  # type: ignore[arg-type]
+
+
 def _process(run_dir: Path) -> ProcessRecorder:
     return ProcessRecorder(functools.partial(make_recorders, run_dir, True, True))
 
