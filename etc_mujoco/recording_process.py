@@ -93,7 +93,6 @@ class ProcessRecorder:
         self._runs: list[list[int]] = []  # [layout id, rows] of the block, in order
         self._in_flight = 0
         self._closed = False
-        self._error: BaseException | None = None
 
     @property
     def pid(self) -> int | None:
@@ -113,7 +112,7 @@ class ProcessRecorder:
             fcntl.fcntl(send.fileno(), _F_SETPIPE_SZ, PIPE_BYTES)
         except OSError:  # above /proc/sys/fs/pipe-max-size: the default buffer
             pass
-        others = [c for c in _OPEN_ENDS]
+        others = list(_OPEN_ENDS)
         proc = ctx.Process(
             target=_child_main,
             args=(self._factory, child_recv, child_send, [send, reply, *others], self._disk),
