@@ -175,15 +175,14 @@ def recorders_vs_none(
             run_dir.mkdir()
             ctrl = build_controller(cfg, graph, plant)
             meta = run_meta(cfg, plant, graph, ctrl)
-            own = time.process_time()
-            wall, cpu = _timed(_recorded_run, recorders_for, cfg, run_dir, meta, ctrl, plant)
-            p_on.append(time.process_time() - own)  # the run's process alone (not the recorder process)
+            wall, cpu, own = _timed(_recorded_run, recorders_for, cfg, run_dir, meta, ctrl, plant)
+            p_on.append(own)  # the run's process alone (not the recorder process)
             t_on.append(wall)
             c_on.append(cpu)
             sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
             shutil.rmtree(run_dir)
             ctrl = build_controller(cfg, graph, plant)
-            wall, cpu = _timed(simulate, cfg, controller=ctrl, plant=plant)
+            wall, cpu, _ = _timed(simulate, cfg, controller=ctrl, plant=plant)
             t_off.append(wall)
             c_off.append(cpu)
     a, b = statistics.median(t_on), statistics.median(t_off)
@@ -202,17 +201,20 @@ def recorders_vs_none(
     }
 
 
-def _timed(fn: Callable[..., object], *args: object, **kwargs: object) -> tuple[float, float]:
-    """Wall and CPU time [s] of one call ``fn(*args, **kwargs)`` (the arguments are made before): this
-    process's and that of the child processes it waited for (the recorder process)."""
-    t0, c0 = time.perf_counter(), _cpu()
+def _timed(fn: Callable[..., object], *args: object, **kwargs: object) -> tuple[float, float, float]:
+    """Wall time, CPU time and this process's own CPU time [s] of one call ``fn(*args, **kwargs)``
+    (the arguments are made before). The CPU time adds that of the child processes the call waited
+    for (the recorder process)."""
+    t0, c0, own0 = time.perf_counter(), _children_cpu(), time.process_time()
     fn(*args, **kwargs)
-    return time.perf_counter() - t0, _cpu() - c0
+    own = time.process_time() - own0
+    return time.perf_counter() - t0, own + _children_cpu() - c0, own
 
 
-def _cpu() -> float:
+def _children_cpu() -> float:
+    """CPU time of this process's waited-for children (``os.times``, in clock ticks)."""
     t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
+    return t.children_user + t.children_system
 
 
 def _recorded_run(

@@ -179,7 +179,7 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
         assert rec["with_s"] > 0 and rec["without_s"] > 0 and math.isfinite(rec["cpu_ratio"])
         assert rec["ratio"] == pytest.approx(rec["with_s"] / rec["without_s"], rel=1e-12)
         assert rec["mcap_mb"] > 0 and rec["rrd_mb"] > 0  # the recorders really wrote their files
-        assert rec["encoder"] in ("process", "inline") and 0 < rec["run_cpu_ratio"] <= rec["cpu_ratio"] * 1.05
+        assert rec["encoder"] in ("process", "inline") and 0 < rec["run_cpu_ratio"] <= rec["cpu_ratio"] + 1e-12
     mc = r["montecarlo"]
     assert mc["speedup"] == pytest.approx(mc["sequential_s"] / mc["batched_s"], rel=1e-12) and mc["speedup"] > 0
     assert r["sweep"]["identical"] is True and r["sweep"]["points"] > 1
