@@ -146,15 +146,19 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
     assert state["t"] == pytest.approx(got[1][-1][0] / 1e9)  # log_time is simulation time
 
 
-def test_live_rerun_grpc_server_receives_the_rrd_content(tmp_path: Path) -> None:
+@pytest.mark.parametrize("encoder", ["process", "inline"])
+def test_live_rerun_grpc_server_receives_the_rrd_content(tmp_path: Path, encoder: str) -> None:
     """An in-process rerun gRPC server (rerun-sdk's serve_grpc) receives the run; what the wheel's
-    `rerun --save` client then reads from it equals the run.rrd series."""
+    `rerun --save` client then reads from it equals the run.rrd series. With the recorder process
+    the gRPC sink lives in the child."""
     import rerun as rr
 
     port = _free_port()
     holder = rr.RecordingStream("test-holder")
     url = holder.serve_grpc(grpc_port=port)
     proc = _cli(
+        "--set",
+        f"record.encoder={encoder}",
         "--duration",
         "0.5",
         "--live",
