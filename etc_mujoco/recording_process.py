@@ -189,13 +189,21 @@ class ProcessRecorder:
         if self._closed or self._proc is None:
             self._closed = True
             return
+        error: BaseException | None = None
         try:
-            self._send_block()
+            try:
+                self._send_block()
+            except RecorderProcessError:
+                raise
+            except BaseException as e:  # noqa: BLE001 - the child's error: it still finishes the files with the summary
+                error = e
             self._send(("close", summary))
             self._wait_closed()
         finally:
             self._closed = True
             self._end()
+        if error is not None:
+            raise error
 
     def _wait_closed(self) -> None:
         while self._receive() != "closed":

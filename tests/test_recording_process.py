@@ -221,6 +221,32 @@ def test_a_recorder_killed_from_outside_is_noticed_at_the_next_send(tmp_path: Pa
     assert len(_leader(tmp_path / "run.mcap")) >= 10  # the flushed periods
 
 
+class _Fails(recording.MultiRecorder):
+    """Recorders that raise at period 10 (in the recorder process)."""
+
+    def record(self, rec):
+        if rec.t >= 0.095:
+            raise RuntimeError("disk on fire")
+        super().record(rec)
+
+
+def test_an_error_in_the_child_is_raised_and_the_file_still_gets_the_summary(tmp_path: Path) -> None:
+    """The error reaches the run at its next send (here: the last rows, sent by close); the child
+    still finishes the file with the run's summary, as an inline close after the error would."""
+    meta = make_meta()
+    run = FakeRun(meta)
+    rec = ProcessRecorder(lambda: _Fails(make_recorders(tmp_path, True, False).recorders))
+    rec.open(tmp_path, meta)
+    for k in range(40):  # the first block (32 periods) goes at period 32: the child fails on it
+        rec.record(run.record(k))
+    assert rec._reply_conn.poll(30)  # the child's error is waiting: close's first send raises it
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        rec.close({"status": "failed"})
+    msgs, meta_records = mcap_content(tmp_path / "run.mcap")
+    assert json.loads(meta_records["summary"]["json"]) == {"status": "failed"}
+    assert [t for topic, _, t, *_ in msgs if topic == "/leader"] == [round(k * 0.01 * 1e9) for k in range(10)]
+
+
 def test_encoder_mode_auto_is_inline_where_a_process_buys_nothing(monkeypatch) -> None:
     monkeypatch.setattr(recording.sys, "platform", "linux")
     monkeypatch.setattr(recording.os, "sched_getaffinity", lambda pid: {0, 1})
