@@ -313,6 +313,10 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
         ):
             out[key] = r2 = recorders_vs_none(cfg, repeats, every=every)
             echo(_recorders_line(tag, r2, goal))
+            if key == "recorders":  # the other record.encoder too: what auto chose is load-dependent
+                other = "inline" if r2["encoder"] == "process" else "process"
+                out["recorders_" + other] = r2o = recorders_vs_none(cfg, repeats, every=every, encoder=other)
+                echo(_recorders_line(f"{tag}{other[0]}", r2o, goal))
         large = []
         for n, dur in zip(plan.large_n, plan.large_duration):
             r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), few if n >= 1000 else plan.repeats)

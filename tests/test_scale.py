@@ -150,8 +150,10 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
     assert cli.main(["bench", "--quick", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     lines = {ln.split(" ", 1)[0]: ln for ln in text.splitlines() if ln.startswith("(")}
-    assert set(lines) == {"(1)", "(2)", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"}
     r = json.loads(out.read_text())
+    other = "inline" if r["recorders"]["encoder"] == "process" else "process"  # (2) runs in both modes
+    assert set(lines) == {"(1)", "(2)", f"(2{other[0]})", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"}
+    assert r[f"recorders_{other}"]["encoder"] == other and f"encoder {other}" in lines[f"(2{other[0]})"]
     # each case ran the size the quick plan gives it, and prints the number it stored
     assert (r["paper_vs_floor"]["n"], r["paper_vs_floor"]["duration"]) == (3, QUICK.paper_duration)
     assert [x["n"] for x in r["large"]] == list(QUICK.large_n)
