@@ -156,7 +156,8 @@ def encoder_mode(setting: str, live: Live | None = None, *, every: int = 1) -> s
 
     ``"auto"`` is ``"process"`` only where a recorder process can take work off the run's core: on
     Linux, when this process may use at least 2 CPUs (``os.sched_getaffinity``) and the 1-minute
-    load average leaves one free (< CPUs - 0.5), every period is recorded (``every`` = K = 1: with
+    load average says the machine was idle but for one CPU (< CPUs - 1: a second busy process
+    measurably gets no core of its own otherwise, docs/recordings.md), every period is recorded (``every`` = K = 1: with
     K > 1 the recorders do almost nothing on most periods, while the process still copies each
     one), it is not a worker of a parallel many-run command (reproduce, sweep, Monte Carlo use
     every core already) and no live Foxglove server is fed (its threads live in this process; a
@@ -180,7 +181,7 @@ def encoder_mode(setting: str, live: Live | None = None, *, every: int = 1) -> s
     if setting == "inline" or fox or every != 1 or is_pool_worker() or not sys.platform.startswith("linux"):
         return "inline"
     cpus = len(os.sched_getaffinity(0))
-    return "process" if cpus >= 2 and os.getloadavg()[0] < cpus - 0.5 else "inline"
+    return "process" if cpus >= 2 and os.getloadavg()[0] < cpus - 1 else "inline"
 
 
 def recorders_for(

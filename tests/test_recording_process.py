@@ -253,7 +253,7 @@ def test_encoder_mode_auto_is_inline_where_a_process_buys_nothing(monkeypatch) -
     monkeypatch.setattr(recording.os, "getloadavg", lambda: (0.9, 2.0, 2.0))
     assert encoder_mode("auto") == "process" and encoder_mode("inline") == "inline"
     assert encoder_mode("auto", every=10) == "inline" and encoder_mode("process", every=10) == "process"
-    monkeypatch.setattr(recording.os, "getloadavg", lambda: (1.6, 0.5, 0.5))  # no core free
+    monkeypatch.setattr(recording.os, "getloadavg", lambda: (1.0, 0.5, 0.5))  # one CPU busy already
     assert encoder_mode("auto") == "inline"
     monkeypatch.setattr(recording.os, "getloadavg", lambda: (0.9, 2.0, 2.0))
     monkeypatch.setattr(recording.os, "sched_getaffinity", lambda pid: {1})

@@ -57,7 +57,7 @@ class RecordConfig:
         "",
         "where the recorders encode: process (a forked recorder process on another core; the run "
         "only copies numbers), inline (in the run's process), auto (process on Linux with a free "
-        "CPU — >= 2 CPUs, load average below CPUs - 0.5 — when record.every = 1, outside parallel "
+        "CPU — >= 2 CPUs, 1-minute load average below CPUs - 1 — when record.every = 1, outside parallel "
         "many-run workers and without --live foxglove; else inline). The files are the same either "
         "way: not written to config.toml, not part of the config hash "
         "(docs/recordings.md#the-recorder-process)",
