@@ -38,6 +38,7 @@ from .errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .plant_geoms import drawing_extra, visible_geoms  # noqa: E402
+from .plant_steps import BADCTRL, BADQACC, paper_steps, raise_divergence  # noqa: E402
 from .plant_times import TimeTable  # noqa: E402
 from .scene import compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
 
@@ -48,7 +49,7 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Physics steps between two polls of :attr:`Plant.interrupt_check` inside one control period.
 POLL_SUBSTEPS = 1024
-_BADQACC, _BADCTRL = int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADCTRL)
+_BADQACC, _BADCTRL = BADQACC, BADCTRL
 
 
 def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
@@ -328,6 +329,9 @@ class Plant:
         self._no_draws = np.zeros((0, n))
         self._fault_rows_zero = True  # the fault rows of _terms hold zeros (no fault period written yet)
         self._warnings = dta.warning.number  # MjData's warning counters (a live view)
+        views = self._y_view is not None and self._yd_view is not None and self._qfrc_view is not None
+        # the common scene's physics steps with their branches decided once (plant_steps.paper_steps)
+        self._paper_steps = self._all_paper and self._f_det and views and n_sub <= POLL_SUBSTEPS
 
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
@@ -343,7 +347,7 @@ class Plant:
         """
         applied = self._applied_force()  # ctrl is held over the period: the same force every substep
         c = self._period_constants(t0, applied)
-        self._physics_steps(c.ts, c.period)
+        (paper_steps(self, c.ts, c.period) if self._paper_steps else self._physics_steps(c.ts, c.period))
         self.check_finite()
         mean = np.add.reduce(self._terms, axis=0)  # Σ_k over the period, in step order
         mean /= self.n_substeps
@@ -427,16 +431,7 @@ class Plant:
                 dta.qfrc_applied[idx.dof_adr] = det_k + fault_k + noise_k
             mj_step(m, dta)
             if warn[iq] != warn_before or warn[ic] != ctrl_before:
-                self._raise_divergence(float(ts[k]), warn_before, ctrl_before)
-
-    def _raise_divergence(self, t: float, warn_before: int, ctrl_before: int) -> None:
-        """MuJoCo counted a bad acceleration or a bad control in the step that just ran: stop."""
-        warn = self._warnings
-        if warn[_BADQACC] > warn_before:
-            raise DivergenceError(t, self._worst(), "MuJoCo warning BADQACC (bad acceleration)", "non-finite")
-        if warn[_BADCTRL] > ctrl_before:
-            bad = int(np.argmax(~np.isfinite(self._ctrl) | (np.abs(self._ctrl) > 1e10))) + 1
-            raise DivergenceError(t, bad, "MuJoCo warning BADCTRL (actuator control)", "non-finite or > 1e10")
+                raise_divergence(self, float(ts[k]), warn_before, ctrl_before)
 
     def _applied_force(self) -> FloatArray:
         """Joint force the actuators apply for the held ctrl, ``(N,)``: MuJoCo's own ``qfrc_actuator``.
@@ -464,11 +459,6 @@ class Plant:
             i = int(np.flatnonzero(bad)[0])
             q = "qvel" if not np.isfinite(yd[i]) or abs(yd[i]) > 1e6 else "qpos"
             raise DivergenceError(self.time, i + 1, q, float(yd[i] if q == "qvel" else y[i]))
-
-    def _worst(self) -> int:
-        yd = np.abs(self.data.qvel[self.index.dof_adr])
-        yd = np.where(np.isfinite(yd), yd, np.inf)
-        return int(np.argmax(yd)) + 1
 
     # ----------------------------------------------------------------------------------------
     def geom_poses(self) -> tuple[FloatArray, FloatArray]:
