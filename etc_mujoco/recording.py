@@ -44,6 +44,7 @@ __all__ = [
     "Recorder",
     "RerunRecorder",
     "ViewerError",
+    "check_encoder_live",
     "encoder_mode",
     "make_recorders",
     "read_mcap_recovering",
@@ -170,11 +171,7 @@ def encoder_mode(setting: str, live: Live | None = None, *, every: int = 1) -> s
 
     fox = live is not None and live.context is not None
     if setting == "process":
-        if fox:
-            raise ConfigError(
-                'record.encoder = "process" cannot feed --live foxglove (its server runs in this '
-                'process); use record.encoder = "inline" or "auto"'
-            )
+        check_encoder_live(setting, fox)
         if "fork" not in multiprocessing.get_all_start_methods():
             raise ConfigError(f'record.encoder = "process" needs fork, which {sys.platform} does not have')
         return "process"
@@ -182,6 +179,16 @@ def encoder_mode(setting: str, live: Live | None = None, *, every: int = 1) -> s
         return "inline"
     cpus = len(os.sched_getaffinity(0))
     return "process" if cpus >= 2 and os.getloadavg()[0] < cpus - 1 else "inline"
+
+
+def check_encoder_live(setting: str, foxglove: bool) -> None:
+    """Refuse ``record.encoder = "process"`` beside a live Foxglove server (its threads live in
+    this process; a fork cannot take them along) — also before the server is started (the CLI)."""
+    if setting == "process" and foxglove:
+        raise ConfigError(
+            'record.encoder = "process" cannot feed --live foxglove (its server runs in this '
+            'process); use record.encoder = "inline" or "auto"'
+        )
 
 
 def recorders_for(

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from subprocess_cli import child_default_sigint, ctrl_c_group
+from subprocess_cli import child_default_sigint, ctrl_c_group, etc
 from test_recording import FakeRun, make_meta
 
 from etc_mujoco import config as C, interrupts, recording, sim
@@ -332,3 +332,13 @@ def test_ctrl_c_to_the_group_finishes_the_file_and_exits_130(tmp_path: Path) -> 
     leader = [t for topic, _, t, *_ in msgs if topic == "/leader"]
     assert s["status"] == "interrupted" and json.loads(meta["summary"]["json"])["status"] == "interrupted"
     assert s["t_reached"] == pytest.approx(len(leader) * 0.01), "summary and recording disagree"
+
+
+def test_process_encoder_with_live_foxglove_is_refused_before_the_server_starts(tmp_path: Path) -> None:
+    """The conflict is a one-line error (exit 2) before anything listens or is written."""
+    out = tmp_path / "runs"
+    res = etc("run", "--duration", "0.1", "--set", "record.encoder=process", "--live", "foxglove:0", "--out", str(out))
+    assert res.returncode == 2
+    text = res.stdout + res.stderr
+    assert "cannot feed --live foxglove" in text and "WebSocket server" not in text
+    assert len(res.stderr.strip().splitlines()) == 1 and not out.exists()

@@ -135,10 +135,12 @@ class _RunDisplay:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .. import sim
+    from ..recording import check_encoder_live
     from ..recording_live import open_live, parse_live
 
     cfg = _run_config(args)
     targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
+    check_encoder_live(cfg.record.encoder, targets.foxglove is not None)  # before a server starts
     display = _RunDisplay(args.quiet, cfg.sim.duration)
     try:
         with warnings.catch_warnings(record=True):
