@@ -212,12 +212,18 @@ class RowLayout:
             leaves[i] = col  # iterating an (R, ...) array gives its rows: views
         at = len(self.arrays)
         for i, keys in self.dicts:
-            leaves[i] = [dict(zip(keys, vals, strict=True)) for vals in zip(*columns[at : at + len(keys)], strict=True)]
+            if keys:
+                leaves[i] = [dict(zip(keys, v, strict=True)) for v in zip(*columns[at : at + len(keys)], strict=True)]
+            else:  # an empty dict (e.g. a PD controller's weights): one per record, not zip() of nothing
+                leaves[i] = [{} for _ in range(count)]
             at += len(keys)
         for i, v in self.consts:
             leaves[i] = itertools.repeat(v, count)
         build = self._builder()
-        return [build(values) for values in zip(*leaves)]
+        records = [build(values) for values in zip(*leaves)]
+        if len(records) != count:  # a leaf kind that gave too few values must never drop records silently
+            raise RuntimeError(f"unpacked {len(records)} records from {count} rows")
+        return records
 
     def _builder(self) -> Callable[[tuple[Any, ...]], StepRecord]:
         builder = getattr(self, "_build", None)

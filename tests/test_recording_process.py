@@ -159,18 +159,37 @@ def test_process_and_inline_recorders_write_the_same_messages(tmp_path: Path) ->
     assert rrd_rows(dirs["inline"] / "run.rrd") == rrd_rows(dirs["process"] / "run.rrd") != {}
 
 
-def test_a_run_writes_the_same_files_in_both_modes(tmp_path: Path) -> None:
+def test_a_record_with_an_empty_dict_leaf_gives_one_record_per_row() -> None:
+    """A PD controller has no weights (``out.weights == {}``): every row still gives its record
+    (an empty dict leaf once made the child record nothing, silently)."""
+    rec = FakeRun(make_meta()).record(0)
+    rec = dataclasses.replace(rec, out=dataclasses.replace(rec.out, weights={}))
+    flat = Flattener(rec)
+    key, numbers, arrays = flat.split(rec)
+    layout = flat.layout(key)
+    rows = np.zeros((3, layout.size))
+    for row in rows:
+        layout.pack(numbers, arrays, row)
+    back = layout.unpack(rows)
+    assert len(back) == 3 and all(b.out.weights == {} for b in back) and back[0].out.weights is not back[1].out.weights
+    same_leaves(rec, back[2])
+
+
+@pytest.mark.parametrize("preset", [None, "pd", "two_link"])
+def test_a_run_writes_the_same_files_in_both_modes(tmp_path: Path, preset: str | None) -> None:
     """Every MCAP message and metadata record and summary.json are the same (record.encoder is
-    not part of config.toml nor of the config hash); only the time stamp of writing differs."""
+    not part of config.toml nor of the config hash); only the time stamp of writing differs.
+    The paper's controller, PD (no weights) and the two-link arm (another model)."""
     results = {}
     for mode in ("inline", "process"):
-        cfg = C.load(overrides={"sim.duration": 1.0, "record.encoder": mode})
+        cfg = C.load(preset=preset, overrides={"sim.duration": 1.0, "record.encoder": mode})
         results[mode] = sim.run(cfg, out=tmp_path / mode)
     a, b = (mcap_content(results[m].run_dir / "run.mcap") for m in ("inline", "process"))
     assert a[0] == b[0] and len(a[0]) > 100 * 10
     sa, sb = (json.loads(m[1].pop("summary")["json"]) for m in (a, b))
     assert a[1] == b[1] and "encoder" not in a[1]["config"]["toml"]
     assert C.load(overrides={"record.encoder": "process"}).digest() == C.load().digest()
+    assert rrd_rows(results["inline"].run_dir / "run.rrd") == rrd_rows(results["process"].run_dir / "run.rrd")
     for s in (sa, sb):
         s.pop("written", None)
     assert {k: v for k, v in sa.items() if "wall" not in k} == {k: v for k, v in sb.items() if "wall" not in k}
