@@ -206,7 +206,7 @@ def recorders_for(
     :class:`~etc_mujoco.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
     if encoder not in ("process", "inline"):
         raise ValueError(f"recorders_for: encoder {encoder!r} (resolve auto with encoder_mode first)")
-    if encoder == "inline":
+    if encoder == "inline" or not (mcap or rerun or live is not None):  # nothing to encode: no process
         return make_recorders(run_dir, mcap, rerun, live=live)
     from .recording_process import ProcessRecorder
 

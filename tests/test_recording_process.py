@@ -361,3 +361,9 @@ def test_process_encoder_with_live_foxglove_is_refused_before_the_server_starts(
     text = res.stdout + res.stderr
     assert "cannot feed --live foxglove" in text and "WebSocket server" not in text
     assert len(res.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_no_recorder_process_when_nothing_is_recorded(tmp_path: Path) -> None:
+    """--no-mcap --no-rerun without --live: a process would copy every period for nothing."""
+    assert not isinstance(recording.recorders_for(tmp_path, False, False, encoder="process"), ProcessRecorder)
+    assert isinstance(recording.recorders_for(tmp_path, True, False, encoder="process"), ProcessRecorder)
