@@ -38,7 +38,7 @@ from .errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .plant_geoms import drawing_extra, visible_geoms  # noqa: E402
-from .plant_steps import BADCTRL, BADQACC, paper_steps, raise_divergence  # noqa: E402
+from .plant_steps import BADCTRL, BADQACC, raise_divergence  # noqa: E402
 from .plant_times import TimeTable  # noqa: E402
 from .scene import compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
 
@@ -329,9 +329,6 @@ class Plant:
         self._no_draws = np.zeros((0, n))
         self._fault_rows_zero = True  # the fault rows of _terms hold zeros (no fault period written yet)
         self._warnings = dta.warning.number  # MjData's warning counters (a live view)
-        views = self._y_view is not None and self._yd_view is not None and self._qfrc_view is not None
-        # the common scene's physics steps with their branches decided once (plant_steps.paper_steps)
-        self._paper_steps = self._all_paper and self._f_det and views and n_sub <= POLL_SUBSTEPS
 
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
@@ -347,7 +344,7 @@ class Plant:
         """
         applied = self._applied_force()  # ctrl is held over the period: the same force every substep
         c = self._period_constants(t0, applied)
-        (paper_steps(self, c.ts, c.period) if self._paper_steps else self._physics_steps(c.ts, c.period))
+        self._physics_steps(c.ts, c.period)
         self.check_finite()
         mean = np.add.reduce(self._terms, axis=0)  # Σ_k over the period, in step order
         mean /= self.n_substeps

@@ -314,20 +314,3 @@ def test_cli_turns_numpy_hugepages_off_before_numpy_is_imported(preset, want):
         env["NUMPY_MADVISE_HUGEPAGE"] = preset
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == want
-
-
-def test_paper_steps_equal_the_general_physics_steps():
-    """plant_steps.paper_steps (the common scene's physics steps, branches decided once) gives the
-    bytes of Plant._physics_steps for a run through the fault onset (noise, f and fault on)."""
-    cfg = C.load(preset="paper", overrides={"sim.duration": 1.0, "disturbance.fault_t0": [0.3, 0.5, 0.7]})
-    runs = []
-    for fast in (True, False):
-        plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
-        assert plant._paper_steps  # the paper scene takes the fast loop
-        plant._paper_steps = fast
-        runs.append(simulate(cfg, plant=plant).trajectory)
-    for name in ("y", "y_dot", "torque", "applied"):
-        assert _same(getattr(runs[0], name), getattr(runs[1], name))
-    for name in ("deterministic", "fault", "noise"):
-        assert _same(runs[0].disturbance[name], runs[1].disturbance[name])
-    assert np.any(runs[0].disturbance["fault"] != 0.0)
