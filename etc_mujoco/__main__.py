@@ -63,8 +63,8 @@ def entry() -> int:
             signal.signal(signal.SIGTERM, _sigterm)
         os.environ.setdefault("MUJOCO_GL", "egl")
         os.environ.setdefault(*NO_HUGEPAGES)  # before numpy is imported (it reads it once, at import)
-        from .environment import check_render_env
         from .errors import ConfigError
+        from .runtime.environment import check_render_env
 
         try:
             check_render_env()

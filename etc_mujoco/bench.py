@@ -40,7 +40,7 @@ from .errors import ParameterConditionWarning
 
 if TYPE_CHECKING:
     from .control.base import Controller
-    from .plant import Plant
+    from .plant.plant import Plant
     from .records import RunMeta
 
 
@@ -125,7 +125,7 @@ def physics_floor(plant, cfg: RunConfig) -> Callable[[], None]:
 
 def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
     """Median time of ``simulate`` (plant built once, outside the timing) and of its physics floor."""
-    from .plant import Plant
+    from .plant.plant import Plant
     from .sim import simulate
 
     t0 = time.perf_counter()
@@ -158,8 +158,8 @@ def recorders_vs_none(
     ``record.encoder`` (default: the config's; ``"encoder"`` in the result says which mode ran).
     CPU time counts the recorder process too (``os.times`` of the waited-for children).
     """
-    from .plant import Plant
-    from .recording import encoder_mode, recorders_for
+    from .plant.plant import Plant
+    from .recording.factory import encoder_mode, recorders_for
     from .sim import build_controller, make_graph, run_meta, simulate
 
     k = cfg.record.every if every is None else every

@@ -1,14 +1,13 @@
 """Data handed from the simulation loop to recorders: static run metadata and one record per period.
 
 The loop builds one :class:`RunMeta` before the first step and one :class:`StepRecord` per control
-period. Recorders (``etc_mujoco.recording``) must not keep references to the arrays of a
+period. Recorders (``etc_mujoco.recording.factory``) must not keep references to the arrays of a
 ``StepRecord`` beyond the call (the loop may reuse buffers): copy what they buffer.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -114,28 +113,3 @@ class StepRecord:
     saturated: npt.NDArray[np.bool_]
     geom_xpos: FloatArray
     geom_xmat: FloatArray
-
-
-def jsonable(v: object) -> object:
-    """``v`` with numpy values made plain and non-finite floats made ``None``: strict JSON.
-
-    Every JSON this package writes (summary.json, the MCAP ``summary`` metadata, the rerun
-    ``/summary`` document) goes through this and ``json.dumps(..., allow_nan=False)``, so no file
-    holds a bare ``NaN``/``Infinity`` that strict parsers (JavaScript's ``JSON.parse``) reject.
-    """
-    if isinstance(v, dict):
-        return {str(k): jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return jsonable(v.tolist())
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if np.isfinite(f) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, Path):
-        return str(v)
-    return v

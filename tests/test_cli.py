@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from etc_mujoco import cli, scenario
+from etc_mujoco import cli
+from etc_mujoco.cli import scenario
 from etc_mujoco.errors import ConfigError
 
 

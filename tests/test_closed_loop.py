@@ -71,7 +71,7 @@ def test_rerun_leader_target_matches_the_arm_kinematics(tmp_path):
     import numpy as np
     import rerun as rr
 
-    from etc_mujoco.reference import Reference
+    from etc_mujoco.problem.reference import Reference
 
     cfg = config.load(overrides={"sim.duration": 0.2, "record.mcap": False})
     res = sim.run(cfg, out=tmp_path)

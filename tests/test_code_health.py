@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import subprocess
 
-from etc_mujoco import rundir
+from etc_mujoco.runtime import rundir
 
 
 def test_versions_starts_git_once_per_process(monkeypatch):

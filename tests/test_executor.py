@@ -19,8 +19,8 @@ from subprocess_cli import ctrl_c_group
 
 from etc_mujoco import cli, config as C
 from etc_mujoco.errors import ConfigError
-from etc_mujoco.executor import ExecutorError, LocalExecutor, RayExecutor
 from etc_mujoco.montecarlo import run_replicas
+from etc_mujoco.runtime.executor import ExecutorError, LocalExecutor, RayExecutor
 
 ray = pytest.importorskip("ray")  # the [ray] extra; CI installs it (.ci/run)
 

@@ -18,9 +18,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from etc_mujoco import config as C, nominal
+from etc_mujoco import config as C
 from etc_mujoco.errors import ConfigError
-from etc_mujoco.plant import Plant
+from etc_mujoco.plant import nominal
+from etc_mujoco.plant.plant import Plant
 from etc_mujoco.sim import simulate
 
 SUITE = Path(dm_control.__file__).parent / "suite"

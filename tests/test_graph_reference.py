@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from etc_mujoco import graph as G
 from etc_mujoco.config import LeaderConfig
 from etc_mujoco.errors import ConfigError
-from etc_mujoco.reference import Reference
+from etc_mujoco.problem import graph as G
+from etc_mujoco.problem.reference import Reference
 
 
 def test_paper_graph_laplacian_and_eta():

@@ -10,7 +10,7 @@ from etc_mujoco.control import make_controller
 from etc_mujoco.control.base import Observation
 from etc_mujoco.control.trigger import HybridTrigger, TriggerParams
 from etc_mujoco.errors import ConfigError
-from etc_mujoco.reference import Reference
+from etc_mujoco.problem.reference import Reference
 
 H = 0.25
 

@@ -509,7 +509,7 @@ def tiny_disk(tmp_path):
 
 @pytest.mark.parametrize("encoder", ["process", "inline"])
 def test_full_disk_is_one_line_exit_1_summary_failed_and_partial_files(tiny_disk, encoder):
-    from etc_mujoco.recording_mcap import read_mcap_recovering
+    from etc_mujoco.recording.mcap_recorder import read_mcap_recovering
 
     out = tiny_disk / "out"
     r = etc("run", "--duration", "3", "--out", str(out), "--set", f"record.encoder={encoder}")

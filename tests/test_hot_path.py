@@ -16,10 +16,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from etc_mujoco import config as C, graph as G
+from etc_mujoco import config as C
 from etc_mujoco.control import laws, make_controller
 from etc_mujoco.control.base import Observation
-from etc_mujoco.plant import Plant
+from etc_mujoco.plant.plant import Plant
+from etc_mujoco.problem import graph as G
 from etc_mujoco.sim import simulate
 from etc_mujoco.sim.build import build_controller, make_graph
 
@@ -216,7 +217,7 @@ def _period_formula(t0: float, sub_t: np.ndarray, t0_fault: np.ndarray, mu: np.n
 
 @pytest.mark.parametrize("n", (1, 3, 3000))
 def test_time_table_equals_the_per_period_formula(n):
-    from etc_mujoco.plant_times import TimeTable
+    from etc_mujoco.plant.period_times import TimeTable
 
     rng = np.random.default_rng(n)
     dt, n_sub = 0.01, 5
@@ -239,7 +240,7 @@ def test_time_table_equals_the_per_period_formula(n):
 def test_summary_columns_equal_their_per_follower_loops():
     """settling_time and the trigger's shortest inter-event gap, computed column-wise, equal the
     per-follower loops they replaced (NaN errors, never/always settled, 0/1/many events)."""
-    from etc_mujoco import metrics
+    from etc_mujoco.problem import metrics
 
     rng = np.random.default_rng(5)
     k, n = 60, 7
@@ -265,7 +266,7 @@ def test_summary_columns_equal_their_per_follower_loops():
 def test_noise_chunks_reused_give_the_one_stream(sizes):
     """The reused chunk buffer (filled in place for one block) and blocks that straddle refills give
     the numbers of one standard_normal((steps, size)) call per block, in order."""
-    from etc_mujoco.noise import NormalSource
+    from etc_mujoco.plant.noise import NormalSource
 
     ref = np.concatenate([np.random.default_rng(10 + i).standard_normal((200, s)) for i, s in enumerate(sizes)], 1)
     src = NormalSource([np.random.default_rng(10 + i) for i in range(len(sizes))], sizes, chunk=7)

@@ -96,7 +96,7 @@ def test_scaled_without_ranges_is_a_config_error():
 
 # ----------------------------------------------------------------------------- the identifier's target h*
 def _target_run(**over):
-    from etc_mujoco.identifier_target import ArmTerms, IdentifierTarget
+    from etc_mujoco.sim.identifier_target import ArmTerms, IdentifierTarget
 
     cfg = C.load(
         preset="tuned",
@@ -119,7 +119,7 @@ def test_h_true_closes_the_error_dynamics(feedforward):
 
     Differences over one period are compared with the mean of both ends (trapezoidal rule) where
     the terms are smooth; the torque is held, so the plant part uses the period's start."""
-    from etc_mujoco.identifier_target import ArmTerms
+    from etc_mujoco.sim.identifier_target import ArmTerms
 
     cfg, tr = _target_run(**{"controller.feedforward": feedforward, "disturbance.fault_t0": [0.5]})
     dt, zeta = cfg.sim.control_dt, cfg.controller.zeta[0]

@@ -243,7 +243,7 @@ def test_live_targets_are_checked_before_anything_is_written(tmp_path: Path) -> 
 
 
 def test_live_rerun_spawn_without_display_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    from etc_mujoco import recording_live
+    from etc_mujoco.recording import live as recording_live
 
     monkeypatch.setattr(recording_live, "DEFAULT_RERUN_PORT", _free_port())  # nothing listens there
     monkeypatch.delenv("DISPLAY", raising=False)

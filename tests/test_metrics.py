@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from etc_mujoco import metrics
+from etc_mujoco.problem import metrics
 
 TOL = 1e-12  # exact arithmetic on short sums
 

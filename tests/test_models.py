@@ -19,7 +19,7 @@ import pytest
 from etc_mujoco import config as C
 from etc_mujoco.config import DisturbanceConfig, RunConfig, SceneConfig, SimConfig
 from etc_mujoco.errors import ConfigError, ModelError
-from etc_mujoco.plant import Plant
+from etc_mujoco.plant.plant import Plant
 from etc_mujoco.sim import simulate
 from tests.conftest import ScriptedTorque
 
@@ -109,7 +109,7 @@ def test_reference_presets_exist_for_every_shipped_model():
 
 def test_reference_flag_sets_the_leader():
     from etc_mujoco.cli import build_parser
-    from etc_mujoco.scenario import config_from_args
+    from etc_mujoco.cli.scenario import config_from_args
 
     args = build_parser().parse_args(["config", "--model", "models/cart.xml", "--reference", "cart"])
     cfg = config_from_args(args)

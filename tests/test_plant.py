@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from etc_mujoco.config import RunConfig, SceneConfig, SimConfig, DisturbanceConfig
-from etc_mujoco.plant import Plant
+from etc_mujoco.config import DisturbanceConfig, RunConfig, SceneConfig, SimConfig
+from etc_mujoco.plant.plant import Plant
 from etc_mujoco.sim import simulate
 
 # Paper Sec. IV constants, written here independently of the MJCF.
@@ -191,7 +191,7 @@ def test_divergence_stops_the_run_with_time_and_follower():
 
 def test_chunked_normal_draws_equal_step_by_step_draws():
     """NormalSource's chunked stream is the Generator's own stream, block by block."""
-    from etc_mujoco.noise import NormalSource
+    from etc_mujoco.plant.noise import NormalSource
 
     src = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
     got = np.array([src.draw().copy() for _ in range(30)])
@@ -202,7 +202,7 @@ def test_chunked_normal_draws_equal_step_by_step_draws():
 
 def test_chunked_block_draws_equal_step_by_step_draws():
     """NormalSource.draw_block(k) gives the same numbers as k draws, also across chunk ends."""
-    from etc_mujoco.noise import NormalSource
+    from etc_mujoco.plant.noise import NormalSource
 
     a = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
     b = NormalSource([np.random.default_rng(4), np.random.default_rng(9)], [2, 3], chunk=7)
@@ -267,7 +267,7 @@ def test_wiener_velocity_variance_matches_ou_theory_at_two_steps():
     The MuJoCo step integrates it consistently: the variance does not depend on the physics step.
     1200 samples per step (300 arms × 4 seeds): standard error ≈ 4 %; tolerance 15 %.
     Measured: 1.075e-3 at 2 ms, 1.090e-3 at 0.5 ms, theory 1.073e-3 (rad/s)²."""
-    from etc_mujoco.noise import NormalSource
+    from etc_mujoco.plant.noise import NormalSource
     from tests.conftest import ScriptedTorque
 
     t_end, sigma = 0.2, 1.0

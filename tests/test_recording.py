@@ -12,15 +12,14 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 
 from etc_mujoco.control.base import MODE_NAMES, ControlOutput, Observation
-from etc_mujoco.recording import (
+from etc_mujoco.recording.factory import (
     McapRecorder,
     MultiRecorder,
     RerunRecorder,
-    ViewerError,
     make_recorders,
     read_mcap_recovering,
-    view,
 )
+from etc_mujoco.recording.viewer import ViewerError, view
 from etc_mujoco.records import GeomInfo, RunMeta, StepRecord
 
 N = 2
@@ -545,7 +544,7 @@ def test_make_recorders_and_multi_close_all_even_if_one_raises(tmp_path: Path) -
 
 
 def test_view_without_display_fails_fast(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import etc_mujoco.recording as recording
+    import etc_mujoco.recording.viewer as recording
 
     with pytest.raises(Exception, match="no rerun recording"):
         view(tmp_path)
@@ -555,12 +554,12 @@ def test_view_without_display_fails_fast(tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.setattr(recording.sys, "platform", "linux")
     with pytest.raises(ViewerError, match="no display"):
         view(tmp_path)
-    assert recording._rerun_command()  # the CLI from the wheel is found
-    assert shutil.which(recording._rerun_command()[0]) or Path(recording._rerun_command()[0]).exists()
+    assert recording.rerun_command()  # the CLI from the wheel is found
+    assert shutil.which(recording.rerun_command()[0]) or Path(recording.rerun_command()[0]).exists()
 
 
 def test_mat_to_quat_matches_axis_angle() -> None:
-    from etc_mujoco.recording_geometry import mat_to_quat_xyzw
+    from etc_mujoco.recording.geometry import mat_to_quat_xyzw
 
     rng = np.random.default_rng(0)
     axes = rng.normal(size=(500, 3))
@@ -583,7 +582,7 @@ import os, signal, sys
 from pathlib import Path
 sys.path.insert(0, {tests!r})
 from test_recording import FakeRun, make_meta
-from etc_mujoco.recording import make_recorders
+from etc_mujoco.recording.factory import make_recorders
 run_dir = Path({run_dir!r})
 meta = make_meta()
 run = FakeRun(meta)
@@ -620,19 +619,19 @@ def test_sigkill_leaves_flushed_data_readable(tmp_path: Path) -> None:
 def test_view_runs_the_viewer_and_reports_its_failure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import sys
 
-    import etc_mujoco.recording as recording
+    import etc_mujoco.recording.viewer as recording
 
     (tmp_path / "run.rrd").write_bytes(b"")
     monkeypatch.setenv("DISPLAY", ":99")
-    monkeypatch.setattr(recording, "_rerun_command", lambda: [sys.executable, "-c", "import sys; sys.exit(0)"])
+    monkeypatch.setattr(recording, "rerun_command", lambda: [sys.executable, "-c", "import sys; sys.exit(0)"])
     assert view(tmp_path) == 0
-    monkeypatch.setattr(recording, "_rerun_command", lambda: [sys.executable, "-c", "import sys; sys.exit(3)"])
+    monkeypatch.setattr(recording, "rerun_command", lambda: [sys.executable, "-c", "import sys; sys.exit(3)"])
     with pytest.raises(ViewerError, match="code 3"):
         view(tmp_path / "run.rrd")
 
 
 def test_leader_target_points_where_y_r_puts_the_tip() -> None:
-    from etc_mujoco.recording_geometry import leader_target_geometry, target_vectors
+    from etc_mujoco.recording.geometry import leader_target_geometry, target_vectors
 
     # the keys plant.drawing_extra() writes: pivots, axes, arm_length (per follower)
     meta = make_meta(
@@ -740,11 +739,11 @@ def test_foxglove_frames_follow_the_recorded_joint_angle(paper_run: Path) -> Non
 def test_foxglove_layout_loads_and_names_only_recorded_topics(paper_run: Path) -> None:
     import re
 
-    from etc_mujoco.recording_foxglove import foxglove_layout
+    from etc_mujoco.recording.foxglove_scene import foxglove_layout
 
     shipped = Path(__file__).parents[1] / "docs" / "foxglove-layout.json"
     layout = json.loads(shipped.read_text())
-    assert layout == json.loads(foxglove_layout(3)), "regenerate: python -m etc_mujoco.recording_foxglove"
+    assert layout == json.loads(foxglove_layout(3)), "regenerate: python -m etc_mujoco.recording.foxglove_scene"
     with open(paper_run / "run.mcap", "rb") as f:
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
     text = json.dumps(layout)
@@ -801,7 +800,7 @@ def test_rerun_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
     """N > PACK_ABOVE: one entity per quantity with N instances, one per geom kind with N poses."""
     import rerun as rr
 
-    from etc_mujoco.recording_rerun import PACK_ABOVE
+    from etc_mujoco.recording.rerun_recorder import PACK_ABOVE
 
     n = PACK_ABOVE + 1
     meta = make_meta(n)
@@ -825,7 +824,7 @@ def test_mcap_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
     """N > PACK_ABOVE: one /followers/<quantity> message per period whose arrays hold every
     follower (element i - 1 = follower i), equal to the per-follower values; /leader, /events,
     /tf as in the per-follower layout; a non-finite value omits its array and names it."""
-    from etc_mujoco.recording_mcap import PACK_ABOVE
+    from etc_mujoco.recording.mcap_recorder import PACK_ABOVE
 
     n, steps = PACK_ABOVE + 1, 30
     meta = make_meta(n)
@@ -869,7 +868,7 @@ def test_mcap_packed_layout_above_pack_above_followers(tmp_path: Path) -> None:
     # the layout for this N plots array elements: /followers/state.y[i-1] is follower i
     import re
 
-    from etc_mujoco.recording_foxglove import foxglove_layout
+    from etc_mujoco.recording.foxglove_scene import foxglove_layout
 
     paths = re.findall(r'"value": "(/[^"]+)"', json.dumps(json.loads(foxglove_layout(n))))
     assert "/followers/state.y[11]" in paths and "/followers/weights.W_u_1[0]" in paths
@@ -962,7 +961,7 @@ def test_foxglove_typescript_reader_reads_the_run(paper_run: Path) -> None:
 def test_number_tokens_spell_every_double_as_repr() -> None:
     """The MCAP writer's one-call number formatting (orjson + exponent respelling) equals Python's
     repr — what compact json.dumps writes — for doubles of every magnitude, sign and edge."""
-    from etc_mujoco.recording_encode import number_tokens
+    from etc_mujoco.recording.mcap_encode import number_tokens
 
     rng = np.random.default_rng(7)
     mantissa = rng.uniform(1.0, 10.0, 40_000) * rng.choice([-1.0, 1.0], 40_000)

@@ -19,12 +19,14 @@ from mcap.reader import make_reader
 from subprocess_cli import child_default_sigint, ctrl_c_group, etc
 from test_recording import FakeRun, make_meta
 
-from etc_mujoco import config as C, interrupts, recording, sim
+from etc_mujoco import config as C, sim
 from etc_mujoco.errors import ConfigError
-from etc_mujoco.recording import encoder_mode, make_recorders, read_mcap_recovering
-from etc_mujoco.recording_live import Live
-from etc_mujoco.recording_pack import Flattener, Unpackable
-from etc_mujoco.recording_process import ProcessRecorder, RecorderProcessError
+from etc_mujoco.recording import factory as recording
+from etc_mujoco.recording.factory import encoder_mode, make_recorders, read_mcap_recovering
+from etc_mujoco.recording.live import Live
+from etc_mujoco.recording.pack import Flattener, Unpackable
+from etc_mujoco.recording.process import ProcessRecorder, RecorderProcessError
+from etc_mujoco.runtime import interrupts
 
 
 def mcap_content(path: Path) -> tuple[list[tuple], dict[str, dict[str, str]]]:

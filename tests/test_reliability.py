@@ -25,9 +25,11 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from mcap.reader import make_reader
 from subprocess_cli import child_default_sigint, etc
 
-from etc_mujoco import config as C, graph as G, interrupts, rundir, sim
+from etc_mujoco import config as C, sim
 from etc_mujoco.errors import ConfigError, DivergenceError
-from etc_mujoco.plant import Plant
+from etc_mujoco.plant.plant import Plant
+from etc_mujoco.problem import graph as G
+from etc_mujoco.runtime import interrupts, rundir
 
 RERUN = Path(sys.executable).parent / "rerun"
 #: Summary keys that legitimately differ between identical runs.
@@ -186,7 +188,7 @@ def test_out_that_is_a_file_is_a_usage_error(tmp_path):
 # Property-based: the validators refuse garbage with a ConfigError, never another exception
 # --------------------------------------------------------------------------------------------
 
-FIELDS = {name: [f.name for f in dataclasses.fields(cls)] for name, cls in C._SECTION_TYPES.items()}
+FIELDS = {name: [f.name for f in dataclasses.fields(cls)] for name, cls in C.SECTION_TYPES.items()}
 scalars = st.one_of(st.floats(width=64), st.integers(-(10**6), 10**6), st.booleans(), st.text(max_size=6))
 values = st.recursive(scalars, lambda inner: st.lists(inner, max_size=4), max_leaves=8)
 
@@ -473,7 +475,7 @@ def test_summary_json_is_atomic(tmp_path):
 def test_failed_run_leaves_a_complete_directory_marked_failed(tmp_path, monkeypatch):
     """A crash inside the loop (here: a recorder that breaks at the 5th period) still finishes the
     MCAP and writes summary.json with status "failed" and the reason."""
-    from etc_mujoco import recording
+    from etc_mujoco.recording import factory as recording
 
     real = recording.make_recorders
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from etc_mujoco import cli, experiments, metrics
+from etc_mujoco import cli, experiments
+from etc_mujoco.problem import metrics
 
 DURATION = 2.0
 

@@ -12,8 +12,8 @@ import pytest
 from etc_mujoco import cli, config as C
 from etc_mujoco.control import make_controller
 from etc_mujoco.control.base import Observation
-from etc_mujoco.graph import unreachable
 from etc_mujoco.montecarlo import replica_config, run_replicas, simulate_batch, statistics
+from etc_mujoco.problem.graph import unreachable
 from etc_mujoco.sim import initial_positions, make_graph, simulate
 
 #: vectorized vs per-follower evaluation of the same equations: only summation order differs
@@ -241,8 +241,8 @@ def test_replicated_scene_compiles_to_dm_controls_model(monkeypatch, files, chun
     equal, and the same physics (200 steps with a torque: qpos/qvel bit-identical)."""
     import mujoco
 
-    from etc_mujoco import scene
     from etc_mujoco.config import MODELS_DIR
+    from etc_mujoco.plant import scene
 
     monkeypatch.setattr(scene, "CHUNK_FOLLOWERS", chunk)
     paths = [MODELS_DIR / f"{f}.xml" for f in files]
@@ -312,8 +312,8 @@ def test_replicated_scene_whole_mjcf_compiles_to_the_same_model():
     """to_xml_string (one MJCF, what a user saves) compiles to the chunked scene's model."""
     import mujoco
 
-    from etc_mujoco import scene
     from etc_mujoco.config import MODELS_DIR
+    from etc_mujoco.plant import scene
 
     paths = [MODELS_DIR / f"{f}.xml" for f in ("arm", "cart", "arm")]
     rep = scene.replicate_scene(paths, 2.0)
@@ -342,7 +342,7 @@ _BUILD_PEAK = """
 import sys
 import numpy as np
 from etc_mujoco import config as C
-from etc_mujoco.plant import Plant
+from etc_mujoco.plant.plant import Plant
 from etc_mujoco.sim import build_run
 
 def hwm():
@@ -374,7 +374,7 @@ def test_a_dense_graph_too_large_for_memory_is_refused_before_anything_is_built(
     (N, N) float64 adjacency (80 GB, :func:`etc_mujoco.graph.build`) does not — the one line
     must come from check_work, not from numpy running out of memory halfway through."""
     from etc_mujoco.config import work
-    from etc_mujoco.graph import build
+    from etc_mujoco.problem.graph import build
 
     assert build("chain", 3).adjacency.dtype == np.float64  # what the 8 B per entry assume
     cfg = C.load(

@@ -8,7 +8,7 @@ import pytest
 
 from etc_mujoco import config as C
 from etc_mujoco.cli import main
-from etc_mujoco.experiments.tune import constraint_margins, front
+from etc_mujoco.experiments.tune.study import constraint_margins, front
 
 
 def test_constraint_margins_follow_the_paper_conditions():

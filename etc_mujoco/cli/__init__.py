@@ -23,9 +23,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # full disk itself and says so in one line (docs/failure-modes.md). Other Rust warnings stay on.
 os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
 
-from .. import textio  # noqa: E402
-from ..environment import check_render_env  # noqa: E402
 from ..errors import ConfigError, DivergenceError, EtcError  # noqa: E402
+from ..runtime import textio  # noqa: E402
+from ..runtime.environment import check_render_env  # noqa: E402
 from . import experiments as _experiments, run as _run  # noqa: E402
 from .common import (  # noqa: E402
     EXIT_DIVERGED,

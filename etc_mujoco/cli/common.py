@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .. import config as config_mod
-from ..executor import add_executor_args
 from ..records import joint_units
+from ..runtime.executor import add_executor_args
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
 

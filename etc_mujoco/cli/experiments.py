@@ -14,7 +14,6 @@ import numpy as np
 from .. import config as config_mod
 from ..bench import bench
 from ..errors import ConfigError
-from ..executor import executor_from_args
 from ..experiments import (
     DEFAULT_GRID,
     DEFAULT_PRESETS,
@@ -27,10 +26,11 @@ from ..experiments import (
 )
 from ..experiments.ablation import DEFAULT_SEEDS as ABLATION_SEEDS
 from ..experiments.formatting import fmt
-from ..experiments.tune import ALL_VARIANTS as TUNE_VARIANTS
+from ..experiments.tune.study import ALL_VARIANTS as TUNE_VARIANTS
 from ..montecarlo import montecarlo
-from ..scenario import config_from_args
+from ..runtime.executor import executor_from_args
 from .common import add_common_args, add_output_args, add_scenario_parser
+from .scenario import config_from_args
 
 
 def add_parsers(sub: Any) -> None:
@@ -305,7 +305,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ..experiments.tune import paper_rates, tune
+    from ..experiments.tune.study import paper_rates, tune
 
     if args.controller is None and args.config is None:
         args.controller = "tuned"  # the base the search varies: u scaled by the inertia, known feed-forward
@@ -373,7 +373,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
     out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
     if args.json:
-        from ..rundir import write_json_atomic
+        from ..runtime.rundir import write_json_atomic
 
         write_json_atomic(args.json, out)
     return 0

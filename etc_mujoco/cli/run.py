@@ -8,9 +8,9 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
-from .. import config as config_mod, textio
+from .. import config as config_mod
 from ..errors import ConfigError, ParameterConditionWarning
-from ..scenario import config_from_args
+from ..runtime import textio
 from .common import (
     EXIT_DIVERGED,
     EXIT_INTERRUPTED,
@@ -20,6 +20,7 @@ from .common import (
     out_path,
     print_summary,
 )
+from .scenario import config_from_args
 
 
 def add_parsers(sub: Any) -> None:
@@ -135,8 +136,8 @@ class _RunDisplay:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .. import sim
-    from ..recording import check_encoder_live
-    from ..recording_live import open_live, parse_live
+    from ..recording.factory import check_encoder_live
+    from ..recording.live import open_live, parse_live
 
     cfg = _run_config(args)
     targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
@@ -189,7 +190,7 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from ..recording import view
+    from ..recording.viewer import view
 
     run_dir = args.run_dir
     if run_dir is None:

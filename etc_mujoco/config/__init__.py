@@ -32,18 +32,18 @@ from .paths import (
     DATA_ROOT,
     MODELS_DIR,
     ROOT,
-    _exists as _exists,
     default_logs_dir,
     is_checkout as is_checkout,
+    path_exists as path_exists,
     resolve_path,
 )
 from .presets import load, load_preset
 from .run import (
-    _SECTION_TYPES as _SECTION_TYPES,
+    SECTION_TYPES as SECTION_TYPES,
     MetricsConfig,
     RecordConfig,
     RunConfig,
-    _coerce as _coerce,
+    coerce as coerce,
     from_dict,
     to_dict,
     to_toml,

@@ -37,14 +37,14 @@ def show(value: Any) -> str:
     return _short.repr(value)
 
 
-def _positive(section: str, name: str, value: float) -> None:
+def check_positive(section: str, name: str, value: float) -> None:
     """ConfigError unless ``value`` is finite, within ±MAX_ABS_VALUE and > 0."""
     _finite_bounded(section, name, value)
     if value <= 0:
         raise ConfigError(f"{section}.{name} must be > 0, got {value!r}")
 
 
-def _non_negative(section: str, name: str, value: float) -> None:
+def check_non_negative(section: str, name: str, value: float) -> None:
     """ConfigError unless ``value`` is finite, within ±MAX_ABS_VALUE and >= 0."""
     _finite_bounded(section, name, value)
     if value < 0:
@@ -54,10 +54,10 @@ def _non_negative(section: str, name: str, value: float) -> None:
 def _finite_bounded(section: str, name: str, value: float) -> None:
     if not math.isfinite(value):  # NaN compares False with everything: test it first
         raise ConfigError(f"{section}.{name} must be finite, got {value!r}")
-    _bounded(f"{section}.{name}", value)
+    check_bounded(f"{section}.{name}", value)
 
 
-def _bounded(where: str, value: float) -> None:
+def check_bounded(where: str, value: float) -> None:
     if abs(value) > MAX_ABS_VALUE:
         raise ConfigError(f"{where} = {value!r} is out of range: settings must lie within ±{MAX_ABS_VALUE:.0e}")
 
@@ -88,7 +88,7 @@ def check_divides(control_dt: float, physics_dt: float, where: str = "") -> int:
     return int(round(ratio))
 
 
-def _number_or(
+def check_number_or(
     section: str, name: str, value: float | str, words: tuple[str, ...], *, sign: str | None = "positive"
 ) -> None:
     """A field that takes one of ``words`` or a number: ``sign`` "positive" (> 0), "non-negative"
@@ -100,11 +100,11 @@ def _number_or(
             )
         return
     if sign == "positive":
-        _positive(section, name, value)
+        check_positive(section, name, value)
     elif sign == "non-negative":
-        _non_negative(section, name, value)
+        check_non_negative(section, name, value)
 
 
-def _one_of(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
+def check_one_of(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise ConfigError(f"{section}.{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")

@@ -6,8 +6,8 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..errors import ConfigError
-from .checks import _non_negative, _number_or, _one_of, _positive
-from .sections import _f
+from .checks import check_non_negative, check_number_or, check_one_of, check_positive
+from .sections import setting
 
 CONTROLLER_KINDS = ("optimal", "non-optimal", "pd")
 #: The tail of every per-follower constant's doc (docs/config.md).
@@ -16,7 +16,7 @@ _PER_FOLLOWER_DOC = "; per-follower: a number or a list of 1 or N"
 
 def _per_follower(default: float, unit: str, symbol: str, doc: str) -> Any:
     """A field that may be one number for every follower or a list of 1 or N (an ETC constant)."""
-    return _f(default, unit, symbol, doc + _PER_FOLLOWER_DOC, per_follower=True)
+    return setting(default, unit, symbol, doc + _PER_FOLLOWER_DOC, per_follower=True)
 
 
 def _each(v: float | tuple[float, ...]) -> tuple[float, ...]:
@@ -42,23 +42,23 @@ NOMINAL_INERTIA_WORDS = ("auto", "auto-period")
 class ControllerConfig:
     """The paper's controller (eqs. 2, 12–19) and its open choices; defaults = published values."""
 
-    preset: str = _f("paper", "", "", "name of the preset in controllers/ this config started from")
-    kind: str = _f("optimal", "", "", "optimal (eqs. 12–16) | non-optimal (no actor–critic) | pd (stand-in)")
-    trigger: str = _f(
+    preset: str = setting("paper", "", "", "name of the preset in controllers/ this config started from")
+    kind: str = setting("optimal", "", "", "optimal (eqs. 12–16) | non-optimal (no actor–critic) | pd (stand-in)")
+    trigger: str = setting(
         "hybrid",
         "",
         "",
         "hybrid (eq. 17) | continuous | fixed (λ only) | relative (ϱ|u|+λ* only) | "
         "dynamic (Girard's rule on eq. 17's thresholds) | self (self-triggered); docs/paper-map.md#variants",
     )
-    hold: str = _f(
+    hold: str = setting(
         "zero",
         "",
         "",
         "what the actuator applies between events: zero (the paper: κ at the last event) | "
         "first-order (κ_s + s_s (t − t_s), slope s_s transmitted with κ_s); docs/paper-map.md#variants",
     )
-    hold_slope: str = _f(
+    hold_slope: str = setting(
         "kappa",
         "",
         "s_s",
@@ -66,7 +66,7 @@ class ControllerConfig:
         "feedforward: κ's rate along the known feed-forward's derivative only (needs feedforward = "
         "known); docs/paper-map.md#first-order-hold",
     )
-    hold_slope_terms: str = _f(
+    hold_slope_terms: str = setting(
         "all",
         "",
         "ḟ",
@@ -74,9 +74,11 @@ class ControllerConfig:
         "derivative, measured terms by backward differences) | leader (only b_i y⃛_r/η_i, "
         "exact); docs/paper-map.md#first-order-hold",
     )
-    switch: str = _f("equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite")
-    input_gain: str = _f("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
-    nominal_inertia: float | str = _f(
+    switch: str = setting(
+        "equations", "", "", "equations: fixed threshold when |u| < H_g (eq. 17); prose: the opposite"
+    )
+    input_gain: str = setting("torque", "", "", "torque: u is the joint torque; inertia: torque = nominal_inertia · u")
+    nominal_inertia: float | str = setting(
         10.5,
         "kg·m² (or kg)",
         "𝓘",
@@ -85,15 +87,17 @@ class ControllerConfig:
         "MuJoCo's mass matrix at the initial pose) or 'auto-period' (the same, "
         "re-evaluated every control period at the measured state)",
     )
-    feedforward: str = _f(
+    feedforward: str = setting(
         "none",
         "",
         "",
         "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
         "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)",
     )
-    dynamic_law: str = _f("literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))")
-    bias_feedforward: str = _f(
+    dynamic_law: str = setting(
+        "literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))"
+    )
+    bias_feedforward: str = setting(
         "none",
         "",
         "",
@@ -102,7 +106,7 @@ class ControllerConfig:
         "damping), evaluated every period at the measured state of the follower's model, to "
         "the torque (outside the event trigger; docs/models.md)",
     )
-    scale: str = _f(
+    scale: str = setting(
         "none",
         "",
         "",
@@ -110,11 +114,11 @@ class ControllerConfig:
         "lam_bar, rho_bar, upsilon are fractions of ζ²A, with a the actuator's acceleration margin "
         "over the reference and A the reference amplitude (docs/models.md, controllers/generic.toml)",
     )
-    zeta: tuple[float, ...] = _f((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
-    phi_u: float = _f(13.0, "", "φ_u", "actor gain")
-    phi_c: float = _f(15.0, "", "φ_c", "critic gain")
-    delta: float = _f(1.5, "", "δ", "identifier adaptation gain")
-    sigma: float = _f(1.5, "", "σ", "identifier leakage")
+    zeta: tuple[float, ...] = setting((1.2,), "", "ζ_{i,k}", "error feedback gain per backstepping step")
+    phi_u: float = setting(13.0, "", "φ_u", "actor gain")
+    phi_c: float = setting(15.0, "", "φ_c", "critic gain")
+    delta: float = setting(1.5, "", "δ", "identifier adaptation gain")
+    sigma: float = setting(1.5, "", "σ", "identifier leakage")
     H_g: float | tuple[float, ...] = _per_follower(6.0, "controller units of u", "𝓗_g", "hybrid gate")
     rho: float | tuple[float, ...] = _per_follower(0.28, "", "ϱ", "relative threshold coefficient")
     rho_bar: float | tuple[float, ...] = _per_follower(3.0, "", "ϱ̄", "eq. (19) robustifying gain")
@@ -159,11 +163,11 @@ class ControllerConfig:
         "trigger = self: next event when the predicted |π| reaches "
         "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order)",
     )
-    lowpass_omega: float = _f(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
-    rbf_nodes: int = _f(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
-    rbf_width: float = _f(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
-    rbf_span: float = _f(2.0, "", "c_l", "centres c_l = c̄_l (1,…,1), c̄_l uniform on [-span, span]")
-    rbf_inputs: str = _f(
+    lowpass_omega: float = setting(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
+    rbf_nodes: int = setting(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
+    rbf_width: float = setting(1.0, "", "b", "Gaussian width of every node: Q_l = exp(-‖χ - c_l‖²/b²)")
+    rbf_span: float = setting(2.0, "", "c_l", "centres c_l = c̄_l (1,…,1), c̄_l uniform on [-span, span]")
+    rbf_inputs: str = setting(
         "raw",
         "",
         "χ",
@@ -171,28 +175,28 @@ class ControllerConfig:
         "reading) | scaled: each input times span/range, its range from the leader (max|y_r|, "
         "max|ẏ_r|, max|ÿ_r|) and the nominal inertia (docs/paper-map.md#rbf-inputs)",
     )
-    identifier: bool = _f(
+    identifier: bool = setting(
         True,
         "",
         "Ŵ_h",
         "false: the identifier laws (eq. 14) are switched off and Ŵ_h stays at w_identifier0 (the learning ablation)",
     )
-    w_actor0: float = _f(
+    w_actor0: float = setting(
         0.6,
         "",
         "Ŵ_u(0)",
         "initial actor weights (every entry); non-zero, else the actor stays 0 forever (its law has no error term)",
     )
-    w_critic0: float = _f(
+    w_critic0: float = setting(
         0.5, "", "Ŵ_c(0)", "initial critic weights (every entry); ≠ w_actor0 so the gap's decay shows"
     )
-    w_identifier0: float = _f(0.0, "", "Ŵ_h(0)", "initial identifier weights (every entry)")
-    kp: float = _f(400.0, "N·m/rad", "", "pd stand-in: proportional gain")
-    kd: float = _f(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
+    w_identifier0: float = setting(0.0, "", "Ŵ_h(0)", "initial identifier weights (every entry)")
+    kp: float = setting(400.0, "N·m/rad", "", "pd stand-in: proportional gain")
+    kd: float = setting(60.0, "N·m·s/rad", "", "pd stand-in: derivative gain")
 
     def __post_init__(self) -> None:
         for name, words in _WORDS:  # nominal_inertia: a number or one of its words
-            check = _number_or if name == "nominal_inertia" else _one_of
+            check = check_number_or if name == "nominal_inertia" else check_one_of
             check("controller", name, getattr(self, name), words)
         self._check_hold()
         self._check_numbers()
@@ -217,10 +221,10 @@ class ControllerConfig:
         """Signs, non-empty lists, τ_min ≤ τ_max, at least one gain ζ and one RBF node."""
         for name in _POSITIVE:
             for v in _each(getattr(self, name)):
-                _positive("controller", name, v)
+                check_positive("controller", name, v)
         for name in _NON_NEGATIVE:
             for v in _each(getattr(self, name)):
-                _non_negative("controller", name, v)
+                check_non_negative("controller", name, v)
         for name in PER_FOLLOWER_CONTROLLER:
             if isinstance(getattr(self, name), tuple) and not getattr(self, name):
                 raise ConfigError(f"controller.{name} must hold at least one value, got []")
@@ -231,7 +235,7 @@ class ControllerConfig:
                 f"controller.self_tau_max = {self.self_tau_max!r}"
             )
         for v in self.zeta:
-            _positive("controller", "zeta", v)
+            check_positive("controller", "zeta", v)
         if not self.zeta:
             raise ConfigError("controller.zeta must hold at least one gain, got ()")
         if self.rbf_nodes < 1:

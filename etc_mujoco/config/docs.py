@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import dataclasses
 
-from .run import _SECTION_TYPES, _plain, _toml_value
+from .run import SECTION_TYPES, plain_value, toml_value
 
 
 def field_docs() -> list[tuple[str, str, str, str, str]]:
     """(``section.key``, default, unit, symbol, doc) for every field: the documentation table."""
     rows = []
-    for name, cls in _SECTION_TYPES.items():
+    for name, cls in SECTION_TYPES.items():
         for f in dataclasses.fields(cls):
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
             rows.append(
                 (
                     f"{name}.{f.name}",
-                    _toml_value(_plain(default)),
+                    toml_value(plain_value(default)),
                     f.metadata.get("unit", ""),
                     f.metadata.get("symbol", ""),
                     f.metadata.get("doc", ""),

@@ -25,7 +25,7 @@ def default_logs_dir() -> Path:
     return ROOT / "logs" if is_checkout() else Path.cwd() / "logs"
 
 
-def _exists(path: Path) -> bool:
+def path_exists(path: Path) -> bool:
     """``path.exists()``, False for a name the OS cannot even look up (too long, NUL, ...)."""
     try:
         return path.exists()
@@ -39,8 +39,8 @@ def resolve_path(path: str | Path, base: Path | None = None) -> Path:
     p = Path(path).expanduser()
     if p.is_absolute():
         return p
-    if base is not None and _exists(base / p):
+    if base is not None and path_exists(base / p):
         return (base / p).resolve()
-    if _exists(Path.cwd() / p):
+    if path_exists(Path.cwd() / p):
         return (Path.cwd() / p).resolve()
     return (DATA_ROOT / p).resolve()

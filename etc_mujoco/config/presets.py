@@ -9,7 +9,7 @@ from typing import Any
 from ..errors import ConfigError
 from .checks import show
 from .controller import ControllerConfig
-from .paths import CONTROLLERS_DIR, _exists
+from .paths import CONTROLLERS_DIR, path_exists
 from .run import RunConfig, from_dict
 from .toml_io import read_toml
 
@@ -17,7 +17,7 @@ from .toml_io import read_toml
 def load_preset(name: str) -> dict[str, Any]:
     """The ``[controller]`` table of ``controllers/<name>.toml`` (or of a path to a TOML file)."""
     path = Path(name) if name.endswith(".toml") else CONTROLLERS_DIR / f"{name}.toml"
-    if not _exists(path):
+    if not path_exists(path):
         known = sorted(p.stem for p in CONTROLLERS_DIR.glob("*.toml"))
         raise ConfigError(f"unknown controller preset {show(name)} (known: {', '.join(known)})")
     data = read_toml(path, "controller preset")
@@ -72,7 +72,7 @@ def load(
     if base is not None:
         for section, key in (("scene", "model"), ("graph", "file")):
             value = data.get(section, {}).get(key) if isinstance(data.get(section), dict) else None
-            if isinstance(value, str) and value and not Path(value).is_absolute() and _exists(base / value):
+            if isinstance(value, str) and value and not Path(value).is_absolute() and path_exists(base / value):
                 data[section] = dict(data[section])
                 data[section][key] = str((base / value).resolve())
         models = data.get("scene", {}).get("models") if isinstance(data.get("scene"), dict) else None
@@ -80,7 +80,7 @@ def load(
             data["scene"] = dict(data["scene"])
             data["scene"]["models"] = [
                 str((base / m).resolve())
-                if isinstance(m, str) and m and not Path(m).is_absolute() and _exists(base / m)
+                if isinstance(m, str) and m and not Path(m).is_absolute() and path_exists(base / m)
                 else m
                 for m in models
             ]

@@ -11,24 +11,24 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
-from .checks import MAX_ABS_VALUE, _bounded, _non_negative, _one_of, _positive, show
+from .checks import MAX_ABS_VALUE, check_bounded, check_non_negative, check_one_of, check_positive, show
 from .controller import ControllerConfig
-from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig, SimConfig, _f
+from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig, SimConfig, setting
 
 
 @dataclass(frozen=True)
 class RecordConfig:
     """What a run writes besides config.toml and summary.json."""
 
-    mcap: bool = _f(True, "", "", "write run.mcap")
-    rerun: bool = _f(True, "", "", "write run.rrd")
-    flush_every: float = _f(
+    mcap: bool = setting(True, "", "", "write run.mcap")
+    rerun: bool = setting(True, "", "", "write run.rrd")
+    flush_every: float = setting(
         1.0,
         "s (simulated)",
         "",
         "flush points: every this many simulated seconds (a flush happens at one only if flush_wall has passed too)",
     )
-    flush_wall: float = _f(
+    flush_wall: float = setting(
         2.0,
         "s (wall clock)",
         "",
@@ -36,7 +36,7 @@ class RecordConfig:
         "(0: at every flush point); close always flushes. A SIGKILL loses at most "
         "the data since the last flush",
     )
-    identifier_target: bool = _f(
+    identifier_target: bool = setting(
         False,
         "",
         "h*_{i,k}",
@@ -44,14 +44,14 @@ class RecordConfig:
         "identifier's ĥ_k (weights h_true_1/2; every follower must be models/arm.xml; "
         "docs/paper-map.md#identifier-target)",
     )
-    every: int = _f(
+    every: int = setting(
         1,
         "control periods",
         "K",
         "write every K-th control period (0, K, 2K, ...) to run.mcap, run.rrd and --live; "
         "events are always all written",
     )
-    encoder: str = _f(
+    encoder: str = setting(
         "auto",
         "",
         "",
@@ -65,24 +65,24 @@ class RecordConfig:
     )
 
     def __post_init__(self) -> None:
-        _one_of("record", "encoder", self.encoder, ("auto", "process", "inline"))
+        check_one_of("record", "encoder", self.encoder, ("auto", "process", "inline"))
         if isinstance(self.every, bool) or not isinstance(self.every, int) or self.every < 1:
             raise ConfigError(f"record.every must be an integer >= 1, got {self.every!r}")
-        _positive("record", "flush_every", self.flush_every)
-        _non_negative("record", "flush_wall", self.flush_wall)
+        check_positive("record", "flush_every", self.flush_every)
+        check_non_negative("record", "flush_wall", self.flush_wall)
 
 
 @dataclass(frozen=True)
 class MetricsConfig:
     """How results are scored (paper Sec. IV)."""
 
-    error: str = _f("y", "", "e_i", "y: e = y_i - y_r (default); z1: e = z_{i,1}")
-    alpha: float = _f(0.3, "", "α", "K_u weight of K_trigger")
-    beta: float = _f(0.6, "", "β", "K_u weight of K_track")
-    gamma: float = _f(0.1, "", "γ", "K_u weight of K_control")
-    settle_after: float = _f(2.0, "s", "", "transient excluded from 'RMS error after' (the paper's 2 s)")
-    band: float = _f(0.05, "rad (or m)", "", "tracking tolerance band for the settling time")
-    tracked_band: float = _f(
+    error: str = setting("y", "", "e_i", "y: e = y_i - y_r (default); z1: e = z_{i,1}")
+    alpha: float = setting(0.3, "", "α", "K_u weight of K_trigger")
+    beta: float = setting(0.6, "", "β", "K_u weight of K_track")
+    gamma: float = setting(0.1, "", "γ", "K_u weight of K_control")
+    settle_after: float = setting(2.0, "s", "", "transient excluded from 'RMS error after' (the paper's 2 s)")
+    band: float = setting(0.05, "rad (or m)", "", "tracking tolerance band for the settling time")
+    tracked_band: float = setting(
         0.2,
         "",
         "",
@@ -92,11 +92,11 @@ class MetricsConfig:
     )
 
     def __post_init__(self) -> None:
-        _one_of("metrics", "error", self.error, ("y", "z1"))
+        check_one_of("metrics", "error", self.error, ("y", "z1"))
         for name in ("alpha", "beta", "gamma", "settle_after"):
-            _non_negative("metrics", name, getattr(self, name))
-        _positive("metrics", "band", self.band)
-        _positive("metrics", "tracked_band", self.tracked_band)
+            check_non_negative("metrics", name, getattr(self, name))
+        check_positive("metrics", "band", self.band)
+        check_positive("metrics", "tracked_band", self.tracked_band)
 
 
 @dataclass(frozen=True)
@@ -164,7 +164,7 @@ class RunConfig:
         return hashlib.sha256(self.to_toml().encode()).hexdigest()
 
 
-_SECTION_TYPES = {
+SECTION_TYPES = {
     "sim": SimConfig,
     "scene": SceneConfig,
     "graph": GraphConfig,
@@ -181,16 +181,16 @@ _SECTION_TYPES = {
 # --------------------------------------------------------------------------------------------
 
 
-def _coerce(where: str, tp: Any, value: Any) -> Any:
+def coerce(where: str, tp: Any, value: Any) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert lists to tuples."""
     origin = typing.get_origin(tp)
     if set(typing.get_args(tp)) == {float, str}:  # a number or a word such as "auto" (checked by the section)
-        return value if isinstance(value, str) else _coerce(where, float, value)
+        return value if isinstance(value, str) else coerce(where, float, value)
     if origin in (typing.Union, types.UnionType):  # float | tuple[float, ...]: a number or a list of numbers
         args = typing.get_args(tp)
         scalar = next(a for a in args if typing.get_origin(a) is not tuple)
         many = next(a for a in args if typing.get_origin(a) is tuple)
-        return _coerce(where, many if isinstance(value, (list, tuple)) else scalar, value)
+        return coerce(where, many if isinstance(value, (list, tuple)) else scalar, value)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} must be true or false, got {show(value)}")
@@ -210,7 +210,7 @@ def _coerce(where: str, tp: Any, value: Any) -> Any:
             ) from None
         if not math.isfinite(x):
             raise ConfigError(f"{where} must be finite, got {value!r}")
-        _bounded(where, x)
+        check_bounded(where, x)
         return x
     if tp is str:
         if not isinstance(value, str):
@@ -222,7 +222,7 @@ def _coerce(where: str, tp: Any, value: Any) -> Any:
             value = [value]
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{where} must be a list, got {show(value)}")
-        return tuple(_coerce(f"{where}[{k}]", args[0], v) for k, v in enumerate(value))
+        return tuple(coerce(f"{where}[{k}]", args[0], v) for k, v in enumerate(value))
     raise TypeError(f"unsupported config type {tp!r} at {where}")  # pragma: no cover
 
 
@@ -234,7 +234,7 @@ def _section_from_dict(name: str, cls: type, data: Any) -> Any:
     unknown = sorted(set(data) - fields)
     if unknown:
         raise ConfigError(f"unknown key {name}.{show(unknown[0])[1:-1]} (known: {', '.join(sorted(fields))})")
-    kwargs = {k: _coerce(f"{name}.{k}", hints[k], v) for k, v in data.items()}
+    kwargs = {k: coerce(f"{name}.{k}", hints[k], v) for k, v in data.items()}
     return cls(**kwargs)
 
 
@@ -242,27 +242,27 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     """Build and validate a :class:`RunConfig` from nested dicts (as TOML parses)."""
     if not isinstance(data, dict):
         raise ConfigError(f"config must be a table, got {show(data)}")
-    unknown = sorted(set(data) - set(_SECTION_TYPES))
+    unknown = sorted(set(data) - set(SECTION_TYPES))
     if unknown:
-        raise ConfigError(f"unknown config section [{show(unknown[0])[1:-1]}] (known: {', '.join(_SECTION_TYPES)})")
-    sections = {name: _section_from_dict(name, cls, data.get(name, {})) for name, cls in _SECTION_TYPES.items()}
+        raise ConfigError(f"unknown config section [{show(unknown[0])[1:-1]}] (known: {', '.join(SECTION_TYPES)})")
+    sections = {name: _section_from_dict(name, cls, data.get(name, {})) for name, cls in SECTION_TYPES.items()}
     return RunConfig(**sections)
 
 
 def to_dict(cfg: RunConfig) -> dict[str, dict[str, Any]]:
     """Nested plain dicts (tuples become lists) of every field, defaults included."""
     out: dict[str, dict[str, Any]] = {}
-    for name in _SECTION_TYPES:
+    for name in SECTION_TYPES:
         section = getattr(cfg, name)
-        out[name] = {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+        out[name] = {f.name: plain_value(getattr(section, f.name)) for f in dataclasses.fields(section)}
     return out
 
 
-def _plain(v: Any) -> Any:
-    return [_plain(x) for x in v] if isinstance(v, tuple) else v
+def plain_value(v: Any) -> Any:
+    return [plain_value(x) for x in v] if isinstance(v, tuple) else v
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
@@ -272,17 +272,17 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} as TOML")  # pragma: no cover
 
 
 def to_toml(cfg: RunConfig) -> str:
     """The resolved config as TOML (every field that can change what a run writes, so the file alone
-    reproduces the run; fields made with ``_f(..., in_toml=False)`` — how it executes — are left out)."""
+    reproduces the run; fields made with ``setting(..., in_toml=False)`` — how it executes — are left out)."""
     lines = ["# etc-mujoco resolved run configuration", ""]
     for name, values in to_dict(cfg).items():
-        skip = {f.name for f in dataclasses.fields(_SECTION_TYPES[name]) if f.metadata.get("in_toml") is False}
+        skip = {f.name for f in dataclasses.fields(SECTION_TYPES[name]) if f.metadata.get("in_toml") is False}
         lines.append(f"[{name}]")
-        lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items() if k not in skip)
+        lines.extend(f"{k} = {toml_value(v)}" for k, v in values.items() if k not in skip)
         lines.append("")
     return "\n".join(lines)

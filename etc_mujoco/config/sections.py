@@ -1,6 +1,6 @@
 """The frozen sections of a run besides the controller: sim, scene, graph, leader, disturbance.
 
-Every field carries its unit, paper symbol and doc in its ``metadata`` (:func:`_f`)."""
+Every field carries its unit, paper symbol and doc in its ``metadata`` (:func:`setting`)."""
 
 from __future__ import annotations
 
@@ -10,12 +10,21 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .checks import MAX_CONTROL_PERIODS, MAX_SEED, _non_negative, _number_or, _one_of, _positive, check_divides, show
-from .paths import MODELS_DIR, _exists
+from .checks import (
+    MAX_CONTROL_PERIODS,
+    MAX_SEED,
+    check_divides,
+    check_non_negative,
+    check_number_or,
+    check_one_of,
+    check_positive,
+    show,
+)
+from .paths import MODELS_DIR, path_exists
 from .toml_io import read_toml
 
 
-def _f(
+def setting(
     default: Any,
     unit: str = "",
     symbol: str = "",
@@ -47,17 +56,17 @@ def _f(
 class SimConfig:
     """Time base and randomness of a run."""
 
-    duration: float = _f(15.0, "s", "T", "simulated time")
-    control_dt: float = _f(0.01, "s", "", "control period; the paper's 'time-step of 0.01' (1500 updates in 15 s)")
-    physics_dt: float = _f(
+    duration: float = setting(15.0, "s", "T", "simulated time")
+    control_dt: float = setting(0.01, "s", "", "control period; the paper's 'time-step of 0.01' (1500 updates in 15 s)")
+    physics_dt: float = setting(
         0.0, "s", "", "MuJoCo time step; 0 = the model's <option timestep>. control_dt must be a whole multiple of it"
     )
-    seed: int = _f(0, "", "", "seed of the one numpy Generator every random draw comes from")
+    seed: int = setting(0, "", "", "seed of the one numpy Generator every random draw comes from")
 
     def __post_init__(self) -> None:
         for name in ("duration", "control_dt"):
-            _positive("sim", name, getattr(self, name))
-        _non_negative("sim", "physics_dt", self.physics_dt)
+            check_positive("sim", name, getattr(self, name))
+        check_non_negative("sim", "physics_dt", self.physics_dt)
         if self.physics_dt > 0:
             check_divides(self.control_dt, self.physics_dt)
         steps = self.duration / self.control_dt
@@ -84,34 +93,36 @@ class SimConfig:
 class SceneConfig:
     """Which MJCF each follower is, how many followers, and where they start."""
 
-    model: str = _f(
+    model: str = setting(
         "models/arm.xml", "", "", "MJCF of one follower (relative paths: to the config file, else the repo)"
     )
-    n_followers: int = _f(3, "", "N", "number of followers (copies of the model attached into one scene)")
-    joint: str = _f("", "", "", "actuated joint of the follower model; empty = the only actuated hinge/slide")
-    actuator: str = _f("", "", "", "actuator driving that joint; empty = the one whose transmission is the joint")
-    spacing: float = _f(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
-    theta0: tuple[float, ...] = _f((0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower")
-    theta_dot0: tuple[float, ...] = _f(
+    n_followers: int = setting(3, "", "N", "number of followers (copies of the model attached into one scene)")
+    joint: str = setting("", "", "", "actuated joint of the follower model; empty = the only actuated hinge/slide")
+    actuator: str = setting("", "", "", "actuator driving that joint; empty = the one whose transmission is the joint")
+    spacing: float = setting(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
+    theta0: tuple[float, ...] = setting(
+        (0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower"
+    )
+    theta_dot0: tuple[float, ...] = setting(
         (0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)"
     )
-    theta0_spread: float = _f(
+    theta0_spread: float = setting(
         0.0,
         "rad (or m)",
         "",
         "> 0: θ_i(0) = theta0_i + U(−spread, spread), drawn from "
         "default_rng([sim.seed, 2]) (independent of the noise stream); 0 = theta0 exactly",
     )
-    models: tuple[str, ...] = _f(
+    models: tuple[str, ...] = setting(
         (),
         "",
         "",
         "per-follower MJCF paths (heterogeneous followers); empty = every follower is scene.model; 1 or N entries",
     )
-    joints: tuple[str, ...] = _f(
+    joints: tuple[str, ...] = setting(
         (), "", "", "per-follower actuated joint names; empty = scene.joint for all; 1 or N entries"
     )
-    actuators: tuple[str, ...] = _f(
+    actuators: tuple[str, ...] = setting(
         (), "", "", "per-follower actuator names; empty = scene.actuator for all; 1 or N entries"
     )
 
@@ -120,8 +131,8 @@ class SceneConfig:
             raise ConfigError(f"scene.n_followers must be >= 1, got {self.n_followers!r}")
         if not self.model:
             raise ConfigError("scene.model must name an MJCF file, got ''")
-        _non_negative("scene", "spacing", self.spacing)
-        _non_negative("scene", "theta0_spread", self.theta0_spread)
+        check_non_negative("scene", "spacing", self.spacing)
+        check_non_negative("scene", "theta0_spread", self.theta0_spread)
         for name in ("models", "joints", "actuators"):
             value = getattr(self, name)
             if len(value) not in (0, 1, self.n_followers):
@@ -156,14 +167,14 @@ GRAPH_KINDS = ("paper", "chain", "star", "ring", "tree", "custom", "file")
 class GraphConfig:
     """Communication graph: adjacency 𝒜 (a_ij = 1: i hears j) and pinning ℬ = diag(b)."""
 
-    kind: str = _f("paper", "", "𝒢", "paper | chain | star | ring | tree | custom | file")
-    adjacency: tuple[tuple[float, ...], ...] = _f((), "", "𝒜", "custom adjacency, rows = receivers")
-    pinning: tuple[float, ...] = _f((), "", "b_i", "custom pinning gains (leader → follower i)")
-    file: str = _f("", "", "", "kind = 'file': TOML with 'adjacency' and 'pinning'")
-    pinned: tuple[int, ...] = _f((1,), "", "", "1-based followers the leader talks to (generated graphs)")
+    kind: str = setting("paper", "", "𝒢", "paper | chain | star | ring | tree | custom | file")
+    adjacency: tuple[tuple[float, ...], ...] = setting((), "", "𝒜", "custom adjacency, rows = receivers")
+    pinning: tuple[float, ...] = setting((), "", "b_i", "custom pinning gains (leader → follower i)")
+    file: str = setting("", "", "", "kind = 'file': TOML with 'adjacency' and 'pinning'")
+    pinned: tuple[int, ...] = setting((1,), "", "", "1-based followers the leader talks to (generated graphs)")
 
     def __post_init__(self) -> None:
-        _one_of("graph", "kind", self.kind, GRAPH_KINDS)
+        check_one_of("graph", "kind", self.kind, GRAPH_KINDS)
 
 
 REFERENCE_SHAPES = ("paper", "constant", "sine", "chirp")
@@ -173,8 +184,8 @@ REFERENCE_SHAPES = ("paper", "constant", "sine", "chirp")
 class LeaderConfig:
     """Leader trajectory y_r(t); the default is the paper's θ_r."""
 
-    shape: str = _f("paper", "", "y_r", "paper | constant | sine | chirp")
-    amplitude: float | str = _f(
+    shape: str = setting("paper", "", "y_r", "paper | constant | sine | chirp")
+    amplitude: float | str = setting(
         "auto",
         "rad (or m)",
         "",
@@ -183,7 +194,7 @@ class LeaderConfig:
         "for the other shapes a small amplitude the actuator can follow around offset "
         "(docs/models.md, 'The generic reference')",
     )
-    offset: float | str = _f(
+    offset: float | str = setting(
         "auto",
         "rad (or m)",
         "",
@@ -191,14 +202,14 @@ class LeaderConfig:
         "position in the model's reference configuration (MJCF qpos0: 0 unless the joint has "
         "a ref), i.e. the pose the model is drawn in",
     )
-    frequency: float = _f(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
-    time_scale: float = _f(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
+    frequency: float = setting(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
+    time_scale: float = setting(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")
 
     def __post_init__(self) -> None:
-        _one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
-        _positive("leader", "time_scale", self.time_scale)
-        _number_or("leader", "amplitude", self.amplitude, ("auto",), sign=None)
-        _number_or("leader", "offset", self.offset, ("auto",), sign=None)
+        check_one_of("leader", "shape", self.shape, REFERENCE_SHAPES)
+        check_positive("leader", "time_scale", self.time_scale)
+        check_number_or("leader", "amplitude", self.amplitude, ("auto",), sign=None)
+        check_number_or("leader", "offset", self.offset, ("auto",), sign=None)
 
     @staticmethod
     def preset_table(name: str) -> dict[str, Any]:
@@ -206,7 +217,7 @@ class LeaderConfig:
         path to a TOML file): what ``--reference NAME`` applies. Keys are validated by the caller
         like any other ``leader.*`` setting."""
         path = Path(name).expanduser() if name.endswith(".toml") else MODELS_DIR / f"{name}.reference.toml"
-        if not _exists(path):
+        if not path_exists(path):
             known = sorted(p.name.removesuffix(".reference.toml") for p in MODELS_DIR.glob("*.reference.toml"))
             raise ConfigError(f"unknown reference preset {show(name)} (known: {', '.join(known) or 'none'})")
         data = read_toml(path, "reference preset")
@@ -243,16 +254,16 @@ class DisturbanceConfig:
     accepted for the former boolean field: True → ``on``, False → ``off``.)
     """
 
-    paper_terms: str = _f(
+    paper_terms: str = setting(
         "auto",
         "",
         "",
         "apply the paper arm's f and fault: auto (only to followers whose "
         "model is models/arm.xml) | on (every follower) | off",
     )
-    f_mode: str = _f("deterministic", "", "f", "deterministic | wiener | diffusion | off")
-    noise: bool = _f(True, "", "dw", "switch for every random term")
-    wiener_intensity: float | str = _f(
+    f_mode: str = setting("deterministic", "", "f", "deterministic | wiener | diffusion | off")
+    noise: bool = setting(True, "", "dw", "switch for every random term")
+    wiener_intensity: float | str = setting(
         "auto",
         "N·m·s^½ (or N·s^½)",
         "σ_w",
@@ -260,7 +271,7 @@ class DisturbanceConfig:
         "paper's arm; on any other model wiener_relative × the actuator's force "
         "limit (docs/models.md); a number applies to every follower",
     )
-    wiener_relative: float = _f(
+    wiener_relative: float = setting(
         0.0005,
         "s^½",
         "",
@@ -270,16 +281,16 @@ class DisturbanceConfig:
         "~2,000 N·m its reference needs; the period-mean noise torque then has a standard "
         "deviation of 0.5 % of the limit at a 10 ms period",
     )
-    fault: bool = _f(True, "", "c_i ξ", "inject the fault c_i(t) ξ(θ, θ̇, u)")
-    fault_mu: tuple[float, ...] = _f((15.0,), "1/s", "μ", "fault evolution rate, per follower")
-    fault_t0: tuple[float, ...] = _f((10.0,), "s", "T_0", "fault onset, per follower")
+    fault: bool = setting(True, "", "c_i ξ", "inject the fault c_i(t) ξ(θ, θ̇, u)")
+    fault_mu: tuple[float, ...] = setting((15.0,), "1/s", "μ", "fault evolution rate, per follower")
+    fault_t0: tuple[float, ...] = setting((10.0,), "s", "T_0", "fault onset, per follower")
 
     def __post_init__(self) -> None:
-        _one_of("disturbance", "paper_terms", self.paper_terms, PAPER_TERMS)
-        _one_of("disturbance", "f_mode", self.f_mode, F_MODES)
-        _number_or("disturbance", "wiener_intensity", self.wiener_intensity, ("auto",), sign="non-negative")
-        _non_negative("disturbance", "wiener_relative", self.wiener_relative)
+        check_one_of("disturbance", "paper_terms", self.paper_terms, PAPER_TERMS)
+        check_one_of("disturbance", "f_mode", self.f_mode, F_MODES)
+        check_number_or("disturbance", "wiener_intensity", self.wiener_intensity, ("auto",), sign="non-negative")
+        check_non_negative("disturbance", "wiener_relative", self.wiener_relative)
         for v in self.fault_mu:
-            _positive("disturbance", "fault_mu", v)
+            check_positive("disturbance", "fault_mu", v)
         for v in self.fault_t0:
-            _non_negative("disturbance", "fault_t0", v)
+            check_non_negative("disturbance", "fault_t0", v)

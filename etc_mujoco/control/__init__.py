@@ -52,7 +52,7 @@ import numpy as np
 
 from ..config import ControllerConfig
 from ..errors import ConfigError
-from ..graph import validate as validate_graph
+from ..problem.graph import validate as validate_graph
 from .backstepping import BacksteppingController
 from .base import Controller, ControlOutput, NominalModel, Observation
 from .conditions import check_conditions

@@ -121,7 +121,7 @@ class BacksteppingController:
         u_f: low-pass-filtered held control, ``(N,)``.
         u1, ff: the last period's virtual control û*_{i,1} and the known feed-forward added to u*_i
             (0 under ``feedforward = "none"``), ``(N,)`` each — what
-            :mod:`etc_mujoco.identifier_target` needs to compute the identifier's target h*.
+            :mod:`etc_mujoco.sim.identifier_target` needs to compute the identifier's target h*.
     """
 
     order = 2

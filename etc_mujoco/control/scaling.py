@@ -43,7 +43,7 @@ from .base import FloatArray
 
 if TYPE_CHECKING:
     from ..config import RunConfig
-    from ..reference import Reference
+    from ..problem.reference import Reference
 
 #: Smallest position range [rad or m]: a leader at rest at 0 still gets a finite scale.
 MIN_RANGE_Y = 0.1
@@ -83,7 +83,7 @@ class InputRanges:
 def run_input_ranges(cfg: RunConfig, reference: Reference | None = None) -> InputRanges:
     """The ranges of a run: its leader sampled at every control period t_k = k·Δt (as the loop does);
     ``reference``: the run's leader with its model-derived amplitude/offset resolved (default: from cfg)."""
-    from ..reference import Reference
+    from ..problem.reference import Reference
 
     ref = reference if reference is not None else Reference(cfg.leader)
     t: FloatArray = np.arange(cfg.sim.n_steps, dtype=np.float64) * cfg.sim.control_dt

@@ -87,7 +87,6 @@ from dataclasses import dataclass, fields
 import numpy as np
 import numpy.typing as npt
 
-from .. import metrics
 from ..config import (
     DYNAMIC_LAWS,
     HOLD_SLOPES,
@@ -97,6 +96,7 @@ from ..config import (
     ControllerConfig,
 )
 from ..errors import ConfigError
+from ..problem import metrics
 from . import laws
 from .base import MODE_CONTINUOUS, MODE_DYNAMIC, MODE_STATIC, FloatArray
 

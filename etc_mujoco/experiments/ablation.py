@@ -42,7 +42,7 @@ import numpy as np
 
 from ..config import RunConfig, from_dict, load_preset, to_dict
 from ..errors import ParameterConditionWarning
-from ..executor import Executor, LocalExecutor
+from ..runtime.executor import Executor, LocalExecutor
 
 #: The true inertia of the paper's arm [kg·m²] (models/arm.xml).
 ARM_INERTIA = 10.5
@@ -71,7 +71,7 @@ DEFAULT_SEEDS = 20
 
 def available(cfg: RunConfig) -> str:
     """'' when the scene is the paper's arm with its f and fault (the scenario is defined for it), else why not."""
-    from ..scene import is_paper_arm, model_file
+    from ..plant.scene import is_paper_arm, model_file
 
     try:
         paths = [model_file(m) for m in cfg.scene.follower_models()]

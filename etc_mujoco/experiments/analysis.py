@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import metrics
 from ..config import MetricsConfig, RunConfig
-from ..identifier_target import approximation_error
+from ..problem import metrics
 from ..records import joint_units
+from ..sim.identifier_target import approximation_error
 from .claims import PAPER_KU_AFTER, PAPER_KU_BAND, PAPER_TABLE_I
 
 

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from ..config import CONTROLLERS_DIR, ROOT, RunConfig, from_dict, load_preset
-from ..executor import Executor, LocalExecutor
+from ..runtime.executor import Executor, LocalExecutor
 from .claims import PAPER_TABLE_I
-from .tune import ALL_VARIANTS
+from .tune.study import ALL_VARIANTS
 
 #: Where the shipped fronts live.
 FRONTS_DIR = ROOT / "docs" / "tune"

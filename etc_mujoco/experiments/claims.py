@@ -64,7 +64,7 @@ def published_facts() -> PublishedFacts:
     its leader's largest acceleration over the run via :class:`~etc_mujoco.reference.Reference`."""
     from .. import config as config_mod
     from ..control import check_conditions
-    from ..reference import Reference
+    from ..problem.reference import Reference
 
     cfg = config_mod.load(preset="paper")
     c = cfg.controller

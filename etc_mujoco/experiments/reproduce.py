@@ -12,11 +12,11 @@ import numpy as np
 
 from ..config import RunConfig, default_logs_dir
 from ..errors import ConfigError
-from ..executor import Executor, LocalExecutor
+from ..runtime.executor import Executor, LocalExecutor
 from . import ablation
 from .analysis import analyse_family, table_one, tradeoff_points
 from .claims import CRITERIA, PAPER_KU_AFTER, PAPER_KU_AVERAGE, PAPER_KU_BAND, PAPER_MEAN_RATE, PAPER_TABLE_I
-from .report import write_report
+from .report.document import write_report
 from .variants import VARIANTS, variant_config
 from .verdicts import verdicts
 
@@ -229,7 +229,7 @@ def _write_results(
     versions: dict[str, str],
 ) -> None:
     """``results.json`` (every number of the report), ``table1.csv`` and one ``ku_series_<preset>.csv`` each."""
-    from .. import rundir
+    from ..runtime import rundir
 
     rundir.write_json_atomic(
         out_dir / "results.json",
@@ -274,7 +274,7 @@ def _run_beyond(
     first: RunConfig, out_dir: Path, fig_dir: Path, seeds: int, ex: Executor, progress: bool
 ) -> dict[str, Any] | None:
     """The "Beyond the paper" section's runs (:mod:`.beyond`) and ``beyond.json``; None without ``dominant``."""
-    from .. import rundir
+    from ..runtime import rundir
     from .beyond import beyond
 
     b = beyond(first, fig_dir, seeds=seeds, executor=ex, progress=progress)
@@ -317,7 +317,8 @@ def reproduce(
     (:mod:`.ablation`, ``results.json["ablation"]``); the method runs log the identifiers' true
     target h* (``record.identifier_target``) when every follower is the paper's arm.
     """
-    from .. import figures, rundir
+    from .. import figures
+    from ..runtime import rundir
 
     seed = _the_seed(configs)
     jobs = _experiment_set(configs)  # every config checked before anything is written

@@ -13,11 +13,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .. import config as config_mod, metrics
+from .. import config as config_mod
 from ..config import RunConfig, default_logs_dir
 from ..errors import ConfigError, EtcError
-from ..executor import Executor, LocalExecutor
 from ..montecarlo import MAX_BATCH_FOLLOWERS  # followers per batched model, as Monte Carlo's
+from ..problem import metrics
+from ..runtime.executor import Executor, LocalExecutor
 from .analysis import nan_if_none
 from .claims import PAPER_MEAN_RATE
 
@@ -264,7 +265,7 @@ def sweep(
     returns its row, nothing is written by the workers. With ``batched`` (default), points that
     differ only in per-follower ETC constants (λ, ϱ, λ*, H_g, …) run as replica blocks of one
     batched model (:func:`_sweep_batch_job`), bit for bit the rows of the single runs."""
-    from .. import rundir
+    from ..runtime import rundir
 
     jobs = _jobs(base, grid, reference)
     parent = Path(parent) if parent is not None else default_logs_dir()

@@ -46,7 +46,7 @@ import time
 from pathlib import Path
 
 from ..config import RunConfig, default_logs_dir
-from ..executor import Executor, LocalExecutor
+from ..runtime.executor import Executor, LocalExecutor
 from .batch import MAX_BATCH_FOLLOWERS, batched_config, block_graph, replica_config, simulate_batch
 from .outputs import write_outputs
 from .replicas import BatchStats, auto_batch, batch_stats, run_batch, run_replicas, split
@@ -66,7 +66,7 @@ def montecarlo(
     executor: Executor | None = None,
 ) -> tuple[Path, dict]:
     """Run, reduce and write a Monte Carlo study; (run directory, statistics)."""
-    from ..rundir import new_run_dir
+    from ..runtime.rundir import new_run_dir
 
     ex = executor if executor is not None else LocalExecutor(workers)
     workers = ex.workers

@@ -78,9 +78,9 @@ def simulate_batch(
     ETC constants for all N·M_b followers) replaces ``cfg.controller`` in the batch: each replica
     block then runs with its own parameters.
     """
-    from ..graph import Graph
-    from ..noise import NormalSource
-    from ..plant import Plant
+    from ..plant.noise import NormalSource
+    from ..plant.plant import Plant
+    from ..problem.graph import Graph
     from ..sim import build_controller, make_graph, prepare, simulate
 
     n, m = cfg.scene.n_followers, len(replicas)

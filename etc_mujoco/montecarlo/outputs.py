@@ -16,7 +16,7 @@ def write_outputs(
     run_dir: Path, cfg: RunConfig, st: BatchStats, stats: dict[str, Any], *, workers: int, batch: int, wall: float
 ) -> None:
     """montecarlo.csv, followers.csv, montecarlo.png, summary.md, summary.json, config.toml."""
-    from ..rundir import versions, write_json_atomic
+    from ..runtime.rundir import versions, write_json_atomic
 
     (run_dir / "config.toml").write_text(cfg.to_toml())
     t = stats["t"]
@@ -37,9 +37,9 @@ def write_outputs(
         fmt="%.10g",
         header="replica,seed,follower,rate,rms_error_after,max_abs_e_after_replica,diverged",
     )
-    from .. import figures
+    from .figure import montecarlo_figure
 
-    figures.montecarlo(run_dir / "montecarlo.png", cfg, st, stats)
+    montecarlo_figure(run_dir / "montecarlo.png", cfg, st, stats)
     v = stats["verdict"]
     summary = {
         "kind": "montecarlo",

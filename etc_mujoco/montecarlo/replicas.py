@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from ..config import RunConfig
 from ..errors import ParameterConditionWarning
-from ..executor import Executor, LocalExecutor
+from ..runtime.executor import Executor, LocalExecutor
 from .batch import MAX_BATCH_FOLLOWERS, simulate_batch
 
 FloatArray = npt.NDArray[np.float64]

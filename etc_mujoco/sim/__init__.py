@@ -2,8 +2,8 @@
 
 :func:`simulate` runs a configured scene in memory and returns a :class:`RunResult` (trajectory
 arrays and the summary); :func:`run` does the same inside a new run directory with
-``config.toml``, ``summary.json`` and the recordings (directories: :mod:`etc_mujoco.rundir`;
-deferred Ctrl-C: :mod:`etc_mujoco.interrupts`).
+``config.toml``, ``summary.json`` and the recordings (directories: :mod:`etc_mujoco.runtime.rundir`;
+deferred Ctrl-C: :mod:`etc_mujoco.runtime.interrupts`).
 
 Timing: the controller runs at ``t_k = k · control_dt``, k = 0 … K−1 (K = duration / control_dt,
 the paper's 1500 "continuous counts"); its torque is held (zero-order hold) for the

@@ -14,13 +14,13 @@ import numpy as np
 from ..config import RunConfig
 from ..control.base import Controller
 from ..errors import ConfigError
-from ..graph import Graph, build as build_graph
-from ..plant import Plant
+from ..plant.plant import Plant
+from ..problem.graph import Graph, build as build_graph
 from .trajectory import FloatArray
 
 if TYPE_CHECKING:
     from ..control import NominalModel
-    from ..nominal import Resolution
+    from ..plant.nominal import Resolution
 
 
 def make_graph(cfg: RunConfig, base: Path | None = None) -> Graph:
@@ -56,12 +56,12 @@ def build_controller(
 ) -> Controller:
     """The controller ``cfg.controller`` describes, for ``graph``; with ``rbf_inputs = "scaled"`` its
     input ranges come from the run's leader, and ``record.identifier_target`` wraps it so that it
-    also reports the true h* (:mod:`etc_mujoco.identifier_target`; needs ``plant``). ``resolution``
+    also reports the true h* (:mod:`etc_mujoco.sim.identifier_target`; needs ``plant``). ``resolution``
     (:func:`prepare`) carries the model-derived numbers that ``nominal_inertia = "auto"``,
     ``bias_feedforward = "model"`` and ``scale = "auto"`` need."""
     from ..control import make_controller
     from ..control.scaling import run_input_ranges
-    from ..identifier_target import wrap_for_target
+    from .identifier_target import wrap_for_target
 
     ref = None if resolution is None else resolution.reference(cfg.leader)
     ranges = run_input_ranges(cfg, ref) if cfg.controller.rbf_inputs == "scaled" else None
@@ -94,9 +94,9 @@ def nominal_model(resolution: "Resolution | None") -> "NominalModel | None":
 
 
 def prepare(cfg: RunConfig, plant: Plant) -> "Resolution":
-    """Resolve the model-derived settings ("auto") and run the pre-run check (:mod:`etc_mujoco.nominal`);
+    """Resolve the model-derived settings ("auto") and run the pre-run check (:mod:`etc_mujoco.plant.nominal`);
     the plant's Wiener intensities are set to the resolved ones."""
-    from ..nominal import resolve
+    from ..plant.nominal import resolve
 
     res = resolve(cfg, plant, initial_positions(cfg))
     if not np.array_equal(res.wiener, plant.wiener):

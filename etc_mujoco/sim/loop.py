@@ -2,7 +2,7 @@
 
 :func:`simulate` builds a run (:func:`~etc_mujoco.sim.build.build_run`) and runs it in memory;
 :func:`run_loop` is the loop itself, shared with :func:`~etc_mujoco.sim.recorded.run`. Divergence
-checks stop it with a partial trajectory; a deferred Ctrl-C (:mod:`etc_mujoco.interrupts`) stops
+checks stop it with a partial trajectory; a deferred Ctrl-C (:mod:`etc_mujoco.runtime.interrupts`) stops
 it between periods.
 """
 
@@ -19,17 +19,17 @@ import numpy.typing as npt
 from ..config import RunConfig
 from ..control.base import Controller, ControlOutput, Observation, non_finite_state
 from ..errors import DivergenceError, ParameterConditionWarning
-from ..follower_index import FollowerIndex
-from ..interrupts import StopRequest, deferred_interrupts
-from ..plant import Plant
+from ..plant.follower_index import FollowerIndex
+from ..plant.plant import Plant
 from ..records import StepRecord
+from ..runtime.interrupts import StopRequest, deferred_interrupts
 from .build import RunParts, build_run, initial_positions
 from .summary import divergence_cause, summarize
 from .trajectory import FloatArray, RunResult, Trajectory
 
 if TYPE_CHECKING:
-    from ..nominal import Resolution
-    from ..recording import Recorder
+    from ..plant.nominal import Resolution
+    from ..recording.factory import Recorder
 
 #: |u| above which a controller output counts as exploding [controller units].
 U_EXPLODE = 1e9

@@ -1,7 +1,7 @@
 """A run into a run directory: :func:`run` checks everything before the directory exists, then
 writes ``config.toml``, the recordings while running and ``summary.json`` at the end — also after
-a divergence, an error or Ctrl-C, with the status in it (directories: :mod:`etc_mujoco.rundir`;
-deferred Ctrl-C: :mod:`etc_mujoco.interrupts`)."""
+a divergence, an error or Ctrl-C, with the status in it (directories: :mod:`etc_mujoco.runtime.rundir`;
+deferred Ctrl-C: :mod:`etc_mujoco.runtime.interrupts`)."""
 
 from __future__ import annotations
 
@@ -14,18 +14,18 @@ from typing import TYPE_CHECKING, Callable
 from ..config import RunConfig, default_logs_dir
 from ..control.base import Controller
 from ..errors import EtcError
-from ..graph import Graph
-from ..interrupts import StopRequest, deferred_interrupts
-from ..plant import Plant
+from ..plant.plant import Plant
+from ..problem.graph import Graph
 from ..records import RunMeta, StepRecord
-from ..rundir import DiskWatch, finish_failed, new_run_dir, versions, write_json_atomic
+from ..runtime.interrupts import StopRequest, deferred_interrupts
+from ..runtime.rundir import DiskWatch, finish_failed, new_run_dir, versions, write_json_atomic
 from .build import build_run
 from .loop import run_loop
 from .trajectory import RunResult
 
 if TYPE_CHECKING:  # the recorders pull in mcap and rerun: imported only where a run writes files
-    from ..recording import Recorder
-    from ..recording_live import Live
+    from ..recording.factory import Recorder
+    from ..recording.live import Live
 
 #: Periods between two checks for a full disk while a run records (one statvfs call each).
 DISK_CHECK_PERIODS = 8
@@ -98,7 +98,7 @@ def run(
     ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
     the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`).
     """
-    from ..recording import encoder_mode, recorders_for
+    from ..recording.factory import encoder_mode, recorders_for
 
     parts = build_run(cfg, base=base, strict=strict, force=force)  # validates model, graph, controller, work
     assert parts.graph is not None

@@ -10,16 +10,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from .. import metrics
 from ..config import RunConfig
 from ..control.base import Controller
-from ..plant import Plant
+from ..plant.plant import Plant
+from ..problem import metrics
 from ..records import joint_units
-from ..rundir import versions
+from ..runtime.rundir import versions
 from .trajectory import FloatArray, Trajectory
 
 if TYPE_CHECKING:
-    from ..nominal import Resolution
+    from ..plant.nominal import Resolution
 
 BoolArray = npt.NDArray[np.bool_]
 

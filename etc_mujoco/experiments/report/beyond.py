@@ -1,0 +1,130 @@
+"""``report.md``'s "Beyond the paper": the variants' best front designs, ``dominant`` beside Table I, its Monte Carlo band.
+
+Reads what :func:`.beyond.beyond` measured; absent from the report when that did not run."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+from ..beyond import RMS_BOUND
+from ..claims import PAPER_TABLE_I
+from .markdown import ReportInputs, md_table
+
+
+def _decimals(x: float | None, nd: int = 4) -> str:
+    """``x`` with ``nd`` decimals; "–" for a missing or non-finite number."""
+    return "–" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
+
+
+def _variants_lines(b: dict[str, Any], rel: Callable[[Any], str]) -> list[str]:
+    """Where the fronts come from, their figure, and each variant's best design run again on the seed."""
+    lines = [
+        "Variants (docs/paper-map.md#variants): Girard's dynamic rule on eq. (17)'s thresholds, "
+        "self-triggered (next event from a bound, nothing monitored in between), and a first-order "
+        "hold; each with the zero-order hold of the paper or the first-order hold. One event = one "
+        "transmission (the slope of the first-order hold travels in it). Fronts from "
+        f"`{b['tune_command'] or 'etc-mujoco tune'}` (docs/tune/).\n"
+    ]
+    if "figure" in b:
+        lines.append(f"![Pareto fronts per variant]({rel(b['figure'])})\n")
+    rows = []
+    for v in b["variants"]:
+        h, fr = v["here"], v["front"]
+        gaps = [g for g in h["min_inter_event"] if g is not None]
+        rows.append(
+            (
+                v["variant"],
+                v["trial"],
+                " / ".join(f"{s:.2f}" for s in h["savings"]) if h["status"] == "ok" else h["status"],
+                " / ".join(_decimals(e) for e in h["rms"]) if h["status"] == "ok" else "–",
+                _decimals(min(gaps), 2) if gaps else "–",
+                f"{fr['worst_margin']:+.2f} pp, {fr['worst_rms']:.4f} rad",
+            )
+        )
+    lines.append(
+        f"Each variant's best front design run again on seed {b['seed']} (savings and RMS e after the "
+        "transient per follower, the minimum inter-event time over followers), beside what the study "
+        "recorded (worst follower's savings − paper, worst RMS; a local study's values are the mean "
+        "savings and largest RMS over its evaluation seeds):\n"
+    )
+    headers = ("variant", "trial", "savings F1/F2/F3 [%]", "RMS F1/F2/F3 [rad]", "min Δt [s]", "front")
+    lines.append(md_table(headers, rows) + "\n")
+    return lines
+
+
+def _dominant_lines(b: dict[str, Any]) -> list[str]:
+    """``dominant`` on the seed as Table I beside the paper's, and the parameter conditions it breaks."""
+    d, paper = b["dominant"], b["paper"]
+    rows = []
+    for i in range(len(paper)):
+        p = PAPER_TABLE_I[i] if i < len(PAPER_TABLE_I) else None
+        rows.append(
+            (
+                f"Follower {i + 1}",
+                d["static"][i],
+                d["dynamic"][i],
+                d["events"][i],
+                d["continuous"][i],
+                f"{d['savings'][i]:.2f} %",
+                _decimals(d["rms"][i]),
+                f"{p['static']}/{p['dynamic']}/{p['hybrid']}" if p else "–",
+                f"{paper[i]:.2f} %",
+                f"{d['savings'][i] - paper[i]:+.2f} pp",
+                "yes" if b["seed_ok"][i] else "**no**",
+            )
+        )
+    headers = ["No.", "Static", "Dynamic", "Hybrid", "Continuous", "Rate", "RMS e [rad]", "paper S/D/H"]
+    headers += ["paper rate", "ours − paper", f"beats Table I (rate ≥ paper, RMS ≤ {RMS_BOUND:g})"]
+    warns = [w for w in d["warnings"] if "breaks" in w]
+    return [
+        f"### `dominant` beside Table I (seed {b['seed']})\n",
+        md_table(headers, rows) + "\n",
+        "Parameter conditions: all of the paper's hold (no warning).\n"
+        if not warns
+        else "Parameter conditions broken: " + "; ".join(warns) + "\n",
+    ]
+
+
+def _band_lines(b: dict[str, Any]) -> list[str]:
+    """The Monte Carlo band of ``dominant`` per follower and the section's verdict."""
+    bd, paper, n = b["band"], b["paper"], len(b["paper"])
+    rows = [
+        (
+            f"Follower {i + 1}",
+            f"{bd['mean'][i]:.2f} %",
+            f"{bd['q05'][i]:.2f}–{bd['q95'][i]:.2f} %",
+            f"{paper[i]:.2f} %",
+            _decimals(bd["rms_mean"][i]),
+            _decimals(bd["rms_q95"][i]),
+            _decimals(bd["rms_max"][i]),
+            "yes" if bd["ok"][i] else "**no**",
+        )
+        for i in range(n)
+    ]
+    headers = ["No.", "mean savings", "5–95 % savings", "paper", "mean RMS [rad]", "95 % RMS [rad]"]
+    headers += ["max RMS [rad]", "mean ≥ paper and 95 % RMS ≤ 0.05"]
+    verdict = all(b["seed_ok"]) and all(bd["ok"])
+    return [
+        f"### Monte Carlo band of `dominant` ({b['seeds']} seeds, {bd['first_seed']} … "
+        f"{bd['first_seed'] + b['seeds'] - 1}; {bd['diverged']} diverged)\n",
+        md_table(headers, rows) + "\n",
+        f"**Dominates Table I on every follower: {'yes' if verdict else 'no'}** (seed {b['seed']}: "
+        f"{sum(b['seed_ok'])}/{n} followers; over the seeds: {sum(bd['ok'])}/{n}).\n",
+    ]
+
+
+def section(b: dict[str, Any] | None, rel: Callable[[Any], str]) -> list[str]:
+    """The markdown of the section (``rel`` makes a path relative to the report)."""
+    lines = ["## Beyond the paper: trigger and hold variants, the `dominant` preset\n"]
+    if b is None:
+        return lines + ["`controllers/dominant.toml` is not shipped: nothing to show.\n"]
+    lines += _variants_lines(b, rel) + _dominant_lines(b)
+    if "band" in b:
+        lines += _band_lines(b)
+    return lines
+
+
+def beyond_section(rep: ReportInputs) -> list[str]:
+    """Trigger/hold variants beyond the paper and the ``dominant`` preset; absent when not run."""
+    return section(rep.beyond, rep.rel) if rep.beyond is not None else []

@@ -1,0 +1,132 @@
+"""Recorders: every run streams to MCAP (``run.mcap``) and to a rerun recording (``run.rrd``).
+
+The simulation loop talks to one :class:`Recorder` — in practice the :class:`MultiRecorder` that
+:func:`make_recorders` builds::
+
+    with make_recorders(run_dir, mcap=True, rerun=True) as recorder:
+        recorder.open(run_dir, meta)
+        for rec in records:            # one StepRecord per control period
+            recorder.record(rec)
+            ...                        # at a record.flush_every point ≥ record.flush_wall after the last:
+            recorder.flush()
+        recorder.close(summary)        # idempotent; __exit__ closes too, also on error / Ctrl-C
+
+Recorders copy what they keep from a :class:`~etc_mujoco.records.StepRecord` (the loop may reuse
+its arrays). Topics, schemas and the entity tree are documented in ``docs/recordings.md``.
+"""
+
+from __future__ import annotations
+
+import functools
+import multiprocessing
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..errors import ConfigError
+from .base import MCAP_FILE, RRD_FILE, MultiRecorder, Recorder
+from .live import Live
+from .mcap_recorder import McapRecorder, read_mcap_recovering
+from .rerun_recorder import RerunRecorder
+
+if TYPE_CHECKING:
+    from ..runtime.rundir import DiskWatch
+
+__all__ = [
+    "MCAP_FILE",
+    "RRD_FILE",
+    "McapRecorder",
+    "MultiRecorder",
+    "Recorder",
+    "RerunRecorder",
+    "check_encoder_live",
+    "encoder_mode",
+    "make_recorders",
+    "read_mcap_recovering",
+    "recorders_for",
+]
+
+
+def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None) -> MultiRecorder:
+    """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``, plus the
+    live streams of ``live`` (:func:`etc_mujoco.recording_live.open_live`), which ride on the same
+    recorders (a Foxglove server on the MCAP recorder's channels, a gRPC sink on the rerun stream)."""
+    run_dir = Path(run_dir)
+    recorders: list[Recorder] = []
+    fox = live is not None and live.context is not None
+    rerun_url = live.rerun_url if live is not None else None
+    if mcap or fox:
+        recorders.append(
+            McapRecorder(
+                run_dir / MCAP_FILE if mcap else None, context=live.context if live is not None and fox else None
+            )
+        )
+    if rerun or rerun_url:
+        recorders.append(RerunRecorder(run_dir / RRD_FILE if rerun else None, live_url=rerun_url))
+    return MultiRecorder(recorders)
+
+
+#: ``record.encoder`` values.
+ENCODERS = ("auto", "process", "inline")
+
+
+def encoder_mode(setting: str, live: Live | None = None, *, every: int = 1) -> str:
+    """``"process"`` or ``"inline"``: where a run's recorders encode (``record.encoder``).
+
+    ``"auto"`` is ``"process"`` only where a recorder process can take work off the run's core: on
+    Linux, when this process may use at least 2 CPUs (``os.sched_getaffinity``) and the 1-minute
+    load average says the machine was idle but for one CPU (< CPUs - 1: a second busy process
+    measurably gets no core of its own otherwise, docs/recordings.md), every period is recorded (``every`` = K = 1: with
+    K > 1 the recorders do almost nothing on most periods, while the process still copies each
+    one), it is not a worker of a parallel many-run command (reproduce, sweep, Monte Carlo use
+    every core already) and no live Foxglove server is fed (its threads live in this process; a
+    fork cannot take them along). Else ``"inline"``. Either way the files are the same.
+
+    Raises:
+        ConfigError: ``"process"`` with a live Foxglove server, or where ``fork`` does not exist.
+    """
+    from ..runtime.interrupts import is_pool_worker
+
+    fox = live is not None and live.context is not None
+    if setting == "process":
+        check_encoder_live(setting, fox)
+        if "fork" not in multiprocessing.get_all_start_methods():
+            raise ConfigError(f'record.encoder = "process" needs fork, which {sys.platform} does not have')
+        return "process"
+    if setting == "inline" or fox or every != 1 or is_pool_worker() or not sys.platform.startswith("linux"):
+        return "inline"
+    cpus = len(os.sched_getaffinity(0))
+    return "process" if cpus >= 2 and os.getloadavg()[0] < cpus - 1 else "inline"
+
+
+def check_encoder_live(setting: str, foxglove: bool) -> None:
+    """Refuse ``record.encoder = "process"`` beside a live Foxglove server (its threads live in
+    this process; a fork cannot take them along) — also before the server is started (the CLI)."""
+    if setting == "process" and foxglove:
+        raise ConfigError(
+            'record.encoder = "process" cannot feed --live foxglove (its server runs in this '
+            'process); use record.encoder = "inline" or "auto"'
+        )
+
+
+def recorders_for(
+    run_dir: Path,
+    mcap: bool,
+    rerun: bool,
+    *,
+    live: Live | None = None,
+    encoder: str = "inline",
+    disk: DiskWatch | None = None,
+) -> Recorder:
+    """:func:`make_recorders` in mode ``encoder`` (``"inline"`` or ``"process"``, what
+    :func:`encoder_mode` resolved ``record.encoder`` to): inline, or in a recorder process (:class:`~etc_mujoco.recording_process.ProcessRecorder`, which calls
+    ``make_recorders`` in the child) — the same messages either way. ``disk``: the run's
+    :class:`~etc_mujoco.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
+    if encoder not in ("process", "inline"):
+        raise ValueError(f"recorders_for: encoder {encoder!r} (resolve auto with encoder_mode first)")
+    if encoder == "inline" or not (mcap or rerun or live is not None):  # nothing to encode: no process
+        return make_recorders(run_dir, mcap, rerun, live=live)
+    from .process import ProcessRecorder
+
+    return ProcessRecorder(functools.partial(make_recorders, run_dir, mcap, rerun, live=live), disk=disk)
