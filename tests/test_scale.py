@@ -371,7 +371,7 @@ def test_work_estimate_covers_the_measured_memory_of_building_a_run():
 
 def test_a_dense_graph_too_large_for_memory_is_refused_before_anything_is_built(monkeypatch):
     """100,000 followers for 0.1 s: trajectory and scene fit in 64 GiB, the graph's dense
-    (N, N) float64 adjacency (80 GB, :func:`etc_mujoco.graph.build`) does not — the one line
+    (N, N) float64 adjacency (80 GB, :func:`etc_mujoco.problem.graph.build`) does not — the one line
     must come from check_work, not from numpy running out of memory halfway through."""
     from etc_mujoco.config import work
     from etc_mujoco.problem.graph import build

@@ -81,11 +81,11 @@ def make_controller(
             ``cfg.rbf_inputs = "scaled"`` (ignored otherwise).
         nominal: the numbers the loop derived from the models (``nominal_inertia = "auto"``,
             ``bias_feedforward = "model"``, ``scale = "auto"`` need it).
-        checked: (𝒜, b) come from a :class:`~etc_mujoco.graph.Graph`, which validated them already
+        checked: (𝒜, b) come from a :class:`~etc_mujoco.problem.graph.Graph`, which validated them already
             (the checks read all N² entries: at N = 3000 they are a visible part of a short run).
 
     Raises:
-        ConfigError: what :func:`etc_mujoco.graph.validate` refuses (bad shapes, a self-loop, negative
+        ConfigError: what :func:`etc_mujoco.problem.graph.validate` refuses (bad shapes, a self-loop, negative
             entries, a follower the leader's information cannot reach: η_i = 0 would divide by zero
             in eq. (12)).
     """

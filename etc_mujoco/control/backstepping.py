@@ -36,7 +36,7 @@ Options (``ControllerConfig``):
 
   .. math:: ḟ_i = (Σ_j a_ij ŷ⁽³⁾_j + b_i y⃛_r)/η_i − ζ_{i,1}(ŷ̈_i − v̇_i),
 
-  with y⃛_r the leader's exact jerk (Assumption 1, :meth:`~etc_mujoco.reference.Reference.jerk`),
+  with y⃛_r the leader's exact jerk (Assumption 1, :meth:`~etc_mujoco.problem.reference.Reference.jerk`),
   ŷ̈_j = (ẏ_j,k − ẏ_j,k−1)/h as above and ŷ⁽³⁾_j = (ŷ̈_j,k − ŷ̈_j,k−1)/h its backward difference
   (0 until two differences exist); the trigger turns it into the transmitted slope
   (:mod:`.trigger`, docs/paper-map.md#first-order-hold). ``ff_rate`` holds it (0 otherwise).

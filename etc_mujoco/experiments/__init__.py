@@ -27,11 +27,11 @@ here tunes the plant, the controller or a metric towards the paper's numbers.
 
 Modules: :mod:`.claims` the paper's published numbers and the verdict rules; :mod:`.variants` the
 runs of an experiment set; :mod:`.analysis` the metrics of one preset's set; :mod:`.verdicts` one
-verdict per claim; :mod:`.report` ``report.md`` (its sections in :mod:`.report_tables`,
-:mod:`.report_learning`, :mod:`.report_beyond`, the building blocks in :mod:`.markdown`);
+verdict per claim; :mod:`.report` ``report.md`` (its sections in :mod:`.report.tables`,
+:mod:`.report.learning`, :mod:`.report.beyond`, the building blocks in :mod:`.report.markdown`);
 :mod:`.reproduce` and :mod:`.sweep` the two commands' library functions (their ``cmd_*`` live in
 :mod:`etc_mujoco.cli.experiments`); :mod:`.ablation` and :mod:`.beyond` the runs of two report
-sections; :mod:`.tune` the Optuna search (:mod:`.tune_space`, :mod:`.tune_outputs`).
+sections; :mod:`.tune` the Optuna search (:mod:`.tune.space`, :mod:`.tune.outputs`).
 """
 
 from .analysis import analyse_family, table_one

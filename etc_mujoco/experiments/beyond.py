@@ -1,4 +1,4 @@
-"""The runs behind report.md's "Beyond the paper" (:mod:`.report_beyond` writes it): variants, ``dominant``, its band.
+"""The runs behind report.md's "Beyond the paper" (:mod:`.report.beyond` writes it): variants, ``dominant``, its band.
 
 Data: the Pareto fronts of ``etc-mujoco tune`` shipped in ``docs/tune/`` (``front_<variant>.csv``,
 ``pareto.png``, ``command.txt``; docs/reproduction.md#beyond says how they were made). For every

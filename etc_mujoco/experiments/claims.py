@@ -61,7 +61,7 @@ class PublishedFacts:
 
 def published_facts() -> PublishedFacts:
     """:class:`PublishedFacts` of the ``paper`` preset: its conditions via ``check_conditions``,
-    its leader's largest acceleration over the run via :class:`~etc_mujoco.reference.Reference`."""
+    its leader's largest acceleration over the run via :class:`~etc_mujoco.problem.reference.Reference`."""
     from .. import config as config_mod
     from ..control import check_conditions
     from ..problem.reference import Reference

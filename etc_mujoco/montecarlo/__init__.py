@@ -17,7 +17,7 @@ M_b replicas is one run with N·M_b followers, adjacency blockdiag(𝒜, …, �
 pinning (b, …, b) — no edge joins two replicas, so replica r's dynamics are exactly its own.
 
 **Seeds.** Replica r (0-based) uses seed ``base_seed + r``: its Wiener increments come from
-``default_rng(base_seed + r)`` (a :class:`~etc_mujoco.noise.NormalSource` block of its own) and,
+``default_rng(base_seed + r)`` (a :class:`~etc_mujoco.plant.noise.NormalSource` block of its own) and,
 with ``scene.theta0_spread > 0``, its θ(0) from ``default_rng([base_seed + r, 2])`` — exactly what
 ``etc-mujoco run --seed base_seed+r`` uses, so replica r *is* that single run, bit for bit:
 every replica block sits at the single run's base positions (the layout repeats every N

@@ -1,4 +1,4 @@
-"""The visible geoms of a compiled scene and the drawing hints the recorders need (:class:`~etc_mujoco.plant.Plant`).
+"""The visible geoms of a compiled scene and the drawing hints the recorders need (:class:`~etc_mujoco.plant.plant.Plant`).
 
 Recording-side helpers, kept out of the plant's physics: which geoms are drawn (alpha > 0), which
 follower each belongs to and how it moves (``GeomInfo.attach``), and the joint anchors, axes and

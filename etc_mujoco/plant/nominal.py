@@ -246,7 +246,7 @@ class Resolution:
 def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
     """Resolve ``leader.amplitude = "auto"`` and ``wiener_intensity = "auto"`` and run the pre-run check.
 
-    ``plant`` is the run's :class:`~etc_mujoco.plant.Plant` (after ``reset`` to ``y0`` or not: the
+    ``plant`` is the run's :class:`~etc_mujoco.plant.plant.Plant` (after ``reset`` to ``y0`` or not: the
     initial-pose inertia is computed from ``y0`` on a scratch copy). The reference's force is a
     dry run of each distinct follower model alone (:func:`required_force`).
     """

@@ -1,6 +1,6 @@
 """The time-only constants of a control period, computed for a block of periods at once.
 
-:meth:`etc_mujoco.plant.Plant.step_period` needs, for the physics steps t_k = t_0 + k Δt of a
+:meth:`etc_mujoco.plant.plant.Plant.step_period` needs, for the physics steps t_k = t_0 + k Δt of a
 period, 0.1 sin t_k (the paper's f) and the fault factor −c_i(t_k) = −(1 − e^{−μ_i (t_k − T_0,i)})
 (0 before T_0,i). They depend on time only, so :class:`TimeTable` forms them for the next
 ``block`` periods in one numpy call each instead of ~10 calls per period. Every entry is the same

@@ -207,7 +207,7 @@ class Plant:
         #: which followers are the paper's arm, ``(N,)`` bool (``wiener_intensity = "auto"`` gives them 1 N·m·s^½)
         self.is_paper_arm = np.array([arm[p] for p in self.model_paths])
         #: σ_w per follower, ``(N,)``: a number for all, or "auto" (1 on the paper's arm, else relative to the
-        #: actuator's force limit; :func:`etc_mujoco.nominal.resolve` completes unlimited actuators)
+        #: actuator's force limit; :func:`etc_mujoco.plant.nominal.resolve` completes unlimited actuators)
         self.wiener = self._default_wiener()
         self.fault_mu = np.asarray(cfg.per_follower("disturbance", "fault_mu"))
         self.fault_t0 = np.asarray(cfg.per_follower("disturbance", "fault_t0"))
@@ -352,7 +352,7 @@ class Plant:
 
     def _period_constants(self, t0: float, applied: FloatArray) -> "_Constants":
         """What is constant over the period from ``t0``: the Wiener torques of every step (written
-        into the noise rows), the time-only constants (:class:`~.plant_times.TimeTable`: t_k,
+        into the noise rows), the time-only constants (:class:`~.period_times.TimeTable`: t_k,
         −c_i(t_k), 0.1 sin t_k), sin u of the held torque."""
         terms = self._terms
         draws = self.noise.draw_block(self.n_substeps) if (self._wiener or self._f_diffusion) else self._no_draws
@@ -465,12 +465,12 @@ class Plant:
         return self.data.geom_xpos[self.geom_ids].copy(), self.data.geom_xmat[self.geom_ids].copy()
 
     def drawing_extra(self) -> dict[str, object]:
-        """Joint anchors, axes and reach of each follower (:func:`etc_mujoco.plant_geoms.drawing_extra`)."""
+        """Joint anchors, axes and reach of each follower (:func:`etc_mujoco.plant.geoms.drawing_extra`)."""
         return drawing_extra(self.model, self.index, self.geom_ids, self.geoms)
 
     def nominal_terms(self) -> tuple[FloatArray, FloatArray]:
         """(effective inertia 1/(M⁻¹)_jj, bias feed-forward 𝓘 (M⁻¹(qfrc_bias − qfrc_passive))_j) of every
-        follower joint at the current state, ``(N,)`` each (:class:`etc_mujoco.nominal.NominalTerms`;
+        follower joint at the current state, ``(N,)`` each (:class:`etc_mujoco.plant.nominal.NominalTerms`;
         the simulation's data is not touched)."""
         if self._nominal is None:
             from .nominal import NominalTerms

@@ -113,7 +113,7 @@ class Reference:
             return 1.0
         raise ValueError(
             f"leader.amplitude = {a!r} for shape {self.cfg.shape!r} is resolved from the model "
-            "(etc_mujoco.nominal.resolve); pass the resolved amplitude"
+            "(etc_mujoco.plant.nominal.resolve); pass the resolved amplitude"
         )
 
     def __call__(self, t: ArrayLike) -> tuple[ArrayLike, ArrayLike, ArrayLike]:

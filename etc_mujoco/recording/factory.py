@@ -50,7 +50,7 @@ __all__ = [
 
 def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None) -> MultiRecorder:
     """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``, plus the
-    live streams of ``live`` (:func:`etc_mujoco.recording_live.open_live`), which ride on the same
+    live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`), which ride on the same
     recorders (a Foxglove server on the MCAP recorder's channels, a gRPC sink on the rerun stream)."""
     run_dir = Path(run_dir)
     recorders: list[Recorder] = []
@@ -120,9 +120,9 @@ def recorders_for(
     disk: DiskWatch | None = None,
 ) -> Recorder:
     """:func:`make_recorders` in mode ``encoder`` (``"inline"`` or ``"process"``, what
-    :func:`encoder_mode` resolved ``record.encoder`` to): inline, or in a recorder process (:class:`~etc_mujoco.recording_process.ProcessRecorder`, which calls
+    :func:`encoder_mode` resolved ``record.encoder`` to): inline, or in a recorder process (:class:`~etc_mujoco.recording.process.ProcessRecorder`, which calls
     ``make_recorders`` in the child) — the same messages either way. ``disk``: the run's
-    :class:`~etc_mujoco.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
+    :class:`~etc_mujoco.runtime.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
     if encoder not in ("process", "inline"):
         raise ValueError(f"recorders_for: encoder {encoder!r} (resolve auto with encoder_mode first)")
     if encoder == "inline" or not (mcap or rerun or live is not None):  # nothing to encode: no process

@@ -143,7 +143,7 @@ class McapRecorder:
         ``config``/``versions``/``run``/``recording`` metadata, and write the run's Foxglove
         layout (``foxglove-layout.json``, for its N and weights) beside the file.
 
-        ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.Recorder` interface;
+        ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.base.Recorder` interface;
         the file goes to :attr:`path`.
         """
         if self._opened:

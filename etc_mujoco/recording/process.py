@@ -2,8 +2,8 @@
 
 ``record.encoder = "process"`` (:func:`encoder_mode`): :class:`ProcessRecorder` forks a recorder
 process when the run opens its recordings. The child builds the run's recorders — the same
-:class:`~etc_mujoco.recording.MultiRecorder` of :class:`~etc_mujoco.recording_mcap.McapRecorder`
-and :class:`~etc_mujoco.recording_rerun.RerunRecorder` an inline run uses, so the files get the same
+:class:`~etc_mujoco.recording.base.MultiRecorder` of :class:`~etc_mujoco.recording.mcap_recorder.McapRecorder`
+and :class:`~etc_mujoco.recording.rerun_recorder.RerunRecorder` an inline run uses, so the files get the same
 messages — and feeds them the periods it receives. The parent copies each
 :class:`~etc_mujoco.records.StepRecord` into a float64 row (:mod:`etc_mujoco.recording.pack`; the
 loop may reuse its arrays: the row is the copy) and sends the rows in blocks through a pipe.
@@ -70,12 +70,12 @@ class RecorderProcessError(EtcError):
 
 
 class ProcessRecorder:
-    """A :class:`~etc_mujoco.recording.Recorder` whose recorders run in a forked child.
+    """A :class:`~etc_mujoco.recording.base.Recorder` whose recorders run in a forked child.
 
     Args:
         factory: builds the recorders; called in the child (after the fork), e.g.
             ``lambda: make_recorders(run_dir, mcap=True, rerun=True)``.
-        disk: the run's :class:`~etc_mujoco.rundir.DiskWatch`; the child's copy of it sees the MCAP
+        disk: the run's :class:`~etc_mujoco.runtime.rundir.DiskWatch`; the child's copy of it sees the MCAP
             sink's full-disk warnings (they are logged in the child) and the parent's is told.
     """
 
@@ -249,7 +249,7 @@ class ProcessRecorder:
 
     def _receive(self) -> str:
         """Wait for the child's next message and act on it: count a recorded block, note a full
-        disk, raise its error (a full disk's as ENOSPC, as :class:`~etc_mujoco.rundir.DiskWatch`
+        disk, raise its error (a full disk's as ENOSPC, as :class:`~etc_mujoco.runtime.rundir.DiskWatch`
         raises it inline), or :class:`RecorderProcessError` when it is gone. Returns its kind."""
         try:
             msg = self._reply_conn.recv()

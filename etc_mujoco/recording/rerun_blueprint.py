@@ -1,5 +1,5 @@
 """What ``rerun run.rrd`` opens on: the default blueprints (per follower, or packed above
-:data:`~etc_mujoco.recording_schemas.PACK_ABOVE` followers), the geom archetypes and entity paths."""
+:data:`~etc_mujoco.recording.mcap_schemas.PACK_ABOVE` followers), the geom archetypes and entity paths."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ Two implementations:
 
 * :class:`LocalExecutor` (the default, no extra install): a process pool on this machine (in this
   process with one worker). Ctrl-C belongs to the parent: pool workers ignore SIGINT, run without
-  the loop's deferred interrupts (:func:`etc_mujoco.interrupts.deferred_interrupts` is a no-op in a
+  the loop's deferred interrupts (:func:`etc_mujoco.runtime.interrupts.deferred_interrupts` is a no-op in a
   worker) and die on the pool's SIGTERM, so an interrupted command stops at once instead of
   waiting on workers that finish their period and then block writing a large result into a full
   pipe. In the parent (and with one worker) an interrupted simulation raises

@@ -94,7 +94,7 @@ def run(
     controller), so a bad input leaves nothing behind. The directory then receives
     ``config.toml`` at once, the recordings while running, and ``summary.json`` (atomically) at
     the end — also after a divergence or Ctrl-C, with the status in it. ``live``: the live streams
-    of ``--live`` (:func:`etc_mujoco.recording_live.open_live`), fed by the same recorders.
+    of ``--live`` (:func:`etc_mujoco.recording.live.open_live`), fed by the same recorders.
     ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
     the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`).
     """

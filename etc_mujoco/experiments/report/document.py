@@ -1,8 +1,8 @@
 """``report.md``: every table and figure of a reproduction, each claim with measured value and verdict.
 
 One function per section (:data:`_SECTIONS`, in order), each reading a :class:`~.markdown.ReportInputs`:
-the prose sections here, the tables in :mod:`.report_tables`, "Does the learning matter?" in
-:mod:`.report_learning`, "Beyond the paper" in :mod:`.report_beyond`."""
+the prose sections here, the tables in :mod:`.tables`, "Does the learning matter?" in
+:mod:`.learning`, "Beyond the paper" in :mod:`.beyond`."""
 
 from __future__ import annotations
 
