@@ -180,3 +180,17 @@ def test_the_package_docstring_states_the_order():
     doc = etc_mujoco.__doc__ or ""
     positions = [doc.find(f"``{p}``") for p in ORDER if p]
     assert -1 not in positions and positions == sorted(positions), positions
+
+
+def test_code_and_docs_speak_of_the_project_not_of_a_tracker():
+    """Comments and docs state invariants and name tests; tracker numbers go to commit messages."""
+    import re
+
+    root = PKG.parent
+    texts = [*PKG.rglob("*.py"), *(root / "docs").glob("*.md"), root / "README.md"]
+    found = [
+        f"{p.relative_to(root)}: {m.group(0)}"
+        for p in texts
+        for m in re.finditer(r"\bissues? #?[0-9]+\b", p.read_text(encoding="utf-8"))
+    ]
+    assert found == []
