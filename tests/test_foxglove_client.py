@@ -22,18 +22,14 @@ ROOT = Path(__file__).parents[1]
 NEEDED = ("@mcap/core", "fzstd", "typescript", "nearley", "protobufjs", "@protobufjs/base64")
 
 
-def _client(run_dir: Path, layout: Path) -> dict:
+def _node(script: str, *args: str, needed: tuple[str, ...] = NEEDED) -> dict:
+    """The JSON that ``node tests/node/SCRIPT ARGS`` prints; skipped without node or ``needed``."""
     node = shutil.which("node")
     modules = Path(os.environ.get("ETC_MUJOCO_NODE_MODULES", ROOT / ".ci/node/node_modules"))
-    if node is None or not all((modules / name).is_dir() for name in NEEDED):
-        pytest.skip(f"node or the npm packages {', '.join(NEEDED)} are absent (.ci/run installs them)")
+    if node is None or not all((modules / name).is_dir() for name in needed):
+        pytest.skip(f"node or the npm packages {', '.join(needed)} are absent (.ci/run installs them)")
     r = subprocess.run(
-        [
-            node,
-            str(ROOT / "tests/node/foxglove_client.cjs"),
-            str(run_dir / "run.mcap"),
-            str(layout),
-        ],
+        [node, str(ROOT / "tests/node" / script), *args],
         capture_output=True,
         text=True,
         timeout=300,
@@ -42,6 +38,10 @@ def _client(run_dir: Path, layout: Path) -> dict:
     )
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout)
+
+
+def _client(run_dir: Path, layout: Path) -> dict:
+    return _node("foxglove_client.cjs", str(run_dir / "run.mcap"), str(layout))
 
 
 def _counts(path: Path) -> dict[str, int]:
@@ -132,3 +132,45 @@ def test_every_plot_path_of_the_layout_resolves_to_a_number(recorded: tuple[Path
     assert len(got["paths"]) >= 3 * 5  # per follower tab: y, y_r, u, kappa, events (+ 3 weights)
     bad = {path: r["error"] for path, r in got["paths"].items() if "error" in r}
     assert bad == {}
+
+
+def _lichtblick_layout(layout: Path) -> dict:
+    """What Lichtblick's own layout code (validateLayoutData, getPanelTypeFromId) makes of a file:
+    tests/node/lichtblick_layout.cjs."""
+    return _node("lichtblick_layout.cjs", str(layout), needed=("typescript",))
+
+
+def test_lichtblick_accepts_the_shipped_lichtblick_layout_and_refuses_the_foxglove_one() -> None:
+    """docs/lichtblick-layout.json passes Lichtblick's validateLayoutData; foxglove-layout.json (the
+    Foxglove SDK's format) is refused by the same code, as Lichtblick's Import does."""
+    got = _lichtblick_layout(ROOT / "docs/lichtblick-layout.json")
+    assert got["valid"] and got["error"] is None
+    foxglove = _lichtblick_layout(ROOT / "docs/foxglove-layout.json")
+    assert not foxglove["valid"] and "configById" in foxglove["error"]
+
+
+def test_every_run_writes_a_lichtblick_layout_whose_panels_load(recorded: tuple[Path, dict]) -> None:
+    """The run's lichtblick-layout.json: validateLayoutData accepts it; every panel of the tree and
+    of the tabs has a config; a 3D panel (type "3D") shows /scene, which the recording has; one
+    tab per follower with Plot panels whose series are all enabled; the event series is there; and
+    every Plot path resolves through the recording's datatypes to a number (foxglove_client.cjs)."""
+    run_dir, _ = recorded
+    layout = run_dir / "lichtblick-layout.json"
+    got = _lichtblick_layout(layout)
+    assert got["valid"], got["error"]
+    assert got["missing"] == []
+    types = [p["type"] for p in got["panels"]]
+    with open(run_dir / "run.mcap", "rb") as f:
+        n = int(next(m for m in make_reader(f).iter_metadata() if m.name == "run").metadata["n_followers"])
+    tabs = json.loads(layout.read_text())["configById"]["Tab!followers"]["tabs"]
+    assert [t["title"] for t in tabs] == [f"follower {i}" for i in range(1, min(n, 12) + 1)]
+    assert types.count("3D") == 1 and types.count("Tab") == 1 and types.count("Plot") >= 2 * len(tabs)
+    counts = _counts(run_dir / "run.mcap")
+    assert got["topics3d"] == ["/scene"] and counts["/scene"] == 1
+    assert got["plots"] and all(p["enabled"] is True for p in got["plots"])
+    assert sum("/events{follower==" in p["value"] for p in got["plots"]) == len(tabs)
+    if run_dir.name.endswith("-paper-s0") and len(tabs) == 3:  # the paper scenario: the layout docs/ ships
+        assert layout.read_text() == (ROOT / "docs/lichtblick-layout.json").read_text()
+    paths = _client(run_dir, layout)["paths"]
+    assert len(paths) == len({p["value"] for p in got["plots"]})
+    assert {path: r["error"] for path, r in paths.items() if "error" in r} == {}

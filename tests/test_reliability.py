@@ -278,7 +278,7 @@ def test_divergence_exits_3_and_leaves_valid_files(tmp_path):
     assert all(t <= round(d["t"] * 1e9) for _, t, _ in msgs)
     assert json.loads(mcap_metadata(run_dir / "run.mcap")["summary"]["json"])["status"] == "diverged"
     assert rrd_verifies(run_dir / "run.rrd")
-    names = ["config.toml", "foxglove-layout.json", "run.mcap", "run.rrd", "summary.json"]
+    names = ["config.toml", "foxglove-layout.json", "lichtblick-layout.json", "run.mcap", "run.rrd", "summary.json"]
     assert sorted(p.name for p in run_dir.iterdir()) == names
 
 

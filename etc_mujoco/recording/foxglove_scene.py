@@ -459,4 +459,4 @@ def run_layout(path: Path, meta: RunMeta) -> None:
 
 
 if __name__ == "__main__":  # regenerate the shipped layout: python -m etc_mujoco.recording.foxglove_scene
-    write_layout(Path(__file__).resolve().parents[1] / "docs" / "foxglove-layout.json")
+    write_layout(Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json")

@@ -78,11 +78,11 @@ def parse_live(values: list[str] | None) -> LiveTargets:
 
 def _rerun_url(value: str) -> str:
     """``rerun+grpc://HOST:PORT`` → the SDK's ``rerun+http://HOST:PORT/proxy``; a ConfigError if malformed."""
-    parts = urlsplit(value)
-    try:
+    try:  # urlsplit refuses an unclosed "[" (an IPv6 host), .port a port out of range
+        parts = urlsplit(value)
         port = parts.port
     except ValueError:
-        port = None
+        raise ConfigError(f"--live {value!r}: expected rerun+grpc://HOST:PORT") from None
     if not parts.hostname or port is None:
         raise ConfigError(f"--live {value!r}: expected rerun+grpc://HOST:PORT")
     scheme = "rerun+https" if parts.scheme == "rerun+https" else "rerun+http"

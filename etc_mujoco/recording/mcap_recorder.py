@@ -52,6 +52,7 @@ from ..control.base import MODE_NAMES
 from ..records import RunMeta, StepRecord
 from ..runtime.rundir import jsonable
 from .foxglove_scene import LAYOUT_FILE, SCENE_TOPIC, TF_TOPIC, Scene3D, run_layout
+from .lichtblick_layout import LICHTBLICK_LAYOUT_FILE, run_lichtblick_layout
 from .mcap_encode import PackedEncoder, PeriodEncoder, event_message, leader_message, to_ns
 from .mcap_schemas import (
     CONTRACT_VERSION,
@@ -141,7 +142,7 @@ class McapRecorder:
     def open(self, run_dir: Path, meta: RunMeta) -> None:
         """Open the file, create the channels (schemas and channels go to the file), write the
         ``config``/``versions``/``run``/``recording`` metadata, and write the run's Foxglove
-        layout (``foxglove-layout.json``, for its N and weights) beside the file.
+        layouts (``foxglove-layout.json``, ``lichtblick-layout.json``: its N and weights) beside it.
 
         ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.base.Recorder` interface;
         the file goes to :attr:`path`.
@@ -155,8 +156,9 @@ class McapRecorder:
             )
         try:
             self._start(meta)
-            if self.path is not None:  # the Foxglove layout for this run, beside it
+            if self.path is not None:  # the Foxglove and Lichtblick layouts for this run, beside it
                 run_layout(self.path.with_name(LAYOUT_FILE), meta)
+                run_lichtblick_layout(self.path.with_name(LICHTBLICK_LAYOUT_FILE), meta)
         except BaseException:
             self._close_writer()
             raise

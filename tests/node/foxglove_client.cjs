@@ -9,7 +9,7 @@
 // grammar parses it, and the path is walked through the datatypes of its topic (field names,
 // array slices) to the primitive the Plot panel would draw.
 //
-// Usage: node foxglove_client.cjs RUN.mcap LAYOUT.json   (NODE_PATH: typescript, nearley,
+// Usage: node foxglove_client.cjs RUN.mcap LAYOUT.json (Foxglove's or Lichtblick's format)   (NODE_PATH: typescript, nearley,
 // protobufjs, @protobufjs/base64, @mcap/core, fzstd). Prints a JSON summary on stdout.
 "use strict";
 const fs = require("fs");
@@ -123,7 +123,13 @@ function plotPaths(node, out) {
   if (Array.isArray(node)) node.forEach((v) => plotPaths(v, out));
   else if (node !== null && typeof node === "object") {
     if (node.panelType === "Plot") for (const p of node.config?.paths ?? []) out.push(p.value);
-    Object.values(node).forEach((v) => plotPaths(v, out));
+    for (const [key, v] of Object.entries(node)) {
+      // Lichtblick's layout format: configById maps a panel id "Plot!<name>" to the panel's config
+      if (key.split("!")[0] === "Plot" && v !== null && typeof v === "object") {
+        for (const p of v.paths ?? []) out.push(p.value);
+      }
+      plotPaths(v, out);
+    }
   }
   return out;
 }
