@@ -41,6 +41,7 @@ class GeomInfo:
         attach: what the geom moves with: ``"joint"`` — rigidly attached to the body of its
             follower's actuated joint (it moves with y_i only); ``"world"`` — no joint between it
             and the world (it never moves); ``"free"`` — anything else (e.g. behind a passive joint).
+        body: MuJoCo id of the body it belongs to (the geoms of one body move as one), -1 unknown.
     """
 
     name: str
@@ -49,6 +50,23 @@ class GeomInfo:
     size: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
     attach: str = "free"
+    body: int = -1
+
+
+@dataclass(frozen=True, eq=False)
+class MeshData:
+    """The triangles of one compiled MuJoCo mesh, in the frame of every geom that draws it.
+
+    Attributes:
+        name: the mesh's name in the compiled scene.
+        vertices: ``(V, 3)`` float32 [m] — MuJoCo's ``mesh_vert`` with each repeated position kept
+            once (the compiler repeats a position for each of its normals or texture coordinates).
+        faces: ``(F, 3)`` int32 triangles, 0-based indices into ``vertices``, MuJoCo's winding.
+    """
+
+    name: str
+    vertices: npt.NDArray[np.float32]
+    faces: npt.NDArray[np.int32]
 
 
 @dataclass(frozen=True)
@@ -70,6 +88,9 @@ class RunMeta:
         extra: drawing hints (``Plant.drawing_extra``: pivots, axes, arm lengths, joint types).
         record_every: K (``record.every``): recorders write every K-th control period (periods
             0, K, 2K, …) and every event of every period.
+        meshes: per geom of :attr:`geoms` (same order) the :class:`MeshData` it draws, ``None`` for
+            a primitive; empty when no geom is a mesh. Geoms drawing the same triangles (also the
+            followers' copies of one mesh) share one object.
     """
 
     config_toml: str
@@ -86,6 +107,7 @@ class RunMeta:
     pinning: FloatArray
     extra: dict[str, object] = field(default_factory=dict)
     record_every: int = 1
+    meshes: tuple[MeshData | None, ...] = ()
 
 
 @dataclass

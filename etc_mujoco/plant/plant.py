@@ -36,13 +36,14 @@ import numpy.typing as npt  # noqa: E402
 from ..config import RunConfig, check_divides, check_work  # noqa: E402
 from ..errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
-from .geoms import drawing_extra, visible_geoms  # noqa: E402
+from .geoms import drawing_extra, geom_meshes, visible_geoms  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .period_times import TimeTable  # noqa: E402
 from .physics_steps import BADCTRL, BADQACC, raise_divergence  # noqa: E402
 from .scene import compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
 
 if TYPE_CHECKING:
+    from ..records import MeshData
     from .nominal import NominalTerms
 
 FloatArray = npt.NDArray[np.float64]
@@ -143,6 +144,7 @@ class Plant:
         self._ctrl = np.zeros(n)
         self._nominal: NominalTerms | None = None
         self.geom_ids, self.geoms = visible_geoms(self.model, self.index.joint_id)
+        self._meshes: tuple[MeshData | None, ...] | None = None
         self._prepare_period_loop()
 
     def _set_physics_step(self, force: bool) -> None:
@@ -467,6 +469,13 @@ class Plant:
     def drawing_extra(self) -> dict[str, object]:
         """Joint anchors, axes and reach of each follower (:func:`etc_mujoco.plant.geoms.drawing_extra`)."""
         return drawing_extra(self.model, self.index, self.geom_ids, self.geoms)
+
+    def geom_meshes(self) -> tuple[MeshData | None, ...]:
+        """The triangles of the visible mesh geoms (:func:`etc_mujoco.plant.geoms.geom_meshes`),
+        read on the first call: only a recording run needs them."""
+        if self._meshes is None:
+            self._meshes = geom_meshes(self.model, self.geom_ids)
+        return self._meshes
 
     def nominal_terms(self) -> tuple[FloatArray, FloatArray]:
         """(effective inertia 1/(M⁻¹)_jj, bias feed-forward 𝓘 (M⁻¹(qfrc_bias − qfrc_passive))_j) of every

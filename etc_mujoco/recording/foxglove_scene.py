@@ -17,7 +17,8 @@ Frames (``i`` 1-based; see docs/recordings.md, "Foxglove 3D")::
 The :class:`~foxglove.messages.SceneUpdate` on ``/scene`` (once, at the first period) draws every
 geom — in ``world``, in its follower's ``joint`` frame, or in its own frame (see
 :class:`Scene3D`) — (capsule = cylinder + two spheres, cylinder, box, sphere,
-ellipsoid; a plane as a thin box; meshes are not drawn, as in the rerun view) and one arrow per
+ellipsoid; a plane as a thin box; a mesh as its triangles, or its bounding box beyond the file's
+triangle budget: :mod:`etc_mujoco.recording.meshes`) and one arrow per
 follower in ``follower<i>/target``, from the pivot to where y_r puts the tip — the rerun view's
 ``/world/leader_target``.
 """
@@ -45,9 +46,10 @@ from foxglove.messages import (
     Vector3,
 )
 
-from ..records import GeomInfo, RunMeta
+from ..records import GeomInfo, MeshData, RunMeta
 from .geometry import joint_types, leader_target_geometry, mat_to_quat_xyzw
 from .mcap_schemas import PACK_ABOVE
+from .meshes import FoxgloveMeshes, body_anchors, bounding_box, drawn_as_triangles, relative_pose
 
 WORLD = "world"
 TF_TOPIC = "/tf"
@@ -104,13 +106,19 @@ def _x_to(d: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def geom_primitives(
-    g: GeomInfo, position: Any = (0.0, 0.0, 0.0), rotation: Any = None, quaternion: Any = None
+    g: GeomInfo,
+    position: Any = (0.0, 0.0, 0.0),
+    rotation: Any = None,
+    quaternion: Any = None,
+    mesh: tuple[MeshData, FoxgloveMeshes | None] | None = None,
 ) -> dict[str, list[Any]] | None:
     """The primitives drawing ``g`` whose geom frame has pose (``position``, 3×3 ``rotation``, whose
     (x, y, z, w) ``quaternion`` may be given too) in the entity's frame, or ``None`` if not drawn.
 
     MuJoCo sizes: capsule/cylinder ``(radius, half-length, -)`` with the axis along local z — the
-    axis of Foxglove's cylinder too; box: half-extents; sphere: radius; ellipsoid: radii.
+    axis of Foxglove's cylinder too; box: half-extents; sphere: radius; ellipsoid: radii. A mesh
+    (``mesh``: its triangles and the converter, or ``None`` for its bounding box) is drawn in the
+    geom frame, where MuJoCo's compiled vertices are.
     """
     r, h, s3 = (float(v) for v in g.size)
     color = _color(g.rgba)
@@ -146,6 +154,13 @@ def geom_primitives(
     if g.type == "plane":  # (x half-extent, y half-extent, spacing); 0 = infinite: draw 2 m × 2 m
         hx, hy = (r if r > 0 else 1.0), (h if h > 0 else 1.0)
         return {"cubes": [CubePrimitive(pose=at(-1e-3), size=size(2 * hx, 2 * hy, 2e-3), color=color)]}
+    if g.type == "mesh" and mesh is not None:
+        data, converter = mesh
+        if converter is not None:
+            return {"triangles": [converter.triangles(data, at(), color)]}
+        centre, half = bounding_box(data)
+        box = Pose(position=_vec(p0 + rot @ centre), orientation=quat)
+        return {"cubes": [CubePrimitive(pose=box, size=size(*(2 * half).tolist()), color=color)]}
     return None
 
 
@@ -187,6 +202,7 @@ class Scene3D:
         except (TypeError, ValueError):
             self.pivots = self.axes = None  # malformed drawing hints: geometry only
         joints = self.axes is not None
+        self.anchor = body_anchors(meta)  # a free mesh geom is drawn in its anchor's frame ("rel")
         self.mode = [
             (
                 "world"
@@ -194,8 +210,10 @@ class Scene3D:
                 else "joint"
                 if (g.attach == "joint" and joints and g.follower > 0)
                 else "free"
+                if self.anchor[k] == k
+                else "rel"
             )
-            for g in meta.geoms
+            for k, g in enumerate(meta.geoms)
         ]
         self.free = np.array([k for k, m in enumerate(self.mode) if m == "free"], dtype=np.intp)
         self.free_frames = [f"geom/{meta.geoms[k].name or f'geom_{k}'}" for k in self.free.tolist()]
@@ -313,6 +331,10 @@ class Scene3D:
                 else:
                     r0 = _axis_angle(self.axes[i], float(y0[i]))
                     p, rot, frame = r0.T @ (p - self.pivots[i]), r0.T @ rot, joint_frame(g.follower)
+            elif mode == "rel":  # rigidly attached to its anchor: the relative pose of the first period
+                a = self.anchor[k]
+                frame = self.free_frames[free_index[a]]
+                p, rot = relative_pose(xpos[a], xmat[a], p, rot)
             else:
                 frame, p, rot = self.free_frames[free_index[k]], np.zeros(3), np.eye(3)
             poses.append((frame, p, rot))
@@ -356,8 +378,11 @@ class Scene3D:
         entities = []
         poses = self._geom_poses()  # then all quaternions in one call
         quats = mat_to_quat_xyzw(np.array([r for _, _, r in poses]).reshape(-1, 3, 3)).tolist() if poses else []
+        meshes = self.meta.meshes or (None,) * len(self.meta.geoms)
+        drawn, converter = drawn_as_triangles(self.meta), FoxgloveMeshes()
         for k, (g, (frame, p, rot), q) in enumerate(zip(self.meta.geoms, poses, quats)):
-            prims = geom_primitives(g, p, rot, q)
+            mesh = meshes[k]
+            prims = geom_primitives(g, p, rot, q, None if mesh is None else (mesh, converter if drawn[k] else None))
             if prims is None:
                 continue
             entities.append(

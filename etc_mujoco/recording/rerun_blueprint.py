@@ -9,10 +9,20 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ..records import GeomInfo, RunMeta
+from ..records import GeomInfo, MeshData, RunMeta
 from .mcap_schemas import PACK_ABOVE, packed
+from .meshes import bounding_box, rerun_mesh
 
-__all__ = ["PACK_ABOVE", "TIMELINE", "default_blueprint", "geom_entity", "geom_shape", "packed"]
+__all__ = [
+    "PACK_ABOVE",
+    "TIMELINE",
+    "default_blueprint",
+    "geom_entity",
+    "geom_shape",
+    "log_packed_styles",
+    "log_series_styles",
+    "packed",
+]
 
 TIMELINE = "sim_time"
 Y_COLOR = (31, 119, 180)
@@ -33,12 +43,13 @@ def geom_entity(g: GeomInfo, index: int) -> str:
     return f"/world/followers/{g.follower}/{part}" if g.follower > 0 else f"/world/scene/{part}"
 
 
-def geom_shape(g: GeomInfo) -> Any | None:
+def geom_shape(g: GeomInfo, mesh: tuple[MeshData, dict[int, Any] | None] | None = None) -> Any | None:
     """The rerun archetype drawing ``g`` in its local frame, or ``None`` for types not drawn.
 
     MuJoCo's capsule and cylinder are centred on the geom frame with the axis along local z
     (``size = (radius, half-length, -)``); rerun's capsule starts at its translation and extends
-    along +z, hence the ``-half-length`` offset.
+    along +z, hence the ``-half-length`` offset. A mesh (``mesh``: its triangles and a cache of
+    vertex normals, or ``None`` for its bounding box) is in the geom frame as MuJoCo compiled it.
     """
     r, h, s3 = (float(v) for v in g.size)
     color = [int(round(255 * c)) for c in g.rgba]
@@ -56,7 +67,67 @@ def geom_shape(g: GeomInfo) -> Any | None:
         # size = (x half-extent, y half-extent, grid spacing); 0 means infinite: draw 2 m × 2 m
         hx, hy = (r if r > 0 else 1.0), (h if h > 0 else 1.0)
         return rr.Boxes3D(half_sizes=[(hx, hy, 1e-3)], colors=[color], fill_mode="solid")
-    return None  # meshes and unknown types are not drawn
+    if g.type == "mesh" and mesh is not None:
+        data, normals = mesh
+        if normals is not None:
+            return rerun_mesh(data, g.rgba, normals)
+        centre, half = bounding_box(data)
+        return rr.Boxes3D(centers=[centre], half_sizes=[half], colors=[color], fill_mode="solid")
+    return None  # unknown types (and a mesh without its data) are not drawn
+
+
+def log_series_styles(rec: rr.RecordingStream, meta: RunMeta, types: list[str]) -> None:
+    """Static series styles of the per-follower tree (``types``: each follower's joint type)."""
+    for i in range(1, meta.n_followers + 1):
+        o = f"/followers/{i}"
+        unit = "rad" if types[i - 1] == "hinge" else "m"
+        rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[Y_COLOR]), static=True)
+        rec.log(f"{o}/y_ref", rr.SeriesLines(names=f"y_r [{unit}]", colors=[REF_COLOR]), static=True)
+        rec.log(f"{o}/error", rr.SeriesLines(names=f"e_{i} = y_{i} - y_r [{unit}]"), static=True)
+        rec.log(f"{o}/u", rr.SeriesLines(names=f"u_{i} (held)", colors=[U_COLOR]), static=True)
+        rec.log(f"{o}/kappa", rr.SeriesLines(names=f"kappa_{i}", colors=[KAPPA_COLOR]), static=True)
+        rec.log(
+            f"{o}/events",
+            rr.SeriesPoints(names="event", colors=[EVENT_COLOR], markers="circle", marker_sizes=3.0),
+            static=True,
+        )
+        rec.log(
+            f"{o}/inter_event",
+            rr.SeriesPoints(names="inter-event interval [s]", markers="diamond", marker_sizes=2.0),
+            static=True,
+        )
+        rec.log(f"{o}/K_u", rr.SeriesLines(names=f"K_u,{i}"), static=True)
+        force = "N·m" if types[i - 1] == "hinge" else "N"
+        rec.log(f"{o}/applied", rr.SeriesLines(names=f"applied [{force}]"), static=True)
+        rec.log(f"{o}/saturated", rr.SeriesLines(names="saturated (1 = clipped)"), static=True)
+        for name in meta.weight_names:
+            rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
+
+
+def log_packed_styles(rec: rr.RecordingStream, meta: RunMeta, types: list[str]) -> None:
+    """Static series styles of the packed tree: one name per follower instance."""
+    n = meta.n_followers
+    unit = [("rad" if t == "hinge" else "m") for t in types]
+    rec.log("/followers/y", rr.SeriesLines(names=[f"y_{i + 1} [{unit[i]}]" for i in range(n)]), static=True)
+    rec.log("/followers/y_ref", rr.SeriesLines(names=f"y_r [{unit[0]}]", colors=[REF_COLOR], widths=2.0), static=True)
+    for key, label in (
+        ("error", "e_{}"),
+        ("u", "u_{}"),
+        ("kappa", "kappa_{}"),
+        ("applied", "applied_{}"),
+        ("saturated", "saturated_{}"),
+    ):
+        rec.log(f"/followers/{key}", rr.SeriesLines(names=[label.format(i + 1) for i in range(n)]), static=True)
+    for name in meta.weight_names:
+        rec.log(
+            f"/followers/weights/{name}", rr.SeriesLines(names=[f"{name} ({i + 1})" for i in range(n)]), static=True
+        )
+    for i in range(1, n + 1):  # only the event series stay per follower (their instants differ)
+        rec.log(
+            f"/followers/{i}/events",
+            rr.SeriesPoints(names=f"event {i}", colors=[EVENT_COLOR], markers="circle", marker_sizes=3.0),
+            static=True,
+        )
 
 
 def _eye(meta: RunMeta) -> rrb.EyeControls3D | None:

@@ -40,17 +40,15 @@ import rerun as rr
 from ..records import RunMeta, StepRecord
 from ..runtime.rundir import jsonable
 from .geometry import joint_types, leader_target_geometry, mat_to_quat_xyzw, target_vectors
+from .meshes import body_anchors, drawn_as_triangles, relative_pose, within_budget
 from .rerun_blueprint import (
-    EVENT_COLOR,
-    KAPPA_COLOR,
     PACK_ABOVE,
-    REF_COLOR,
     TIMELINE,
-    U_COLOR,
-    Y_COLOR,
     default_blueprint,
     geom_entity,
     geom_shape,
+    log_packed_styles,
+    log_series_styles,
     packed,
 )
 
@@ -85,6 +83,7 @@ class RerunRecorder:
         self._geom_entities: list[str] = []
         self._moving: npt.NDArray[np.intp] = np.zeros(0, dtype=np.intp)
         self._moving_sel: slice | npt.NDArray[np.intp] = self._moving
+        self._anchor: list[int] = []
         self._fixed_logged = False
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._every = 1
@@ -140,9 +139,9 @@ class RerunRecorder:
         self._log_geoms(meta)
         types = joint_types(meta)  # per follower: a mixed scene has hinges and slides
         if self._packed:
-            self._log_packed_styles(types)
+            log_packed_styles(rec, meta, types)
         else:
-            self._log_series_styles(types)
+            log_series_styles(rec, meta, types)
         self._target = leader_target_geometry(meta)
 
     def _log_geoms(self, meta: RunMeta) -> None:
@@ -150,21 +149,37 @@ class RerunRecorder:
         recorded period; scene geoms and follower geoms fixed to the world get theirs once."""
         rec = self._rec
         assert rec is not None
-        self._geom_entities = [geom_entity(g, k) for k, g in enumerate(meta.geoms)]
-        moving = [k for k, g in enumerate(meta.geoms) if g.follower > 0 and g.attach != "world"]
+        geoms, meshes = meta.geoms, meta.meshes or (None,) * len(meta.geoms)
+        # a moving mesh geom hangs below its body's anchor (one pose per body and period)
+        self._anchor = list(range(len(geoms))) if self._packed else body_anchors(meta)
+        self._geom_entities = [geom_entity(g, k) for k, g in enumerate(geoms)]
+        for k, a in enumerate(self._anchor):
+            if a != k:
+                part = rr.escape_entity_path_part(geoms[k].name or f"geom_{k}")
+                self._geom_entities[k] = f"{self._geom_entities[a]}/{part}"
+        moving = [k for k, g in enumerate(geoms) if g.follower > 0 and g.attach != "world" and self._anchor[k] == k]
         self._moving = np.array(moving, dtype=np.intp)
         where = {k: j for j, k in enumerate(moving)}
         self._kinds = []
         kinds: dict[tuple, list[int]] = {}
-        for k, (g, ent) in enumerate(zip(meta.geoms, self._geom_entities, strict=True)):
+        drawn, normals = drawn_as_triangles(meta), dict[int, Any]()  # normals: a cache per mesh
+
+        def mesh_of(k: int, draw: bool) -> tuple | None:
+            return None if meshes[k] is None else (meshes[k], normals if draw else None)
+
+        for k, (g, ent) in enumerate(zip(geoms, self._geom_entities, strict=True)):
             if self._packed and g.follower > 0:  # one entity per geom kind, drawn at N instance poses
-                kinds.setdefault((g.name.split("/", 1)[-1], g.type, g.size, g.rgba, g.attach == "world"), []).append(k)
+                key = (g.name.split("/", 1)[-1], g.type, g.size, g.rgba, g.attach == "world", id(meshes[k]))
+                kinds.setdefault(key, []).append(k)
                 continue
-            shape = geom_shape(g)
+            shape = geom_shape(g, mesh_of(k, drawn[k]))
             if shape is not None:
                 rec.log(ent, shape, static=True)
-        for j, ((name, *_, fixed), ks) in enumerate(kinds.items()):
-            shape = geom_shape(meta.geoms[ks[0]])
+        # packed: each kind's mesh is written once, whatever N
+        kind_meshes = [meshes[ks[0]] for ks in kinds.values()]
+        fits = iter(within_budget([len(m.faces) for m in kind_meshes if m is not None]))
+        for j, ((name, *_, fixed, _), ks) in enumerate(kinds.items()):
+            shape = geom_shape(geoms[ks[0]], mesh_of(ks[0], meshes[ks[0]] is not None and next(fits)))
             if shape is None:
                 continue
             ent = f"/world/arms/{rr.escape_entity_path_part(name)}"
@@ -176,64 +191,6 @@ class RerunRecorder:
         m = self._moving  # usually one contiguous run of geoms: copy a slice, not a fancy index
         contiguous = len(m) > 0 and bool(np.all(np.diff(m) == 1))
         self._moving_sel = slice(int(m[0]), int(m[-1]) + 1) if contiguous else m
-
-    def _log_series_styles(self, types: list[str]) -> None:
-        """Static series styles of the per-follower tree."""
-        rec, meta = self._rec, self._meta
-        assert rec is not None and meta is not None
-        for i in range(1, meta.n_followers + 1):
-            o = f"/followers/{i}"
-            unit = "rad" if types[i - 1] == "hinge" else "m"
-            rec.log(f"{o}/y", rr.SeriesLines(names=f"y_{i} [{unit}]", colors=[Y_COLOR]), static=True)
-            rec.log(f"{o}/y_ref", rr.SeriesLines(names=f"y_r [{unit}]", colors=[REF_COLOR]), static=True)
-            rec.log(f"{o}/error", rr.SeriesLines(names=f"e_{i} = y_{i} - y_r [{unit}]"), static=True)
-            rec.log(f"{o}/u", rr.SeriesLines(names=f"u_{i} (held)", colors=[U_COLOR]), static=True)
-            rec.log(f"{o}/kappa", rr.SeriesLines(names=f"kappa_{i}", colors=[KAPPA_COLOR]), static=True)
-            rec.log(
-                f"{o}/events",
-                rr.SeriesPoints(names="event", colors=[EVENT_COLOR], markers="circle", marker_sizes=3.0),
-                static=True,
-            )
-            rec.log(
-                f"{o}/inter_event",
-                rr.SeriesPoints(names="inter-event interval [s]", markers="diamond", marker_sizes=2.0),
-                static=True,
-            )
-            rec.log(f"{o}/K_u", rr.SeriesLines(names=f"K_u,{i}"), static=True)
-            force = "N·m" if types[i - 1] == "hinge" else "N"
-            rec.log(f"{o}/applied", rr.SeriesLines(names=f"applied [{force}]"), static=True)
-            rec.log(f"{o}/saturated", rr.SeriesLines(names="saturated (1 = clipped)"), static=True)
-            for name in meta.weight_names:
-                rec.log(f"{o}/weights/{name}", rr.SeriesLines(names=name), static=True)
-
-    def _log_packed_styles(self, types: list[str]) -> None:
-        """Static series styles of the packed tree: one name per follower instance."""
-        rec, meta = self._rec, self._meta
-        assert rec is not None and meta is not None
-        n = meta.n_followers
-        unit = [("rad" if t == "hinge" else "m") for t in types]
-        rec.log("/followers/y", rr.SeriesLines(names=[f"y_{i + 1} [{unit[i]}]" for i in range(n)]), static=True)
-        rec.log(
-            "/followers/y_ref", rr.SeriesLines(names=f"y_r [{unit[0]}]", colors=[REF_COLOR], widths=2.0), static=True
-        )
-        for key, label in (
-            ("error", "e_{}"),
-            ("u", "u_{}"),
-            ("kappa", "kappa_{}"),
-            ("applied", "applied_{}"),
-            ("saturated", "saturated_{}"),
-        ):
-            rec.log(f"/followers/{key}", rr.SeriesLines(names=[label.format(i + 1) for i in range(n)]), static=True)
-        for name in meta.weight_names:
-            rec.log(
-                f"/followers/weights/{name}", rr.SeriesLines(names=[f"{name} ({i + 1})" for i in range(n)]), static=True
-            )
-        for i in range(1, n + 1):  # only the event series stay per follower (their instants differ)
-            rec.log(
-                f"/followers/{i}/events",
-                rr.SeriesPoints(names=f"event {i}", colors=[EVENT_COLOR], markers="circle", marker_sizes=3.0),
-                static=True,
-            )
 
     def record(self, rec: StepRecord) -> None:
         """Buffer one control period (copies every array it keeps)."""
@@ -280,11 +237,13 @@ class RerunRecorder:
         moving = set(self._moving.tolist())
         for k, g in enumerate(self._meta.geoms):
             if k not in moving and not (self._packed and g.follower > 0):
+                a = self._anchor[k]  # below its anchor: the pose relative to it
+                pos, rot = (xpos[k], xmat[k]) if a == k else relative_pose(xpos[a], xmat[a], xpos[k], xmat[k])
                 self._rec.log(
                     self._geom_entities[k],
                     rr.Transform3D(
-                        translation=np.asarray(xpos[k], dtype=float),
-                        mat3x3=np.asarray(xmat[k], dtype=float).reshape(3, 3),
+                        translation=np.asarray(pos, dtype=float),
+                        mat3x3=np.asarray(rot, dtype=float).reshape(3, 3),
                     ),
                 )
         for ent, cols, is_moving in self._kinds:

@@ -47,6 +47,7 @@ def run_meta(cfg: RunConfig, plant: Plant, graph: Graph, ctrl: Controller) -> Ru
         adjacency=graph.adjacency,
         pinning=graph.pinning,
         extra=plant.drawing_extra(),
+        meshes=plant.geom_meshes(),
         record_every=cfg.record.every,
     )
 
