@@ -45,7 +45,7 @@ def _cfg(**over):
     return C.load(None, preset="paper", overrides=o)
 
 
-FIELDS = ("replicas", "e2", "z2", "rate", "rms", "max_e", "diverged")
+FIELDS = ("replicas", "e2", "z2", "rate", "value_rate", "rms", "max_e", "diverged")
 
 
 def test_montecarlo_replicas_identical_on_every_executor(local_ray):

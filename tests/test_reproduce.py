@@ -113,12 +113,16 @@ def test_table_one_equals_the_run_summaries(repro):
         assert (row["static"], row["dynamic"], row["hybrid"]) == (f["static_events"], f["dynamic_events"], f["events"])
         assert row["continuous"] == f["continuous_count"] == n_periods
         assert row["rate"] == pytest.approx(f["rate"], abs=1e-15)
+        assert row["value_rate"] == pytest.approx(f["value_rate"], abs=1e-15)
         assert row["paper_hybrid"] == paper["hybrid"]
         line = (
             f"| Follower {row['follower']} | {f['static_events']} | {f['dynamic_events']} | {f['events']} | "
-            f"{n_periods} | {100 * f['rate']:.2f} % |"
+            f"{f['values_sent']} | {n_periods} | {100 * f['rate']:.2f} % | {100 * f['value_rate']:.2f} % |"
         )
         assert line in report
+        # the comparison with the paper (one value per event) is on value savings
+        full_row = report[report.index(line) :].split("\n", 1)[0]
+        assert full_row.endswith(f"| {100 * (f['value_rate'] - paper['rate']):+.2f} pp |")
 
 
 def test_k_terms_equal_those_from_the_summaries(repro):
@@ -219,9 +223,10 @@ def test_beyond_the_paper_section(repro):
     assert [s + y for s, y in zip(d["static"], d["dynamic"])] == d["events"]
     assert all(c == DURATION / 0.01 for c in d["continuous"])
     for i, (e, c) in enumerate(zip(d["events"], d["continuous"])):
+        v = d["values"][i]
         assert (
-            f"| Follower {i + 1} | {d['static'][i]} | {d['dynamic'][i]} | {e} | {c} | {100 * (c - e) / c:.2f} %"
-            in report
+            f"| Follower {i + 1} | {d['static'][i]} | {d['dynamic'][i]} | {e} | {v} | {c} | "
+            f"{100 * (c - e) / c:.2f} % | {100 * (c - v) / c:.2f} %" in report
         )
     assert b["band"] is not None and len(b["band"]["mean"]) == 3
 

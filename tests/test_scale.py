@@ -281,6 +281,7 @@ def test_streaming_statistics_in_blocks_equal_the_whole_array(tmp_path):
         rng.random((5, 60)),
         rng.random((5, 60)),
         mem.rate,
+        mem.value_rate,
         mem.rms,
         mem.max_e,
         np.array([False, True, False, False, False]),

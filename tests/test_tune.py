@@ -27,6 +27,7 @@ def test_constraint_margins_follow_the_paper_conditions():
 def test_front_keeps_only_non_dominated_feasible_rows():
     paper = [86.53, 81.20, 79.80]
     row = lambda t, s, e, feas=True: {
+        "variant": "dynamic/zero",  # one value per event: value savings = event savings
         "trial": t,
         "status": "ok",
         "feasible": feas,

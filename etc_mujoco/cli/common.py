@@ -130,8 +130,8 @@ def table_row(row: dict, cols: list[tuple[str, str]]) -> str:
         v = row.get(key)
         if v is None:
             cells.append("-".rjust(9))
-        elif key in ("rate", "saturated_share"):
-            cells.append(f"{100 * v:9.2f}" if key == "rate" else f"{100 * v:9.1f}")
+        elif key in ("rate", "value_rate", "saturated_share"):
+            cells.append(f"{100 * v:9.1f}" if key == "saturated_share" else f"{100 * v:9.2f}")
         elif isinstance(v, bool):
             cells.append(("yes" if v else "NO").rjust(9))
         elif isinstance(v, float):
@@ -159,6 +159,8 @@ def print_summary(result, stream=sys.stdout) -> None:
         ("static", "static_events"),
         ("dynamic", "dynamic_events"),
         ("rate %", "rate"),
+        ("values", "values_sent"),
+        ("vrate %", "value_rate"),
         ("min Δt s", "min_inter_event"),
         ("sat %", "saturated_share"),
         ("tracked", "tracked"),

@@ -111,8 +111,8 @@ def _add_tune_parser(sub: Any) -> None:
     t.add_argument(
         "--objectives",
         default="worst",
-        help="worst (default: the worst follower's savings margin over "
-        "Table I, the worst RMS) | per-follower (each saving, worst RMS)",
+        help="worst (default: the worst follower's value-savings margin over "
+        "Table I, the worst RMS) | per-follower (each value saving, worst RMS)",
     )
     t.add_argument("--sampler", default="tpe", help="tpe (default) | nsga2")
     t.add_argument("--batch", type=int, default=8, help="trials asked per round and run in parallel (default 8)")
@@ -305,6 +305,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
+    from ..experiments.tune.outputs import value_savings
     from ..experiments.tune.study import paper_rates, tune
 
     if args.controller is None and args.config is None:
@@ -334,7 +335,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
     paper = paper_rates()
     n = base.scene.n_followers
-    print("paper Table I savings: " + " / ".join(f"{p:.2f}" for p in paper) + " %")
+    print("paper Table I savings (one value per event): " + " / ".join(f"{p:.2f}" for p in paper) + " %")
     for v, rows in fronts.items():
         within = [r for r in rows if r["worst_rms"] <= 0.05]
         r = max(within, key=lambda r: r["worst_margin"]) if within else (rows[0] if rows else None)
@@ -343,9 +344,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
             continue
         print(
             f"{v:>19}: {len(rows)} front points; best{' with RMS ≤ 0.05 rad' if within else ' (none ≤ 0.05 rad)'}: "
-            f"trial {r['trial']}, savings "
+            f"trial {r['trial']}, value savings "
+            + " / ".join(f"{value_savings(r, i):.2f}" for i in range(n))
+            + " % (events "
             + " / ".join(f"{r[f'savings_{i + 1}']:.2f}" for i in range(n))
-            + " %, RMS "
+            + " %), RMS "
             + " / ".join(f"{r[f'rms_{i + 1}']:.4f}" for i in range(n))
             + " rad"
             + ("  (dominates Table I)" if r["dominates_table_i"] else "")

@@ -68,6 +68,8 @@ class PDController:
             "events": [cont] * n,
             "continuous_count": [cont] * n,
             "rate": [0.0] * n,
+            "values_sent": [cont] * n,  # one torque per period
+            "value_rate": [0.0] * n,
             "min_inter_event": [gaps] * n,
             "event_times": [list(self._times) for _ in range(n)],
             "conditions": [],

@@ -47,37 +47,20 @@ threshold of eq. 17 in every mode but ``continuous``):
   κ̈) τ = τ_min; a rate of exactly 0 gives τ_max. The networks still
   learn every period (their laws are continuous-time); only the trigger reads nothing between events.
 
-``hold`` — what the actuator applies between events, computed from transmitted values only:
-
-* ``zero`` (the paper, default): ū(t) = κ(t_s) after the last event t_s (zero-order hold).
-* ``first-order``: predictive hold, the simplest model-based ETC (J. Lunze, D. Lehmann, "A
-  state-feedback approach to event-based control", Automatica 46(1), 2010): at an event the
-  controller transmits κ_s and the slope s_s = (κ_s − κ_{s−1})/h of its own κ, both κ's from the
-  formula of the regime in force at t_s, so a regime switch (eq. 18 ↔ 19) is no jump (the
-  controller computes both candidates every period, so it knows κ_{s−1}; s = 0 at t = 0); the actuator applies
-  ū(t_k) = κ_s + s_s (t_k − t_s) over each period [t_k, t_k + h) (the loop's torque is constant
-  within a period). The event test compares κ with this ū — what the actuator actually applies.
-  Who knows what: the controller knows y, ẏ, its neighbours' broadcasts and its own κ history;
-  the actuator knows only the last transmitted pair (κ_s, s_s), the time t_s and its clock.
-
-  ``hold_slope`` chooses s_s. ``kappa`` (default): the backward difference above, which carries the
-  noise-driven feedback part of κ. ``feedforward``: the rate of κ along the *known* feed-forward only,
-
-  .. math:: s_s = \big(κ(u^*_s + h\,\dot f_s,\ z_{n,s}) − κ(u^*_s,\ z_{n,s})\big)/h
-
-  (κ the formula of the regime in force, z_n held; = ḟ_s for eq. 18, (1+ϱ)ḟ_s for the signed eq. 19),
-  with ḟ_s the time derivative of the feed-forward f added to u* (``BacksteppingController``,
-  docs/paper-map.md#first-order-hold), computed by the controller from known values only. Still one
-  transmission per event; the actuator side is unchanged.
+``hold`` — what the actuator applies between events (from transmitted values only), what an
+event carries and what the controller transmits: :mod:`.hold` (zero hold, optionally led along a
+slope; first-order hold; ``hold_slope``).
 
 Every ETC constant (𝓗_g, λ, λ̄, λ*, ϱ, ϱ̄, Υ, β, θ, η(0), τ_min, τ_max, g) may be a per-follower
 tuple (length 1 or N; a length that divides N repeats cyclically, as in a batched Monte Carlo
 scene). Scalars and length-1 tuples take the scalar path (same bits as before per-follower values).
 
-Counting (docs/paper-map.md#counting): an event is one transmission (with a first-order hold the
-slope travels in it) and is counted in the regime whose threshold applied ("static"/"dynamic"
-columns of Table I); ``continuous_count`` is the number of periods. Every event time is kept,
-for the Zeno check (minimum inter-event time).
+Counting (docs/paper-map.md#counting): an event is one transmission and is counted in the regime
+whose threshold applied ("static"/"dynamic" columns of Table I); ``continuous_count`` is the number
+of periods. An event carries :func:`~.hold.values_per_event` numbers (the hold's payload), so
+``values_sent`` = events × values per event and the value savings ``value_rate`` = 1 − values_sent /
+periods, the basis of comparison with the paper's Table I (one value per event). Every event time
+is kept, for the Zeno check (minimum inter-event time).
 """
 
 from __future__ import annotations
@@ -99,6 +82,7 @@ from ..errors import ConfigError
 from ..problem import metrics
 from . import laws
 from .base import MODE_CONTINUOUS, MODE_DYNAMIC, MODE_STATIC, FloatArray
+from .hold import values_per_event
 
 #: A constant given for all followers (float) or per follower (an ``(N,)`` array after :meth:`TriggerParams.for_followers`).
 Const = float | tuple[float, ...] | FloatArray
@@ -458,12 +442,15 @@ class HybridTrigger:
         times = self.event_times()
         min_gap = metrics.min_gaps(self._times, self._fired, self.n)
         rate = [(cont - int(e)) / cont if cont else 0.0 for e in events]
+        values = events * values_per_event(self.p.hold)
         return {
             "static_events": static.tolist(),
             "dynamic_events": dynamic.tolist(),
             "events": events.tolist(),
             "continuous_count": [cont] * self.n,
             "rate": rate,
+            "values_sent": values.tolist(),
+            "value_rate": [(cont - int(v)) / cont if cont else 0.0 for v in values],
             "min_inter_event": min_gap,
             "event_times": times,
         }

@@ -8,9 +8,11 @@ which measures its savings, RMS and minimum inter-event time here; ``controllers
 run on the seed (Table I beside the paper's) and over ``seeds`` Monte Carlo replicas (seeds
 seed … seed + seeds − 1, the batched Monte Carlo of :mod:`etc_mujoco.montecarlo`).
 
-Dominance (the criterion of docs/reproduction.md#beyond): on the seed, every follower's savings ≥
-the paper's and RMS after the transient ≤ 0.05 rad; over the seeds, every follower's mean savings
-≥ the paper's and the 95th percentile of its per-run RMS ≤ 0.05 rad.
+Dominance (the criterion of docs/reproduction.md#beyond), on *value* savings (1 − values sent /
+periods: the paper sends one value per event, a first-order hold two): on the seed, every
+follower's value savings ≥ the paper's and RMS after the transient ≤ 0.05 rad; over the seeds,
+every follower's mean and 5 % quantile of value savings ≥ the paper's and the 95th percentile of
+its per-run RMS ≤ 0.05 rad.
 """
 
 from __future__ import annotations
@@ -42,12 +44,18 @@ RMS_BOUND = 0.05
 
 def read_front(variant: str, directory: Path = FRONTS_DIR) -> list[dict[str, Any]]:
     """The rows of ``front_<variant>.csv`` of the global study (``directory``) and of the local one
-    (``directory/local``, ``tune --around``), numbers as floats; [] when neither is there."""
+    (``directory/local``, ``tune --around``), numbers as floats, ``worst_margin`` on value savings;
+    [] when neither is there."""
+    from .tune.outputs import value_savings
+
     rows: list[dict[str, Any]] = []
     for where, d in (("global", directory), ("local", directory / "local")):
         path = d / f"front_{variant.replace('/', '-')}.csv"
         if path.exists():
             rows += [{**r, "study": where} for r in _read_csv(path)]
+    paper = [100 * r["rate"] for r in PAPER_TABLE_I]
+    for r in rows:  # the margin on value savings (a front written before values were counted has event margins)
+        r["worst_margin"] = min(value_savings(r, i) - p for i, p in enumerate(paper))
     return rows
 
 
@@ -93,6 +101,8 @@ def _run(cfg: RunConfig) -> dict[str, Any]:
         "status": res.status,
         "warnings": res.summary["warnings"],
         "savings": [100 * f["rate"] for f in fol],
+        "value_savings": [100 * f["value_rate"] for f in fol],
+        "values": [f["values_sent"] for f in fol],
         "rms": [math.nan if f["rms_error_after"] is None else f["rms_error_after"] for f in fol],
         "static": [f["static_events"] for f in fol],
         "dynamic": [f["dynamic_events"] for f in fol],
@@ -127,14 +137,16 @@ def _variant_points(base: RunConfig, fronts_dir: Path) -> tuple[list[dict[str, A
 
 
 def _band(st: Any, paper: list[float], n: int, first_seed: int) -> dict[str, Any]:
-    """The Monte Carlo band of ``dominant``: savings mean and 5–95 %, RMS mean / 95 % / max, per follower,
-    and whether each follower dominates (mean savings ≥ paper, 95 % RMS ≤ :data:`RMS_BOUND`, none diverged)."""
+    """The Monte Carlo band of ``dominant``: value savings mean and 5–95 %, event savings mean, RMS mean /
+    95 % / max, per follower, and whether each follower dominates (mean and 5 % quantile of value savings
+    ≥ paper, 95 % RMS ≤ :data:`RMS_BOUND`, none diverged)."""
     ok = ~st.diverged
-    rate, rms = 100 * st.rate[ok], st.rms[ok]
+    rate, events, rms = 100 * st.value_rate[ok], 100 * st.rate[ok], st.rms[ok]
     if not ok.any():
-        rate = rms = np.full((1, n), np.nan)
+        rate = events = rms = np.full((1, n), np.nan)
     band = {
         "mean": rate.mean(axis=0).tolist(),
+        "event_mean": events.mean(axis=0).tolist(),
         "q05": np.quantile(rate, 0.05, axis=0).tolist(),
         "q95": np.quantile(rate, 0.95, axis=0).tolist(),
         "rms_mean": rms.mean(axis=0).tolist(),
@@ -144,7 +156,8 @@ def _band(st: Any, paper: list[float], n: int, first_seed: int) -> dict[str, Any
         "first_seed": first_seed,
     }
     band["ok"] = [
-        band["diverged"] == 0 and m >= p and q <= RMS_BOUND for m, p, q in zip(band["mean"], paper, band["rms_q95"])
+        band["diverged"] == 0 and m >= p and lo >= p and q <= RMS_BOUND
+        for m, lo, p, q in zip(band["mean"], band["q05"], paper, band["rms_q95"])
     ]
     return band
 
@@ -196,7 +209,8 @@ def beyond(
         "config": dom,
     }
     out["seed_ok"] = [
-        here["status"] == "ok" and s >= p and e <= RMS_BOUND for s, p, e in zip(here["savings"], paper, here["rms"])
+        here["status"] == "ok" and s >= p and e <= RMS_BOUND
+        for s, p, e in zip(here["value_savings"], paper, here["rms"])
     ]
     if st is not None:
         out["band"] = _band(st, paper, base.scene.n_followers, base.sim.seed)

@@ -39,8 +39,9 @@ CRITERIA = {
     "actor_critic": "‖Ŵ_u‖ and ‖Ŵ_c‖ end below their initial values, ≤ 5 % of period-to-period changes are "
     "increases, for every follower and step",
     "gap": "max over t ≥ 2 s of ‖Ŵ_u − Ŵ_c‖ ≤ 5 % of the initial ‖Ŵ_u‖, for every follower and step",
-    "table_rate": "per follower rate within 2 percentage points of the paper's: reproduced; within 10 pp: "
-    "partly; else not (counts are reported beside, not judged separately)",
+    "table_rate": "per follower value savings (1 − values sent / periods; the paper sends one value per "
+    "event) within 2 percentage points of the paper's rate: reproduced; within 10 pp: partly; else not "
+    "(counts and event savings are reported beside, not judged separately)",
 }
 
 

@@ -250,17 +250,20 @@ def identifier_target(family: dict[str, Any], band: float) -> list[Verdict]:
 
 
 def table_rate(family: dict[str, Any], band: float) -> list[Verdict]:
-    """Table I: per-follower savings rate against the paper's (CRITERIA["table_rate"])."""
+    """Table I: per-follower value savings against the paper's rate, which sends one value per event
+    (CRITERIA["table_rate"])."""
     rows = family["variants"]["method"]["followers"]
-    diffs = [abs(r["rate"] - p["rate"]) for r, p in zip(rows, PAPER_TABLE_I)]
+    diffs = [abs(r["value_rate"] - p["rate"]) for r, p in zip(rows, PAPER_TABLE_I)]
     return [
         {
             "claim": "Table I: hybrid counts 202/282/303, rates 86.53/81.20/79.80 %",
             "measured": "hybrid counts "
             + "/".join(str(r["hybrid"]) for r in rows)
-            + ", rates "
+            + ", value savings "
+            + "/".join(f"{100 * r['value_rate']:.2f}" for r in rows)
+            + " % (event savings "
             + "/".join(f"{100 * r['rate']:.2f}" for r in rows)
-            + " % (static/dynamic "
+            + " %; static/dynamic "
             + ", ".join(f"{r['static']}/{r['dynamic']}" for r in rows)
             + ")",
             "verdict": _grade(

@@ -25,7 +25,10 @@ def write_outputs(
     np.savetxt(run_dir / "montecarlo.csv", data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
     n = st.rate.shape[1]
     rows = [
-        [int(r), int(r) + cfg.sim.seed, i + 1, st.rate[k, i], st.rms[k, i], st.max_e[k], int(st.diverged[k])]
+        [
+            *(int(r), int(r) + cfg.sim.seed, i + 1, st.rate[k, i], st.value_rate[k, i]),
+            *(st.rms[k, i], st.max_e[k], int(st.diverged[k])),
+        ]
         for k, r in enumerate(st.replicas)
         for i in range(n)
     ]
@@ -35,7 +38,7 @@ def write_outputs(
         delimiter=",",
         comments="",
         fmt="%.10g",
-        header="replica,seed,follower,rate,rms_error_after,max_abs_e_after_replica,diverged",
+        header="replica,seed,follower,rate,value_rate,rms_error_after,max_abs_e_after_replica,diverged",
     )
     from .figure import montecarlo_figure
 
@@ -90,16 +93,16 @@ def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, b
         "",
         "## Per follower (over realisations: mean [5 %, 50 %, 95 %])",
         "",
-        "| follower | trigger rate | RMS error after transient [rad] |",
-        "|---|---|---|",
+        "| follower | trigger rate (event savings) | value savings | RMS error after transient [rad] |",
+        "|---|---|---|---|",
     ]
-    for i, (r, e) in enumerate(zip(v["rate_per_follower"], v["rms_per_follower"])):
+    per = zip(v["rate_per_follower"], v["value_rate_per_follower"], v["rms_per_follower"])
+    for i, (r, vr, e) in enumerate(per):
         if i >= 20:
-            lines.append(f"| … ({n - 20} more in followers.csv) | | |")
+            lines.append(f"| … ({n - 20} more in followers.csv) | | | |")
             break
         lines.append(
-            f"| {i + 1} | {100 * r['mean']:.2f} % [{100 * r['q05']:.2f}, {100 * r['q50']:.2f}, "
-            f"{100 * r['q95']:.2f}] | {e['mean']:.4f} [{e['q05']:.4f}, {e['q50']:.4f}, {e['q95']:.4f}] |"
+            f"| {i + 1} | {_band(r)} | {_band(vr)} | {e['mean']:.4f} [{e['q05']:.4f}, {e['q50']:.4f}, {e['q95']:.4f}] |"
         )
     lines += [
         "",
@@ -111,6 +114,11 @@ def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, b
     if st.errors:
         lines += ["", "## Diverged", ""] + [f"- {e}" for e in st.errors[:20]]
     return "\n".join(lines) + "\n"
+
+
+def _band(d: dict[str, float]) -> str:
+    """A savings distribution as ``mean % [5 %, 50 %, 95 %]``."""
+    return f"{100 * d['mean']:.2f} % [{100 * d['q05']:.2f}, {100 * d['q50']:.2f}, {100 * d['q95']:.2f}]"
 
 
 __all__ = ["write_outputs"]

@@ -26,7 +26,8 @@ class BatchStats:
     Attributes:
         replicas: 0-based replica indices, ``(M_b,)``.
         e2, z2: follower-mean e² and ‖z‖² per period, ``(M_b, K)`` (NaN after a divergence).
-        rate, rms: per-follower trigger rate and RMS error after the transient, ``(M_b, N)``.
+        rate, value_rate, rms: per-follower trigger rate (event savings), value savings
+            (1 − values sent / periods) and RMS error after the transient, ``(M_b, N)``.
         max_e: max |e_i(t)| over followers and t ≥ settle_after, ``(M_b,)`` (inf if diverged).
         diverged: ``(M_b,)`` bool; errors: one message per diverged replica.
     """
@@ -35,6 +36,7 @@ class BatchStats:
     e2: FloatArray
     z2: FloatArray
     rate: FloatArray
+    value_rate: FloatArray
     rms: FloatArray
     max_e: FloatArray
     diverged: npt.NDArray[np.bool_]
@@ -46,7 +48,7 @@ class BatchStats:
         return BatchStats(
             *(
                 np.concatenate([getattr(p, f) for p in parts])  # type: ignore[misc,arg-type]
-                for f in ("replicas", "e2", "z2", "rate", "rms", "max_e", "diverged")
+                for f in ("replicas", "e2", "z2", "rate", "value_rate", "rms", "max_e", "diverged")
             ),
             errors=[e for p in parts for e in p.errors],
         )
@@ -65,6 +67,7 @@ def batch_stats(cfg: RunConfig, replicas: list[int], result) -> BatchStats:
     z2[:, :k] = np.mean(zz, axis=2).T
     rows = result.summary["followers"]
     rate = np.array([row.get("rate", np.nan) for row in rows], float).reshape(m, n)
+    value_rate = np.array([row.get("value_rate", np.nan) for row in rows], float).reshape(m, n)
     rms = np.array(
         [np.nan if row.get("rms_error_after") is None else row["rms_error_after"] for row in rows], float
     ).reshape(m, n)
@@ -73,7 +76,7 @@ def batch_stats(cfg: RunConfig, replicas: list[int], result) -> BatchStats:
     diverged = np.full(m, result.status == "diverged")
     errors = [f"replica {r} (seed {cfg.sim.seed + r}): {result.error}" for r in replicas] if diverged.any() else []
     max_e = np.where(diverged, np.inf, max_e)
-    return BatchStats(np.asarray(replicas, np.int64), e2, z2, rate, rms, max_e, diverged, errors)
+    return BatchStats(np.asarray(replicas, np.int64), e2, z2, rate, value_rate, rms, max_e, diverged, errors)
 
 
 def run_batch(job: tuple[RunConfig, list[int], Path | None]) -> BatchStats:
@@ -138,6 +141,7 @@ def run_replicas(
         rows("z2"),
         np.empty((m, n)),
         np.empty((m, n)),
+        np.empty((m, n)),
         np.empty(m),
         np.zeros(m, bool),
         [],
@@ -148,7 +152,7 @@ def run_replicas(
         run_batch, jobs, "monte carlo", progress=progress, weights=[len(j[1]) for j in jobs], unit="seed"
     ):
         r = part.replicas
-        for f in ("e2", "z2", "rate", "rms", "max_e", "diverged"):
+        for f in ("e2", "z2", "rate", "value_rate", "rms", "max_e", "diverged"):
             getattr(st, f)[r] = getattr(part, f)
         errors[int(r[0])] = part.errors
     st.errors = [e for k in sorted(errors) for e in errors[k]]

@@ -75,8 +75,10 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
             else float("nan")
         )
     v["rate"] = _dist(st.rate[ok])
+    v["value_rate"] = _dist(st.value_rate[ok])
     v["rms_error_after"] = _dist(st.rms[ok])
     v["rate_per_follower"] = [_dist(st.rate[ok][:, i]) for i in range(st.rate.shape[1])]
+    v["value_rate_per_follower"] = [_dist(st.value_rate[ok][:, i]) for i in range(st.rate.shape[1])]
     v["rms_per_follower"] = [_dist(st.rms[ok][:, i]) for i in range(st.rms.shape[1])]
     v["verdict"] = verdict(v)
     out["verdict"] = v

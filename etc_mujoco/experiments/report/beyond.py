@@ -23,7 +23,8 @@ def _variants_lines(b: dict[str, Any], rel: Callable[[Any], str]) -> list[str]:
         "Variants (docs/paper-map.md#variants): Girard's dynamic rule on eq. (17)'s thresholds, "
         "self-triggered (next event from a bound, nothing monitored in between), and a first-order "
         "hold; each with the zero-order hold of the paper or the first-order hold. One event = one "
-        "transmission (the slope of the first-order hold travels in it). Fronts from "
+        "transmission; a zero-hold event sends one value (κ), a first-order-hold event two (κ and its "
+        "slope), and the comparison with the paper (one value per event) is on value savings. Fronts from "
         f"`{b['tune_command'] or 'etc-mujoco tune'}` (docs/tune/).\n"
     ]
     if "figure" in b:
@@ -36,19 +37,21 @@ def _variants_lines(b: dict[str, Any], rel: Callable[[Any], str]) -> list[str]:
             (
                 v["variant"],
                 v["trial"],
-                " / ".join(f"{s:.2f}" for s in h["savings"]) if h["status"] == "ok" else h["status"],
+                " / ".join(f"{s:.2f}" for s in h["value_savings"]) if h["status"] == "ok" else h["status"],
+                " / ".join(f"{s:.2f}" for s in h["savings"]) if h["status"] == "ok" else "–",
                 " / ".join(_decimals(e) for e in h["rms"]) if h["status"] == "ok" else "–",
                 _decimals(min(gaps), 2) if gaps else "–",
                 f"{fr['worst_margin']:+.2f} pp, {fr['worst_rms']:.4f} rad",
             )
         )
     lines.append(
-        f"Each variant's best front design run again on seed {b['seed']} (savings and RMS e after the "
-        "transient per follower, the minimum inter-event time over followers), beside what the study "
-        "recorded (worst follower's savings − paper, worst RMS; a local study's values are the mean "
-        "savings and largest RMS over its evaluation seeds):\n"
+        f"Each variant's best front design run again on seed {b['seed']} (value and event savings and RMS "
+        "e after the transient per follower, the minimum inter-event time over followers), beside what "
+        "the study recorded (worst follower's value savings − paper, worst RMS; a local study's values "
+        "are the mean savings and largest RMS over its evaluation seeds):\n"
     )
-    headers = ("variant", "trial", "savings F1/F2/F3 [%]", "RMS F1/F2/F3 [rad]", "min Δt [s]", "front")
+    headers = ["variant", "trial", "value savings F1/F2/F3 [%]", "event savings [%]", "RMS F1/F2/F3 [rad]"]
+    headers += ["min Δt [s]", "front"]
     lines.append(md_table(headers, rows) + "\n")
     return lines
 
@@ -65,17 +68,20 @@ def _dominant_lines(b: dict[str, Any]) -> list[str]:
                 d["static"][i],
                 d["dynamic"][i],
                 d["events"][i],
+                d["values"][i],
                 d["continuous"][i],
                 f"{d['savings'][i]:.2f} %",
+                f"{d['value_savings'][i]:.2f} %",
                 _decimals(d["rms"][i]),
                 f"{p['static']}/{p['dynamic']}/{p['hybrid']}" if p else "–",
                 f"{paper[i]:.2f} %",
-                f"{d['savings'][i] - paper[i]:+.2f} pp",
+                f"{d['value_savings'][i] - paper[i]:+.2f} pp",
                 "yes" if b["seed_ok"][i] else "**no**",
             )
         )
-    headers = ["No.", "Static", "Dynamic", "Hybrid", "Continuous", "Rate", "RMS e [rad]", "paper S/D/H"]
-    headers += ["paper rate", "ours − paper", f"beats Table I (rate ≥ paper, RMS ≤ {RMS_BOUND:g})"]
+    headers = ["No.", "Static", "Dynamic", "Hybrid", "Values", "Continuous", "Event savings", "Value savings"]
+    headers += ["RMS e [rad]", "paper S/D/H", "paper rate", "value savings − paper"]
+    headers += [f"beats Table I (value savings ≥ paper, RMS ≤ {RMS_BOUND:g})"]
     warns = [w for w in d["warnings"] if "breaks" in w]
     return [
         f"### `dominant` beside Table I (seed {b['seed']})\n",
@@ -94,6 +100,7 @@ def _band_lines(b: dict[str, Any]) -> list[str]:
             f"Follower {i + 1}",
             f"{bd['mean'][i]:.2f} %",
             f"{bd['q05'][i]:.2f}–{bd['q95'][i]:.2f} %",
+            f"{bd['event_mean'][i]:.2f} %",
             f"{paper[i]:.2f} %",
             _decimals(bd["rms_mean"][i]),
             _decimals(bd["rms_q95"][i]),
@@ -102,8 +109,8 @@ def _band_lines(b: dict[str, Any]) -> list[str]:
         )
         for i in range(n)
     ]
-    headers = ["No.", "mean savings", "5–95 % savings", "paper", "mean RMS [rad]", "95 % RMS [rad]"]
-    headers += ["max RMS [rad]", "mean ≥ paper and 95 % RMS ≤ 0.05"]
+    headers = ["No.", "mean value savings", "5–95 % value savings", "mean event savings", "paper"]
+    headers += ["mean RMS [rad]", "95 % RMS [rad]", "max RMS [rad]", "mean and 5 % ≥ paper, 95 % RMS ≤ 0.05"]
     verdict = all(b["seed_ok"]) and all(bd["ok"])
     return [
         f"### Monte Carlo band of `dominant` ({b['seeds']} seeds, {bd['first_seed']} … "

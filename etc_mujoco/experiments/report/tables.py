@@ -47,31 +47,40 @@ INTERPRETATION_FIELDS = (
 )
 
 
-def _table_one_md(family: dict[str, Any]) -> str:
+def table_one_md(family: dict[str, Any]) -> str:
     rows = [
         (
             f"Follower {r['follower']}",
             r["static"],
             r["dynamic"],
             r["hybrid"],
+            r["values_sent"],
             r["continuous"],
             pct(r["rate"]),
+            pct(r["value_rate"]),
             "/".join(str(r[k]) if r[k] is not None else "–" for k in ("paper_static", "paper_dynamic", "paper_hybrid")),
             pct(r["paper_rate"]) if r["paper_rate"] is not None else "–",
-            f"{100 * (r['rate'] - r['paper_rate']):+.2f} pp" if r["paper_rate"] is not None else "–",
+            f"{100 * (r['value_rate'] - r['paper_rate']):+.2f} pp" if r["paper_rate"] is not None else "–",
         )
         for r in table_one(family)
     ]
-    return md_table(
-        ("No.", "Static", "Dynamic", "Hybrid", "Continuous", "Rate", "paper S/D/H", "paper rate", "ours − paper"), rows
-    )
+    head = ("No.", "Static", "Dynamic", "Hybrid", "Values", "Continuous", "Event savings", "Value savings")
+    return md_table((*head, "paper S/D/H", "paper rate", "value savings − paper"), rows)
+
+
+#: What Table I's comparison means (printed under every Table I).
+VALUE_NOTE = (
+    "Event savings = 1 − events / periods; value savings = 1 − values sent / periods, where an event of a "
+    "zero hold sends one value (κ) and one of a first-order hold two (κ and its slope). The paper sends one "
+    "value per event, so its rate is compared with the value savings.\n"
+)
 
 
 def table_one_section(rep: ReportInputs) -> list[str]:
     """Table I beside the paper's, per preset."""
 
     def body(p: str, family: dict[str, Any]) -> list[str]:
-        lines = [_table_one_md(family) + "\n"]
+        lines = [table_one_md(family) + "\n", VALUE_NOTE]
         cont = family["variants"].get("continuous")
         if cont:
             counts = ", ".join(str(r["hybrid"]) for r in cont["followers"])

@@ -29,7 +29,7 @@ def trial_rows(study: Any, variant: str) -> list[dict[str, Any]]:
         row.update({f"p_{k}": v for k, v in sorted(t.params.items())})
         row["rho_bar"] = ua.get("overrides", {}).get("controller.rho_bar")
         row["overrides"] = json.dumps(ua.get("overrides", {}), sort_keys=True)
-        for key in ("savings", "rms", "savings_min", "min_inter_event"):
+        for key in ("savings", "value_savings", "rms", "savings_min", "value_savings_min", "min_inter_event"):
             for i, x in enumerate(ua.get(key, [])):
                 row[f"{key}_{i + 1}"] = x
         row.update({f"objective_{i}": x for i, x in enumerate(t.values)})
@@ -37,12 +37,25 @@ def trial_rows(study: Any, variant: str) -> list[dict[str, Any]]:
     return rows
 
 
+def value_savings(row: dict[str, Any], i: int) -> float:
+    """Follower i's (0-based) value savings [%] of a trial row: its ``value_savings_<i+1>`` column, or,
+    in a row written before values were counted, from its event savings S and the variant's hold:
+    100 − values per event × (100 − S) (exact: values sent = events × values per event)."""
+    from ...control.hold import values_per_event
+
+    key = f"value_savings_{i + 1}"
+    if row.get(key) not in (None, ""):
+        return float(row[key])
+    hold = str(row["variant"]).split("/")[1]
+    return 100.0 - values_per_event(hold) * (100.0 - float(row[f"savings_{i + 1}"]))
+
+
 def front(rows: list[dict[str, Any]], paper: list[float]) -> list[dict[str, Any]]:
-    """The feasible, simulated rows not dominated in (worst savings margin ↑, worst RMS ↓)."""
+    """The feasible, simulated rows not dominated in (worst value-savings margin ↑, worst RMS ↓)."""
     ok = [r for r in rows if r["feasible"] and r["status"] == "ok"]
     n = len(paper)
     pts = [
-        (min(r[f"savings_{i + 1}"] - paper[i] for i in range(n)), max(r[f"rms_{i + 1}"] for i in range(n))) for r in ok
+        (min(value_savings(r, i) - paper[i] for i in range(n)), max(r[f"rms_{i + 1}"] for i in range(n))) for r in ok
     ]
     keep = []
     for r, (m, e) in zip(ok, pts):
@@ -64,7 +77,7 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
-    """Every shipped preset in controllers/ on the tune's scenario: per-follower savings and RMS."""
+    """Every shipped preset in controllers/ on the tune's scenario: per-follower value savings and RMS."""
     from ... import sim
     from ...config import from_dict, load_preset
     from ...errors import ParameterConditionWarning
@@ -87,7 +100,7 @@ def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
             {
                 "preset": path.stem,
                 "status": res.status,
-                "savings": [100 * f["rate"] for f in fol],
+                "value_savings": [100 * f["value_rate"] for f in fol],
                 "rms": [f["rms_error_after"] for f in fol],
             }
         )
@@ -122,7 +135,7 @@ def write_outputs(
                 {
                     "preset": p["preset"],
                     "status": p["status"],
-                    **{f"savings_{i + 1}": s for i, s in enumerate(p.get("savings", []))},
+                    **{f"value_savings_{i + 1}": s for i, s in enumerate(p.get("value_savings", []))},
                     **{f"rms_{i + 1}": e for i, e in enumerate(p.get("rms", []))},
                 }
                 for p in presets
@@ -140,13 +153,13 @@ def _log_ticks(ax: Any, ticker: Any) -> None:
 
 
 def _follower_axis(ax: Any, i: int, fronts: dict[str, list[dict]], paper: float, presets: list[dict]) -> None:
-    """Follower ``i``'s savings against its RMS e: every front point, the paper (★), every shipped preset (×)."""
+    """Follower ``i``'s value savings against its RMS e: every front point, the paper (★), every shipped preset (×)."""
     markers = dict(zip(ALL_VARIANTS, "os^vDP"))
     for v, rows in fronts.items():
         if rows:
             ax.plot(
                 [r[f"rms_{i + 1}"] for r in rows],
-                [r[f"savings_{i + 1}"] for r in rows],
+                [value_savings(r, i) for r in rows],
                 markers[v],
                 ms=5,
                 alpha=0.8,
@@ -156,10 +169,10 @@ def _follower_axis(ax: Any, i: int, fronts: dict[str, list[dict]], paper: float,
     ax.axvline(0.05, color="k", lw=0.8, ls=":")
     ax.plot([0.05], [paper], "k*", ms=14, label="paper Table I (RMS not published; 0.05 rad band)")
     for p in presets:
-        if p.get("savings") and p["status"] == "ok" and p["rms"][i] < 1.0:
-            ax.plot([p["rms"][i]], [p["savings"][i]], "kx", ms=8)
+        if p.get("value_savings") and p["status"] == "ok" and p["rms"][i] < 1.0:
+            ax.plot([p["rms"][i]], [p["value_savings"][i]], "kx", ms=8)
             ax.annotate(
-                p["preset"], (p["rms"][i], p["savings"][i]), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                p["preset"], (p["rms"][i], p["value_savings"][i]), fontsize=7, xytext=(3, 3), textcoords="offset points"
             )
 
 
@@ -170,8 +183,8 @@ def _worst_axis(ax: Any, fronts: dict[str, list[dict]], paper: list[float], pres
         if rows:
             ax.plot([r["worst_rms"] for r in rows], [r["worst_margin"] for r in rows], markers[v] + "-", ms=5, label=v)
     for p in presets:
-        if p.get("savings") and p["status"] == "ok" and max(p["rms"]) < 1.0:
-            m = min(s - q for s, q in zip(p["savings"], paper))
+        if p.get("value_savings") and p["status"] == "ok" and max(p["rms"]) < 1.0:
+            m = min(s - q for s, q in zip(p["value_savings"], paper))
             ax.plot([max(p["rms"])], [m], "kx", ms=8)
             ax.annotate(p["preset"], (max(p["rms"]), m), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.axhline(0, color="k", lw=0.8, ls="--")
@@ -198,7 +211,7 @@ def figure(
         ax.set_xscale("log")
         _log_ticks(ax, ticker)
         ax.set_xlabel(f"RMS e after {settle_after:g} s, follower {i + 1} [rad]")
-        ax.set_ylabel(f"savings, follower {i + 1} [%]")
+        ax.set_ylabel(f"value savings, follower {i + 1} [%]")
         ax.set_title(f"follower {i + 1}")
         ax.grid(alpha=0.3)
     ax = axes[n]
@@ -206,7 +219,7 @@ def figure(
     ax.set_xscale("log")
     _log_ticks(ax, ticker)
     ax.set_xlabel("worst follower's RMS e [rad]")
-    ax.set_ylabel("worst follower's savings − paper [pp]")
+    ax.set_ylabel("worst follower's value savings − paper [pp]")
     ax.set_title("worst follower (up-left of ★ beats Table I)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")

@@ -7,12 +7,15 @@ with the trial's constants, on seeds ``seed … seed + eval_seeds − 1``.
 
 Objectives (``--objectives``):
 
-* ``worst`` (default): maximise the worst follower's savings margin over the paper's Table I,
+* ``worst`` (default): maximise the worst follower's value-savings margin over the paper's Table I,
   min_i (S_i − S_i^paper) [percentage points], and minimise the worst follower's RMS tracking
   error after the transient, max_i RMS_i [rad] — dominating Table I means both bounds at once.
-* ``per-follower``: maximise each follower's savings S_i, minimise max_i RMS_i (N + 1 objectives).
+* ``per-follower``: maximise each follower's value savings S_i, minimise max_i RMS_i (N + 1 objectives).
 
-With several evaluation seeds, S_i is the mean over seeds and RMS_i the largest.
+S_i is the *value* savings 1 − values sent / periods (an event of a first-order hold sends two
+values; the paper's one), the paper's basis of comparison; each trial also records the event
+savings 1 − events / periods (``savings``). With several evaluation seeds, S_i is the mean over
+seeds and RMS_i the largest.
 
 Constraints: the paper's own conditions (:func:`~etc_mujoco.control.conditions.check_conditions`:
 φ_u > 1/2, φ_u > φ_c > φ_u/2, 0 < ϱ < 1, ϱ̄ > λ*/(1 − ϱ) per follower, positive constants) and,
@@ -84,7 +87,7 @@ def evaluate(job: TrialJob) -> dict[str, Any]:
     from ... import sim
     from ...errors import ParameterConditionWarning
 
-    rates, rms, gaps, status = [], [], [], "ok"
+    rates, values, rms, gaps, status = [], [], [], [], "ok"
     for cfg in job.configs:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ParameterConditionWarning)
@@ -94,20 +97,27 @@ def evaluate(job: TrialJob) -> dict[str, Any]:
             break
         fol = res.summary["followers"]
         rates.append([100.0 * f["rate"] for f in fol])
+        values.append([100.0 * f["value_rate"] for f in fol])
         rms.append([f["rms_error_after"] for f in fol])
         gaps.append([f["min_inter_event"] if f["min_inter_event"] is not None else math.inf for f in fol])
     if status != "ok" or not rates:
         return {"key": job.key, "status": status}
-    r, e = np.asarray(rates), np.asarray(rms)
+    r, v, e = np.asarray(rates), np.asarray(values), np.asarray(rms)
     ok = bool(np.all(np.isfinite(e)))
     return {
         "key": job.key,
         "status": "ok" if ok else "nan",
         "savings": r.mean(axis=0).tolist(),
+        "value_savings": v.mean(axis=0).tolist(),
         "rms": e.max(axis=0).tolist(),
         "savings_min": r.min(axis=0).tolist(),
+        "value_savings_min": v.min(axis=0).tolist(),
         "min_inter_event": np.min(np.asarray(gaps), axis=0).tolist(),
     }
+
+
+#: What a trial records per follower (user attributes; ``trials.csv`` columns ``<key>_<i>``).
+RESULT_KEYS = ("savings", "value_savings", "rms", "savings_min", "value_savings_min", "min_inter_event")
 
 
 def objective_values(res: dict[str, Any], objectives: str, paper: list[float]) -> list[float]:
@@ -115,7 +125,7 @@ def objective_values(res: dict[str, Any], objectives: str, paper: list[float]) -
     n = len(paper)
     if res.get("status") != "ok":
         return [BAD_MARGIN, BAD_RMS] if objectives == "worst" else [0.0] * n + [BAD_RMS]
-    s, e = res["savings"], res["rms"]
+    s, e = res["value_savings"], res["rms"]  # the paper's one value per event: compared on values
     if objectives == "worst":
         return [min(si - pi for si, pi in zip(s, paper)), max(e)]
     return [*s, max(e)]
@@ -218,7 +228,7 @@ def _ask(
 
 def _tell(study: Any, trial: Any, res: dict[str, Any], objectives: str, paper: list[float]) -> None:
     """Store one trial's results (or its status) and its objective vector."""
-    for key in ("savings", "rms", "savings_min", "min_inter_event"):
+    for key in RESULT_KEYS:
         if key in res:
             trial.set_user_attr(key, res[key])
     trial.set_user_attr("status", res["status"])
