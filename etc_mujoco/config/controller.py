@@ -36,6 +36,9 @@ RBF_INPUTS = ("raw", "scaled")
 BIAS_FEEDFORWARD = ("none", "model")
 SCALES = ("none", "auto")
 NOMINAL_INERTIA_WORDS = ("auto", "auto-period")
+IDENTIFIER_LAWS = ("paper", "gradient", "prediction")
+IDENTIFIER_BASES = ("rbf", "linear", "rbf+linear", "bias")
+IDENTIFIER_STEPS = ("all", "last")
 
 
 @dataclass(frozen=True)
@@ -181,6 +184,32 @@ class ControllerConfig:
         "Ŵ_h",
         "false: the identifier laws (eq. 14) are switched off and Ŵ_h stays at w_identifier0 (the learning ablation)",
     )
+    identifier_law: str = setting(
+        "paper",
+        "",
+        "Ŵ̇_h",
+        "paper: eq. (14), δ(φ z³ − σŴ) | gradient: δ(φ z − σŴ) (the standard gradient law, Γ = δ) | "
+        "prediction: δ(φ ε/(1 + φᵀφ) − σŴ), ε the last step's equation error "
+        "(needs identifier_steps = last); docs/paper-map.md#learning-study",
+    )
+    identifier_basis: str = setting(
+        "rbf",
+        "",
+        "φ",
+        "what ĥ_k is made of: rbf (the nodes Q_h,k) | linear (a constant and the network's "
+        "inputs χ_k) | rbf+linear | bias (a constant only); docs/paper-map.md#learning-study",
+    )
+    identifier_steps: str = setting(
+        "all", "", "", "all | last: which backstepping steps have an identifier (last: step 1's is off)"
+    )
+    identifier_gain: bool = setting(
+        False,
+        "",
+        "ĝ",
+        "true: the last step's ĥ also learns the input-gain error ŵ_g·u, solved for u* "
+        "(u* ← u*/ĝ, ĝ = 1 + s_u ŵ_g); docs/paper-map.md#learning-study",
+    )
+    gain_bound: float = setting(2.0, "", "B", "identifier_gain: ĝ is kept in [1/B, B] by projection (B ≥ 1)")
     w_actor0: float = setting(
         0.6,
         "",
@@ -200,6 +229,13 @@ class ControllerConfig:
             check("controller", name, getattr(self, name), words)
         self._check_hold()
         self._check_numbers()
+        if self.identifier_law == "prediction" and self.identifier_steps != "last":
+            raise ConfigError(
+                "controller.identifier_law = 'prediction' needs identifier_steps = 'last' (its equation "
+                f"error is the last step's), got identifier_steps = {self.identifier_steps!r}"
+            )
+        if not self.gain_bound >= 1.0:
+            raise ConfigError(f"controller.gain_bound must be >= 1, got {self.gain_bound!r}")
 
     def _check_hold(self) -> None:
         """The first-order hold's slope settings need the hold, the known feed-forward and a monitored trigger."""
@@ -267,6 +303,9 @@ _WORDS = (
     ("hold", HOLDS),
     ("hold_slope", HOLD_SLOPES),
     ("hold_slope_terms", HOLD_SLOPE_TERMS),
+    ("identifier_law", IDENTIFIER_LAWS),
+    ("identifier_basis", IDENTIFIER_BASES),
+    ("identifier_steps", IDENTIFIER_STEPS),
 )
 #: Constants that must be > 0 (every entry of a list) ...
 _POSITIVE = (

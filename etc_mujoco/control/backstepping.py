@@ -36,7 +36,8 @@ Options (``ControllerConfig``):
 
   .. math:: ḟ_i = (Σ_j a_ij ŷ⁽³⁾_j + b_i y⃛_r)/η_i − ζ_{i,1}(ŷ̈_i − v̇_i),
 
-  with y⃛_r the leader's exact jerk (Assumption 1, :meth:`~etc_mujoco.problem.reference.Reference.jerk`),
+  with y⃛_r the leader's exact jerk (beyond Assumption 1, which covers y_r and ẏ_r: the leader is a
+  known function of time, :meth:`~etc_mujoco.problem.reference.Reference.jerk`),
   ŷ̈_j = (ẏ_j,k − ẏ_j,k−1)/h as above and ŷ⁽³⁾_j = (ŷ̈_j,k − ŷ̈_j,k−1)/h its backward difference
   (0 until two differences exist); the trigger turns it into the transmitted slope
   (:mod:`.trigger`, docs/paper-map.md#first-order-hold). ``ff_rate`` holds it (0 otherwise).
@@ -57,6 +58,7 @@ from ..errors import ConfigError
 from . import laws
 from .base import ControlOutput, FloatArray, NominalModel, Observation
 from .conditions import check_conditions
+from .identifier import Identifier, u_factor_of
 from .rbf import RBFBasis
 from .scaling import InputRanges
 from .trigger import make_trigger
@@ -154,6 +156,13 @@ class BacksteppingController:
             self.basis_J.centres, self.basis_h.centres
         )
         self._set_input_scaling(ranges)
+        self.learner = Identifier(cfg, self.n_followers, self.order, u_factor_of(self._scale), self.dt)
+        # the paper's identifier (eq. 14 on the RBF nodes of both steps): one flow for both steps
+        self._paper_identifier = (cfg.identifier_law, cfg.identifier_basis, cfg.identifier_steps) == (
+            "paper",
+            "rbf",
+            "all",
+        ) and not cfg.identifier_gain
         self._set_nominal(nominal)
         self._allocate_buffers()
         self._init_state()
@@ -239,7 +248,8 @@ class BacksteppingController:
         c = self.cfg
         self.W_u[...] = c.w_actor0 if self.optimal else 0.0
         self.W_c[...] = c.w_critic0 if self.optimal else 0.0
-        self.W_h[...] = c.w_identifier0
+        self.W_h[...] = c.w_identifier0 if self.learner.rbf else 0.0
+        self.learner.reset()
         self.u_f = np.zeros(self.n_followers)
         self.u1 = np.zeros(self.n_followers)
         self.ff = np.zeros(self.n_followers)
@@ -306,6 +316,9 @@ class BacksteppingController:
         Q_J1, Q_h1 = self._bases(chi1, 0)
         block = np.empty((len(self.weight_names) + self.order, self.n_followers))  # this period's outputs
         h1, a1 = self._network_outputs(0, block)
+        lin = self.learner.linear(0, chi1)
+        if lin is not None:
+            h1 += lin  # h1 is the block's h_hat_1 row: ĥ_1 = Ŵ_hᵀQ_h + ŵ_0 + ŵᵀχ_1
         u1 = laws.virtual_control_of(z1, eta, self.zeta[0], h1, a1)
         known = c.feedforward == "known"
         if known:
@@ -317,7 +330,11 @@ class BacksteppingController:
         if self._scale is not None:
             chi2 *= self._scale[1]
         Q_J2, Q_h2 = self._bases(chi2, 1)
+        self.learner.predict_update(self.W_h[1] if self.learner.rbf else None, z2)  # prediction law only
         h2, a2 = self._network_outputs(1, block)
+        lin = self.learner.linear(1, chi2)
+        if lin is not None:
+            h2 += lin
         u_star = laws.optimal_control_of(z2, self.zeta[1], h2, a2)
         if known:
             u_star, ff = self._known_feedforward(obs, y_dot, v, u_star)
@@ -381,8 +398,11 @@ class BacksteppingController:
         Q_J, Q_h, gap = self._flow_views  # (n, N, p) views of the node-major Q and of the gap in _W
         if self.optimal:
             laws.actor_critic_flow_into(self.W_u, self.W_c, gap, Q_J, c.phi_u, c.phi_c, dt)
-        if c.identifier:
+        if c.identifier and self._paper_identifier:
             laws.identifier_flow_into(self.W_h, Q_h, e["z"], c.delta, c.sigma, dt, self._forcing)
+        elif c.identifier:  # the options of identifier.py, step by step
+            for k in self.learner.steps:
+                self.learner.flow(k, self.W_h[k] if self.learner.rbf else None, Q_h[k], e["z"][k], u)
         # laws.lowpass_flow with its constant factor e^{−ω_f Δt} taken once (u held over [t, t+Δt))
         self.u_f = u + (self.u_f - u) * self._lowpass_decay
 
@@ -404,6 +424,13 @@ class BacksteppingController:
         """Errors → u* → κ and event test → held u → torque; then the weights advance over Δt."""
         e = self._errors_and_bases(obs)
         u, kappa, fired, mode = self.trigger.step(obs.t, e["u_star"], e["z2"], self.ff_rate)
+        u_star = e["u_star"]
+        if self.learner.gain_on:  # the trigger acts on u*_0; the transmitted value is κ/ĝ (identifier.py)
+            u, kappa, u_star = self.learner.apply_gain(u, kappa, fired, u_star)
+        h_hat_2 = e["block"][len(WEIGHT_NAMES) + 1]
+        if self.learner.gain_on:
+            h_hat_2 += (self.learner.gain() - 1.0) * u  # ĥ_2 with the gain term at the held u
+        self.learner.remember(e["Q_h2"] if self.learner.rbf else None, h_hat_2, u, self.ff, e["z2"])
         weights = self._weight_norms(e["block"])  # the weights used this period
         u_f = self.u_f
         self._integrate(e, u)  # rebinds self.u_f: the u_f used this period stays in the output
@@ -417,7 +444,7 @@ class BacksteppingController:
         return ControlOutput(
             u=u,
             torque=torque,
-            u_star=e["u_star"],
+            u_star=u_star,
             kappa=kappa,
             u_f=u_f,
             z=e["z"].T,

@@ -34,7 +34,8 @@ class Observation:
         t: simulation time [s].
         y: joint positions x_{i,1}, shape ``(N,)`` [rad or m].
         y_dot: joint velocities x_{i,2}, shape ``(N,)`` [rad/s or m/s].
-        y_r, y_r_dot, y_r_ddot: leader position and its exact derivatives (Assumption 1).
+        y_r, y_r_dot, y_r_ddot: leader position and its exact derivatives (y_r, ẏ_r: the paper's
+            Assumption 1; ÿ_r: known because the leader is a known function of time).
         inertia: effective inertia of each follower joint from the nominal model, ``(N,)``, when the
             controller asked for it (``nominal_inertia = "auto"``: at the initial pose;
             ``"auto-period"``: at this period's state); else ``None``.

@@ -407,11 +407,20 @@ def identifier_flow(
 
 
 def identifier_flow_into(
-    W_h: FloatArray, Q_h: FloatArray, z: FloatArray, delta: float, sigma: float, dt: float, scratch: FloatArray
+    W_h: FloatArray,
+    Q_h: FloatArray,
+    z: FloatArray,
+    delta: float,
+    sigma: float,
+    dt: float,
+    scratch: FloatArray,
+    power: int = 3,
 ) -> None:
     """:func:`identifier_flow` in place (``W_h`` overwritten, the same bits); ``scratch`` is an
-    array of ``W_h``'s shape for the forcing term."""
-    forcing = np.multiply(Q_h, (z**3)[..., None], scratch)
+    array of ``W_h``'s shape for the forcing term. ``power`` = 1 gives the gradient law
+    Ŵ̇ = δ(Q z − σŴ) (and, with z the normalized equation error, the prediction law of
+    :mod:`.identifier`); 3 is eq. (14)."""
+    forcing = np.multiply(Q_h, (z if power == 1 else z**power)[..., None], scratch)
     if sigma == 0.0:
         np.multiply(forcing, delta * dt, forcing)
     else:

@@ -7,8 +7,8 @@ The paper's leader (Sec. IV):
 A :class:`Reference` evaluates ``(y_r, ẏ_r, ÿ_r)`` for scalar or array ``t``. Every shape is scaled
 and shifted as ``y_r(t) = offset + amplitude · s(t / τ)`` with τ = ``time_scale``, so
 ẏ_r = amplitude · s'(t/τ)/τ and ÿ_r = amplitude · s''(t/τ)/τ². :meth:`Reference.jerk` gives
-y⃛_r = amplitude · s'''(t/τ)/τ³ (the leader's jerk, known under Assumption 1 like its other
-derivatives; used by the feed-forward slope of the first-order hold, docs/paper-map.md#first-order-hold).
+y⃛_r = amplitude · s'''(t/τ)/τ³ (the leader's jerk; the paper's Assumption 1 makes only y_r and ẏ_r known, ÿ_r and y⃛_r
+are known here because the leader is a known function of time; used by the feed-forward slope of the first-order hold, docs/paper-map.md#first-order-hold).
 """
 
 from __future__ import annotations
