@@ -97,6 +97,13 @@ class ControllerConfig:
         "none: identifier learns u̇*_1 and ẏ_r terms; known: feed forward "
         "v_i = (Σa_ij ẏ_j + b_i ẏ_r)/η_i in u*_1 and its known derivative in u* (docs/paper-map.md)",
     )
+    neighbour_accel_tau: float = setting(
+        0.0,
+        "s",
+        "τ_a",
+        "feedforward = known: time constant of a first-order low-pass on the neighbours' accelerations "
+        "ÿ_j (backward differences of ẏ_j) in v̇_i; 0: unfiltered; docs/paper-map.md#accel-filter",
+    )
     dynamic_law: str = setting(
         "literal", "", "", "eq. (19) as printed (literal) | signed: κ = (1+ϱ)(u* − ϱ̄ tanh(ϱ̄ z_n/Υ))"
     )
@@ -165,6 +172,13 @@ class ControllerConfig:
         "g",
         "trigger = self: next event when the predicted |π| reaches "
         "g·threshold (τ = g·thr/|κ̇| zero hold, √(2g·thr/|κ̈|) first-order)",
+    )
+    hold_lead: float | tuple[float, ...] = _per_follower(
+        0.0,
+        "s",
+        "L",
+        "hold = zero: an event transmits κ led L along hold_slope's slope, κ + clip(s·L, ±0.9·threshold) "
+        "(still one value; 0: κ, the paper); docs/paper-map.md#hold-lead",
     )
     lowpass_omega: float = setting(50.0, "rad/s", "ω_f", "cut-off of the first-order low-pass filter on u (item 4)")
     rbf_nodes: int = setting(9, "", "p", "RBF nodes per network (Q_J and Q_h of every step)")
@@ -238,17 +252,21 @@ class ControllerConfig:
             raise ConfigError(f"controller.gain_bound must be >= 1, got {self.gain_bound!r}")
 
     def _check_hold(self) -> None:
-        """The first-order hold's slope settings need the hold, the known feed-forward and a monitored trigger."""
+        """A hold slope needs a hold that uses it (first-order, or a led zero hold), the known feed-forward
+        (``feedforward`` slope) and a monitored trigger; a lead needs the zero hold."""
+        led = any(v > 0 for v in _each(self.hold_lead))
+        if led and self.hold != "zero":
+            raise ConfigError(f"controller.hold_lead = {self.hold_lead!r} needs hold = 'zero', got {self.hold!r}")
         if self.hold_slope_terms != "all" and self.hold_slope != "feedforward":
             raise ConfigError(
                 f"controller.hold_slope_terms = {self.hold_slope_terms!r} needs hold_slope = "
                 f"'feedforward', got {self.hold_slope!r}"
             )
         if self.hold_slope == "feedforward" and (
-            self.hold != "first-order" or self.feedforward != "known" or self.trigger == "self"
+            (self.hold != "first-order" and not led) or self.feedforward != "known" or self.trigger == "self"
         ):
             raise ConfigError(
-                f"controller.hold_slope = 'feedforward' needs hold = 'first-order' and feedforward = "
+                f"controller.hold_slope = 'feedforward' needs hold = 'first-order' (or hold_lead > 0) and feedforward = "
                 f"'known' (not trigger = 'self'), got hold = {self.hold!r}, feedforward = "
                 f"{self.feedforward!r}, trigger = {self.trigger!r}"
             )
@@ -315,5 +333,5 @@ _POSITIVE = (
 #: ... and >= 0.
 _NON_NEGATIVE = (
     *("phi_u", "phi_c", "sigma", "H_g", "lam", "lam_bar", "lam_star"),
-    *("rho", "rho_bar", "kp", "kd", "dyn_eta0"),
+    *("rho", "rho_bar", "kp", "kd", "dyn_eta0", "hold_lead", "neighbour_accel_tau"),
 )

@@ -31,6 +31,11 @@ Options (``ControllerConfig``):
     difference of their velocities over one control period (0 at the first period). The
     derivative of the network terms of û*_{i,1} is still left to the step-2 identifier.
 
+  ``neighbour_accel_tau`` = τ_a > 0 low-passes the differenced accelerations ŷ̈_j before they enter
+  v̇_i (a first-order filter, ŷ̈_f,k = ŷ̈_f,k−1 + (1 − e^{−h/τ_a})(ŷ̈_k − ŷ̈_f,k−1), ŷ̈_f,0 = 0): the
+  backward difference passes a neighbour's random-torque accelerations straight into v̇_i
+  (docs/paper-map.md#accel-filter).
+
   With ``hold = "first-order"`` and ``hold_slope = "feedforward"`` the controller also computes the
   time derivative of that feed-forward f_i = v̇_i − ζ_{i,1}(ẏ_i − v_i) (times 𝓘_nom when u is a torque),
 
@@ -228,6 +233,8 @@ class BacksteppingController:
         self._prod = np.empty((2, p, N))  # scratch: (Ŵ_h ⊙ Q_h, Ŵ_u ⊙ Q_J) of one step
         self._forcing = np.empty((self.order, p, N)).swapaxes(-1, -2)  # scratch of the identifier flow
         self._lowpass_decay = math.exp(-cfg.lowpass_omega * self.dt)  # laws.lowpass_flow's factor
+        tau_a = cfg.neighbour_accel_tau  # the low-pass of ŷ̈_j: exact discretisation of τ_a ẋ = ŷ̈ − x
+        self._accel_gain = 1.0 - math.exp(-self.dt / tau_a) if tau_a > 0 else 0.0
         self._chi1 = np.empty((3, N))  # χ_1 = (z_1, y, v), one row per input
         self._chi2 = np.empty((4, N))  # χ_2 = (z_2, y, ẏ, u_f)
         # the views the fused bases of step k write through, made once: (χ_k, χ_k as (d, 1, N), its
@@ -257,6 +264,7 @@ class BacksteppingController:
         self._y_dot_prev: FloatArray | None = None
         self._y_ddot_prev: FloatArray | None = None  # last backward difference of ẏ (feed-forward slope only)
         self._y_ddot: FloatArray | None = None
+        self._accel_f = np.zeros(self.n_followers)  # low-passed ŷ̈_j (neighbour_accel_tau > 0 only)
         self.trigger.reset()
 
     def reset(self, obs: Observation) -> None:
@@ -365,6 +373,9 @@ class BacksteppingController:
         y_ddot = (
             np.zeros_like(y_dot) if self._y_dot_prev is None else (y_dot - self._y_dot_prev) / self.dt
         )  # backward difference of ẏ_j
+        if self._accel_gain:  # neighbour_accel_tau > 0: ŷ̈_f ← ŷ̈_f + (1 − e^{−h/τ_a})(ŷ̈ − ŷ̈_f)
+            y_ddot = self._accel_f + self._accel_gain * (y_ddot - self._accel_f)
+            self._accel_f = y_ddot
         v_dot = (nb.sum(y_ddot) + b * obs.y_r_ddot) / eta
         # d/dt[v − ζ_1 z_1/η] (known part) is an acceleration; u* is one only when input_gain =
         # "inertia" (torque = 𝓘_nom u). With u a torque it takes the nominal inertia: 𝓘_nom · accel.

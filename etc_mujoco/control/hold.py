@@ -4,8 +4,18 @@ The actuator applies, over each period [t_k, t_k + h), a value computed from tra
 (the loop's torque is constant within a period); the event test of :mod:`.trigger` compares κ with
 this ū — what the actuator actually applies.
 
-* ``zero`` (the paper, default): ū(t) = κ(t_s) after the last event t_s (zero-order hold). One value
-  per event.
+* ``zero`` (the paper, default): ū(t) = v_s after the last event t_s (zero-order hold), v_s the
+  transmitted value: κ_s (``hold_lead`` = 0, the paper) or, with a lead L > 0, κ_s led along the hold's
+  slope s_s (``hold_slope``, below):
+
+  .. math:: v_s = κ_s + \mathrm{clip}(s_s L,\ −c\,\mathrm{thr}_s,\ c\,\mathrm{thr}_s),\qquad c = 0.9
+
+  (thr_s the eq.-17 threshold at the new held value κ_s). While κ moves at a rate s the input error
+  π = κ − ū then starts a hold at −s L instead of 0 and fires at +thr, so a hold lasts
+  (thr + s L)/s instead of thr/s. The actuator still receives one value and applies it unchanged:
+  it knows only what was transmitted; the lead is the controller's choice of what to send. |π| ≤
+  c·thr < thr right after an event, so an event is never followed by a forced one (tests/test_hold_lead.py).
+  One value per event.
 * ``first-order``: predictive hold, the simplest model-based ETC (J. Lunze, D. Lehmann, "A
   state-feedback approach to event-based control", Automatica 46(1), 2010): at an event the
   controller transmits κ_s and the slope s_s = (κ_s − κ_{s−1})/h of its own κ, both κ's from the
@@ -31,7 +41,15 @@ from it.
 
 from __future__ import annotations
 
+import numpy as np
+import numpy.typing as npt
+
 from ..config import HOLDS
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Largest lead as a fraction c of the threshold: |v_s − κ_s| ≤ c·thr_s < thr_s.
+LEAD_CAP = 0.9
 
 #: Numbers one event transmits, per hold: the zero hold sends κ_s, the first-order hold κ_s and s_s.
 VALUES_PER_EVENT: dict[str, int] = {"zero": 1, "first-order": 2}
@@ -43,4 +61,15 @@ def values_per_event(hold: str) -> int:
     return VALUES_PER_EVENT[hold]
 
 
-__all__ = ["VALUES_PER_EVENT", "values_per_event"]
+def led_value(kappa: FloatArray, slope: FloatArray, lead: float | FloatArray, thr: FloatArray) -> FloatArray:
+    r"""The value a led zero-hold event transmits, ``(N,)``: κ + clip(s L, −c thr, c thr), c = :data:`LEAD_CAP`.
+
+    Args:
+        kappa: κ_s, ``(N,)``; slope: the hold's slope s_s [units of u / s], ``(N,)``;
+        lead: L [s], a number or ``(N,)``; thr: the threshold at the new held value, ``(N,)``.
+    """
+    cap = LEAD_CAP * np.asarray(thr, float)
+    return kappa + np.clip(np.asarray(slope, float) * lead, -cap, cap)
+
+
+__all__ = ["LEAD_CAP", "VALUES_PER_EVENT", "led_value", "values_per_event"]

@@ -82,7 +82,7 @@ from ..errors import ConfigError
 from ..problem import metrics
 from . import laws
 from .base import MODE_CONTINUOUS, MODE_DYNAMIC, MODE_STATIC, FloatArray
-from .hold import values_per_event
+from .hold import led_value, values_per_event
 
 #: A constant given for all followers (float) or per follower (an ``(N,)`` array after :meth:`TriggerParams.for_followers`).
 Const = float | tuple[float, ...] | FloatArray
@@ -102,6 +102,7 @@ PER_FOLLOWER = (
     "self_tau_min",
     "self_tau_max",
     "self_gain",
+    "hold_lead",
 )
 
 
@@ -134,6 +135,7 @@ class TriggerParams:
     self_tau_min: Const = 0.01  #: shortest inter-event time of the self-triggered rule [s]
     self_tau_max: Const = 0.5  #: longest inter-event time of the self-triggered rule [s]
     self_gain: Const = 1.0  #: g: fraction of the threshold the self-triggered bound lets π reach
+    hold_lead: Const = 0.0  #: L [s]: a zero-hold event transmits κ led L along the slope (:func:`.hold.led_value`)
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -150,6 +152,8 @@ class TriggerParams:
         for name in ("dyn_beta", "dyn_theta", "self_tau_min", "self_tau_max", "self_gain"):
             if not np.all(_values(getattr(self, name)) > 0):
                 raise ValueError(f"trigger {name} must be > 0, got {getattr(self, name)!r}")
+        if not np.all(_values(self.hold_lead) >= 0):
+            raise ValueError(f"trigger hold_lead (L) must be >= 0, got {self.hold_lead!r}")
         if not np.all(_values(self.dyn_eta0) >= 0):
             raise ValueError(f"trigger dyn_eta0 (η(0)) must be >= 0, got {self.dyn_eta0!r}")
 
@@ -298,6 +302,8 @@ class HybridTrigger:
         self.dt = float(dt)
         self.p = params.for_followers(self.n)
         self.p.check_periodic(self.dt)
+        #: whether a zero-hold event transmits κ led along the slope (``hold_lead`` > 0 somewhere)
+        self.leads = self.p.hold == "zero" and bool(np.any(_values(self.p.hold_lead) > 0))
         self.reset()
 
     def reset(self) -> None:
@@ -356,6 +362,21 @@ class HybridTrigger:
         tau = self_bound(thr, self._difference(both, dyn, 1), self._difference(both, dyn, 2), self.p)
         self.next_event = np.where(fired, k + self_interval(tau, self.p, self.dt), self.next_event)
 
+    def _slope(
+        self,
+        both: FloatArray,
+        u_star: FloatArray,
+        zn: FloatArray,
+        ff_rate: FloatArray | None,
+        dynamic: npt.NDArray[np.bool_],
+    ) -> FloatArray:
+        """The hold's slope s, ``(N,)``: κ's rate along the known feed-forward (``hold_slope =
+        "feedforward"``) or the backward difference of κ (``kappa``; 0 without history)."""
+        if self.p.hold_slope == "feedforward":
+            return self._feedforward_slope(both, u_star, zn, ff_rate, dynamic)
+        d1 = self._difference(both, dynamic, 1)
+        return np.zeros(self.n) if d1 is None else d1
+
     def _feedforward_slope(
         self,
         both: FloatArray,
@@ -398,13 +419,13 @@ class HybridTrigger:
         else:
             fired = fires(kappa, held, dynamic, p)
         if p.hold == "zero":
-            self.u = np.where(fired, kappa, self.u)
+            sent = kappa
+            if self.leads:  # one value: κ led along the hold's slope (hold.led_value)
+                thr = threshold(kappa, regime(kappa, p), p)
+                sent = led_value(kappa, self._slope(both, u_star, zn, ff_rate, dynamic), p.hold_lead, thr)  # type: ignore[arg-type]
+            self.u = np.where(fired, sent, self.u)
         else:
-            if p.hold_slope == "feedforward":
-                slope = self._feedforward_slope(both, u_star, zn, ff_rate, dynamic)
-            else:
-                d1 = self._difference(both, dynamic, 1)
-                slope = np.zeros(self.n) if d1 is None else d1
+            slope = self._slope(both, u_star, zn, ff_rate, dynamic)
             self.kappa_s = np.where(fired, kappa, self.kappa_s)
             self.slope_s = np.where(fired, slope, self.slope_s)
             self.t_s = np.where(fired, t, self.t_s)
@@ -414,7 +435,7 @@ class HybridTrigger:
             assert np.all(self.eta_d >= 0), f"dynamic trigger: η < 0 ({self.eta_d.min()!r}) at t = {t}"
         if p.mode == "self":
             self._next_self(k, fired, kappa, both)
-        if p.hold != "zero" or p.mode == "self":
+        if p.hold != "zero" or p.mode == "self" or self.leads:
             self._kappa_hist = [*self._kappa_hist[-1:], both]
         self.periods += 1  # the events are counted from these lists when asked (static/dynamic_events)
         self._times.append(float(t))
