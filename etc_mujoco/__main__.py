@@ -1,6 +1,6 @@
 """``python -m etc_mujoco``: the CLI, plus what must hold before the first heavy import.
 
-* Ctrl-C (or SIGTERM) while Python is still importing numpy/mujoco/dm_control ends with exit 130
+* Ctrl-C (or SIGTERM, SIGHUP) while Python is still importing numpy/mujoco/dm_control ends with exit 130
   and one line, not a traceback. An interrupted C-extension import surfaces as e.g.
   ``ImportError: initialization failed`` with the ``KeyboardInterrupt`` as its context; both count.
 * The exit status after an interrupt is 130 even when the ``KeyboardInterrupt`` was raised inside
@@ -59,8 +59,9 @@ def _sigterm(signum: int, frame: object) -> None:  # like Ctrl-C, also while imp
 def entry() -> int:
     """Run the CLI; an interrupt at any point of start-up gives exit 130 and one line."""
     try:
-        if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-            signal.signal(signal.SIGTERM, _sigterm)
+        for sig in (signal.SIGTERM, signal.SIGHUP):  # a hangup too; one ignored (nohup) stays ignored
+            if signal.getsignal(sig) is signal.SIG_DFL:
+                signal.signal(sig, _sigterm)
         os.environ.setdefault("MUJOCO_GL", "egl")
         os.environ.setdefault(*NO_HUGEPAGES)  # before numpy is imported (it reads it once, at import)
         from .errors import ConfigError

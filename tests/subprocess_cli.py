@@ -24,6 +24,16 @@ def ctrl_c_group(proc: subprocess.Popen, timeout: float = 45) -> str:
     return err
 
 
+def kill_group(proc: subprocess.Popen) -> None:
+    """SIGKILL to the process group of a child started with ``start_new_session`` that is still
+    running (a test's ``finally``: nothing is left behind when an assertion failed)."""
+    import os
+
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+
+
 def child_default_sigint() -> None:  # a parent started with SIGINT ignored would pass SIG_IGN on
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 

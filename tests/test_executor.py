@@ -20,8 +20,9 @@ from subprocess_cli import ctrl_c_group
 from etc_mujoco import cli, config as C
 from etc_mujoco.errors import ConfigError
 from etc_mujoco.montecarlo import run_replicas
-from etc_mujoco.runtime.executor import ExecutorError, LocalExecutor, RayExecutor
+from etc_mujoco.runtime.executor import RAY_LOOPBACK_ENV, ExecutorError, LocalExecutor, RayExecutor
 
+os.environ.setdefault(*RAY_LOOPBACK_ENV)  # the module's own local Ray listens on loopback only
 ray = pytest.importorskip("ray")  # the [ray] extra; CI installs it (.ci/run)
 
 pytestmark = pytest.mark.filterwarnings("ignore::etc_mujoco.errors.ParameterConditionWarning")

@@ -12,6 +12,7 @@ summary table) in :mod:`.common`. This module builds the top parser and maps err
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -104,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {**_run.COMMANDS, **_experiments.COMMANDS}
 
 
-def _sigterm(signum, frame):  # SIGTERM behaves like Ctrl-C: recorders close, summary says so
+def _sigterm(signum, frame):  # SIGTERM (and SIGHUP) behave like Ctrl-C: recorders close, summary says so
     raise KeyboardInterrupt
 
 
@@ -118,11 +119,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         try:
             signal.signal(signal.SIGTERM, _sigterm)
+            if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:  # nohup: the run goes on
+                signal.signal(signal.SIGHUP, _sigterm)
         except ValueError:  # not in the main thread
             pass
         return COMMANDS[args.command](args)
     except KeyboardInterrupt as exc:
-        print(f"etc-mujoco: {exc}" if str(exc) else "etc-mujoco: interrupted", file=sys.stderr)
+        with contextlib.suppress(OSError):  # after a hangup the terminal may be gone
+            print(f"etc-mujoco: {exc}" if str(exc) else "etc-mujoco: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except DivergenceError as exc:
         return _fail(str(exc), EXIT_DIVERGED, debug)

@@ -256,6 +256,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             plot=not args.no_plot,
             reference=reference,
             executor=ex,
+            force=args.force,
         )
     keys = list(grid)
     front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["rms_mean"])

@@ -46,13 +46,8 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
     if args.followers is not None:
         overrides = _tile_per_follower(args, overrides, args.followers)
     cfg = config_mod.load(args.config, preset=args.controller, overrides=overrides or None)
-    if cfg.sim.duration > config_mod.MAX_DURATION_WITHOUT_FORCE and not args.force:
-        raise ConfigError(
-            f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "
-            "pass --force to run it anyway"
-        )
-    if getattr(args, "command", "") != "config":  # printing a config costs nothing; running it might
-        config_mod.check_work(cfg, force=args.force)  # memory and physics steps, before any model is built
+    # duration, memory, physics steps, before any model is built (printing a config costs nothing)
+    config_mod.check_limits(cfg, force=args.force, work=getattr(args, "command", "") != "config")
     return cfg
 
 

@@ -55,6 +55,7 @@ from .work import (
     BYTES_PER_FOLLOWER_SCENE as BYTES_PER_FOLLOWER_SCENE,
     BYTES_PER_PERIOD_FOLLOWER as BYTES_PER_PERIOD_FOLLOWER,
     MAX_FOLLOWER_STEPS_WITHOUT_FORCE as MAX_FOLLOWER_STEPS_WITHOUT_FORCE,
+    check_limits,
     check_work,
     work_estimate,
 )
@@ -85,6 +86,7 @@ __all__ = [
     "default_logs_dir",
     "MAX_DURATION_WITHOUT_FORCE",
     "MAX_ABS_VALUE",
+    "check_limits",
     "check_work",
     "work_estimate",
     "show",

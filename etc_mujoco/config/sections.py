@@ -5,7 +5,7 @@ Every field carries its unit, paper symbol and doc in its ``metadata`` (:func:`s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -161,6 +161,13 @@ class SceneConfig:
 
 
 GRAPH_KINDS = ("paper", "chain", "star", "ring", "tree", "custom", "file")
+#: The graph kinds that read each optional graph setting.
+GRAPH_KEY_KINDS: dict[str, tuple[str, ...]] = {
+    "adjacency": ("custom",),
+    "pinning": ("custom",),
+    "file": ("file",),
+    "pinned": ("chain", "star", "ring", "tree"),
+}
 
 
 @dataclass(frozen=True)
@@ -175,6 +182,18 @@ class GraphConfig:
 
     def __post_init__(self) -> None:
         check_one_of("graph", "kind", self.kind, GRAPH_KINDS)
+        # a setting the kind does not read would be recorded as if it had been used: refused
+        # (tests/test_hostile_results.py)
+        default = {f.name: f.default for f in fields(self)}
+        unused = [
+            k for k, kinds in GRAPH_KEY_KINDS.items() if self.kind not in kinds and getattr(self, k) != default[k]
+        ]
+        if unused:
+            k = unused[0]
+            raise ConfigError(
+                f"graph.{k} is only read with graph.kind = {' or '.join(map(repr, GRAPH_KEY_KINDS[k]))}, "
+                f"not {self.kind!r}: remove it, or set graph.kind"
+            )
 
 
 REFERENCE_SHAPES = ("paper", "constant", "sine", "chirp")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from ..errors import ConfigError
+from .checks import MAX_DURATION_WITHOUT_FORCE
 from .run import RunConfig
 
 #: Physics steps × followers one run may take without ``--force``: at the ~1–10 µs a follower's
@@ -110,3 +111,16 @@ def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool =
             "wall time; raise sim.physics_dt, or pass --force"
         )
     return est
+
+
+def check_limits(cfg: RunConfig, *, force: bool = False, work: bool = True) -> None:
+    """Every limit ``--force`` lifts, for one run: ``sim.duration`` at most an hour of simulated
+    time (:data:`~.checks.MAX_DURATION_WITHOUT_FORCE`), then (with ``work``) :func:`check_work`.
+    ``run`` and each point of a ``sweep`` are checked alike (tests/test_hostile_results.py)."""
+    if cfg.sim.duration > MAX_DURATION_WITHOUT_FORCE and not force:
+        raise ConfigError(
+            f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "
+            "pass --force to run it anyway"
+        )
+    if work:
+        check_work(cfg, force=force)

@@ -171,13 +171,16 @@ def batch_jobs(jobs: list[tuple[int, RunConfig, dict[str, Any], str]], workers: 
     return out
 
 
-def _jobs(base: RunConfig, grid: dict[str, list[Any]], reference: RunConfig | None) -> list[tuple]:
-    """(index, config, point, kind) of every grid point on ``base``, then of ``reference`` (kind ``paper-preset``)."""
+def _jobs(base: RunConfig, grid: dict[str, list[Any]], reference: RunConfig | None, force: bool) -> list[tuple]:
+    """(index, config, point, kind) of every grid point on ``base``, then of ``reference`` (kind
+    ``paper-preset``); each point within the limits ``run`` has unless ``force``
+    (:func:`~etc_mujoco.config.check_limits`)."""
     points = grid_points(grid)
     jobs: list[tuple] = []
     for i, pt in enumerate(points):
         try:
             cfg = base.with_overrides(pt)
+            config_mod.check_limits(cfg, force=force)
         except ConfigError as exc:
             raise ConfigError(f"grid point {pt}: {exc}") from None
         jobs.append((i, cfg, pt, "grid"))
@@ -257,6 +260,7 @@ def sweep(
     reference: RunConfig | None = None,
     executor: Executor | None = None,
     batched: bool = True,
+    force: bool = False,
 ) -> tuple[Path, list[dict]]:
     """Run every grid point on ``base`` (and ``reference``, the paper preset as published); write
     ``sweep.csv`` and ``pareto.png`` into a new directory. Returns (directory, rows).
@@ -264,10 +268,12 @@ def sweep(
     The points go through ``executor`` (default: the local pool with ``workers`` processes); each
     returns its row, nothing is written by the workers. With ``batched`` (default), points that
     differ only in per-follower ETC constants (λ, ϱ, λ*, H_g, …) run as replica blocks of one
-    batched model (:func:`_sweep_batch_job`), bit for bit the rows of the single runs."""
+    batched model (:func:`_sweep_batch_job`), bit for bit the rows of the single runs. Every point
+    must keep the limits of ``run`` (an hour of simulated time, memory, physics steps) unless
+    ``force``; a point beyond them is refused before anything is written."""
     from ..runtime import rundir
 
-    jobs = _jobs(base, grid, reference)
+    jobs = _jobs(base, grid, reference, force)
     parent = Path(parent) if parent is not None else default_logs_dir()
     out_dir = rundir.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
     (out_dir / "base_config.toml").write_text(base.to_toml())

@@ -10,8 +10,8 @@ loop may reuse its arrays: the row is the copy) and sends the rows in blocks thr
 
 Failure semantics (docs/recordings.md, "The recorder process"):
 
-* The child ignores SIGINT and SIGTERM (the terminal's Ctrl-C reaches the whole process group): it
-  finishes the files when the parent says ``close`` — or, if the parent dies, at the end of the
+* The child ignores SIGINT, SIGTERM and SIGHUP (the terminal's Ctrl-C and hangup reach the whole
+  process group): it finishes the files when the parent says ``close`` — or, if the parent dies, at the end of the
   pipe, with what it has received (no ``summary`` metadata then).
 * An exception in the child (a full disk, a recorder's error) is sent to the parent, which raises
   it at its next send, flush or close; the child keeps the pipe drained until the parent closes, so
@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import EtcError
 from ..records import RunMeta, StepRecord
+from ..runtime.interrupts import STOP_SIGNALS
 from .pack import Flattener, RowLayout, Unpackable
 
 if TYPE_CHECKING:
@@ -101,7 +102,7 @@ class ProcessRecorder:
 
     # -- lifecycle ---------------------------------------------------------------------------
     def open(self, run_dir: Path, meta: RunMeta) -> None:
-        """Fork the child (SIGINT/SIGTERM blocked across the fork, ignored in the child) and have it
+        """Fork the child (SIGINT/SIGTERM/SIGHUP blocked across the fork, ignored in the child) and have it
         open the recorders."""
         if self._proc is not None:
             raise RuntimeError("ProcessRecorder is already open")
@@ -119,7 +120,7 @@ class ProcessRecorder:
             name="etc-mujoco-recorder",
             daemon=False,
         )
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, set(STOP_SIGNALS))
         try:
             proc.start()
         finally:
@@ -287,9 +288,9 @@ def _child_main(
     factory: Callable[[], Recorder], conn: Any, reply: Any, parent_ends: list[Any], disk: DiskWatch | None
 ) -> None:
     """The recorder process: ignore the terminal's signals, build the recorders, feed them."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    for sig in STOP_SIGNALS:  # a hangup of the terminal reaches the whole process group
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, set(STOP_SIGNALS))
     for end in parent_ends:  # only the parent may hold the write end: its death must end our pipe
         end.close()
     child = _Child(factory, reply, disk)

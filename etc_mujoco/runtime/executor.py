@@ -26,6 +26,7 @@ Results are always returned in job order; :meth:`Executor.imap` also yields them
 from __future__ import annotations
 
 import argparse
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -124,6 +125,7 @@ def _worker_init() -> None:
     from . import interrupts
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the terminal's Ctrl-C reaches the parent only
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)  # so does its hangup
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # pool.terminate() ends a worker at once
     interrupts.mark_pool_worker()
 
@@ -203,12 +205,57 @@ def _ray_versions() -> dict[str, str]:
     return {"etc-mujoco": __version__, "numpy": numpy.__version__, "mujoco": mujoco.__version__}
 
 
-def _import_ray():
+#: Ray's single-machine mode (its default on macOS and Windows), read once when Ray is imported:
+#: the node's address is 127.0.0.1, so every process of a local cluster (driver, GCS, raylet,
+#: workers) listens on loopback only instead of on every interface
+#: (tests/test_hostile_security.py checks the listening sockets).
+RAY_LOOPBACK_ENV = ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+
+
+def _import_ray(local: bool = False):
+    """``ray``; with ``local`` (a cluster this process starts) in its single-machine mode, when
+    Ray is not imported yet."""
+    if local and "ray" not in sys.modules:
+        os.environ.setdefault(*RAY_LOOPBACK_ENV)
     try:
         import ray
     except ModuleNotFoundError:
         raise ConfigError("--executor ray needs Ray: pip install 'etc-mujoco[ray]'") from None
     return ray
+
+
+def _check_loopback(ray: Any) -> None:
+    """Refuse to start a local cluster that would listen beyond loopback (Ray imported before
+    :data:`RAY_LOOPBACK_ENV` could be set, or set otherwise)."""
+    import ipaddress
+
+    ip = ray.util.get_node_ip_address()
+    if not ipaddress.ip_address(ip).is_loopback:
+        raise ConfigError(
+            f"a local Ray cluster would listen on {ip} and every other interface, reachable "
+            f"from the network; start it in a process that sets {RAY_LOOPBACK_ENV[0]}={RAY_LOOPBACK_ENV[1]} "
+            "before importing Ray, or run a cluster on a private network and pass --ray-address "
+            "(docs/failure-modes.md, 'Ray')"
+        )
+
+
+def _init_keeping_handlers(ray: Any, address: str | None, **kwargs: Any) -> None:
+    """``ray.init`` with this process's SIGTERM and SIGHUP handlers put back afterwards: Ray
+    replaces them with its own (exit 15, or a C stack dump), so a signal would no longer end the
+    command like Ctrl-C (exit 130, tasks cancelled). A SIGTERM that Ray's handler turns into
+    ``SystemExit`` while it starts is a ``KeyboardInterrupt`` too."""
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        ray.init(address=address, **kwargs)
+    except SystemExit as exc:  # Ray's handler while it starts: sys.exit(SIGTERM)
+        if exc.code != signal.SIGTERM:
+            raise
+        ray.shutdown()
+        raise KeyboardInterrupt from None
+    finally:
+        with contextlib.suppress(ValueError):  # not the main thread: Ray could not install its own either
+            for s, h in before.items():
+                signal.signal(s, h if h is not None else signal.SIG_DFL)
 
 
 class RayExecutor(Executor):
@@ -226,16 +273,17 @@ class RayExecutor(Executor):
     ) -> None:
         if workers is not None and workers < 1:
             raise ConfigError(f"--workers must be >= 1, got {workers!r}")
-        self.ray = _import_ray()
+        self.ray = _import_ray(local=address is None)
         self.address = address
         self.retries = retries
         self._owned = False
         if not self.ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
             if address is None:
+                _check_loopback(self.ray)
                 kwargs["num_cpus"] = workers or default_workers()
             try:
-                self.ray.init(address=address, **kwargs)
+                _init_keeping_handlers(self.ray, address if address is not None else "local", **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
                 raise ExecutorError(f"--ray-address {address!r}: cannot connect to a Ray cluster: {first}") from None

@@ -1,4 +1,4 @@
-"""Deferred Ctrl-C and SIGTERM: a signal becomes a request the simulation loop acts on between periods."""
+"""Deferred Ctrl-C, SIGTERM and SIGHUP: a signal becomes a request the simulation loop acts on between periods."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Iterator
 
 
 class StopRequest:
-    """Set by SIGINT/SIGTERM while :func:`deferred_interrupts` is active; read between periods.
+    """Set by SIGINT/SIGTERM/SIGHUP while :func:`deferred_interrupts` is active; read between periods.
 
     Attributes:
         signal: name of the first signal received (``"SIGINT"``, ``"SIGTERM"``), ``""`` if none.
@@ -31,6 +31,9 @@ class StopRequest:
         return bool(self.signal)
 
 
+#: The signals that stop a run: Ctrl-C, ``kill``, and a hangup (the terminal closed, ssh dropped).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
 _ACTIVE_STOP: StopRequest | None = None
 _POOL_WORKER = False
 
@@ -49,7 +52,7 @@ def is_pool_worker() -> bool:
 
 @contextmanager
 def deferred_interrupts() -> Iterator[StopRequest]:
-    """Turn SIGINT and SIGTERM into a request the loop acts on at the next control period.
+    """Turn SIGINT, SIGTERM and SIGHUP into a request the loop acts on at the next control period.
 
     A ``KeyboardInterrupt`` raised at an arbitrary bytecode could land inside a recorder while it
     writes a chunk and leave a corrupt file; inside this context the first signal only sets
@@ -77,7 +80,7 @@ def deferred_interrupts() -> Iterator[StopRequest]:
         stop.signal = signal.Signals(signum).name
 
     previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in STOP_SIGNALS:
         if signal.getsignal(sig) is not signal.SIG_IGN:
             previous[sig] = signal.signal(sig, handler)
     _ACTIVE_STOP = stop
@@ -89,4 +92,4 @@ def deferred_interrupts() -> Iterator[StopRequest]:
             signal.signal(sig, old if old is not None else signal.SIG_DFL)
 
 
-__all__ = ["StopRequest", "deferred_interrupts", "is_pool_worker", "mark_pool_worker"]
+__all__ = ["STOP_SIGNALS", "StopRequest", "deferred_interrupts", "is_pool_worker", "mark_pool_worker"]

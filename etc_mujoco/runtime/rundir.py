@@ -13,6 +13,7 @@ import logging
 import os
 import platform
 import subprocess
+import tomllib
 from datetime import datetime
 from importlib import metadata
 from pathlib import Path
@@ -24,7 +25,8 @@ from ..errors import ConfigError
 
 
 def versions() -> dict[str, str]:
-    """Versions of the packages a result depends on, and the git commit of this checkout.
+    """Versions of the packages a result depends on, and the git commit of this checkout
+    (``"unknown"`` for an installed package: :func:`own_checkout`).
 
     Computed once per process (two git processes and six metadata lookups, not one set per run
     or sweep point); a checkout edited while a process runs keeps the state it started with.
@@ -37,20 +39,50 @@ def _versions_once() -> dict[str, str]:
     out = {"python": platform.python_version(), "etc-mujoco": _pkg_version("etc-mujoco")}
     for pkg in ("mujoco", "dm-control", "numpy", "rerun-sdk", "mcap"):
         out[pkg] = _pkg_version(pkg)
-    try:
-        commit = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-        ).stdout.strip()
-        out["git"] = (commit + ("+dirty" if dirty else "")) if commit else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        out["git"] = "unknown"
+    out["git"] = _git_commit()
     return out
+
+
+def own_checkout() -> Path | None:
+    """This package's own source checkout, or None: the folder above the package when it holds
+    ``.git`` and a pyproject.toml naming etc-mujoco (never a git repository that merely encloses an
+    installed or copied package)."""
+    try:
+        with open(ROOT / "pyproject.toml", "rb") as fh:
+            name = tomllib.load(fh).get("project", {}).get("name")
+    except (OSError, tomllib.TOMLDecodeError, AttributeError):
+        return None
+    return ROOT if name == "etc-mujoco" and (ROOT / ".git").exists() else None
+
+
+#: Git settings that would run a command of the repository's choosing on ``status``: off.
+GIT_SAFE = ("-c", "core.fsmonitor=false", "-c", "core.hooksPath=/dev/null", "-c", "core.untrackedCache=false")
+
+
+def _git_commit() -> str:
+    """HEAD of :func:`own_checkout` (``+dirty`` when tracked files changed), or ``"unknown"``.
+
+    Git is asked only about that checkout: ``GIT_CEILING_DIRECTORIES`` stops it from looking
+    above it, the toplevel it reports must be it, the system config, fsmonitor and hooks are off,
+    and no lock or index refresh is written (tests/test_hostile_security.py)."""
+    root = own_checkout()
+    if root is None:
+        return "unknown"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GIT_")}
+    env.update(GIT_CEILING_DIRECTORIES=str(root.parent), GIT_CONFIG_NOSYSTEM="1", GIT_OPTIONAL_LOCKS="0")
+
+    def git(*args: str) -> str:
+        cmd = ["git", *GIT_SAFE, "-C", str(root), *args]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=5, env=env, check=True).stdout
+
+    try:
+        top, commit = (git("rev-parse", "--show-toplevel", "HEAD").splitlines() + ["", ""])[:2]
+        if Path(top).resolve() != root.resolve() or not commit:
+            return "unknown"
+        dirty = git("status", "--porcelain", "--untracked-files=no").strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
 
 
 def _pkg_version(name: str) -> str:
@@ -245,7 +277,7 @@ def finish_failed(run_dir: Path, recorders, summary: dict, *, disk: DiskWatch | 
     write_json_atomic(run_dir / "summary.json", summary)
 
 
-__all__ = ["new_run_dir", "write_json_atomic", "versions", "finish_failed", "DiskWatch", "mark_partial"]
+__all__ = ["new_run_dir", "write_json_atomic", "versions", "own_checkout", "finish_failed", "DiskWatch", "mark_partial"]
 
 
 def jsonable(v: object) -> object:

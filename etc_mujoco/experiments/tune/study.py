@@ -166,15 +166,53 @@ def _finished(study: Any) -> int:
     return sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False))
 
 
+def _flat(toml_text: str) -> dict[str, Any]:
+    """``{"section.key": value}`` of a config's TOML."""
+    import tomllib
+
+    return {f"{s}.{k}": v for s, table in tomllib.loads(toml_text).items() for k, v in table.items()}
+
+
+def check_resumable(storage: str, out: Path, scenario: dict[str, str]) -> None:
+    """Refuse (a :class:`ConfigError` naming the differences, before anything is written) to add
+    trials to the studies in ``storage`` when one was made for another scenario: the trials of
+    both would share one front, and the study would say it was the new one's.
+
+    ``scenario``: the user attributes every study records (``base_config``: the base config's
+    TOML, ``around``, ``eval_seeds``); an attribute a study lacks is not compared."""
+    import optuna
+
+    for summary in optuna.get_all_study_summaries(storage, include_best_trial=False):
+        had = summary.user_attrs
+        diffs = [
+            f"--{k.replace('_', '-')} {had[k] or 'none'} in the study, {v or 'none'} now"
+            for k, v in scenario.items()
+            if k != "base_config" and k in had and str(had[k]) != v
+        ]
+        if "base_config" in had:
+            old, new = _flat(had["base_config"]), _flat(scenario["base_config"])
+            keys = sorted(
+                {*old, *new} - {k for k in old if old.get(k) == new.get(k)}, key=lambda k: ("preset" not in k, k)
+            )
+            diffs = [f"{k} {old.get(k)!r} in the study, {new.get(k)!r} now" for k in keys] + diffs
+        if diffs:
+            more = f" and {len(diffs) - 3} more" if len(diffs) > 3 else ""
+            raise ConfigError(
+                f"{out / 'study.db'} holds {summary.study_name}, a study of another scenario "
+                f"({'; '.join(diffs[:3])}{more}): resume it with its own settings, or use another --out"
+            )
+
+
 def _open_studies(
     out: Path,
     storage: str,
     variants: tuple[str, ...],
     objectives: str,
     base: RunConfig,
-    around: ControllerConfig | None,
+    scenario: dict[str, str],
 ) -> dict[str, str]:
-    """Create or resume one study per variant in ``storage``; trials an interruption cut are marked failed."""
+    """Create or resume one study per variant in ``storage`` (each records ``scenario``, see
+    :func:`check_resumable`); trials an interruption cut are marked failed."""
     import optuna
     from optuna.trial import TrialState
 
@@ -193,8 +231,8 @@ def _open_studies(
                 f"{st.user_attrs['objectives']!r}, not {objectives!r}; use another --out"
             )
         st.set_user_attr("objectives", objectives)
-        st.set_user_attr("base_config", base.to_toml())
-        st.set_user_attr("around", "" if around is None else around.preset)
+        for key, value in scenario.items():
+            st.set_user_attr(key, value)
         for t in st.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
             st.tell(t.number, state=TrialState.FAIL)  # cut by an interruption: asked again
         studies[v] = name
@@ -268,7 +306,14 @@ def tune(
         paper = [paper[i % len(paper)] for i in range(n)]
     ex = executor if executor is not None else LocalExecutor()
     seeds = [seed + j for j in range(eval_seeds)]
-    studies = _open_studies(out, storage, variants, objectives, base, around)
+    scenario = {
+        "base_config": base.to_toml(),
+        "around": "" if around is None else around.preset,
+        "eval_seeds": str(eval_seeds),
+    }
+    if (out / "study.db").is_file():
+        check_resumable(storage, out, scenario)
+    studies = _open_studies(out, storage, variants, objectives, base, scenario)
     todo = {v: max(0, trials - _finished(optuna.load_study(study_name=studies[v], storage=storage))) for v in variants}
     bar = tqdm(
         total=sum(todo.values()), desc="tune", unit="trial", file=sys.stderr, disable=not progress, dynamic_ncols=True

@@ -1,0 +1,142 @@
+"""Hostile cases, data: what a hangup, an interruption, a full disk or a lack of data must not do to
+the results (a summary never claims more than happened). Real ``python -m etc_mujoco`` processes
+where the signal or the process limit is the point; in process where a failure is injected.
+docs/failure-modes.md lists each case ("Hostile cases, round three")."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from subprocess_cli import etc, kill_group
+from test_hostile import wait_for
+
+from etc_mujoco import cli
+
+RERUN = Path(sys.executable).parent / "rerun"
+
+
+def one_line(stderr: str) -> str:
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in stderr, stderr[-3000:]
+    return lines[0]
+
+
+# --------------------------------------------------------------------------------------------
+# SIGHUP: the terminal closed or ssh dropped
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("encoder", ["process", "inline"])
+def test_sighup_to_the_process_group_is_treated_as_sigterm(tmp_path, encoder):
+    """A hangup reaches the whole process group (the recorder process too): the run stops like on
+    SIGTERM, with summary.json, a finished run.mcap, run.rrd with its footer and no .reserve."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "etc_mujoco",
+            "run",
+            "--duration",
+            "600",
+            "--force",
+            "--out",
+            str(out),
+            "--quiet",
+            "--set",
+            f"record.encoder={encoder}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        wait_for(lambda: any(p.stat().st_size > 64_000 for p in out.glob("*/run.mcap")), proc, "run.mcap to grow")
+        os.killpg(proc.pid, signal.SIGHUP)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        kill_group(proc)
+    assert proc.returncode == 130, stderr[-3000:]
+    assert "interrupted at t = " in one_line(stderr) and "SIGHUP" in stderr
+    run_dir = Path(stdout.strip())
+    s = json.loads((run_dir / "summary.json").read_text())
+    assert s["status"] == "interrupted" and "SIGHUP" in s["error"] and 0 < s["t_reached"] < 600
+    with open(run_dir / "run.mcap", "rb") as fh:
+        assert make_reader(fh).get_summary() is not None, "run.mcap is not finished"
+    assert subprocess.run([str(RERUN), "rrd", "verify", str(run_dir / "run.rrd")], capture_output=True).returncode == 0
+    assert not (run_dir / ".reserve").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Refused up front: exit 2, one line, nothing written
+# --------------------------------------------------------------------------------------------
+
+REFUSED = [
+    (
+        "pinning with a chain",
+        ["run", "--graph", "chain", "--set", "graph.pinning=[1,1,1]"],
+        "graph.pinning is only read with graph.kind = 'custom'",
+    ),
+    (
+        "adjacency with the paper's graph",
+        ["run", "--set", "graph.adjacency=[[0,0,0],[1,0,0],[1,0,0]]"],
+        "graph.adjacency is only read with graph.kind = 'custom'",
+    ),
+    (
+        "a graph file with a star",
+        ["run", "--graph", "star", "--set", "graph.file='g.toml'"],
+        "graph.file is only read with graph.kind = 'file'",
+    ),
+    (
+        "a sweep point beyond an hour",
+        ["sweep", "--grid", "sim.duration=[10,3700]", "--replace-grid", "--no-reference", "--no-plot"],
+        "grid point {'sim.duration': 3700}: sim.duration = 3700",
+    ),
+]
+
+
+@pytest.mark.parametrize("case,args,needle", REFUSED, ids=[c[0] for c in REFUSED])
+def test_refused_with_one_line_and_nothing_written(tmp_path, case, args, needle):
+    out = tmp_path / "out"
+    r = etc(*args, "--out", str(out), *(["--duration", "0.2", "--no-rerun"] if args[0] == "run" else []), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr[-3000:]
+    line = one_line(r.stderr)
+    assert line.startswith("etc-mujoco: error: ") and needle in line, line
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# tune resumed on a study of another scenario
+# --------------------------------------------------------------------------------------------
+
+TUNE = ["tune", "--variants", "hybrid/zero", "--trials", "1", "--batch", "1", "--workers", "1", "--no-plot", "--quiet"]
+
+
+@pytest.mark.parametrize(
+    "change,needle",
+    [
+        (["--duration", "0.4"], "sim.duration 0.3 in the study, 0.4 now"),
+        (["--seed", "4"], "sim.seed 3 in the study, 4 now"),
+        (["--controller", "paper"], "controller.preset 'tuned' in the study, 'paper' now"),
+        (["--eval-seeds", "2"], "--eval-seeds 1 in the study, 2 now"),
+    ],
+    ids=["duration", "seed", "preset", "eval-seeds"],
+)
+def test_tune_refuses_to_resume_a_study_of_another_scenario(tmp_path, capsys, change, needle):
+    out = tmp_path / "study"
+    assert cli.main([*TUNE, "--duration", "0.3", "--seed", "3", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    args = [*TUNE, "--duration", "0.3", "--seed", "3", *change, "--out", str(out), "--trials", "2"]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle in err and "use another --out" in err, err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before, "the refused resume changed the study"
