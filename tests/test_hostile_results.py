@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from subprocess_cli import etc, kill_group
+from subprocess_cli import child_default_sigint, etc, kill_group
 from test_hostile import wait_for
 
 from etc_mujoco import cli
@@ -140,3 +141,47 @@ def test_tune_refuses_to_resume_a_study_of_another_scenario(tmp_path, capsys, ch
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and needle in err and "use another --out" in err, err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before, "the refused resume changed the study"
+
+
+# --------------------------------------------------------------------------------------------
+# Out of file descriptors
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("limit", [11, 12, 15])
+def test_out_of_file_descriptors_is_one_line_and_a_summary(tmp_path, limit):
+    """``ulimit -n`` 11, 12 or 15 with the recorder process: the run cannot start its child (or open
+    a file); one line naming the limit, exit 1, and summary.json says failed (the run keeps file
+    descriptors in reserve for it, as it keeps disk space). 11 and 15 gave two tracebacks and no
+    summary.json before."""
+
+    def low_limit():
+        child_default_sigint()
+        resource.setrlimit(resource.RLIMIT_NOFILE, (limit, limit))
+
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "etc_mujoco",
+            "run",
+            "--duration",
+            "0.3",
+            "--out",
+            str(out),
+            "--set",
+            "record.encoder=process",
+        ],
+        capture_output=True,
+        text=True,
+        preexec_fn=low_limit,
+        timeout=120,
+    )
+    assert r.returncode == 1, r.stderr[-3000:]
+    line = one_line(r.stderr)
+    assert f"too many open files (ulimit -n {limit}; raise it)" in line, line
+    (d,) = out.iterdir()
+    s = json.loads((d / "summary.json").read_text())
+    assert s["status"] == "failed" and "Too many open files" in s["error"]
+    assert f"{d / 'summary.json'} says status failed" in line

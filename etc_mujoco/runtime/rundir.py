@@ -6,6 +6,7 @@ file; :func:`versions` records the packages and the git commit a result came fro
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import functools
 import json
@@ -170,7 +171,8 @@ class DiskWatch:
     has no block left for this process or the MCAP sink has reported a full disk (whose
     repeated warnings it swallows: the CLI prints one line instead).
 
-    It also holds :data:`RESERVE_BYTES` of the disk in ``run_dir/.reserve`` while the run goes:
+    It also holds :data:`RESERVE_BYTES` of the disk in ``run_dir/.reserve`` (and
+    :data:`RESERVE_FDS` file descriptors: ``ulimit -n``) while the run goes:
     freed (:meth:`release`) before summary.json is written, so a run that filled the disk can still
     say so in its summary.
     """
@@ -179,6 +181,10 @@ class DiskWatch:
         self.run_dir = run_dir
         self.full = False
         self.reserve = run_dir / RESERVE_NAME
+        self._fds: list[int] = []
+        with contextlib.suppress(OSError):  # descriptors kept for summary.json: a run may run out of them
+            for _ in range(RESERVE_FDS):
+                self._fds.append(os.open(os.devnull, os.O_RDONLY))
         try:
             with open(self.reserve, "wb") as fh:
                 fh.write(bytes(RESERVE_BYTES if reserve is None else reserve))
@@ -212,8 +218,10 @@ class DiskWatch:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.run_dir))
 
     def release(self) -> None:
-        """Give the reserved bytes back (before summary.json is written)."""
+        """Give the reserved bytes and file descriptors back (before summary.json is written)."""
         self.reserve.unlink(missing_ok=True)
+        while self._fds:
+            os.close(self._fds.pop())
 
     def close(self) -> None:
         self.release()
@@ -224,6 +232,9 @@ class DiskWatch:
 #: Bytes a running run keeps reserved on its disk for summary.json (see :class:`DiskWatch`).
 RESERVE_BYTES = 64 * 1024
 RESERVE_NAME = ".reserve"
+#: File descriptors a running run keeps in reserve for the same reason: summary.json and its
+#: temporary file, and the one-line message's look at the run directory.
+RESERVE_FDS = 3
 
 #: Recordings a run directory may hold; on a full disk the ones not finished get :data:`PARTIAL`.
 RECORDINGS = ("run.mcap", "run.rrd")

@@ -156,16 +156,23 @@ def describe_os_error(exc: OSError) -> str:
     full = exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
     where = f" {exc.filename}" if exc.filename else ""
     what = f"disk full writing{where}" if full else f"cannot use{where}"
+    if exc.errno in (errno.EMFILE, errno.ENFILE):
+        import resource
+
+        what = f"too many open files (ulimit -n {resource.getrlimit(resource.RLIMIT_NOFILE)[0]}; raise it){where}"
     run_dir = getattr(exc, "etc_run_dir", None)
     tail = ""
     if run_dir:
-        summary = Path(run_dir) / "summary.json"
-        tail = (
-            f"; {summary} says status failed"
-            if summary.exists()
-            else f"; {run_dir} has no summary.json (no room for it)"
-        )
-        partial = sorted(p.name for p in Path(run_dir).glob("*.partial"))
+        try:  # may itself need a file descriptor the process does not have
+            summary = Path(run_dir) / "summary.json"
+            tail = (
+                f"; {summary} says status failed"
+                if summary.exists()
+                else f"; {run_dir} has no summary.json (no room for it)"
+            )
+            partial = sorted(p.name for p in Path(run_dir).glob("*.partial"))
+        except OSError:
+            partial = []
         if partial:
             tail += f"; unfinished recordings kept as {', '.join(partial)}"
     return f"{what}: {exc.strerror or exc}{tail}"
