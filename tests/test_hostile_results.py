@@ -5,20 +5,22 @@ docs/failure-modes.md lists each case ("Hostile cases, round three")."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import resource
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
 from subprocess_cli import child_default_sigint, etc, kill_group
-from test_hostile import wait_for
+from test_hostile import popen, wait_for
 
-from etc_mujoco import cli
+from etc_mujoco import cli, config as C
 
 RERUN = Path(sys.executable).parent / "rerun"
 
@@ -141,6 +143,75 @@ def test_tune_refuses_to_resume_a_study_of_another_scenario(tmp_path, capsys, ch
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and needle in err and "use another --out" in err, err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before, "the refused resume changed the study"
+
+
+# --------------------------------------------------------------------------------------------
+# Interrupted, full or crashed many-run commands: the result directory is marked partial
+# --------------------------------------------------------------------------------------------
+
+
+def test_sigterm_in_a_sweep_marks_its_directory_partial_and_names_it(tmp_path):
+    out = tmp_path / "out"
+    argv = ["sweep", "--grid", "lam=[5.2,15]", "--replace-grid", "--no-reference", "--duration", "300"]
+    proc = popen("-m", "etc_mujoco", *argv, "--workers", "1", "--quiet", "--out", str(out), start_new_session=True)
+    try:
+        wait_for(lambda: bool(list(out.glob("*/grid.json"))), proc, "the sweep directory")
+        time.sleep(0.5)  # the first point runs
+        os.kill(proc.pid, signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        kill_group(proc)
+    assert proc.returncode == 130, stderr
+    (d,) = out.iterdir()
+    assert d.name.endswith(".partial"), d
+    assert one_line(stderr) == f"etc-mujoco: interrupted; partial results kept in {d}"
+
+
+def _inject(monkeypatch, module, name, exc):
+    def broken(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr(module, name, broken)
+
+
+@pytest.mark.parametrize(
+    "exc",
+    [KeyboardInterrupt(), OSError(errno.ENOSPC, "No space left on device"), RuntimeError("a bug")],
+    ids=["interrupt", "disk full", "crash"],
+)
+def test_montecarlo_cut_while_writing_leaves_a_partial_directory(tmp_path, monkeypatch, exc):
+    from etc_mujoco.montecarlo import figure, montecarlo
+
+    _inject(monkeypatch, figure, "montecarlo_figure", exc)
+    cfg = C.load(overrides={"sim.duration": 0.3, "metrics.settle_after": 0.1})
+    with pytest.raises(type(exc)) as info:
+        montecarlo(cfg, 2, out=tmp_path)
+    (d,) = tmp_path.iterdir()
+    assert d.name.endswith(".partial") and (d / "followers.csv").exists() and not (d / "summary.json").exists()
+    said = str(info.value) + " ".join(getattr(info.value, "__notes__", []))
+    assert str(d) in said, said
+
+
+def test_reproduce_cut_while_writing_leaves_a_partial_directory(tmp_path, monkeypatch):
+    import importlib
+
+    reproduce_mod = importlib.import_module("etc_mujoco.experiments.reproduce")
+    from etc_mujoco.runtime.executor import LocalExecutor
+
+    _inject(monkeypatch, reproduce_mod, "write_report", KeyboardInterrupt())
+    cfg = C.load(preset="tuned", overrides={"sim.duration": 1.0, "record.mcap": False, "record.rerun": False})
+    with pytest.raises(KeyboardInterrupt, match="partial results kept in"):
+        reproduce_mod.reproduce(
+            {"tuned": cfg},
+            parent=tmp_path,
+            command="t",
+            progress=False,
+            executor=LocalExecutor(1),
+            beyond_seeds=None,
+            ablation_seeds=0,
+        )
+    (d,) = tmp_path.iterdir()
+    assert d.name.endswith(".partial") and (d / "results.json").exists()
 
 
 # --------------------------------------------------------------------------------------------

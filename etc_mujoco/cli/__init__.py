@@ -155,5 +155,6 @@ def _fail(message: str, code: int, debug: bool) -> int:
     """In an ``except`` block: the traceback (with ``--debug``), one line ``etc-mujoco: message``, the exit code."""
     if debug:
         traceback.print_exc()
-    print(f"etc-mujoco: {message}", file=sys.stderr)
+    notes = getattr(sys.exc_info()[1], "__notes__", ())  # e.g. where an unfinished result directory is
+    print(f"etc-mujoco: {message}" + "".join(f"; {n}" for n in notes), file=sys.stderr)
     return code

@@ -323,23 +323,24 @@ def reproduce(
     seed = _the_seed(configs)
     jobs = _experiment_set(configs)  # every config checked before anything is written
     out_dir = rundir.new_run_dir(Path(parent) if parent is not None else default_logs_dir(), f"reproduce-s{seed}")
-    (out_dir / "runs").mkdir()
-    ex = executor if executor is not None else LocalExecutor(workers)
-    runs = _run_set(jobs, ex, out_dir / "runs", progress)
-    families = {p: analyse_family(runs[p]) for p in configs}
-    fig_dir = out_dir / "figures"
-    figs = {p: draw_family(families[p], runs[p], fig_dir) for p in configs}
-    trade = figures.tradeoff(
-        tradeoff_points(families),
-        fig_dir / "fig9_tradeoff.png",
-        title=f"Event savings vs RMS tracking error after 2 s, experiment set (seed {seed})",
-        paper_rate=PAPER_MEAN_RATE,
-    )
-    first = next(iter(configs.values()))
-    abl = _run_ablation(first, ablation_seeds, ex, fig_dir, progress)
-    _identifier_figures(runs, figs, fig_dir, seed)
-    versions = rundir.versions()
-    _write_results(out_dir, families, configs, abl, seed=seed, command=command, versions=versions)
-    b = _run_beyond(first, out_dir, fig_dir, beyond_seeds, ex, progress) if beyond_seeds is not None else None
-    report = write_report(out_dir, families, configs, figs, command, versions, trade, b, ablation=abl)
-    return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)
+    with rundir.result_directory(out_dir):
+        (out_dir / "runs").mkdir()
+        ex = executor if executor is not None else LocalExecutor(workers)
+        runs = _run_set(jobs, ex, out_dir / "runs", progress)
+        families = {p: analyse_family(runs[p]) for p in configs}
+        fig_dir = out_dir / "figures"
+        figs = {p: draw_family(families[p], runs[p], fig_dir) for p in configs}
+        trade = figures.tradeoff(
+            tradeoff_points(families),
+            fig_dir / "fig9_tradeoff.png",
+            title=f"Event savings vs RMS tracking error after 2 s, experiment set (seed {seed})",
+            paper_rate=PAPER_MEAN_RATE,
+        )
+        first = next(iter(configs.values()))
+        abl = _run_ablation(first, ablation_seeds, ex, fig_dir, progress)
+        _identifier_figures(runs, figs, fig_dir, seed)
+        versions = rundir.versions()
+        _write_results(out_dir, families, configs, abl, seed=seed, command=command, versions=versions)
+        b = _run_beyond(first, out_dir, fig_dir, beyond_seeds, ex, progress) if beyond_seeds is not None else None
+        report = write_report(out_dir, families, configs, figs, command, versions, trade, b, ablation=abl)
+        return ReproduceResult(out_dir=out_dir, report=report, families=families, runs=runs, figures=figs)

@@ -276,19 +276,20 @@ def sweep(
     jobs = _jobs(base, grid, reference, force)
     parent = Path(parent) if parent is not None else default_logs_dir()
     out_dir = rundir.new_run_dir(parent, f"sweep-{base.controller.preset}-s{base.sim.seed}")
-    (out_dir / "base_config.toml").write_text(base.to_toml())
-    rundir.write_json_atomic(out_dir / "grid.json", grid)
-    ex = executor if executor is not None else LocalExecutor(workers)
-    if batched:
-        batches = batch_jobs(jobs, ex.workers)
-        parts = ex.map(_sweep_batch_job, batches, "sweep", progress=progress, weights=[len(b) for b in batches])
-        rows = sorted((r for p in parts for r in p), key=lambda r: r["index"])
-    else:
-        rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
-    grid_rows = _mark(rows, base)
-    _write_csv(out_dir / "sweep.csv", rows)
-    if plot:
-        _figure(out_dir / "pareto.png", rows, grid_rows, base)
+    with rundir.result_directory(out_dir):
+        (out_dir / "base_config.toml").write_text(base.to_toml())
+        rundir.write_json_atomic(out_dir / "grid.json", grid)
+        ex = executor if executor is not None else LocalExecutor(workers)
+        if batched:
+            batches = batch_jobs(jobs, ex.workers)
+            parts = ex.map(_sweep_batch_job, batches, "sweep", progress=progress, weights=[len(b) for b in batches])
+            rows = sorted((r for p in parts for r in p), key=lambda r: r["index"])
+        else:
+            rows = ex.map(_sweep_job, jobs, "sweep", progress=progress)
+        grid_rows = _mark(rows, base)
+        _write_csv(out_dir / "sweep.csv", rows)
+        if plot:
+            _figure(out_dir / "pareto.png", rows, grid_rows, base)
     return out_dir, rows
 
 

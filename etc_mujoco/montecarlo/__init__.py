@@ -66,7 +66,7 @@ def montecarlo(
     executor: Executor | None = None,
 ) -> tuple[Path, dict]:
     """Run, reduce and write a Monte Carlo study; (run directory, statistics)."""
-    from ..runtime.rundir import new_run_dir
+    from ..runtime.rundir import new_run_dir, result_directory
 
     ex = executor if executor is not None else LocalExecutor(workers)
     workers = ex.workers
@@ -82,7 +82,8 @@ def montecarlo(
         wall = time.perf_counter() - wall0
         stats = statistics(cfg, st, bound)
         run_dir = new_run_dir(parent, f"mc-{cfg.controller.preset}-s{cfg.sim.seed}-M{m}")
-        write_outputs(run_dir, cfg, st, stats, workers=workers, batch=batch, wall=wall)
+        with result_directory(run_dir):  # cut short: renamed NAME.partial and named in the error
+            write_outputs(run_dir, cfg, st, stats, workers=workers, batch=batch, wall=wall)
         del st  # close the maps before the folder goes
     return run_dir, stats
 

@@ -15,6 +15,7 @@ import os
 import platform
 import subprocess
 import tomllib
+from collections.abc import Iterator
 from datetime import datetime
 from importlib import metadata
 from pathlib import Path
@@ -145,6 +146,28 @@ def _remove_empty(dirs: list[Path]) -> None:
             d.rmdir()
         except OSError:
             return
+
+
+@contextlib.contextmanager
+def result_directory(path: Path) -> Iterator[Path]:
+    """The body fills ``path``, the new result directory of a many-run command (reproduce, sweep,
+    montecarlo); if it raises — Ctrl-C, SIGTERM, a full disk, a lost Ray worker, a bug — the
+    directory is renamed ``NAME.partial`` (a rename needs no free block), so nothing half-written
+    looks complete, and the error names it: a ``KeyboardInterrupt`` says "partial results kept in
+    DIR.partial", any other exception carries it as a note (printed with its one line or its
+    traceback). tests/test_hostile_results.py checks each."""
+    try:
+        yield path
+    except BaseException as exc:
+        kept = path.with_name(path.name + PARTIAL)
+        try:
+            path.rename(kept)
+        except OSError:
+            kept = path
+        if isinstance(exc, KeyboardInterrupt):
+            raise KeyboardInterrupt(f"{str(exc) or 'interrupted'}; partial results kept in {kept}") from None
+        exc.add_note(f"the unfinished result directory is kept as {kept}")
+        raise
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
@@ -288,7 +311,16 @@ def finish_failed(run_dir: Path, recorders, summary: dict, *, disk: DiskWatch | 
     write_json_atomic(run_dir / "summary.json", summary)
 
 
-__all__ = ["new_run_dir", "write_json_atomic", "versions", "own_checkout", "finish_failed", "DiskWatch", "mark_partial"]
+__all__ = [
+    "new_run_dir",
+    "write_json_atomic",
+    "versions",
+    "own_checkout",
+    "result_directory",
+    "finish_failed",
+    "DiskWatch",
+    "mark_partial",
+]
 
 
 def jsonable(v: object) -> object:
