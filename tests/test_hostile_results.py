@@ -146,6 +146,41 @@ def test_tune_refuses_to_resume_a_study_of_another_scenario(tmp_path, capsys, ch
 
 
 # --------------------------------------------------------------------------------------------
+# No data: not judged
+# --------------------------------------------------------------------------------------------
+
+
+def test_montecarlo_shorter_than_the_transient_is_not_judged(tmp_path, capsys):
+    """1 s against a 2 s transient: no sample to judge, so no "within the bound: 100 %", no growth
+    window running backwards, no verdict."""
+    assert (
+        cli.main(["montecarlo", "--duration", "1", "--seeds", "2", "--workers", "1", "--quiet", "--out", str(tmp_path)])
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "100.0 %" not in out and "NOT JUDGED" in out, out
+    (d,) = tmp_path.iterdir()
+    v = json.loads((d / "summary.json").read_text())["verdict"]
+    assert v["verdict"].startswith("NOT JUDGED") and v["within_bound"] is None
+    assert v["growth_window"] == [] and v["sup_e2_after"] is None
+    assert "NOT JUDGED" in (d / "summary.md").read_text()
+
+
+def test_montecarlo_growth_window_never_runs_backwards():
+    """A horizon that ends just after the transient: the two halves of the growth window follow
+    each other in time, or there is none (then no growth is claimed)."""
+    from etc_mujoco.montecarlo import run_replicas, statistics
+
+    for duration in (2.02, 2.05, 2.5):
+        cfg = C.load(overrides={"sim.duration": duration, "record.mcap": False, "record.rerun": False})
+        v = statistics(cfg, run_replicas(cfg, 2), 0.5)["verdict"]
+        w = v["growth_window"]
+        assert w == [] or w[0] < w[1] < w[2], (duration, w)
+        if w == []:
+            assert "grows" not in v["verdict"] and "CONSISTENT" not in v["verdict"], v["verdict"]
+
+
+# --------------------------------------------------------------------------------------------
 # Interrupted, full or crashed many-run commands: the result directory is marked partial
 # --------------------------------------------------------------------------------------------
 

@@ -28,6 +28,7 @@ from ..experiments.ablation import DEFAULT_SEEDS as ABLATION_SEEDS
 from ..experiments.formatting import fmt
 from ..experiments.tune.study import ALL_VARIANTS as TUNE_VARIANTS
 from ..montecarlo import montecarlo
+from ..montecarlo.outputs import within_text
 from ..runtime.executor import executor_from_args
 from .common import add_common_args, add_output_args, add_scenario_parser
 from .scenario import config_from_args
@@ -299,7 +300,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     print(f"monte carlo directory: {run_dir}")
     print(
         f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
-        f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {100 * v['within_bound']:.1f} %"
+        f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {within_text(v)}"
     )
     print(v["verdict"])
     return 0

@@ -62,6 +62,24 @@ def write_outputs(
     (run_dir / "summary.md").write_text(_markdown(cfg, st, v, workers, batch, wall))
 
 
+def within_text(v: dict[str, Any]) -> str:
+    """The share of runs within the bound after the transient, or "not judged" without a sample."""
+    return f"{100 * v['within_bound']:.1f} %" if v["within_bound"] == v["within_bound"] else "not judged (no sample)"
+
+
+def _window_rows(v: dict[str, Any]) -> list[str]:
+    """The growth test's rows: the two windows' means and their ratio (none without a window)."""
+    w = v["growth_window"]
+    if not w:
+        return ["| growth windows | none: fewer than 4 periods after the transient |"]
+    return [
+        f"| Ê[e²] mean on [{w[0]:g}, {w[1]:g}) / [{w[1]:g}, {w[2]:g}] s [rad²] | "
+        f"{v['mean_e2_first_half']:.4g} / {v['mean_e2_second_half']:.4g} (×{v['growth_e2']:.2f}) |",
+        f"| Ê[‖z‖²] mean, same windows | {v['mean_z2_first_half']:.4g} / "
+        f"{v['mean_z2_second_half']:.4g} (×{v['growth_z2']:.2f}) |",
+    ]
+
+
 def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, batch: int, wall: float) -> str:
     m, n = len(st.replicas), st.rate.shape[1]
     lines = [
@@ -83,13 +101,9 @@ def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, b
         f"| runs diverged | {v['diverged']} / {m} |",
         f"| sup over t ≥ {v['settle_after']:g} s of Ê[e²] [rad²] | {v['sup_e2_after']:.4g} |",
         f"| sup over t ≥ {v['settle_after']:g} s of Ê[‖z‖²] | {v['sup_z2_after']:.4g} |",
-        f"| Ê[e²] mean on [{v['growth_window'][0]:g}, {v['growth_window'][1]:g}) / "
-        f"[{v['growth_window'][1]:g}, {v['growth_window'][2]:g}] s [rad²] | "
-        f"{v['mean_e2_first_half']:.4g} / {v['mean_e2_second_half']:.4g} (×{v['growth_e2']:.2f}) |",
-        f"| Ê[‖z‖²] mean, same windows | {v['mean_z2_first_half']:.4g} / "
-        f"{v['mean_z2_second_half']:.4g} (×{v['growth_z2']:.2f}) |",
+        *_window_rows(v),
         f"| runs with max |e_i(t)| ≤ {v['bound']:g} rad for t ≥ {v['settle_after']:g} s | "
-        f"{100 * v['within_bound']:.1f} % |",
+        f"{within_text(v)} |",
         "",
         "## Per follower (over realisations: mean [5 %, 50 %, 95 %])",
         "",
@@ -121,4 +135,4 @@ def _band(d: dict[str, float]) -> str:
     return f"{100 * d['mean']:.2f} % [{100 * d['q05']:.2f}, {100 * d['q50']:.2f}, {100 * d['q95']:.2f}]"
 
 
-__all__ = ["write_outputs"]
+__all__ = ["within_text", "write_outputs"]

@@ -53,6 +53,10 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
         t_start = T
     mid = t_start + 0.5 * (cfg.sim.duration - t_start)
     w1, w2 = (t >= t_start) & (t < mid), t >= mid
+    # fewer than 4 periods after the transient: no window (it would run backwards) and no verdict
+    window = [float(t_start), float(mid), float(cfg.sim.duration)] if t_start <= cfg.sim.duration - 4 * dt else []
+    if not window:
+        w1 = w2 = np.zeros_like(after)
     m = len(st.replicas)
     n_div = int(st.diverged.sum())
     v: dict[str, Any] = {
@@ -60,9 +64,11 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
         "diverged": n_div,
         "settle_after": T,
         "bound": bound,
-        "growth_window": [float(t_start), float(mid), float(cfg.sim.duration)],
+        "growth_window": window,
+        "duration": cfg.sim.duration,
+        "samples_after": int(after.sum()),
         "leader": cfg.leader.shape,
-        "within_bound": float(np.mean(st.max_e <= bound)),
+        "within_bound": float(np.mean(st.max_e <= bound)) if after.any() else float("nan"),
     }
     for name in ("e2", "z2"):
         mean = out[name]["mean"]
@@ -103,13 +109,20 @@ GROWTH_LIMIT = 2.0
 
 
 def verdict(v: dict[str, Any]) -> str:
-    """One honest sentence on mean-square boundedness from the numbers in ``v``."""
+    """One honest sentence on mean-square boundedness from the numbers in ``v``; "NOT JUDGED"
+    when the horizon leaves no window after the transient (tests/test_hostile_results.py)."""
     m, n_div = v["replicas"], v["diverged"]
     horizon = "over the simulated horizon only (a finite run cannot prove *ultimate* boundedness)"
     if n_div:
         return f"AGAINST: {n_div} of {m} runs diverged, so E[z²] is not bounded for this scenario."
     g = v["growth_z2"]
     w = v["growth_window"]
+    if not w:
+        return (
+            f"NOT JUDGED: the runs end at {v['duration']:g} s with {v['samples_after']} control period(s) after "
+            f"the transient (t ≥ {v['settle_after']:g} s, metrics.settle_after); at least 4 are needed to "
+            "judge boundedness in mean square. Run longer, or lower metrics.settle_after."
+        )
     chirp = (
         " Note: the leader is a chirp (its frequency grows with t), so a growing error need not mean "
         "instability, and the theorem's bounded-reference assumption holds only on a finite horizon."
