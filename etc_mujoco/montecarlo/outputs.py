@@ -102,8 +102,7 @@ def _markdown(cfg: RunConfig, st: BatchStats, v: dict[str, Any], workers: int, b
         f"| sup over t ≥ {v['settle_after']:g} s of Ê[e²] [rad²] | {v['sup_e2_after']:.4g} |",
         f"| sup over t ≥ {v['settle_after']:g} s of Ê[‖z‖²] | {v['sup_z2_after']:.4g} |",
         *_window_rows(v),
-        f"| runs with max |e_i(t)| ≤ {v['bound']:g} rad for t ≥ {v['settle_after']:g} s | "
-        f"{within_text(v)} |",
+        f"| runs with max |e_i(t)| ≤ {v['bound']:g} rad for t ≥ {v['settle_after']:g} s | {within_text(v)} |",
         "",
         "## Per follower (over realisations: mean [5 %, 50 %, 95 %])",
         "",
