@@ -54,3 +54,33 @@ def test_ctrl_c_stops_parallel_commands(tmp_path, argv, workers):
     time.sleep(0.5)
     assert not [k for k in kids if _alive(k)], "worker processes left behind"
     assert "Traceback" not in err, err
+
+
+def _mask_of_worker(_job: int) -> list[int]:
+    import signal
+
+    return sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, []))
+
+
+def test_pool_workers_start_with_stop_signals_held(monkeypatch):
+    """A Ctrl-C while the pool's workers start waits until they have started (no worker traceback,
+    the one line and exit 130 of the test above); once started, a worker holds nothing back."""
+    import multiprocessing
+    import signal
+
+    from etc_mujoco.runtime.executor import START_HELD, LocalExecutor
+
+    ctx = multiprocessing.get_context("spawn")
+    real_pool = ctx.Pool
+    seen: list[set[int]] = []
+
+    def pool(*args, **kwargs):
+        seen.append({int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])})
+        return real_pool(*args, **kwargs)
+
+    monkeypatch.setattr(ctx, "Pool", pool)
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    masks = [m for _, m in LocalExecutor(2).imap(_mask_of_worker, [0, 1, 2], "mask", progress=False)]
+    assert seen and {int(s) for s in START_HELD} <= seen[0]  # held while the workers start
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == before  # and released after
+    assert all(not set(m) & {int(s) for s in START_HELD} for m in masks)  # workers hold nothing

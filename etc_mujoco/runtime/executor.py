@@ -121,12 +121,20 @@ def _bar(jobs: Sequence[Any], weights: Sequence[int] | None, label: str, unit: s
 # --------------------------------------------------------------------------------------------
 
 
+#: Signals held back while the pool's processes start (test_pool_workers_start_with_stop_signals_held):
+#: a Ctrl-C that lands while the parent is still sending a new worker its start-up data, or while the
+#: worker is still bootstrapping, would otherwise leave that worker printing a traceback (EOFError or
+#: KeyboardInterrupt in multiprocessing's spawn_main). Spawned workers inherit the mask.
+START_HELD = frozenset({signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
+
+
 def _worker_init() -> None:
     from . import interrupts
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the terminal's Ctrl-C reaches the parent only
     signal.signal(signal.SIGHUP, signal.SIG_IGN)  # so does its hangup
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # pool.terminate() ends a worker at once
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, START_HELD)  # a held Ctrl-C/hangup is dropped, a SIGTERM ends it
     interrupts.mark_pool_worker()
 
 
@@ -169,8 +177,14 @@ class LocalExecutor(Executor):
                     yield i, res
                 return
             ctx = multiprocessing.get_context("spawn")
-            pool = ctx.Pool(processes=min(self._workers, len(jobs)), initializer=_worker_init)
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, START_HELD)
             try:
+                pool = ctx.Pool(processes=min(self._workers, len(jobs)), initializer=_worker_init)
+            except BaseException:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
+                raise
+            try:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)  # a signal that came meanwhile lands here
                 for i, res in pool.imap_unordered(_indexed_call, [(fn, i, j) for i, j in enumerate(jobs)]):
                     bar.update(w[i])
                     yield i, res
