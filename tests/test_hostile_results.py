@@ -180,6 +180,32 @@ def test_montecarlo_growth_window_never_runs_backwards():
             assert "grows" not in v["verdict"] and "CONSISTENT" not in v["verdict"], v["verdict"]
 
 
+def test_reproduce_claims_without_data_are_not_judged(tmp_path):
+    """``reproduce --duration 1``: the claims about t ≥ 2 s and t ≥ 5 s have no sample and Table I
+    counts are over the paper's 15 s: "not judged", never a verdict; the claims whose data a 1 s
+    run has (K terms at t = T, the weights' course) keep their verdicts."""
+    from etc_mujoco.experiments import reproduce
+    from etc_mujoco.runtime.executor import LocalExecutor
+
+    cfg = C.load(preset="paper", overrides={"sim.duration": 1.0, "record.mcap": False, "record.rerun": False})
+    res = reproduce(
+        {"paper": cfg},
+        parent=tmp_path,
+        command="test",
+        progress=False,
+        executor=LocalExecutor(1),
+        beyond_seeds=None,
+        ablation_seeds=0,
+    )
+    from etc_mujoco.experiments import verdicts
+
+    got = {v["claim"].split(" (")[0]: v["verdict"] for v in verdicts(res.families["paper"], cfg.metrics.band)}
+    for claim, verdict in got.items():
+        data = claim.startswith(("K_track", "identifier weights", "actor and critic"))
+        assert (verdict != "not judged") == data, (claim, verdict)
+    assert "**not judged**" in res.report.read_text()
+
+
 # --------------------------------------------------------------------------------------------
 # Interrupted, full or crashed many-run commands: the result directory is marked partial
 # --------------------------------------------------------------------------------------------

@@ -152,7 +152,7 @@ def test_k_terms_equal_those_from_the_summaries(repro):
 def test_verdicts_are_plain(repro):
     results = json.loads((repro / "results.json").read_text())
     for v in results["verdicts"]["tuned"]:
-        assert v["verdict"] in ("reproduced", "not reproduced", "partly")
+        assert v["verdict"] in ("reproduced", "not reproduced", "partly", "not judged")
 
 
 def test_results_json_has_the_ablation(repro):

@@ -178,6 +178,9 @@ def analyse_family(runs: dict[str, Any]) -> dict[str, Any]:
         v["max_abs_u"] = (np.abs(tr.u).max(axis=0) if tr.length else np.zeros(tr.u.shape[1])).tolist()
         out["variants"][name] = v
     out["unit"], out["force_unit"] = joint_units(str(runs["method"].summary.get("joint_type", "hinge")))
+    t = runs["method"].trajectory.t
+    out["t_end"] = float(t[-1]) if len(t) else 0.0  # the last period the claims can look at [s]
+    out["settle_after"] = m.settle_after
     return out
 
 

@@ -10,7 +10,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .claims import PAPER_KU_AVERAGE, PAPER_KU_BAND, PAPER_TABLE_I, PAPER_TRACKING_WITHIN
+from .claims import PAPER_KU_AFTER, PAPER_KU_AVERAGE, PAPER_KU_BAND, PAPER_TABLE_I, PAPER_TRACKING_WITHIN
 from .formatting import fmt, pct, secs
 
 Verdict = dict[str, str]  #: {"claim", "measured", "verdict"}
@@ -288,6 +288,51 @@ CLAIMS: tuple[Callable[[dict[str, Any], float], list[Verdict]], ...] = (
 )
 
 
+#: The verdict of a claim the runs have no data for (a horizon that ends before its window).
+NOT_JUDGED = "not judged"
+
+
+def _needs_after(t: float) -> Callable[[dict[str, Any]], str]:
+    """A claim about t ≥ ``t``: what is missing when the runs end before it ("" when nothing)."""
+
+    def missing(family: dict[str, Any]) -> str:
+        need = max(t, family.get("settle_after", 0.0))
+        end = family.get("t_end", need)
+        return f"the runs end at {end:g} s, the claim is about t ≥ {need:g} s" if end < need else ""
+
+    return missing
+
+
+def _needs_paper_horizon(family: dict[str, Any]) -> str:
+    """Table I counts and rates are over the paper's 1500 control periods."""
+    rows = family["variants"]["method"]["followers"]
+    same = all(r["continuous"] == p["continuous"] for r, p in zip(rows, PAPER_TABLE_I))
+    return (
+        ""
+        if same
+        else f"Table I is over {PAPER_TABLE_I[0]['continuous']} periods, these runs have {rows[0]['continuous']}"
+    )
+
+
+#: What each claim needs beyond the runs themselves (tests/test_hostile_results.py).
+NEEDS: dict[Callable[..., list[Verdict]], Callable[[dict[str, Any]], str]] = {
+    tracking: _needs_after(PAPER_TRACKING_WITHIN),
+    ku_band: _needs_after(PAPER_KU_AFTER),
+    ku_average: _needs_after(PAPER_KU_AFTER),
+    optimal_vs_nonoptimal: _needs_after(0.0),
+    gap: _needs_after(0.0),
+    table_rate: _needs_paper_horizon,
+}
+
+
 def verdicts(family: dict[str, Any], band: float) -> list[Verdict]:
-    """The paper's claims with our measured value and a plain verdict, for one preset."""
-    return [v for claim in CLAIMS for v in claim(family, band)]
+    """The paper's claims with our measured value and a plain verdict, for one preset; a claim
+    whose window the runs do not reach is :data:`NOT_JUDGED` (never a verdict without data)."""
+    out = []
+    for claim in CLAIMS:
+        missing = NEEDS[claim](family) if claim in NEEDS else ""
+        for v in claim(family, band):
+            out.append(
+                {**v, "measured": f"{v['measured']} (not judged: {missing})", "verdict": NOT_JUDGED} if missing else v
+            )
+    return out

@@ -60,6 +60,10 @@ def _verdicts_section(rep: ReportInputs) -> list[str]:
     lines.append(md_table(("preset", "paper's claim", "ours (measured)", "verdict"), vrows) + "\n")
     lines.append("Verdict rules (`CRITERIA` in etc_mujoco/experiments/claims.py; the same for every preset):\n")
     lines += [f"- *{k}*: {v}" for k, v in CRITERIA.items()]
+    lines.append(
+        "- a claim about a window the runs do not reach (t ≥ 2 s, t ≥ 5 s, Table I's 1500 periods) is "
+        "*not judged*, whatever its numbers say"
+    )
     lines.append("")
     return lines
 
