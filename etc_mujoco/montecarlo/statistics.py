@@ -28,35 +28,15 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
 
     Computed ``columns`` periods at a time (every statistic is per period, so the blocks give
     the same bits as the whole array at once: tests/test_scale.py)."""
-    dt, steps = cfg.sim.control_dt, cfg.sim.n_steps
-    t = np.arange(steps) * dt
+    steps = cfg.sim.n_steps
+    t = np.arange(steps) * cfg.sim.control_dt
     ok = ~st.diverged
     out: dict[str, Any] = {"t": t}
     for name, arr in (("e2", st.e2), ("z2", st.z2)):
-        res = {k: np.empty(steps) for k in ("mean", "sem", "q05", "q50", "q95")}
-        for c0 in range(0, steps, max(1, columns)):
-            sl = slice(c0, min(steps, c0 + max(1, columns)))
-            a = np.asarray(arr[:, sl])[ok] if ok.any() else np.full((1, sl.stop - sl.start), np.nan)
-            res["mean"][sl] = a.mean(axis=0)
-            res["sem"][sl] = a.std(axis=0, ddof=1) / math.sqrt(a.shape[0]) if a.shape[0] > 1 else 0.0
-            for q, key in ((Q_LO, "q05"), (0.5, "q50"), (Q_HI, "q95")):
-                res[key][sl] = np.quantile(a, q, axis=0)
-        out[name] = res
+        out[name] = _per_period(arr, ok, steps, max(1, columns))
     T = cfg.metrics.settle_after
     after = t >= T
-    # The growth test compares the two halves of the last stretch without a structural change:
-    # after the transient, and after the fault onset plus one more transient if it falls inside.
-    d = cfg.disturbance
-    onsets = [x for x in cfg.per_follower("disturbance", "fault_t0") if x < cfg.sim.duration] if d.fault else []
-    t_start = max([T] + [x + T for x in onsets])
-    if t_start > cfg.sim.duration - 4 * dt:
-        t_start = T
-    mid = t_start + 0.5 * (cfg.sim.duration - t_start)
-    w1, w2 = (t >= t_start) & (t < mid), t >= mid
-    # fewer than 4 periods after the transient: no window (it would run backwards) and no verdict
-    window = [float(t_start), float(mid), float(cfg.sim.duration)] if t_start <= cfg.sim.duration - 4 * dt else []
-    if not window:
-        w1 = w2 = np.zeros_like(after)
+    window, w1, w2 = _growth_window(cfg, t)
     m = len(st.replicas)
     n_div = int(st.diverged.sum())
     v: dict[str, Any] = {
@@ -89,6 +69,40 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
     v["verdict"] = verdict(v)
     out["verdict"] = v
     return out
+
+
+def _per_period(arr: Any, ok: npt.NDArray[np.bool_], steps: int, columns: int) -> dict[str, FloatArray]:
+    """Mean, standard error and quantiles over the replicas that did not diverge, per period,
+    ``columns`` periods at a time."""
+    res = {k: np.empty(steps) for k in ("mean", "sem", "q05", "q50", "q95")}
+    for c0 in range(0, steps, columns):
+        sl = slice(c0, min(steps, c0 + columns))
+        a = np.asarray(arr[:, sl])[ok] if ok.any() else np.full((1, sl.stop - sl.start), np.nan)
+        res["mean"][sl] = a.mean(axis=0)
+        res["sem"][sl] = a.std(axis=0, ddof=1) / math.sqrt(a.shape[0]) if a.shape[0] > 1 else 0.0
+        for q, key in ((Q_LO, "q05"), (0.5, "q50"), (Q_HI, "q95")):
+            res[key][sl] = np.quantile(a, q, axis=0)
+    return res
+
+
+def _growth_window(
+    cfg: RunConfig, t: npt.NDArray[np.floating]
+) -> tuple[list[float], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """The growth test's window [start, mid, end] and its two halves as masks over ``t``.
+
+    It compares the two halves of the last stretch without a structural change: after the
+    transient, and after the fault onset plus one more transient if it falls inside. Fewer than 4
+    periods after the transient: no window (it would run backwards), empty halves, no verdict."""
+    dt, T, duration = cfg.sim.control_dt, cfg.metrics.settle_after, cfg.sim.duration
+    onsets = [x for x in cfg.per_follower("disturbance", "fault_t0") if x < duration] if cfg.disturbance.fault else []
+    t_start = max([T] + [x + T for x in onsets])
+    if t_start > duration - 4 * dt:
+        t_start = T
+    mid = t_start + 0.5 * (duration - t_start)
+    if t_start > duration - 4 * dt:
+        empty = np.zeros(t.shape, bool)
+        return [], empty, empty
+    return [float(t_start), float(mid), float(duration)], (t >= t_start) & (t < mid), t >= mid
 
 
 def _dist(a: FloatArray) -> dict[str, float]:
