@@ -180,23 +180,29 @@ def test_montecarlo_growth_window_never_runs_backwards():
             assert "grows" not in v["verdict"] and "CONSISTENT" not in v["verdict"], v["verdict"]
 
 
-def test_reproduce_claims_without_data_are_not_judged(tmp_path):
-    """``reproduce --duration 1``: the claims about t ≥ 2 s and t ≥ 5 s have no sample and Table I
-    counts are over the paper's 15 s: "not judged", never a verdict; the claims whose data a 1 s
-    run has (K terms at t = T, the weights' course) keep their verdicts."""
-    from etc_mujoco.experiments import reproduce
+def _reproduce(reproduce, preset: str, cfg, parent: Path):
+    """``reproduce`` of one preset in this process, without the ablation and the Beyond section."""
     from etc_mujoco.runtime.executor import LocalExecutor
 
-    cfg = C.load(preset="paper", overrides={"sim.duration": 1.0, "record.mcap": False, "record.rerun": False})
-    res = reproduce(
-        {"paper": cfg},
-        parent=tmp_path,
-        command="test",
+    return reproduce(
+        {preset: cfg},
+        parent=parent,
+        command="t",
         progress=False,
         executor=LocalExecutor(1),
         beyond_seeds=None,
         ablation_seeds=0,
     )
+
+
+def test_reproduce_claims_without_data_are_not_judged(tmp_path):
+    """``reproduce --duration 1``: the claims about t ≥ 2 s and t ≥ 5 s have no sample and Table I
+    counts are over the paper's 15 s: "not judged", never a verdict; the claims whose data a 1 s
+    run has (K terms at t = T, the weights' course) keep their verdicts."""
+    from etc_mujoco.experiments import reproduce
+
+    cfg = C.load(preset="paper", overrides={"sim.duration": 1.0, "record.mcap": False, "record.rerun": False})
+    res = _reproduce(reproduce, "paper", cfg, tmp_path)
     from etc_mujoco.experiments import verdicts
 
     got = {v["claim"].split(" (")[0]: v["verdict"] for v in verdicts(res.families["paper"], cfg.metrics.band)}
@@ -204,6 +210,18 @@ def test_reproduce_claims_without_data_are_not_judged(tmp_path):
         data = claim.startswith(("K_track", "identifier weights", "actor and critic"))
         assert (verdict != "not judged") == data, (claim, verdict)
     assert "**not judged**" in res.report.read_text()
+
+
+def test_beyond_without_rms_after_the_transient_is_not_judged():
+    """The Beyond section's "beats Table I": a follower whose RMS after the transient is not a
+    number (no sample after it) is not judged, never a "no" (or a "yes"); a diverged run is a "no"."""
+    from etc_mujoco.experiments.beyond import dominates
+    from etc_mujoco.experiments.report.beyond import judged
+
+    assert dominates(90.0, 86.53, float("nan")) is None and judged(None) == "not judged"
+    assert dominates(90.0, 86.53, None) is None
+    assert dominates(90.0, 86.53, float("nan"), ok=False) is False
+    assert dominates(90.0, 86.53, 0.04) is True and dominates(80.0, 86.53, 0.04) is False
 
 
 # --------------------------------------------------------------------------------------------
@@ -257,20 +275,11 @@ def test_reproduce_cut_while_writing_leaves_a_partial_directory(tmp_path, monkey
     import importlib
 
     reproduce_mod = importlib.import_module("etc_mujoco.experiments.reproduce")
-    from etc_mujoco.runtime.executor import LocalExecutor
 
     _inject(monkeypatch, reproduce_mod, "write_report", KeyboardInterrupt())
     cfg = C.load(preset="tuned", overrides={"sim.duration": 1.0, "record.mcap": False, "record.rerun": False})
     with pytest.raises(KeyboardInterrupt, match="partial results kept in"):
-        reproduce_mod.reproduce(
-            {"tuned": cfg},
-            parent=tmp_path,
-            command="t",
-            progress=False,
-            executor=LocalExecutor(1),
-            beyond_seeds=None,
-            ablation_seeds=0,
-        )
+        _reproduce(reproduce_mod.reproduce, "tuned", cfg, tmp_path)
     (d,) = tmp_path.iterdir()
     assert d.name.endswith(".partial") and (d / "results.json").exists()
 

@@ -136,6 +136,17 @@ def _variant_points(base: RunConfig, fronts_dir: Path) -> tuple[list[dict[str, A
     return variants, jobs
 
 
+def dominates(savings: float, paper: float, rms: float | None, *, ok: bool = True) -> bool | None:
+    """Whether one follower beats Table I: ``savings`` ≥ ``paper`` [%] and ``rms`` ≤ :data:`RMS_BOUND`
+    (and ``ok``: its runs finished); ``None`` — not judged — when its RMS after the transient is
+    not a number (a horizon with no sample after the transient: tests/test_hostile_results.py)."""
+    if not ok:
+        return False
+    if rms is None or not math.isfinite(rms):
+        return None
+    return savings >= paper and rms <= RMS_BOUND
+
+
 def _band(st: Any, paper: list[float], n: int, first_seed: int) -> dict[str, Any]:
     """The Monte Carlo band of ``dominant``: value savings mean and 5–95 %, event savings mean, RMS mean /
     95 % / max, per follower, and whether each follower dominates (mean and 5 % quantile of value savings
@@ -156,7 +167,7 @@ def _band(st: Any, paper: list[float], n: int, first_seed: int) -> dict[str, Any
         "first_seed": first_seed,
     }
     band["ok"] = [
-        band["diverged"] == 0 and m >= p and lo >= p and q <= RMS_BOUND
+        dominates(min(m, lo), p, q, ok=band["diverged"] == 0)
         for m, lo, p, q in zip(band["mean"], band["q05"], paper, band["rms_q95"])
     ]
     return band
@@ -209,8 +220,7 @@ def beyond(
         "config": dom,
     }
     out["seed_ok"] = [
-        here["status"] == "ok" and s >= p and e <= RMS_BOUND
-        for s, p, e in zip(here["value_savings"], paper, here["rms"])
+        dominates(s, p, e, ok=here["status"] == "ok") for s, p, e in zip(here["value_savings"], paper, here["rms"])
     ]
     if st is not None:
         out["band"] = _band(st, paper, base.scene.n_followers, base.sim.seed)
@@ -218,4 +228,4 @@ def beyond(
     return out
 
 
-__all__ = ["FRONTS_DIR", "best_point", "beyond", "dominant_config", "point_overrides", "read_front"]
+__all__ = ["FRONTS_DIR", "best_point", "beyond", "dominates", "dominant_config", "point_overrides", "read_front"]

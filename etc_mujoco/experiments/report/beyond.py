@@ -76,7 +76,7 @@ def _dominant_lines(b: dict[str, Any]) -> list[str]:
                 f"{p['static']}/{p['dynamic']}/{p['hybrid']}" if p else "–",
                 f"{paper[i]:.2f} %",
                 f"{d['value_savings'][i] - paper[i]:+.2f} pp",
-                "yes" if b["seed_ok"][i] else "**no**",
+                judged(b["seed_ok"][i]),
             )
         )
     headers = ["No.", "Static", "Dynamic", "Hybrid", "Values", "Continuous", "Event savings", "Value savings"]
@@ -92,6 +92,11 @@ def _dominant_lines(b: dict[str, Any]) -> list[str]:
     ]
 
 
+def judged(ok: bool | None) -> str:
+    """A table cell: yes, **no**, or not judged (no data)."""
+    return "not judged" if ok is None else "yes" if ok else "**no**"
+
+
 def _band_lines(b: dict[str, Any]) -> list[str]:
     """The Monte Carlo band of ``dominant`` per follower and the section's verdict."""
     bd, paper, n = b["band"], b["paper"], len(b["paper"])
@@ -105,19 +110,20 @@ def _band_lines(b: dict[str, Any]) -> list[str]:
             _decimals(bd["rms_mean"][i]),
             _decimals(bd["rms_q95"][i]),
             _decimals(bd["rms_max"][i]),
-            "yes" if bd["ok"][i] else "**no**",
+            judged(bd["ok"][i]),
         )
         for i in range(n)
     ]
     headers = ["No.", "mean value savings", "5–95 % value savings", "mean event savings", "paper"]
     headers += ["mean RMS [rad]", "95 % RMS [rad]", "max RMS [rad]", "mean and 5 % ≥ paper, 95 % RMS ≤ 0.05"]
-    verdict = all(b["seed_ok"]) and all(bd["ok"])
+    every = [*b["seed_ok"], *bd["ok"]]
+    verdict = "not judged" if None in every else "yes" if all(every) else "no"
     return [
         f"### Monte Carlo band of `dominant` ({b['seeds']} seeds, {bd['first_seed']} … "
         f"{bd['first_seed'] + b['seeds'] - 1}; {bd['diverged']} diverged)\n",
         md_table(headers, rows) + "\n",
-        f"**Dominates Table I on every follower: {'yes' if verdict else 'no'}** (seed {b['seed']}: "
-        f"{sum(b['seed_ok'])}/{n} followers; over the seeds: {sum(bd['ok'])}/{n}).\n",
+        f"**Dominates Table I on every follower: {verdict}** (seed {b['seed']}: "
+        f"{sum(x is True for x in b['seed_ok'])}/{n} followers; over the seeds: {sum(x is True for x in bd['ok'])}/{n}).\n",
     ]
 
 
