@@ -7,14 +7,14 @@ import pytest
 
 from etc_mujoco.control import laws
 from etc_mujoco.control.base import MODE_CONTINUOUS, MODE_DYNAMIC, MODE_STATIC
-from etc_mujoco.control.trigger import HybridTrigger, TriggerParams
+from etc_mujoco.control.trigger import PER_FOLLOWER, Trigger, TriggerParams
 
 DT = 0.01
 EXACT = 1e-12
 
 
 def run_scripted(p: TriggerParams, u_star_seq, z_seq):
-    trig = HybridTrigger(p, np.shape(u_star_seq)[1])
+    trig = Trigger(p, np.shape(u_star_seq)[1])
     rows = []
     for k, (us, z) in enumerate(zip(u_star_seq, z_seq)):
         rows.append(trig.step(k * DT, np.asarray(us, float), np.asarray(z, float)))
@@ -43,7 +43,7 @@ def test_static_regime_events_exactly_at_threshold_and_u_held():
 def test_regime_from_held_u_and_dynamic_threshold():
     """Held |u| ≥ H_g selects eq. (19) and the threshold ϱ|u| + λ*."""
     p = TriggerParams(H_g=5.0, lam=1.0, rho=0.5, lam_star=1.0, rho_bar=3.0, upsilon=0.3)
-    trig = HybridTrigger(p, 1)
+    trig = Trigger(p, 1)
     z0 = np.array([0.0])
     u, kappa, fired, mode = trig.step(0.0, np.array([10.0]), z0)
     # held u was 0 (< H_g): static regime, κ = u* − λ̄ tanh(0) = 10, event at t = 0
@@ -70,7 +70,7 @@ def test_regime_from_held_u_and_dynamic_threshold():
 
 def test_counts_per_regime_across_switches():
     p = TriggerParams(H_g=5.0, lam=2.0, rho=0.2, lam_star=1.0)
-    trig = HybridTrigger(p, 2)
+    trig = Trigger(p, 2)
     # follower 0 jumps to a large u and stays; follower 1 stays small
     seq = [(8.0, 1.0), (8.0, 1.0), (1.0, 4.0), (1.0, 4.0)]
     modes = []
@@ -96,7 +96,7 @@ def test_prose_switch_flips_regimes():
     np.testing.assert_array_equal(regime(u, eq), [False, False, True, True])
     np.testing.assert_array_equal(regime(u, pr), [True, True, False, False])
     # a first event at u = 0 is counted as dynamic under the prose reading
-    trig = HybridTrigger(pr, 1)
+    trig = Trigger(pr, 1)
     _, _, _, mode = trig.step(0.0, np.array([1.0]), np.array([0.0]))
     assert mode[0] == MODE_DYNAMIC and trig.summary()["dynamic_events"] == [1]
 
@@ -141,3 +141,28 @@ def test_bad_params_raise():
         TriggerParams(mode="always")
     with pytest.raises(ValueError, match="upsilon"):
         TriggerParams(upsilon=0.0)
+
+
+def test_params_defaults_are_the_config_defaults():
+    """Every trigger constant's default is the [controller] default (one source; dyn_beta was 1.0 vs 5.0)."""
+    import dataclasses
+
+    from etc_mujoco.config import ControllerConfig
+
+    cfg, p = ControllerConfig(), TriggerParams()
+    for name in PER_FOLLOWER:
+        assert getattr(p, name) == getattr(cfg, name), name
+    assert p.dyn_beta == 5.0
+    assert TriggerParams.from_config(cfg) == p
+    assert dataclasses.replace(p, mode=cfg.trigger, hold=cfg.hold) == p
+
+
+def test_every_config_word_has_a_strategy():
+    """RULES / HOLD_TYPES hold exactly the config's trigger and hold words, and a hold says what an event sends."""
+    from etc_mujoco.config import HOLDS, TRIGGER_MODES
+    from etc_mujoco.control.trigger import HOLD_TYPES, RULES
+
+    assert set(RULES) == set(TRIGGER_MODES) and set(HOLD_TYPES) == set(HOLDS)
+    assert {name: cls.values_sent for name, cls in HOLD_TYPES.items()} == {"zero": 1, "first-order": 2}
+    trig = Trigger(TriggerParams(hold="first-order"), 2)
+    assert trig.hold.values_sent == 2 and type(trig.rule) is RULES["hybrid"]

@@ -14,7 +14,7 @@ import pytest
 
 from etc_mujoco import config as C
 from etc_mujoco.control.conditions import check_conditions
-from etc_mujoco.control.trigger import HybridTrigger, TriggerParams, make_trigger
+from etc_mujoco.control.trigger import Trigger, TriggerParams, make_trigger
 from etc_mujoco.errors import ConfigError
 
 H = 0.25
@@ -24,7 +24,7 @@ def script(p: TriggerParams, kappa, dt: float = H):
     """Run a scripted κ sequence (one follower or ``(K, N)``); (applied u, fired) as arrays ``(K, N)``."""
     k = np.asarray(kappa, float)
     k = k[:, None] if k.ndim == 1 else k
-    trig = HybridTrigger(p, k.shape[1], dt)
+    trig = Trigger(p, k.shape[1], dt)
     us, fired = [], []
     for i, row in enumerate(k):
         u, _, f, _ = trig.step(i * dt, row, np.zeros(k.shape[1]))
@@ -46,12 +46,12 @@ def test_dynamic_rule_hand_computed():
     u = 1.4, m after = 1, η₃ = 0.016. k=3: π = 0, no event, η₄ = 0.026.
     """
     p = TriggerParams(mode="dynamic", H_g=1e9, lam=1.0, dyn_beta=0.0 + 1e-300, dyn_theta=0.02)
-    trig = HybridTrigger(p, 1, 0.01)
+    trig = Trigger(p, 1, 0.01)
     etas, fired = [], []
     for k, kap in enumerate([0.0, 1.4, 1.4, 1.4]):
         _, _, f, _ = trig.step(k * 0.01, np.array([kap]), np.zeros(1))
         fired.append(bool(f[0]))
-        etas.append(float(trig.eta_d[0]))
+        etas.append(float(trig.rule.eta_d[0]))
     assert fired == [True, False, True, False]
     np.testing.assert_allclose(etas, [0.01, 0.006, 0.016, 0.026], rtol=1e-12)
     static = script(TriggerParams(H_g=1e9, lam=1.0), [0.0, 1.4, 1.4, 1.4], 0.01)[1][:, 0].tolist()
@@ -71,7 +71,7 @@ def test_dynamic_rule_large_theta_is_the_static_rule_and_eta_stays_nonnegative()
         TriggerParams(mode="dynamic", H_g=1e9, lam=1.0, dyn_beta=5.0, dyn_theta=0.05), kappa, 0.01
     )
     assert (f_small.sum(axis=0) < f_st.sum(axis=0)).all()
-    assert (trig.eta_d >= 0).all()
+    assert (trig.rule.eta_d >= 0).all()
 
 
 def test_dynamic_rule_refuses_parameters_that_let_eta_go_negative():
@@ -104,7 +104,7 @@ def test_first_order_hold_hand_computed():
     u1, f1, trig = script(TriggerParams(H_g=1e9, lam=2.5, hold="first-order"), kappa)
     assert np.flatnonzero(f1[:, 0]).tolist() == [0, 3, 7]
     assert u1[:, 0].tolist() == [0, 0, 0, 3, 4, 5, 6, 4, 4]
-    assert trig.slope_s[0] == 0.0 and trig.kappa_s[0] == 4.0 and trig.t_s[0] == 7 * H
+    assert trig.hold.slope_s[0] == 0.0 and trig.hold.kappa_s[0] == 4.0 and trig.hold.t_s[0] == 7 * H
 
 
 def test_first_order_slope_ignores_a_regime_switch():
@@ -119,7 +119,7 @@ def test_first_order_slope_ignores_a_regime_switch():
     p = TriggerParams(H_g=15.0, lam=5.0, rho=0.5, lam_star=1.0, rho_bar=3.0, dynamic_law="signed", hold="first-order")
     _, f, trig = script(p, [0.0, 10.0, 24.0])
     assert f[:, 0].tolist() == [True, True, True]
-    assert trig.kappa_s[0] == 36.0 and trig.slope_s[0] == 84.0
+    assert trig.hold.kappa_s[0] == 36.0 and trig.hold.slope_s[0] == 84.0
 
 
 # ------------------------------------------------------------------------------------------

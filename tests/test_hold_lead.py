@@ -10,15 +10,15 @@ import pytest
 from etc_mujoco import config as C
 from etc_mujoco.control import make_controller
 from etc_mujoco.control.base import Observation
-from etc_mujoco.control.hold import LEAD_CAP, led_value
-from etc_mujoco.control.trigger import HybridTrigger, TriggerParams
+from etc_mujoco.control.trigger import LEAD_CAP, led_value
+from etc_mujoco.control.trigger import Trigger, TriggerParams
 from etc_mujoco.errors import ConfigError
 
 H = 0.25
 
 
 def script(p: TriggerParams, u_star, ff_rate):
-    trig = HybridTrigger(p, 1, H)
+    trig = Trigger(p, 1, H)
     us, fired = [], []
     for k, (u, f) in enumerate(zip(u_star, ff_rate)):
         out, _, fi, _ = trig.step(k * H, np.array([u], float), np.zeros(1), np.array([f], float))

@@ -8,7 +8,7 @@ import pytest
 from etc_mujoco import config as C
 from etc_mujoco.control import make_controller
 from etc_mujoco.control.base import Observation
-from etc_mujoco.control.trigger import HybridTrigger, TriggerParams
+from etc_mujoco.control.trigger import Trigger, TriggerParams
 from etc_mujoco.errors import ConfigError
 from etc_mujoco.problem.reference import Reference
 
@@ -31,7 +31,7 @@ def test_leader_jerk_is_the_derivative_of_the_acceleration(shape):
 
 
 def script(p: TriggerParams, u_star, ff_rate):
-    trig = HybridTrigger(p, 1, H)
+    trig = Trigger(p, 1, H)
     us, fired = [], []
     for k, (u, f) in enumerate(zip(u_star, ff_rate)):
         out, _, fi, _ = trig.step(k * H, np.array([u], float), np.zeros(1), np.array([f], float))
@@ -53,7 +53,7 @@ def test_feedforward_slope_hand_computed():
     us, fired, trig = script(p, u_star, rate)
     assert [k for k, f in enumerate(fired) if f] == [0, 7]
     assert us == [0, 1, 2, 3, 4, 5, 6, 4, 4]
-    assert trig.slope_s[0] == 0.0 and trig.kappa_s[0] == 4.0
+    assert trig.hold.slope_s[0] == 0.0 and trig.hold.kappa_s[0] == 4.0
     _, fired_k, _ = script(TriggerParams(H_g=1e9, lam=2.5, lam_bar=0.0, hold="first-order"), u_star, rate)
     assert [k for k, f in enumerate(fired_k) if f] == [0, 3, 7]
 
@@ -61,11 +61,11 @@ def test_feedforward_slope_hand_computed():
 def test_feedforward_slope_follows_the_regime_formula():
     """Signed eq. (19), z_n = 0: κ = (1 + ϱ)u*, so s = (1 + ϱ)ḟ = 1.5 · 4 = 6; ḟ is required."""
     p = TriggerParams(H_g=0.0, rho=0.5, rho_bar=1.0, dynamic_law="signed", hold="first-order", hold_slope="feedforward")
-    trig = HybridTrigger(p, 1, H)
+    trig = Trigger(p, 1, H)
     trig.step(0.0, np.array([1.0]), np.zeros(1), np.array([4.0]))
-    assert trig.slope_s[0] == 6.0 and trig.kappa_s[0] == 1.5
+    assert trig.hold.slope_s[0] == 6.0 and trig.hold.kappa_s[0] == 1.5
     with pytest.raises(ValueError, match="ff_rate"):
-        HybridTrigger(p, 1, H).step(0.0, np.array([1.0]), np.zeros(1))
+        Trigger(p, 1, H).step(0.0, np.array([1.0]), np.zeros(1))
 
 
 def _controller(terms: str, gain: str = "inertia"):

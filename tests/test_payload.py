@@ -7,8 +7,8 @@ import pytest
 
 from etc_mujoco import config as C, sim
 from etc_mujoco.config.controller import HOLDS
-from etc_mujoco.control.hold import values_per_event
-from etc_mujoco.control.trigger import HybridTrigger, TriggerParams
+from etc_mujoco.control.trigger import values_per_event
+from etc_mujoco.control.trigger import Trigger, TriggerParams
 from etc_mujoco.experiments.report.tables import table_one_md
 from etc_mujoco.experiments.tune.outputs import front, value_savings
 from etc_mujoco.experiments.tune.study import objective_values
@@ -24,7 +24,7 @@ def test_every_hold_states_its_values_per_event():
 @pytest.mark.parametrize("hold, per_event", [("zero", 1), ("first-order", 2)])
 def test_trigger_summary_counts_values_sent(hold, per_event):
     """A ramp of κ fires every third period; each event sends the hold's values."""
-    trig = HybridTrigger(TriggerParams(H_g=1e9, lam=2.5, hold=hold), 2)
+    trig = Trigger(TriggerParams(H_g=1e9, lam=2.5, hold=hold), 2)
     for k in range(30):
         trig.step(k * 0.01, np.array([float(k), -float(k)]), np.zeros(2))
     s = trig.summary()

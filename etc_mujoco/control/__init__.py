@@ -4,7 +4,7 @@ Plain numpy — this package never imports mujoco, rerun or mcap. The loop build
 :func:`make_controller` and talks to it through :class:`~.base.Controller`.
 
 Modules: :mod:`.base` (interface), :mod:`.rbf` (Gaussian RBF bases Q_J, Q_h), :mod:`.laws` (pure
-formulas and exact flows), :mod:`.trigger` (hybrid ETC, eqs. 17–19), :mod:`.backstepping`
+formulas and exact flows), :mod:`.trigger` (ETC, eqs. 17–19: rules, holds, state), :mod:`.backstepping`
 (optimal and non-optimal controllers), :mod:`.scaling` (how the networks' inputs are scaled),
 :mod:`.pd` (PD stand-in, not the paper's law),
 :mod:`.conditions` (the paper's parameter conditions).
@@ -30,17 +30,17 @@ Q_{h_{i,k}}        ``Q_h1``, ``Q_h2``               rbf.RBFBasis (inputs χ_k)
 φ_u, φ_c           ``phi_u``, ``phi_c``             eqs. (12), (13)
 δ, σ               ``delta``, ``sigma``             eq. (14)
 u_f, ω_f           ``u_f``, ``lowpass_omega``       laws.lowpass_flow (item 4, not in paper)
-u_i (held)         ``u``                            trigger.HybridTrigger, eq. (17)
+u_i (held)         ``u``                            trigger.Trigger, eq. (17)
 κ_i                ``kappa``                        laws.kappa_static / kappa_dynamic
-π_i = κ_i − u_i    ``pi``                           trigger.fires
+π_i = κ_i − u_i    ``pi``                           trigger.TriggerRule.fires
 𝓗_g                ``H_g``                          trigger.regime
 λ, λ̄, λ*           ``lam``, ``lam_bar``, ``lam_star``  eqs. (17), (18)
 ϱ, ϱ̄               ``rho``, ``rho_bar``             eqs. (17), (19)
 Υ                  ``upsilon``                      eqs. (18), (19)
 β, θ (Girard)      ``dyn_beta``, ``dyn_theta``      trigger.dynamic_update / dynamic_fires (not in paper)
-η (Girard)         ``eta_d``                        trigger.HybridTrigger (not the in-degree η_i)
+η (Girard)         ``eta_d``                        trigger.DynamicRule (not the in-degree η_i)
 τ_min, τ_max, g    ``self_tau_*``, ``self_gain``    trigger.self_bound / self_interval (not in paper)
-s_s (slope)        ``slope_s``                      trigger.HybridTrigger, hold = first-order
+s_s (slope)        ``slope_s``                      trigger.FirstOrderHold
 ε* ≈ 0.2785        ``laws.EPS_STAR``                Lemma 1
 𝓘 (nominal)        ``nominal_inertia``              input_gain = "inertia"
 =================  ===============================  =========================================

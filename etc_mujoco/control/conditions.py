@@ -16,6 +16,7 @@ prints them, stores them in summary.json and raises only under ``--strict``.
 from __future__ import annotations
 
 from ..config import ControllerConfig
+from .trigger import RULES
 
 
 def _followers(cfg: ControllerConfig, names: tuple[str, ...]) -> list[tuple[str, dict[str, float]]]:
@@ -52,7 +53,7 @@ def check_conditions(cfg: ControllerConfig) -> list[str]:
             out.append(f"phi_c = {cfg.phi_c:g} >= phi_u = {cfg.phi_u:g} breaks φ_u > φ_c (eq. 12)")
         if not cfg.phi_c > cfg.phi_u / 2:
             out.append(f"phi_c = {cfg.phi_c:g} <= phi_u/2 = {cfg.phi_u / 2:g} breaks φ_c > φ_u/2 (eq. 12)")
-    uses_relative = cfg.trigger in ("hybrid", "relative", "continuous", "dynamic", "self")
+    uses_relative = RULES[cfg.trigger].uses_relative
     etc = ("rho", "rho_bar", "lam_star", "upsilon", "lam", "lam_bar", "H_g")
     for who, v in _followers(cfg, etc):
         rho, rho_bar, lam_star = v["rho"], v["rho_bar"], v["lam_star"]

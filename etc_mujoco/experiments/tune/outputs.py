@@ -41,7 +41,7 @@ def value_savings(row: dict[str, Any], i: int) -> float:
     """Follower i's (0-based) value savings [%] of a trial row: its ``value_savings_<i+1>`` column, or,
     in a row written before values were counted, from its event savings S and the variant's hold:
     100 − values per event × (100 − S) (exact: values sent = events × values per event)."""
-    from ...control.hold import values_per_event
+    from ...control.trigger import values_per_event
 
     key = f"value_savings_{i + 1}"
     if row.get(key) not in (None, ""):
