@@ -109,8 +109,9 @@ def test_generic_preset_tracks_models_nobody_tuned(model, joint):
     )
     assert all(f["tracked"] is True for f in s["followers"]), (rms, band)
     assert s["tracking"]["line"].startswith("every follower tracked")
-    # the pre-run check found nothing to warn about (the only note allowed: the physics step was refined)
-    assert all("timestep" in w for w in s["prerun"]), s["prerun"]
+    # the pre-run check found nothing to warn about (the only notes allowed: the physics step was refined,
+    # the other motor-driven joints were locked at the home pose — finger's distal, reacher's wrist)
+    assert all("timestep" in w or "locked at the home pose" in w for w in s["prerun"]), s["prerun"]
 
 
 def test_pendulum_nominal_numbers_match_rigid_body_mechanics():
@@ -131,7 +132,7 @@ def test_pendulum_nominal_numbers_match_rigid_body_mechanics():
     np.testing.assert_allclose(nominal.force_limit(plant.model, plant.index.actuator_id, plant.index.joint_id), [1.0])
     # the dry run of y_r = A sin t: τ = I ÿ_r + b ẏ_r − m g l sin y_r, its peak over 6 s
     A = 0.1
-    m, jid = nominal._follower_alone(SUITE / "pendulum.xml", "hinge")
+    m, jid, _ = plant.followers.alone(plant.model_path, "hinge")
     dry = nominal.required_force(m, jid, C.LeaderConfig(shape="sine", amplitude=A), A, 0.0, 6.0, 0.01)
     t = np.arange(601) * 0.01
     tau = inertia * -A * np.sin(t) + b * A * np.cos(t) - m_ * g * arm * np.sin(A * np.sin(t))
@@ -246,6 +247,7 @@ def test_divergence_names_the_largest_torque():
             "leader.amplitude": 0.2,
             "disturbance.wiener_intensity": 1.0,
             "sim.duration": 1.0,
+            "scene.others": "passive",  # the wrist swings free, as the model's own motor at ctrl 0 would let it
         },
     )
     res = run(cfg)

@@ -157,8 +157,12 @@ def test_joint_without_actuator_and_wrong_actuator(tmp_path):
     with pytest.raises(ModelError, match=r"actuator 'nope' not found .*actuators: m1"):
         Plant(scene(path, actuator="nope"), np.random.default_rng(0))
     pos = write(tmp_path / "pos.xml", mjcf(SLIDER, '<position name="p" joint="x" kp="10"/>'))
-    with pytest.raises(ModelError, match=r"actuator 'p' .* is not a plain motor"):
-        Plant(scene(pos), np.random.default_rng(0))
+    refuse = scene(pos).with_overrides({"scene.servo": "refuse"})
+    with pytest.raises(ModelError, match=r"actuator 'p' .* is a position/velocity servo .*--set scene.servo=replace"):
+        Plant(refuse, np.random.default_rng(0))
+    odd = write(tmp_path / "odd.xml", mjcf(SLIDER, '<general name="g" joint="x" gaintype="affine" gainprm="1 1"/>'))
+    with pytest.raises(ModelError, match=r"actuator 'g' .* is not a plain motor .* nor a position/velocity servo"):
+        Plant(scene(odd), np.random.default_rng(0))
 
 
 def test_heterogeneous_followers_one_scene():

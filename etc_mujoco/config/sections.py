@@ -101,7 +101,11 @@ class SceneConfig:
     actuator: str = setting("", "", "", "actuator driving that joint; empty = the one whose transmission is the joint")
     spacing: float = setting(4.0, "m", "", "distance between neighbouring followers' bases (drawing only)")
     theta0: tuple[float, ...] = setting(
-        (0.0, -0.1, 0.2), "rad (or m)", "θ_i(0)", "initial joint positions, per follower"
+        (0.0, -0.1, 0.2),
+        "rad (or m)",
+        "θ_i(0)",
+        "initial joint positions, per follower, as offsets from the joint's home position (the model's "
+        "keyframe 'home', else its first, else qpos0, moved inside the joint's range; 0 on the shipped models)",
     )
     theta_dot0: tuple[float, ...] = setting(
         (0.0,), "rad/s (or m/s)", "θ̇_i(0)", "initial joint velocities (paper: not given, 0)"
@@ -125,6 +129,28 @@ class SceneConfig:
     actuators: tuple[str, ...] = setting(
         (), "", "", "per-follower actuator names; empty = scene.actuator for all; 1 or N entries"
     )
+    servo: str = setting(
+        "replace",
+        "",
+        "",
+        "a position/velocity servo on the follower joint: 'replace' it at compile time by a torque motor "
+        "of its force range, or 'refuse' the model (docs/models.md, 'Real robots')",
+    )
+    others: str = setting(
+        "lock",
+        "",
+        "",
+        "the follower model's other driven joints: 'lock' them at the home pose (dofs removed), 'hold' "
+        "them there by their own servos (plain motors: locked), or 'passive' (their actuators removed); "
+        "joints no actuator drives stay passive",
+    )
+    base: str = setting(
+        "fixed",
+        "",
+        "",
+        "a floating base (a free joint, or undriven slides of a body on the world): 'fixed' at the home "
+        "pose, hanging, or 'free'",
+    )
 
     def __post_init__(self) -> None:
         if self.n_followers < 1:
@@ -142,6 +168,9 @@ class SceneConfig:
                 )
         if any(not m for m in self.models):
             raise ConfigError(f"scene.models entries must name MJCF files, got {self.models!r}")
+        check_one_of("scene", "servo", self.servo, ("replace", "refuse"))
+        check_one_of("scene", "others", self.others, ("lock", "hold", "passive"))
+        check_one_of("scene", "base", self.base, ("fixed", "free"))
 
     def _each(self, many: tuple[str, ...], one: str) -> tuple[str, ...]:
         n = self.n_followers
@@ -217,9 +246,9 @@ class LeaderConfig:
         "auto",
         "rad (or m)",
         "",
-        "added to the scaled shape; 'auto': the follower joint's "
-        "position in the model's reference configuration (MJCF qpos0: 0 unless the joint has "
-        "a ref), i.e. the pose the model is drawn in",
+        "added to the scaled shape; 'auto': the follower joint's home position — in the model's keyframe "
+        "'home' (else its first keyframe, else qpos0: 0 unless the joint has a ref), moved inside the "
+        "joint's range when it lies outside or near a limit",
     )
     frequency: float = setting(1.0, "rad/s", "", "sine: angular frequency; chirp: start frequency")
     time_scale: float = setting(1.0, "", "", "y_r(t) = shape(t / time_scale): > 1 slows the reference down")

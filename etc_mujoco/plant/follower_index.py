@@ -144,13 +144,33 @@ def _pick_joint(c: _Candidates, joint: str) -> int:
         raise ModelError(
             f"the actuated joint{where} is {'/'.join(sorted(kinds))}; only hinge and slide joints can be followers"
         )
+    motors = [j for j in usable if any(is_motor(model, a) for a in c.joint_acts[j])]
+    if len(motors) == 1:  # one plain motor among servos: the motor's joint is the follower
+        return motors[0]
     if len(usable) > 1:
         raise ModelError(f"several actuated joints{where}: {listing}; choose one with --joint")
     return usable[0]
 
 
-def _pick_actuator(c: _Candidates, jid: int, actuator: str) -> int:
-    """The named actuator (it must drive ``jid``), or the only one that does; then: a plain motor."""
+def is_motor(model: mujoco.MjModel, a: int) -> bool:
+    """A plain motor: fixed gain, no bias, no dynamics (ctrl · gain · gear is the joint force)."""
+    return (
+        int(model.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+        and int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+        and int(model.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
+    )
+
+
+def is_servo(model: mujoco.MjModel, a: int) -> bool:
+    """A position/velocity servo: a fixed gain with an affine bias (kp, kv) or integrator dynamics."""
+    fixed = int(model.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+    affine = int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE)
+    return fixed and (affine or int(model.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_INTEGRATOR))
+
+
+def _pick_actuator(c: _Candidates, jid: int, actuator: str, servo: str = "refuse") -> int:
+    """The named actuator (it must drive ``jid``), or the only one that does; then: a plain motor,
+    or a servo when ``servo`` is "replace" (the plant replaces it by a motor)."""
     model, where = c.model, c.where
     if actuator:
         aid = mujoco.mj_name2id(model, _ACTUATOR, c.prefix + actuator)
@@ -169,16 +189,18 @@ def _pick_actuator(c: _Candidates, jid: int, actuator: str) -> int:
                 "choose one with --actuator"
             )
         aid = cands[0]
-    if (
-        int(model.actuator_gaintype[aid]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-        or int(model.actuator_biastype[aid]) != int(mujoco.mjtBias.mjBIAS_NONE)
-        or int(model.actuator_dyntype[aid]) != int(mujoco.mjtDyn.mjDYN_NONE)
-    ):
+    if is_motor(model, aid) or (servo == "replace" and is_servo(model, aid)):
+        return int(aid)
+    if is_servo(model, aid):
         raise ModelError(
-            f"actuator {c.aname(aid)!r}{where} is not a "
-            "plain motor (fixed gain, no bias, no dynamics); the controller commands a torque/force"
+            f"actuator {c.aname(aid)!r}{where} is a position/velocity servo and scene.servo = 'refuse'; the "
+            "controller commands a torque: --set scene.servo=replace swaps it for a torque motor of its force "
+            "range at compile time, or give the joint a <motor> in the model"
         )
-    return int(aid)
+    raise ModelError(
+        f"actuator {c.aname(aid)!r}{where} is not a plain motor (fixed gain, no bias, no dynamics) nor a "
+        "position/velocity servo; the controller commands a torque/force: give the joint a <motor> in the model"
+    )
 
 
 def resolve_follower(
@@ -189,6 +211,7 @@ def resolve_follower(
     source: str = "",
     *,
     names: dict[str, tuple[list[int], list[int]]] | None = None,
+    servo: str = "refuse",
 ) -> tuple[int, int]:
     """(joint id, actuator id) of the follower whose names start with ``prefix``.
 
@@ -196,11 +219,12 @@ def resolve_follower(
     several, the error lists them. ``actuator`` empty picks the actuator whose transmission is that
     joint. Raises :class:`ModelError` with the candidates when something is missing or ambiguous.
     ``names``: :func:`names_by_prefix` of the model, when resolving many followers (``prefix``
-    must then be one name part and its ``/``, like ``"f1/"``).
+    must then be one name part and its ``/``, like ``"f1/"``). ``servo = "replace"`` accepts a
+    position/velocity servo (:func:`is_servo`), which the plant then replaces by a motor.
     """
     c = _candidates(model, prefix, source, names)
     jid = _pick_joint(c, joint)
-    return jid, _pick_actuator(c, jid, actuator)
+    return jid, _pick_actuator(c, jid, actuator, servo)
 
 
-__all__ = ["FollowerIndex", "names_by_prefix", "resolve_follower", "object_name"]
+__all__ = ["FollowerIndex", "names_by_prefix", "resolve_follower", "object_name", "is_motor", "is_servo"]

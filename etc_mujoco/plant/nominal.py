@@ -37,6 +37,7 @@ import numpy.typing as npt
 from ..config import LeaderConfig, RunConfig
 from ..problem.reference import Reference
 from ..records import joint_units
+from .ranges import check_ranges
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -143,14 +144,6 @@ class DryRun:
     peak_time: float
 
 
-def _follower_alone(path: Path, joint_name: str) -> tuple[mujoco.MjModel, int]:
-    m = mujoco.MjModel.from_xml_path(str(path))
-    jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint_name)
-    if jid < 0:
-        raise KeyError(joint_name)
-    return m, jid
-
-
 def required_force(
     m: mujoco.MjModel,
     joint_id: int,
@@ -159,6 +152,7 @@ def required_force(
     offset: float,
     duration: float,
     physics_dt: float,
+    home: FloatArray | None = None,
 ) -> DryRun:
     """Dry run of the nominal model: the joint moves exactly as y_r, every other joint freely.
 
@@ -177,9 +171,10 @@ def required_force(
     steps = round(min(duration, DRY_RUN_MAX) / physics_dt)
     t = np.arange(steps + 1) * physics_dt
     yr, yrd, yrdd = (np.broadcast_to(np.asarray(v, float), t.shape) for v in ref(t))
-    qpos = m.qpos0.copy()
+    qpos = (m.qpos0 if home is None else home).copy()
     qpos[qadr] = offset
     _, bias = terms.evaluate(qpos, np.zeros(m.nv))
+    d.qpos[:] = qpos
     hold = abs(float(bias[0]))
     qpos, qvel, frc = d.qpos, d.qvel, d.qfrc_applied
     qpos[qadr], qvel[dof] = yr[0], yrd[0]
@@ -252,11 +247,11 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
     """
     idx, m = plant.index, plant.model
     limit = force_limit(m, idx.actuator_id, idx.joint_id)
-    qpos = m.qpos0.copy()
+    qpos = plant.qpos_home.copy()
     qpos[idx.qpos_adr] = y0
     inertia0, hold0 = NominalTerms(m, idx.dof_adr).evaluate(qpos, np.zeros(m.nv))
     leader = cfg.leader
-    offset = float(m.qpos0[idx.qpos_adr[0]]) if isinstance(leader.offset, str) else float(leader.offset)
+    offset = float(plant.qpos_home[idx.qpos_adr[0]]) if isinstance(leader.offset, str) else float(leader.offset)
     models = _FollowerModels(plant, leader, offset, cfg.sim.duration)
     amplitude, runs = _amplitude(cfg, plant, models, limit)
     required, hold = models.per_follower(runs)
@@ -277,6 +272,7 @@ def resolve(cfg: RunConfig, plant, y0: FloatArray) -> Resolution:
         messages=[],
         notes=list(plant.notes),
     )
+    check_ranges(plant, res.reference(leader), y0, cfg.sim.duration, cfg.sim.control_dt)
     res.messages += prerun_check(cfg, plant, models, runs, res, hold0, y0)
     return res
 
@@ -290,12 +286,7 @@ class _FollowerModels:
         self.groups: dict[tuple[str, str], list[int]] = {}  #: (file, joint) → 0-based followers
         for i in range(plant.n):
             self.groups.setdefault((str(plant.model_paths[i]), idx.joint_names[i].split("/", 1)[-1]), []).append(i)
-        self.alone: dict[tuple[str, str], tuple[mujoco.MjModel, int] | None] = {}
-        for key in self.groups:
-            try:
-                self.alone[key] = _follower_alone(Path(key[0]), key[1])
-            except (KeyError, ValueError):
-                self.alone[key] = None
+        self.alone = {key: plant.followers.alone(Path(key[0]), key[1]) for key in self.groups}
         self.n, self.leader, self.offset, self.duration = plant.n, leader, offset, duration
 
     def dry(self, amplitude: float, dt: float) -> dict[tuple[str, str], DryRun]:
@@ -305,7 +296,9 @@ class _FollowerModels:
             if found is None:
                 out[key] = DryRun(0.0, 0.0, 0.0)
                 continue
-            out[key] = required_force(found[0], found[1], self.leader, amplitude, self.offset, self.duration, dt)
+            out[key] = required_force(
+                found[0], found[1], self.leader, amplitude, self.offset, self.duration, dt, home=found[2]
+            )
         return out
 
     def per_follower(self, runs: dict[tuple[str, str], DryRun]) -> tuple[FloatArray, FloatArray]:

@@ -1,4 +1,5 @@
-"""MuJoCo's divergence warnings the physics steps watch (the physics steps of :class:`~etc_mujoco.plant.plant.Plant`)."""
+"""MuJoCo's divergence warnings the physics steps watch, and the views into MjData they read and write
+(the physics steps of :class:`~etc_mujoco.plant.plant.Plant`)."""
 
 from __future__ import annotations
 
@@ -38,3 +39,14 @@ def raise_divergence(
     if warn[BADCTRL] > ctrl_before:
         bad = int(np.argmax(~np.isfinite(ctrl) | (np.abs(ctrl) > 1e10))) + 1
         raise DivergenceError(t, bad, "MuJoCo warning BADCTRL (actuator control)", "non-finite or > 1e10")
+
+
+def field_view(field: npt.NDArray[np.float64], adr: npt.NDArray[np.int64]) -> npt.NDArray[np.float64] | None:
+    """``field[adr]`` as a view (basic slicing) when ``adr`` is evenly spaced and increasing, else ``None``."""
+    adr = np.asarray(adr)
+    if adr.size == 0:
+        return None
+    step = int(adr[1] - adr[0]) if adr.size > 1 else 1
+    if step <= 0 or not np.array_equal(adr, adr[0] + step * np.arange(adr.size)):
+        return None
+    return field[int(adr[0]) : int(adr[-1]) + 1 : step]

@@ -36,11 +36,12 @@ import numpy.typing as npt  # noqa: E402
 from ..config import RunConfig, check_divides, check_work  # noqa: E402
 from ..errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
+from .followers import Followers  # noqa: E402
 from .geoms import drawing_extra, geom_meshes, visible_geoms  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .period_times import TimeTable  # noqa: E402
-from .physics_steps import BADCTRL, BADQACC, raise_divergence  # noqa: E402
-from .scene import compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
+from .physics_steps import BADCTRL, BADQACC, field_view, raise_divergence  # noqa: E402
+from .scene import compile_alone, compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
 
 if TYPE_CHECKING:
     from ..records import MeshData
@@ -51,17 +52,6 @@ FloatArray = npt.NDArray[np.float64]
 #: Physics steps between two polls of :attr:`Plant.interrupt_check` inside one control period.
 POLL_SUBSTEPS = 1024
 _BADQACC, _BADCTRL = BADQACC, BADCTRL
-
-
-def _view(field: FloatArray, adr: npt.NDArray[np.int64]) -> FloatArray | None:
-    """``field[adr]`` as a view (basic slicing) when ``adr`` is evenly spaced and increasing, else ``None``."""
-    adr = np.asarray(adr)
-    if adr.size == 0:
-        return None
-    step = int(adr[1] - adr[0]) if adr.size > 1 else 1
-    if step <= 0 or not np.array_equal(adr, adr[0] + step * np.arange(adr.size)):
-        return None
-    return field[int(adr[0]) : int(adr[-1]) + 1 : step]
 
 
 class _Constants(NamedTuple):
@@ -126,9 +116,11 @@ class Plant:
         self.arena = compose_scene(
             list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt, period=layout_period
         )
-        self.model = compile_scene(self.arena)
+        #: each follower's model adapted alone (servo replaced, other joints locked, ...: .adapt)
+        self.followers = Followers(self.model_paths, sc, compile_alone)
+        self.model = compile_scene(self.arena, self.followers.adapter())
         #: what the plant adapted on its own (one line each; the run prints them before it starts)
-        self.notes: list[str] = []
+        self.notes: list[str] = self.followers.notes
         self._set_physics_step(force)
         self.interrupt_check: Callable[[], bool] | None = None
         self.data = mujoco.MjData(self.model)
@@ -141,6 +133,8 @@ class Plant:
                 "it cannot apply any force"
             )
         self._disturbance_settings()
+        #: the pose a run starts from, ``(nq,)``, and the ctrl holding the held servos there, ``(nu,)``
+        self.qpos_home, self.ctrl_home = self.followers.home(self.model)
         self._ctrl = np.zeros(n)
         self._nominal: NominalTerms | None = None
         self.geom_ids, self.geoms = visible_geoms(self.model, self.index.joint_id)
@@ -175,8 +169,8 @@ class Plant:
 
     def _index_followers(self) -> FollowerIndex:
         """Each follower's joint and actuator in the compiled scene (``f<i>/`` prefixes)."""
-        m, sc, n = self.model, self.cfg.scene, self.cfg.scene.n_followers
-        joints, actuators = sc.follower_joints(), sc.follower_actuators()
+        m, n = self.model, self.cfg.scene.n_followers
+        joints, actuators = self.followers.joints, self.followers.actuators
         names = names_by_prefix(m)
         ids = [
             resolve_follower(m, f"f{i + 1}/", joints[i], actuators[i], str(self.model_paths[i]), names=names)
@@ -234,12 +228,19 @@ class Plant:
     def n(self) -> int:
         return int(self.index.joint_id.shape[0])
 
+    @property
+    def home_y(self) -> FloatArray:
+        """Each follower joint's home position, ``(N,)``: ``scene.theta0`` is added to it."""
+        return self.qpos_home[self.index.qpos_adr].copy()
+
     def reset(self, y0: npt.ArrayLike, y_dot0: npt.ArrayLike) -> None:
-        """Model's reference configuration, then each follower joint set to (y0, ẏ0)."""
+        """The home pose (keyframe or qpos0, :mod:`.adapt`) and the held servos' ctrl, then each
+        follower joint set to (y0, ẏ0)."""
         mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self.qpos_home
         self.data.qpos[self.index.qpos_adr] = np.asarray(y0, dtype=float)
         self.data.qvel[self.index.dof_adr] = np.asarray(y_dot0, dtype=float)
-        self.data.ctrl[:] = 0.0
+        self.data.ctrl[:] = self.ctrl_home
         mujoco.mj_forward(self.model, self.data)
 
     @property
@@ -324,10 +325,10 @@ class Plant:
             fault_start=self._fault_start,
             need_f=bool(self._f_det or self._f_diffusion),
         )
-        self._y_view = _view(dta.qpos, idx.qpos_adr)
-        self._yd_view = _view(dta.qvel, idx.dof_adr)
-        self._qfrc_view = _view(dta.qfrc_applied, idx.dof_adr)
-        self._ctrl_view = _view(dta.ctrl, idx.actuator_id)
+        self._y_view = field_view(dta.qpos, idx.qpos_adr)
+        self._yd_view = field_view(dta.qvel, idx.dof_adr)
+        self._qfrc_view = field_view(dta.qfrc_applied, idx.dof_adr)
+        self._ctrl_view = field_view(dta.ctrl, idx.actuator_id)
         self._no_draws = np.zeros((0, n))
         self._fault_rows_zero = True  # the fault rows of _terms hold zeros (no fault period written yet)
         self._warnings = dta.warning.number  # MjData's warning counters (a live view)

@@ -105,7 +105,7 @@ def _option_value(m: mujoco.MjModel, name: str) -> object:
     return tuple(float(x) for x in v) if isinstance(v, np.ndarray) else v
 
 
-def _compile_alone(path: Path) -> mujoco.MjModel:
+def compile_alone(path: Path) -> mujoco.MjModel:
     """Compile one follower MJCF file on its own with MuJoCo: errors name the file and the line in
     it (not in dm_control's re-export), and its effective options show."""
     from absl import logging as absl_logging  # dm_control routes MuJoCo's warnings to absl
@@ -175,13 +175,15 @@ class ReplicatedScene:
     def get_assets(self) -> dict[str, bytes]:
         return self.assets
 
-    def compile(self) -> mujoco.MjModel:
-        """Parse the first chunk, attach the others at the world origin, compile."""
+    def compile(self, adapt: Callable[[mujoco.MjSpec], None] | None = None) -> mujoco.MjModel:
+        """Parse the first chunk, attach the others at the world origin, ``adapt`` the spec, compile."""
         spec = mujoco.MjSpec.from_string(self.chunks[0], assets=self.assets)
         for text in self.chunks[1:]:  # names there are "<i>/…": attach's prefix "f" makes them f<i>/…
             spec.attach(
                 mujoco.MjSpec.from_string(text, assets=self.assets), prefix="f", frame=spec.worldbody.add_frame()
             )
+        if adapt is not None:
+            adapt(spec)
         return spec.compile()
 
 
@@ -362,7 +364,7 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
     for i, path in enumerate(model_paths):
         follower = _load_mjcf(path)
         if path not in options:
-            alone = _compile_alone(path)
+            alone = compile_alone(path)
             ts = float(alone.opt.timestep)
             if physics_dt <= 0 and not (math.isfinite(ts) and ts > 0):
                 raise ModelError(
@@ -388,11 +390,12 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
     return arena
 
 
-def compile_scene(arena) -> mujoco.MjModel:
-    """Compile a composed scene; compile errors become one-line ModelErrors."""
+def compile_scene(arena, adapt: Callable[[mujoco.MjSpec], None] | None = None) -> mujoco.MjModel:
+    """Compile a composed scene, with ``adapt``'s edits on its spec when given (the followers'
+    plans, :mod:`.followers`); compile errors become one-line ModelErrors."""
     if isinstance(arena, ReplicatedScene):
         try:
-            return arena.compile()
+            return arena.compile(adapt)
         except ValueError as exc:
             raise ModelError(f"scene does not compile: {_first_line(exc)}") from None
     try:
@@ -401,7 +404,11 @@ def compile_scene(arena) -> mujoco.MjModel:
     except Exception as exc:
         raise ModelError(f"scene cannot be exported: {_first_line(exc)}") from None
     try:
-        return mujoco.MjModel.from_xml_string(xml, assets)
+        if adapt is None:
+            return mujoco.MjModel.from_xml_string(xml, assets)
+        spec = mujoco.MjSpec.from_string(xml, assets=assets)
+        adapt(spec)
+        return spec.compile()
     except ValueError as exc:
         raise ModelError(f"scene does not compile: {_first_line(exc)}") from None
 
@@ -433,6 +440,7 @@ def is_paper_arm(path: Path) -> bool:
 
 __all__ = [
     "compose_scene",
+    "compile_alone",
     "compile_scene",
     "model_file",
     "model_files",

@@ -305,32 +305,56 @@ def rms_after_cols(t: FloatArray, x: FloatArray, after: float) -> FloatArray:
 CONTROL_CAUSE = 0.1
 
 
+#: Above this share of the periods after the settle time at the joint's range limit, the limit is named.
+LIMIT_CAUSE = 0.05
+
+
 def likely_cause(
-    saturated_share: float, disturbance_share: float, control_share: float, diverged: bool
+    saturated_share: float,
+    disturbance_share: float,
+    control_share: float,
+    diverged: bool,
+    *,
+    need_share: float = 0.0,
+    limit_share: float = 0.0,
+    others: bool = False,
 ) -> tuple[str, float]:
     """The most likely reason a follower did not track: (kind, its number). In this order: it
-    diverged; it was saturated more than SATURATION_CAUSE of the time; its peak control force stayed
-    below CONTROL_CAUSE of the peak force the reference needs; the injected disturbance (RMS) exceeds
-    DISTURBANCE_CAUSE of that force; else the controller's gains or thresholds. :data:`CAUSES` words them."""
-    if diverged:
-        return "diverged", 0.0
-    if saturated_share > SATURATION_CAUSE:
-        return "saturated", saturated_share
-    if control_share < CONTROL_CAUSE:
-        return "weak", control_share
-    if disturbance_share > DISTURBANCE_CAUSE:
-        return "disturbance", disturbance_share
-    return "gains", 0.0
+    diverged; the reference needs more than the actuator's force limit (``need_share`` > 1: the
+    pre-run check said so); it was saturated more than SATURATION_CAUSE of the time; its peak
+    control force stayed below CONTROL_CAUSE of the peak force the reference needs; the injected
+    disturbance (RMS) exceeds DISTURBANCE_CAUSE of that force; the joint sat at its range limit
+    more than LIMIT_CAUSE of the time; other joints of its model move with it (``others``);
+    else the controller's gains or thresholds. :data:`CAUSES` words them (tests/test_diagnosis.py
+    provokes each)."""
+    checks = (
+        ("diverged", diverged, 0.0),
+        ("actuator", need_share > 1.0, need_share),
+        ("saturated", saturated_share > SATURATION_CAUSE, saturated_share),
+        ("weak", control_share < CONTROL_CAUSE, control_share),
+        ("disturbance", disturbance_share > DISTURBANCE_CAUSE, disturbance_share),
+        ("limit", limit_share > LIMIT_CAUSE, limit_share),
+        ("others", others, 0.0),
+    )
+    return next(((kind, value) for kind, hit, value in checks if hit), ("gains", 0.0))
 
 
 #: How each kind of :func:`likely_cause` is said; ``{v}`` is the share(s) in per cent.
 CAUSES = {
     "diverged": "diverged",
-    "saturated": "saturated {v} % of the time (the actuator is too weak for this reference)",
+    "actuator": "the reference needs {v} % of the actuator's force limit (the actuator is too weak for it: "
+    "lower leader.amplitude or leader.frequency)",
+    "saturated": "saturated {v} % of the time (the actuator is too weak for this reference: lower leader.amplitude)",
     "weak": "the control force peaks at {v} % of the force the reference needs (the gains are far too small "
     "for this model)",
-    "disturbance": "the injected disturbance (RMS) is {v} % of the force the reference needs",
-    "gains": "neither saturated, diverged nor overwhelmed by the disturbance: the controller's gains or thresholds",
+    "disturbance": "the injected disturbance (RMS) is {v} % of the force the reference needs (--set "
+    "disturbance.wiener_intensity=<smaller> or --no-noise)",
+    "limit": "the joint sat at its range limit {v} % of the time (lower leader.amplitude or move leader.offset "
+    "away from the limit)",
+    "others": "other joints of the model move with it and load it (scene.others = hold or passive): "
+    "--set scene.others=lock",
+    "gains": "neither saturated, diverged, overwhelmed by the disturbance, at a joint limit nor moved by other "
+    "joints: the controller's gains or thresholds",
 }
 
 

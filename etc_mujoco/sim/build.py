@@ -98,7 +98,7 @@ def prepare(cfg: RunConfig, plant: Plant) -> "Resolution":
     the plant's Wiener intensities are set to the resolved ones."""
     from ..plant.nominal import resolve
 
-    res = resolve(cfg, plant, initial_positions(cfg))
+    res = resolve(cfg, plant, initial_positions(cfg) + plant.home_y)
     if not np.array_equal(res.wiener, plant.wiener):
         plant.set_wiener(res.wiener)
     return res

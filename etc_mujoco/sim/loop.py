@@ -205,7 +205,7 @@ def run_loop(
 ) -> RunResult:
     """The loop of :func:`simulate` and :func:`~etc_mujoco.sim.run`: observe → control → actuate → step → record."""
     plant, ctrl = parts.plant, parts.controller
-    plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
+    plant.reset(initial_positions(cfg) + plant.home_y, np.asarray(cfg.per_follower("scene", "theta_dot0")))
     steps, dt = cfg.sim.n_steps, cfg.sim.control_dt
     observe = _Observer(cfg, parts)
     traj = Trajectory.empty(steps, plant.n, ctrl.order, tuple(ctrl.weight_names))

@@ -120,7 +120,7 @@ def tracking(
     else:
         line = (
             f"not tracked (RMS e after {m.settle_after:g} s above {band:.3g} {unit} = {m.tracked_band:g} × "
-            f"amplitude {amplitude:.3g}): {_causes(bad, sat, d_share, c_share, diverged)}"
+            f"amplitude {amplitude:.3g}): {_causes(bad, sat, d_share, c_share, diverged, _context(plant, traj, m, need, resolution))}"
         )
         if cfg.controller.preset == "paper" and bool(np.all(plant.is_paper_arm)):
             line += (
@@ -138,12 +138,44 @@ def tracking(
     }
 
 
-def _causes(bad: list[int], sat: FloatArray, d_share: FloatArray, c_share: FloatArray, diverged: BoolArray) -> str:
+def _context(plant, traj: Trajectory, m, need: FloatArray, resolution) -> tuple[FloatArray, FloatArray, list[bool]]:
+    """Per follower: the force the reference needs over the actuator's limit, the share of periods
+    after the settle time with the joint at its range limit, whether other joints of its model move."""
+    limit = resolution.force_limit if resolution is not None else np.full(plant.n, np.inf)
+    need_share = np.where(np.isfinite(limit) & (limit > 0), need / np.where(limit > 0, limit, 1.0), 0.0)
+    at_limit = np.zeros(plant.n)
+    sel = traj.t[: traj.length] >= m.settle_after - 1e-12
+    for i, j in enumerate(plant.index.joint_id):
+        if plant.model.jnt_limited[j] and np.any(sel):
+            lo, hi = plant.model.jnt_range[j]
+            y = traj.y[: traj.length][sel, i]
+            tol = 1e-3 * (hi - lo)  # within 0.1 % of the range's width of a limit
+            at_limit[i] = float(np.mean((y <= lo + tol) | (y >= hi - tol)))
+    return need_share, at_limit, [bool(p.moving) for p in plant.followers.plans]
+
+
+def _causes(
+    bad: list[int],
+    sat: FloatArray,
+    d_share: FloatArray,
+    c_share: FloatArray,
+    diverged: BoolArray,
+    context: tuple[FloatArray, FloatArray, list[bool]],
+) -> str:
     """The likely cause of each untracked follower (0-based ``bad``), followers of one cause together."""
     causes: dict[str, list[tuple[int, float]]] = {}
     d_known, c_known = np.nan_to_num(d_share), np.nan_to_num(c_share, nan=1.0)  # once, not per follower
+    need_share, at_limit, others = context
     for i in bad:
-        kind, value = metrics.likely_cause(float(sat[i]), float(d_known[i]), float(c_known[i]), bool(diverged[i]))
+        kind, value = metrics.likely_cause(
+            float(sat[i]),
+            float(d_known[i]),
+            float(c_known[i]),
+            bool(diverged[i]),
+            need_share=float(need_share[i]),
+            limit_share=float(at_limit[i]),
+            others=others[i],
+        )
         causes.setdefault(kind, []).append((i + 1, value))
     return "; ".join(
         f"{_who([i for i, _ in got])}: {metrics.say_cause(kind, [v for _, v in got])}" for kind, got in causes.items()
