@@ -5,12 +5,16 @@ shared, timings are noisy). Cases:
 
 1. the paper scene (3 followers, 15 s, full controller, no recorders) against a *physics-only*
    loop that calls ``mj_step`` on the same compiled model the same number of times (the floor);
-2. the same loop with both recorders (MCAP + rerun, opened and closed inside the timing) against
-   without (``simulate`` on one plant built outside the timing), and the file sizes; 2b. the same at
-   N = 300 (chain, 15 s) with ``record.every = RECORD_EVERY_LARGE``;
+2. the recorders' cost per MCAP message — the MCAP recorder alone and both recorders, writing one
+   captured N = 3 run — against the Foxglove SDK logging the same bytes on the same channels (the
+   *SDK floor*; :mod:`etc_mujoco.bench_recorders`); 2i/2p. the loop with both recorders (opened and
+   closed inside the timing) against without (``simulate`` on one plant built outside the timing),
+   in each ``record.encoder`` mode, and the file sizes (no goal); 2b. the same at N = 300 (chain,
+   15 s) with ``record.every = RECORD_EVERY_LARGE``;
 3. N = 300 and N = 3000 followers (chain graph) against their physics-only floors;
 4. a 100-seed Monte Carlo batched into one model against 100 sequential single runs (both end to
-   end: building the plant(s) included);
+   end: building the plant(s) included), and against the engine's own floor: the same replica-steps
+   of one replica's model through ``mujoco.rollout`` (open loop, one thread, as the batched run);
 5. the peak memory of the largest case (process peak RSS, and numpy's peak from tracemalloc).
 
 ``--quick`` shrinks everything (fewer repeats, shorter runs, N = 30 and 300, 10 seeds) so the
@@ -20,10 +24,7 @@ the measured numbers.
 
 from __future__ import annotations
 
-import dataclasses
-import os
 import resource
-import shutil
 import statistics
 import tempfile
 import time
@@ -35,13 +36,12 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from .bench_recorders import recorders_line, recorders_vs_none, recorders_vs_sdk, sdk_line
 from .config import RunConfig
 from .errors import ParameterConditionWarning
 
 if TYPE_CHECKING:
-    from .control.base import Controller
     from .plant.plant import Plant
-    from .records import RunMeta
 
 
 @dataclass(frozen=True)
@@ -147,107 +147,56 @@ def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
     }
 
 
-def recorders_vs_none(
-    cfg: RunConfig, repeats: int, every: int | None = None, encoder: str | None = None
-) -> dict[str, Any]:
-    """The loop with both recorders (MCAP + rerun: open, every period, close) against the loop
-    without them — ``simulate`` on one plant built outside the timing (so a large scene's build
-    does not dilute the ratio), runs interleaved, medians — and the sizes of the two files.
+def rollout_floor(cfg: RunConfig, replicas: int) -> tuple[Callable[[], object], dict[str, Any]]:
+    """The engine's own floor of a Monte Carlo: ``replicas`` open-loop rollouts of one replica's
+    model, ``n_steps · n_substeps`` physics steps each, through ``mujoco.rollout`` (zero control,
+    one ``MjData``: the calling thread alone, like the batched Monte Carlo with one worker), from
+    the run's initial state, into a state output allocated here (outside any timing). Returns the
+    call to time and what it does; after a call ``info["end_time"]()`` is the earliest replica's
+    final time (the state's first entry)."""
+    import mujoco
+    from mujoco import rollout
 
-    ``every``: ``record.every`` of the recording run (default: the config's); ``encoder``:
-    ``record.encoder`` (default: the config's; ``"encoder"`` in the result says which mode ran).
-    CPU time counts the recorder process too (``os.times`` of the waited-for children).
-    """
     from .plant.plant import Plant
-    from .recording.factory import encoder_mode, recorders_for
-    from .sim import build_controller, make_graph, run_meta, simulate
+    from .sim import initial_positions
 
-    k = cfg.record.every if every is None else every
-    enc = cfg.record.encoder if encoder is None else encoder
-    mode = encoder_mode(enc, every=k)  # resolved once: every repeat runs the same mode
-    cfg = cfg.replace(record=dataclasses.replace(cfg.record, every=k, encoder=mode))
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
-    graph = make_graph(cfg)
-    t_on, t_off, c_on, c_off, p_on, sizes = [], [], [], [], [], {}
-    with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
-        for rep in range(repeats):
-            run_dir = Path(tmp) / f"r{rep}"
-            run_dir.mkdir()
-            ctrl = build_controller(cfg, graph, plant)
-            meta = run_meta(cfg, plant, graph, ctrl)
-            wall, cpu, own = _timed(_recorded_run, recorders_for, cfg, run_dir, meta, ctrl, plant)
-            p_on.append(own)  # the run's process alone (not the recorder process)
-            t_on.append(wall)
-            c_on.append(cpu)
-            sizes = {p.name: p.stat().st_size for p in run_dir.iterdir()}
-            shutil.rmtree(run_dir)
-            ctrl = build_controller(cfg, graph, plant)
-            wall, cpu, _ = _timed(simulate, cfg, controller=ctrl, plant=plant)
-            t_off.append(wall)
-            c_off.append(cpu)
-    a, b = statistics.median(t_on), statistics.median(t_off)
-    return {
-        "n": cfg.scene.n_followers,
-        "duration": cfg.sim.duration,
-        "every": k,
-        "encoder": mode,
-        "with_s": a,
-        "without_s": b,
-        "ratio": a / b,
-        "cpu_ratio": statistics.median(c_on) / statistics.median(c_off),
-        "run_cpu_ratio": statistics.median(p_on) / statistics.median(c_off),
-        "mcap_mb": sizes.get("run.mcap", 0) / 1e6,
-        "rrd_mb": sizes.get("run.rrd", 0) / 1e6,
-    }
+    plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
+    m, spec = plant.model, mujoco.mjtState.mjSTATE_FULLPHYSICS
+    x0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, plant.data, x0, spec)
+    nstep = cfg.sim.n_steps * plant.n_substeps
+    init, state = np.tile(x0, (replicas, 1)), np.empty((replicas, nstep, x0.size))
+    data = mujoco.MjData(m)
+    info = {"replicas": replicas, "steps": nstep, "end_time": lambda: float(state[:, -1, 0].min())}
+    return (lambda: rollout.rollout(m, data, init, nstep=nstep, state=state)), info
 
 
-def _timed(fn: Callable[..., object], *args: object, **kwargs: object) -> tuple[float, float, float]:
-    """Wall time, CPU time and this process's own CPU time [s] of one call ``fn(*args, **kwargs)``
-    (the arguments are made before). The CPU time adds that of the child processes the call waited
-    for (the recorder process)."""
-    t0, c0, own0 = time.perf_counter(), _children_cpu(), time.process_time()
-    fn(*args, **kwargs)
-    own = time.process_time() - own0
-    return time.perf_counter() - t0, own + _children_cpu() - c0, own
-
-
-def _children_cpu() -> float:
-    """CPU time of this process's waited-for children (``os.times``, in clock ticks)."""
-    t = os.times()
-    return t.children_user + t.children_system
-
-
-def _recorded_run(
-    recorders_for: Callable[..., Any], cfg: RunConfig, run_dir: Path, meta: RunMeta, ctrl: Controller, plant: "Plant"
-) -> None:
-    """One ``simulate`` with both recorders (in ``record.encoder``'s mode), opened and closed
-    around it (case 2's timed unit)."""
-    from .sim import simulate
-
-    with recorders_for(run_dir, mcap=True, rerun=True, encoder=cfg.record.encoder) as rec:
-        rec.open(run_dir, meta)
-        res = simulate(cfg, recorder=rec, controller=ctrl, plant=plant)
-        rec.close(res.summary)
-
-
-def _recorders_line(tag: str, r: dict[str, float], goal: float) -> str:
-    return (
-        f"({tag}) loop with recorders, N = {r['n']}, {r['duration']:g} s, record.every = {r['every']}, "
-        f"encoder {r['encoder']}: MCAP + rerun "
-        f"{r['with_s']:.3f} s / without {r['without_s']:.3f} s = {r['ratio']:.2f}x   (goal <= {goal:g}x; "
-        f"CPU time {r['cpu_ratio']:.2f}x, of the run's process alone {r['run_cpu_ratio']:.2f}x); "
-        f"run.mcap {r['mcap_mb']:.1f} MB, run.rrd {r['rrd_mb']:.1f} MB   (goal <= 40 MB each)"
-    )
-
-
-def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats: int) -> dict[str, float]:
-    """A ``seeds``-replica Monte Carlo in one batched model against ``seeds`` single runs, in-process."""
+def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats: int) -> dict[str, Any]:
+    """A ``seeds``-replica Monte Carlo in one batched model against ``seeds`` single runs, in-process,
+    and against :func:`rollout_floor` of the same replica-steps (the batched run and the floor
+    alternated, medians of ``repeats``)."""
     from .montecarlo import replica_config, run_replicas
     from .sim import simulate
 
-    batched = _median_time(lambda: run_replicas(cfg, seeds, workers=1, batch=seeds), repeats)
+    floor, info = rollout_floor(cfg, seeds)
+    t_batched, t_floor = [], []
+    for _ in range(repeats):
+        t_batched.append(_median_time(lambda: run_replicas(cfg, seeds, workers=1, batch=seeds), 1))
+        t_floor.append(_median_time(floor, 1))
+    batched, rolled = statistics.median(t_batched), statistics.median(t_floor)
     seq = _median_time(lambda: [simulate(replica_config(cfg, r)) for r in range(seeds)], seq_repeats)
-    return {"seeds": seeds, "batched_s": batched, "sequential_s": seq, "speedup": seq / batched}
+    return {
+        "seeds": seeds,
+        "batched_s": batched,
+        "sequential_s": seq,
+        "speedup": seq / batched,
+        "replicas": info["replicas"],
+        "steps": info["steps"],
+        "rollout_s": rolled,
+        "end_time": info["end_time"](),
+        "floor_ratio": batched / rolled,
+    }
 
 
 def batched_sweep_vs_per_point(grid: dict[str, list[float]] | None, duration: float) -> dict[str, float]:
@@ -293,6 +242,36 @@ def peak_memory(cfg: RunConfig) -> dict[str, float]:
     }
 
 
+def _recorder_cases(plan: BenchPlan, out: dict[str, object], echo: Callable[[str], None]) -> None:
+    """(2) per message against the SDK; (2i)/(2p) the loop with recorders in each encoder mode (what
+    ``auto`` picks first); (2b) a large N."""
+    from .recording.factory import encoder_mode
+
+    n_rec, d_rec = plan.recorders_n
+    few = max(1, plan.repeats - 2)
+    out["recorders_sdk"] = r2 = recorders_vs_sdk(_cfg(3, plan.paper_duration), plan.repeats)
+    echo(sdk_line(r2))
+    first = encoder_mode("auto", every=1)  # what auto picks now first, then the other mode
+    for mode in (first, "inline" if first == "process" else "process"):
+        out[f"recorders_{mode}"] = r = recorders_vs_none(_cfg(3, plan.paper_duration), plan.repeats, encoder=mode)
+        echo(recorders_line(f"2{mode[0]}", r, None))
+    out["recorders_large"] = r = recorders_vs_none(_cfg(n_rec, d_rec, graph="chain"), few, every=RECORD_EVERY_LARGE)
+    echo(recorders_line("2b", r, 1.5))
+
+
+def _montecarlo_case(plan: BenchPlan, out: dict[str, object], echo: Callable[[str], None]) -> None:
+    """(4) batched against sequential, and against the engine's floor (``mujoco.rollout``)."""
+    mc_cfg = _cfg(3, plan.mc_duration)
+    r4 = batched_vs_sequential(mc_cfg, plan.mc_seeds, plan.repeats, plan.mc_sequential_repeats)
+    out["montecarlo"] = r4
+    echo(
+        f"(4) {r4['seeds']}-seed Monte Carlo, {plan.mc_duration:g} s: sequential {r4['sequential_s']:.2f} s / "
+        f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 20x); batched vs the engine's "
+        f"floor (mujoco.rollout, {r4['replicas']} x {r4['steps']} steps, open loop, 1 thread) "
+        f"{r4['rollout_s']:.2f} s = {r4['floor_ratio']:.2f}x   (goal <= 1.5x)"
+    )
+
+
 def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str, object]:
     """Run every case; print as it goes; return the numbers."""
     plan = QUICK if quick else FULL
@@ -305,18 +284,8 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
             f"(1) paper scene, {r1['duration']:g} s, full controller vs physics-only floor: "
             f"{r1['run_s']:.3f} s / {r1['floor_s']:.4f} s = {r1['ratio']:.1f}x   (goal <= 3x)"
         )
-        n_rec, d_rec = plan.recorders_n
+        _recorder_cases(plan, out, echo)
         few = max(1, plan.repeats - 2)  # repeats of the large cases
-        for key, tag, cfg, repeats, every, goal in (  # (2) the paper scene, (2b) a large N, sparser
-            ("recorders", "2", _cfg(3, plan.paper_duration), plan.repeats, None, 1.3),
-            ("recorders_large", "2b", _cfg(n_rec, d_rec, graph="chain"), few, RECORD_EVERY_LARGE, 1.5),
-        ):
-            out[key] = r2 = recorders_vs_none(cfg, repeats, every=every)
-            echo(_recorders_line(tag, r2, goal))
-            if key == "recorders":  # the other record.encoder too: what auto chose is load-dependent
-                other = "inline" if r2["encoder"] == "process" else "process"
-                out["recorders_" + other] = r2o = recorders_vs_none(cfg, repeats, every=every, encoder=other)
-                echo(_recorders_line(f"{tag}{other[0]}", r2o, goal))
         large = []
         for n, dur in zip(plan.large_n, plan.large_duration):
             r3 = loop_vs_floor(_cfg(n, dur, graph="chain"), few if n >= 1000 else plan.repeats)
@@ -326,12 +295,7 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
                 f"{r3['ratio']:.2f}x   (goal <= 1.3x; plant build {r3['build_s']:.1f} s, not timed)"
             )
         out["large"] = large
-        r4 = batched_vs_sequential(_cfg(3, plan.mc_duration), plan.mc_seeds, plan.repeats, plan.mc_sequential_repeats)
-        out["montecarlo"] = r4
-        echo(
-            f"(4) {r4['seeds']}-seed Monte Carlo, {plan.mc_duration:g} s: sequential {r4['sequential_s']:.2f} s / "
-            f"batched {r4['batched_s']:.2f} s = {r4['speedup']:.1f}x faster   (goal >= 20x)"
-        )
+        _montecarlo_case(plan, out, echo)
         n_big, d_big = plan.large_n[-1], plan.large_duration[-1]
         r5 = peak_memory(_cfg(n_big, d_big, graph="chain"))
         out["memory"] = r5
@@ -355,4 +319,12 @@ def bench(quick: bool = False, echo: Callable[[str], None] = print) -> dict[str,
     return out
 
 
-__all__ = ["bench", "loop_vs_floor", "physics_floor", "recorders_vs_none", "batched_vs_sequential"]
+__all__ = [
+    "batched_vs_sequential",
+    "bench",
+    "loop_vs_floor",
+    "physics_floor",
+    "recorders_vs_none",
+    "recorders_vs_sdk",
+    "rollout_floor",
+]

@@ -151,19 +151,17 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
     text = capsys.readouterr().out
     lines = {ln.split(" ", 1)[0]: ln for ln in text.splitlines() if ln.startswith("(")}
     r = json.loads(out.read_text())
-    other = "inline" if r["recorders"]["encoder"] == "process" else "process"  # (2) runs in both modes
-    assert set(lines) == {"(1)", "(2)", f"(2{other[0]})", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"}
-    assert r[f"recorders_{other}"]["encoder"] == other and f"encoder {other}" in lines[f"(2{other[0]})"]
+    assert set(lines) == {"(1)", "(2)", "(2i)", "(2p)", "(2b)", "(3)", "(4)", "(5)", "(6)", "(7)"}
     # each case ran the size the quick plan gives it, and prints the number it stored
     assert (r["paper_vs_floor"]["n"], r["paper_vs_floor"]["duration"]) == (3, QUICK.paper_duration)
     assert [x["n"] for x in r["large"]] == list(QUICK.large_n)
-    assert (r["recorders"]["n"], r["recorders"]["every"]) == (3, 1)
     assert (r["recorders_large"]["n"], r["recorders_large"]["every"]) == (QUICK.recorders_n[0], RECORD_EVERY_LARGE)
     assert r["montecarlo"]["seeds"] == QUICK.mc_seeds and r["memory"]["n"] == QUICK.large_n[-1]
     assert f"= {r['paper_vs_floor']['ratio']:.1f}x" in lines["(1)"]
-    assert (
-        f"= {r['recorders']['ratio']:.2f}x" in lines["(2)"] and f"encoder {r['recorders']['encoder']}" in lines["(2)"]
-    )
+    for mode in ("inline", "process"):  # the loop with recorders in both encoder modes, no goal
+        rec = r[f"recorders_{mode}"]
+        assert (rec["n"], rec["every"], rec["encoder"]) == (3, 1, mode)
+        assert f"= {rec['ratio']:.2f}x" in lines[f"(2{mode[0]})"] and f"encoder {mode}" in lines[f"(2{mode[0]})"]
     assert f"= {r['recorders_large']['ratio']:.2f}x" in lines["(2b)"]
     assert f"= {r['montecarlo']['speedup']:.1f}x faster" in lines["(4)"]
     for loop in [r["paper_vs_floor"], *r["large"]]:
@@ -177,11 +175,24 @@ def test_bench_quick_measures_what_it_prints(capsys, tmp_path):
         )
         assert loop["floor_s"] > 0 and loop["run_s"] > 0 and math.isfinite(loop["run_s"])
         assert loop["ratio"] == pytest.approx(loop["run_s"] / loop["floor_s"], rel=1e-12)
-    for rec in (r["recorders"], r["recorders_large"]):
+    for rec in (r["recorders_inline"], r["recorders_process"], r["recorders_large"]):
         assert rec["with_s"] > 0 and rec["without_s"] > 0 and math.isfinite(rec["cpu_ratio"])
         assert rec["ratio"] == pytest.approx(rec["with_s"] / rec["without_s"], rel=1e-12)
         assert rec["mcap_mb"] > 0 and rec["rrd_mb"] > 0  # the recorders really wrote their files
         assert rec["encoder"] in ("process", "inline") and 0 < rec["run_cpu_ratio"] <= rec["cpu_ratio"] + 1e-12
+    # (2): per message of the recorder's own file, against the SDK logging those messages
+    sdk = r["recorders_sdk"]
+    periods = round(QUICK.paper_duration / 0.01)
+    assert sdk["periods"] == periods and sdk["messages"] >= 11 * periods  # 3 × 3 follower topics, /leader, /tf
+    assert sdk["mcap_ratio"] == pytest.approx(sdk["mcap_us"] / sdk["sdk_us"], rel=1e-9)
+    assert sdk["both_ratio"] == pytest.approx(sdk["both_us"] / sdk["sdk_us"], rel=1e-9)
+    assert f"= {sdk['mcap_ratio']:.2f}x" in lines["(2)"] and f"{sdk['messages']} messages" in lines["(2)"]
+    # (4)'s floor: the same replica-steps (every replica reached the run's end) through mujoco.rollout
+    mc = r["montecarlo"]
+    assert mc["replicas"] == QUICK.mc_seeds and mc["steps"] == round(QUICK.mc_duration / 0.002)
+    assert mc["end_time"] == pytest.approx(QUICK.mc_duration, abs=1e-9)
+    assert mc["floor_ratio"] == pytest.approx(mc["batched_s"] / mc["rollout_s"], rel=1e-12)
+    assert f"= {mc['floor_ratio']:.2f}x" in lines["(4)"]
     mc = r["montecarlo"]
     assert mc["speedup"] == pytest.approx(mc["sequential_s"] / mc["batched_s"], rel=1e-12) and mc["speedup"] > 0
     assert r["sweep"]["identical"] is True and r["sweep"]["points"] > 1
@@ -386,3 +397,29 @@ def test_a_dense_graph_too_large_for_memory_is_refused_before_anything_is_built(
     monkeypatch.setattr(work, "available_memory", lambda: 64 * 2**30)
     with pytest.raises(C.ConfigError, match=r"GiB of memory .*dense 100000 x 100000 graph alone 149 GiB"):
         C.check_work(cfg)
+
+
+def test_bench_sdk_floor_logs_the_recorders_own_messages(tmp_path):
+    """Case (2)'s floor writes, through the Foxglove SDK alone, every message of the MCAP recorder's
+    file: the same topics, schemas, bytes and log times in the same order, the same metadata."""
+    from mcap.reader import make_reader
+
+    from etc_mujoco.bench_recorders import sdk_replay
+    from etc_mujoco.sim import run
+
+    cfg = C.RunConfig().with_overrides({"sim.duration": 0.2, "record.rerun": False})
+    src = run(cfg, out=tmp_path).run_dir / "run.mcap"
+    replay, n = sdk_replay(src, tmp_path / "sdk.mcap")
+    replay()
+
+    def content(path):
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            msgs = [
+                (c.topic, c.message_encoding, s.name, s.encoding, s.data, m.log_time, m.data)
+                for s, c, m in reader.iter_messages(log_time_order=False)
+            ]
+            return msgs, [(m.name, m.metadata) for m in reader.iter_metadata()]
+
+    want = content(src)
+    assert content(tmp_path / "sdk.mcap") == want and n == len(want[0]) > 20 * 11
