@@ -227,14 +227,15 @@ def test_no_tracked_file_refers_outside_the_repository():
 # ----------------------------------------------------------------------------- the learning ablation
 def test_ablation_entries_equal_the_single_runs():
     """results.json["ablation"] numbers are the per-seed single runs of each variant (oracle: sim.simulate
-    of the scenario config at seed s, spacing 0 as in the batch), and the variants' switches take effect."""
+    of the scenario config at seed s, spacing 0 as in the batch), and the variants' switches take effect;
+    a learning-study row's h_explained is 1 − var(h*_2 − ĥ_2)/var(h*_2) of those runs."""
     from etc_mujoco.experiments import ablation as A
 
     base = C.load(overrides={"sim.duration": 3.0, "disturbance.fault_t0": [2.5], "scene.spacing": 0.0})
-    entries, series = A.run_ablation(base, seeds=2)
+    entries, series = A.run_ablation(base, seeds=2, only=("full", "gradient linear"))
     assert {(e["variant"], e["scenario"]) for e in entries} == {
-        (v.name, s) for v in A.ABLATION_VARIANTS for s, _ in A.SCENARIOS
-    }
+        (v, s) for v in ("full", "no-learning", "gradient linear") for s, _ in A.SCENARIOS
+    } | {("learning off", s) for s, _ in A.PRESET_SCENARIOS}
     by = {(e["variant"], e["scenario"]): e for e in entries}
     scen, ratio = A.SCENARIOS[0]
     nl = next(v for v in A.ABLATION_VARIANTS if v.name == "no-learning")
@@ -253,9 +254,42 @@ def test_ablation_entries_equal_the_single_runs():
     assert got["rms_error_after"] == pytest.approx(np.mean(rms, axis=0).tolist(), rel=1e-9)
     assert got["rms_error_after_fault"] == pytest.approx(np.mean(rms_f, axis=0).tolist(), rel=1e-9)
     assert got["events"] == pytest.approx(np.mean(ev, axis=0).tolist())
+    assert got["values_sent"] == got["events"]  # a zero hold: one value per event
     assert got["rate"] == pytest.approx((1 - np.mean(ev, axis=0) / 300).tolist())
     assert got["diff_vs_no_learning"]["mean"] == [0.0, 0.0, 0.0]
     full = by[("full", scen)]
     assert full["rms_error_after"] != got["rms_error_after"]  # actor–critic and identifier change the run
     assert all(0.0 < x < 2.0 for x in full["identifier_error"]["step_2"])
     assert set(series) == {s for s, _ in A.SCENARIOS} and series[scen]["h_true_2"].shape == (300, 3)
+    lin = next(v for v in A.STUDY_VARIANTS if v.name == "gradient linear")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        w = simulate(A.scenario_config(base, ratio, lin).with_overrides({"sim.seed": 0})).trajectory
+    after = w.t >= 2.0
+    h, hat = w.weights["h_true_2"][after], w.weights["h_hat_2"][after]
+    expl0 = 1 - np.var(h - hat, axis=0) / np.var(h, axis=0)
+    assert A.scenario_config(base, ratio, lin).controller.identifier_basis == "linear"
+    assert np.all(expl0 != 0.0) and np.all(expl0 <= 1.0)
+    h1 = w.weights["h_true_1"][after]
+    assert np.all(np.var(h1, axis=0) > 0)  # no feed-forward: h*_1 = −η v varies, and step 1 learns it
+    assert by[("gradient linear", scen)]["h_explained"]["step_1"][0] > 0.5
+
+
+def test_answer_follows_its_numbers():
+    """The one-sentence answer says yes only when a variant beats no learning by > 5 % on every follower
+    beyond 2 s.e., and no when nothing is better beyond 2 s.e."""
+    from etc_mujoco.experiments.ablation import answer
+
+    def entry(name, rms, d, sem):
+        return {
+            "variant": name,
+            "scenario": "s",
+            "rms_error_after": [rms] * 3,
+            "diff_vs_no_learning": {"mean": [d] * 3, "sem": [sem] * 3},
+            "h_explained": {"step_2": [0.5] * 3},
+        }
+
+    none = entry("no-learning", 1.0, 0.0, 0.0)
+    assert answer([none, entry("full", 0.99, -0.01, 0.001), entry("x", 0.5, -0.5, 0.01)]).startswith("Yes")
+    assert answer([none, entry("full", 0.99, -0.01, 0.001)]).startswith("Barely")
+    assert answer([none, entry("full", 0.99, -0.01, 0.02)]).startswith("No")

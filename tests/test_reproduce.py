@@ -160,12 +160,20 @@ def test_results_json_has_the_ablation(repro):
     checked against single runs in tests/test_learning.py); report.md has the section."""
     res = json.loads((repro / "results.json").read_text())
     entries = res["ablation"]
-    assert {e["variant"] for e in entries} == {"full", "identifier-only", "actor-critic-only", "no-learning"}
-    assert len(entries) == 8 and all(e["seeds"] == 2 for e in entries)
+    names = {"full", "identifier-only", "actor-critic-only", "no-learning"}
+    assert names <= {e["variant"] for e in entries}
+    from etc_mujoco.experiments import ablation as A
+
+    study = {v.name for v in A.STUDY_VARIANTS} | {v.name for v in A.PRESET_VARIANTS}
+    assert {e["variant"] for e in entries} == names | study
+    assert len(entries) == 2 * (4 + len(A.STUDY_VARIANTS)) + 2 * len(A.PRESET_VARIANTS)
+    assert all(e["seeds"] == 2 for e in entries)
     for e in entries:
-        assert {"variant", "scenario", "rms_error_after", "events", "rate"} <= set(e)
-        assert len(e["events"]) == len(e["rate"]) == len(e["rms_error_after"]) == 3
-    assert "## Does the learning matter?" in (repro / "report.md").read_text()
+        assert {"variant", "scenario", "rms_error_after", "events", "rate", "values_sent", "h_explained"} <= set(e)
+        assert len(e["events"]) == len(e["rate"]) == len(e["rms_error_after"]) == len(e["h_explained"]["step_2"]) == 3
+    text = (repro / "report.md").read_text()
+    assert "## Does the learning matter?" in text
+    assert "**Does the learning matter?** " + A.answer(entries) in text  # the sentence of its own numbers
 
 
 def test_sweep_tiny_grid_writes_csv(tmp_path, capsys):

@@ -17,10 +17,19 @@ _ABLATION_SCENARIO = (
     "docs/paper-map.md#rbf-inputs). Base gains: the `tuned` preset's (the project's only gains that "
     "track this chirp and satisfy the paper's conditions) with the published learning gains "
     "φ_u = 13, δ = σ = 1.5; nothing was tuned for this scenario. Variants: `full` (actor–critic and "
-    "identifier), `identifier-only`, `actor-critic-only` (identifier laws off), `no-learning`; "
-    "{seeds} seeds each (the same seeds in every variant), one batched MuJoCo model "
-    "per variant. Per-follower means over the seeds; Δ is paired by seed "
-    "(docs/paper-map.md#learning-ablation).\n"
+    "identifier), `identifier-only`, `actor-critic-only` (identifier laws off), `no-learning`; then "
+    "the learning study, each row one change of the learning only: eq. (14) with δ = 100, σ = 0.001; "
+    "the gradient law δ(φ z − σŴ) (δ = 100, σ = 0.001) on the RBF nodes, on a linear basis (a "
+    "constant and the network inputs) and on both; the prediction law with a constant and a learned "
+    "input gain (the `learning` preset's identifier, δ = 30); the actor–critic with φ_u = 1.3, "
+    "φ_c = 1.0. Last, the `learning` preset in the paper scenario (its own feed-forward and gains) with "
+    'its nominal inertia ×1.5 and ×0.7 of the arm\'s, learning on and off (`kind = "non-optimal"`, '
+    "`identifier = false`). {seeds} seeds each (seeds {first}–{last}, the same in every variant), one "
+    "batched MuJoCo model per variant. Per-follower means over the seeds (the 95 % column: the "
+    "95th percentile), peak torque the largest over the seeds; values sent = events (every variant "
+    "holds one value per event); h*_2 explained = 1 − var(h*_2 − ĥ_2)/var(h*_2) after 2 s; Δ is "
+    "paired by seed against `no-learning` (the preset: against `learning off`) "
+    "(docs/paper-map.md#learning-ablation, #learning-study).\n"
 )
 
 
@@ -78,14 +87,19 @@ def _ablation_lines(rep: ReportInputs, ablation: dict[str, Any]) -> list[str]:
     """The learning ablation's scenario, table, verdict and figures (or why it did not run)."""
     lines = [
         "### A scenario where learning has something to learn\n",
-        _ABLATION_SCENARIO.format(seeds=ablation.get("seeds")),
+        _ABLATION_SCENARIO.format(
+            seeds=ablation.get("seeds"),
+            first=rep.first.sim.seed,
+            last=rep.first.sim.seed + max(int(ablation.get("seeds") or 1), 1) - 1,
+        ),
     ]
     if ablation.get("skipped"):
         return lines + [f"Not run: {ablation['skipped']}.\n"]
     entries = ablation["entries"]
     t0 = float(min(rep.first.per_follower("disturbance", "fault_t0")))
     lines.append(abl_mod.markdown(entries, rep.unit, t0, rep.first.metrics.settle_after, md_table, fmt) + "\n")
-    lines.append("**Verdict.** " + abl_mod.verdict(entries, rep.unit) + "\n")
+    lines.append("**Does the learning matter?** " + abl_mod.answer(entries) + "\n")
+    lines.append("**The paper's learning.** " + abl_mod.verdict(entries, rep.unit) + "\n")
     for scen, path in ablation.get("figures", {}).items():
         lines.append(
             f"**Identifier ĥ_k vs true h*_k, `full`, {scen}, first seed**\n\n![ablation {scen}]({rep.rel(path)})\n"
