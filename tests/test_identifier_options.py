@@ -122,3 +122,20 @@ def test_learning_preset_survives_a_wrong_model(ratio):
     assert np.all(saved >= np.array([0.80, 0.75, 0.75])), saved
     assert off.mean(axis=0).max() >= 1.3 * rms.mean(axis=0).max()
     assert check_conditions(C.load(preset="learning").controller) == []
+
+
+def test_the_transmitted_value_is_divided_by_the_gain_at_its_event():
+    """Between events the actuator holds κ_s/ĝ_s: a gain estimate that moves after the event does not move
+    the applied u (one transmission per event), the next event divides by the new ĝ."""
+    cfg = C.ControllerConfig(identifier_law="prediction", identifier_steps="last", identifier_gain=True)
+    idf = Identifier(cfg, n=2, order=2, u_factor=0.5, dt=0.01)
+    held = np.array([3.0, 3.0])
+    idf.w_gain[:, 0] = 1.0  # ĝ = 1.5
+    u, kappa, u_star = idf.apply_gain(held, held, np.array([True, True]), held)
+    assert_allclose(u, [2.0, 2.0])
+    assert_allclose(kappa, [2.0, 2.0])
+    assert_allclose(u_star, [2.0, 2.0])
+    idf.w_gain[:, 0] = 2.0  # ĝ = 2 now; follower 1 fires again, follower 2 does not
+    u, kappa, _ = idf.apply_gain(held, held, np.array([True, False]), held)
+    assert_allclose(u, [1.5, 2.0])  # follower 2 still holds 3/1.5
+    assert_allclose(kappa, [1.5, 1.5])  # the candidate at the current ĝ

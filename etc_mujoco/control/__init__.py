@@ -29,6 +29,10 @@ Q_{h_{i,k}}        ``Q_h1``, ``Q_h2``               rbf.RBFBasis (inputs χ_k)
 Ŵ_{h_{i,k}}        ``W_h[k]``                       laws.identifier_rate / identifier_flow
 φ_u, φ_c           ``phi_u``, ``phi_c``             eqs. (12), (13)
 δ, σ               ``delta``, ``sigma``             eq. (14)
+ŵ_0, ŵ (linear)    ``Identifier.W_lin[k]``          identifier.Identifier.linear (not in paper)
+ĝ, ŵ_g, B          ``gain()``, ``w_gain``,          identifier.Identifier.apply_gain (not in paper)
+                   ``gain_bound``
+ε (equation err.)  ``eps``                          identifier.Identifier.predict_update (not in paper)
 u_f, ω_f           ``u_f``, ``lowpass_omega``       laws.lowpass_flow (item 4, not in paper)
 u_i (held)         ``u``                            trigger.Trigger, eq. (17)
 κ_i                ``kappa``                        laws.kappa_static / kappa_dynamic
