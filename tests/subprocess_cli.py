@@ -52,3 +52,15 @@ def etc(
         timeout=timeout,
         preexec_fn=child_default_sigint,
     )
+
+
+def popen_run(*args: str, cwd: Path | None = None, env: dict | None = None) -> subprocess.Popen:
+    """``etc-mujoco run ARGS`` started in a child, its stdout and stderr as text pipes."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "etc_mujoco", "run", *args],
+        cwd=cwd,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )

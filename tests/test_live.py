@@ -149,8 +149,8 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
 @pytest.mark.parametrize("encoder", ["process", "inline"])
 def test_live_rerun_grpc_server_receives_the_rrd_content(tmp_path: Path, encoder: str) -> None:
     """An in-process rerun gRPC server (rerun-sdk's serve_grpc) receives the run; what the wheel's
-    `rerun --save` client then reads from it equals the run.rrd series. With the recorder process
-    the gRPC sink lives in the child."""
+    `rerun --save` client then reads from it equals the run.rrd series. In both encoder modes the
+    gRPC sink lives in a live process of its own (recording.live_rerun), never on the file's stream."""
     import rerun as rr
 
     port = _free_port()

@@ -55,7 +55,29 @@ def _add_run_parser(sub: Any) -> None:
         "rerun+grpc://HOST:PORT (a running viewer), foxglove[:PORT] (a WebSocket server on "
         "127.0.0.1, default port 8765); repeatable. The files written do not change",
     )
+    r.add_argument(
+        "--realtime",
+        type=_factor,
+        nargs="?",
+        const=1.0,
+        metavar="FACTOR",
+        help="pace the loop to wall time, FACTOR simulated seconds per second (default 1 with "
+        "--live, else off; 0: as fast as it goes). The files written do not change",
+    )
     add_common_args(r, "print only the run directory (no table, no warnings, no progress bar)")
+
+
+def _factor(text: str) -> float:
+    """``--realtime``'s value: a finite number >= 0."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
 
 
 def _add_config_parser(sub: Any) -> None:
@@ -156,6 +178,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                     live=live if args.live else None,
                     force=args.force,
                     on_start=display.started,
+                    realtime=(1.0 if args.live else 0.0) if args.realtime is None else args.realtime,
                 )
     finally:
         display.close()

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 from ..errors import ConfigError
 from .base import MCAP_FILE, RRD_FILE, MultiRecorder, Recorder
 from .live import Live
+from .live_rerun import LiveRerun
 from .mcap_recorder import McapRecorder, read_mcap_recovering
 from .rerun_recorder import RerunRecorder
 
@@ -48,22 +49,27 @@ __all__ = [
 ]
 
 
-def make_recorders(run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None) -> MultiRecorder:
+def make_recorders(
+    run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None, live_rerun: bool = True
+) -> MultiRecorder:
     """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``, plus the
-    live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`), which ride on the same
-    recorders (a Foxglove server on the MCAP recorder's channels, a gRPC sink on the rerun stream)."""
+    live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`): a Foxglove server on
+    the MCAP recorder's channels, and (``live_rerun``) the rerun viewer's stream, which runs in a
+    process of its own (:class:`~etc_mujoco.recording.live_rerun.LiveRerun`: a stalled viewer is
+    dropped, never waited for), never on the file's recording stream."""
     run_dir = Path(run_dir)
     recorders: list[Recorder] = []
     fox = live is not None and live.context is not None
-    rerun_url = live.rerun_url if live is not None else None
     if mcap or fox:
         recorders.append(
             McapRecorder(
                 run_dir / MCAP_FILE if mcap else None, context=live.context if live is not None and fox else None
             )
         )
-    if rerun or rerun_url:
-        recorders.append(RerunRecorder(run_dir / RRD_FILE if rerun else None, live_url=rerun_url))
+    if rerun:
+        recorders.append(RerunRecorder(run_dir / RRD_FILE))
+    if live_rerun and live is not None and live.rerun_url is not None:
+        recorders.append(LiveRerun(live.rerun_url, outcome=live.outcome))
     return MultiRecorder(recorders)
 
 
@@ -125,8 +131,13 @@ def recorders_for(
     :class:`~etc_mujoco.runtime.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
     if encoder not in ("process", "inline"):
         raise ValueError(f"recorders_for: encoder {encoder!r} (resolve auto with encoder_mode first)")
-    if encoder == "inline" or not (mcap or rerun or live is not None):  # nothing to encode: no process
+    if encoder == "inline" or not (mcap or rerun):  # no file to encode: no recorder process
         return make_recorders(run_dir, mcap, rerun, live=live)
     from .process import ProcessRecorder
 
-    return ProcessRecorder(functools.partial(make_recorders, run_dir, mcap, rerun, live=live), disk=disk)
+    files = ProcessRecorder(
+        functools.partial(make_recorders, run_dir, mcap, rerun, live=live, live_rerun=False), disk=disk
+    )
+    if live is None or live.rerun_url is None:
+        return files
+    return MultiRecorder([files, LiveRerun(live.rerun_url, outcome=live.outcome)])  # in its own process

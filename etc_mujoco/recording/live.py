@@ -26,7 +26,7 @@ from urllib.parse import urlsplit
 
 from ..errors import ConfigError, EtcError
 
-DEFAULT_RERUN_PORT = 9876
+DEFAULT_RERUN_PORT = 9876  # the rerun viewer's usual gRPC port: a spawned one takes it if it is free
 DEFAULT_FOXGLOVE_PORT = 8765
 #: Seconds to wait for a viewer to accept a connection (probe, or after spawning one).
 CONNECT_TIMEOUT = 5.0
@@ -113,6 +113,8 @@ class Live:
     context: Any = None  # foxglove.Context shared with the McapRecorder
     server: Any = None  # foxglove WebSocketServer
     foxglove_port: int | None = None
+    #: What happened to each live target (``summary.json``'s ``live``), e.g. a dropped rerun stream.
+    outcome: dict[str, str] = field(default_factory=dict)
 
     def close(self) -> None:
         server, self.server = self.server, None
@@ -137,7 +139,7 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
     live = Live(targets=targets)
     try:
         if targets.rerun == "spawn":
-            live.rerun_url = _spawn_rerun()
+            live.rerun_url = _spawn_rerun(echo)
         elif targets.rerun is not None:
             parts = urlsplit(targets.rerun)
             assert parts.hostname is not None and parts.port is not None
@@ -175,28 +177,28 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
     return live
 
 
-def _spawn_rerun() -> str:
-    """Start the wheel's rerun viewer (its gRPC server on :data:`DEFAULT_RERUN_PORT`) and wait for it."""
-    import rerun as rr
-
+def _spawn_rerun(echo: IO[str]) -> str:
+    """Start the wheel's rerun viewer (:func:`~etc_mujoco.recording.live_rerun.spawn_viewer`) and say where."""
     from ..runtime.environment import has_display
+    from .live_rerun import SpawnError, spawn_viewer
 
-    url = f"rerun+http://127.0.0.1:{DEFAULT_RERUN_PORT}/proxy"
-    if _reachable("127.0.0.1", DEFAULT_RERUN_PORT, 0.2) is None:
-        return url  # a viewer is already running there
     if not has_display():
         raise LiveError(
             "--live rerun: no display to open the rerun viewer on (DISPLAY and WAYLAND_DISPLAY are "
             "unset); start `rerun --serve-grpc` somewhere and use --live rerun+grpc://HOST:PORT"
         )
     try:
-        rr.spawn(port=DEFAULT_RERUN_PORT, connect=False)
-    except Exception as e:  # noqa: BLE001 - whatever the SDK raises: one line
-        raise LiveError(f"--live rerun: cannot start the rerun viewer ({e})") from None
-    err = _reachable("127.0.0.1", DEFAULT_RERUN_PORT, CONNECT_TIMEOUT, retry=True)
-    if err is not None:
-        raise LiveError(f"--live rerun: the rerun viewer did not come up on port {DEFAULT_RERUN_PORT} ({err})")
-    return url
+        pid, port = spawn_viewer(DEFAULT_RERUN_PORT)
+    except SpawnError as e:
+        raise LiveError(str(e)) from None
+    taken = (
+        ""
+        if port == DEFAULT_RERUN_PORT
+        else f"; 127.0.0.1:{DEFAULT_RERUN_PORT} is taken by another program, which gets nothing "
+        f"(--live rerun+grpc://127.0.0.1:{DEFAULT_RERUN_PORT} streams to it)"
+    )
+    print(f"live: spawned the rerun viewer (pid {pid}) on 127.0.0.1:{port}{taken}", file=echo, flush=True)
+    return f"rerun+http://127.0.0.1:{port}/proxy"
 
 
 __all__ = ["Live", "LiveError", "LiveTargets", "open_live", "parse_live"]

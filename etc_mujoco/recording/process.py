@@ -18,6 +18,9 @@ Failure semantics (docs/recordings.md, "The recorder process"):
   the parent never blocks, and then closes the files with the parent's summary, as inline.
 * A child that dies (killed) makes the parent's next send, flush or close raise
   :class:`RecorderProcessError` — never a hang.
+* With a ``timeout`` (the live rerun stream, :mod:`etc_mujoco.recording.live_rerun`) every wait
+  for the child lasts at most that long, and less once Ctrl-C/SIGTERM was asked for: then
+  :class:`RecorderTimeout`; :meth:`ProcessRecorder.abandon` kills a child that is stuck.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import time
 import weakref
 from pathlib import Path
 from types import TracebackType
@@ -37,14 +41,14 @@ import numpy as np
 
 from ..errors import EtcError
 from ..records import RunMeta, StepRecord
-from ..runtime.interrupts import STOP_SIGNALS
+from ..runtime.interrupts import STOP_SIGNALS, active_stop
 from .pack import Flattener, RowLayout, Unpackable
 
 if TYPE_CHECKING:
     from ..runtime.rundir import DiskWatch
     from .base import Recorder
 
-__all__ = ["ProcessRecorder", "RecorderProcessError"]
+__all__ = ["ProcessRecorder", "RecorderProcessError", "RecorderTimeout"]
 
 #: A block of rows goes to the child once it holds this many floats (512 kB) or :data:`BLOCK_ROWS` rows.
 BLOCK_FLOATS = 64 * 1024
@@ -70,6 +74,12 @@ class RecorderProcessError(EtcError):
     exit_code = 1
 
 
+class RecorderTimeout(EtcError):
+    """A wait for the recorder process ran out (its ``timeout``), or a signal asked to stop waiting."""
+
+    exit_code = 1
+
+
 class ProcessRecorder:
     """A :class:`~etc_mujoco.recording.base.Recorder` whose recorders run in a forked child.
 
@@ -78,11 +88,17 @@ class ProcessRecorder:
             ``lambda: make_recorders(run_dir, mcap=True, rerun=True)``.
         disk: the run's :class:`~etc_mujoco.runtime.rundir.DiskWatch`; the child's copy of it sees the MCAP
             sink's full-disk warnings (they are logged in the child) and the parent's is told.
+        timeout: seconds any one wait for the child may last (``None``: no limit, the files'
+            recorders); a wait that runs out, or that a signal interrupts, raises
+            :class:`RecorderTimeout`.
     """
 
-    def __init__(self, factory: Callable[[], Recorder], *, disk: DiskWatch | None = None) -> None:
+    def __init__(
+        self, factory: Callable[[], Recorder], *, disk: DiskWatch | None = None, timeout: float | None = None
+    ) -> None:
         self._factory = factory
         self._disk = disk
+        self._timeout = timeout
         self._proc: Any = None
         self._send_conn: Any = None
         self._reply_conn: Any = None
@@ -214,7 +230,21 @@ class ProcessRecorder:
         for conn in (self._send_conn, self._reply_conn):
             _OPEN_ENDS.discard(conn)
             conn.close()
-        self._proc.join()
+        self._proc.join(self._timeout)
+        if self._proc.is_alive():  # only with a timeout: a child stuck past it
+            self.abandon()
+
+    def abandon(self) -> None:
+        """Kill the child if it still runs and let go of it (no more waits); idempotent."""
+        self._closed = True
+        if self._proc is None:
+            return
+        if self._proc.is_alive():
+            self._proc.kill()  # it ignores SIGTERM; what it holds is never the run's files
+        self._proc.join(5)
+        for conn in (self._send_conn, self._reply_conn):
+            _OPEN_ENDS.discard(conn)
+            conn.close()
 
     def __enter__(self) -> ProcessRecorder:
         return self
@@ -253,6 +283,8 @@ class ProcessRecorder:
         disk, raise its error (a full disk's as ENOSPC, as :class:`~etc_mujoco.runtime.rundir.DiskWatch`
         raises it inline), or :class:`RecorderProcessError` when it is gone. Returns its kind."""
         try:
+            if self._timeout is not None:
+                self._wait_reply(self._timeout)
             msg = self._reply_conn.recv()
         except (EOFError, OSError):
             raise self._died() from None
@@ -268,6 +300,17 @@ class ProcessRecorder:
                     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self._disk.run_dir)) from msg[1]
                 raise msg[1]
         return kind
+
+    def _wait_reply(self, timeout: float) -> None:
+        """Until the child has sent something: at most ``timeout`` s, polled every 0.1 s so that a
+        Ctrl-C/SIGTERM of the run ends the wait within a second."""
+        deadline = time.monotonic() + timeout
+        while not self._reply_conn.poll(min(0.1, max(0.0, deadline - time.monotonic()))):
+            stop = active_stop()
+            if stop is not None and stop.requested:
+                raise RecorderTimeout(f"{stop.signal}: no more waiting for it")
+            if time.monotonic() >= deadline:
+                raise RecorderTimeout(f"no answer within {timeout:g} s")
 
     def _note_disk(self, full: bool) -> None:
         if full and self._disk is not None:

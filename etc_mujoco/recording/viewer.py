@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -58,7 +59,12 @@ def view(run_dir: Path, *, web: bool = False) -> int:
             f"Copy {path} to a machine with a display and run `rerun {path.name}`, "
             f"or serve the web viewer: `rerun --web-viewer {path}`."
         )
-    cmd = [*rerun_command(), *(["--web-viewer"] if web else []), str(path)]
+    # a free port of its own: the rerun CLI hands the file to whatever listens on its port (9876 by
+    # default) and even --new probes it; --bind: the viewer's gRPC server on the loopback only
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cmd = [*rerun_command(), "--port", str(port), "--bind", "127.0.0.1", *(["--web-viewer"] if web else []), str(path)]
     try:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
     except OSError as e:

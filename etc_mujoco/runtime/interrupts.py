@@ -38,6 +38,12 @@ _ACTIVE_STOP: StopRequest | None = None
 _POOL_WORKER = False
 
 
+def active_stop() -> StopRequest | None:
+    """The request of the :func:`deferred_interrupts` in force, if any: a wait that must answer a
+    signal within a second (a live viewer's, ``--live-wait``) reads it."""
+    return _ACTIVE_STOP
+
+
 def mark_pool_worker() -> None:
     """This process is a pool worker (etc_mujoco.runtime.executor): its parent owns Ctrl-C and SIGTERM
     must end it at once, so :func:`deferred_interrupts` installs nothing here."""
@@ -92,4 +98,4 @@ def deferred_interrupts() -> Iterator[StopRequest]:
             signal.signal(sig, old if old is not None else signal.SIG_DFL)
 
 
-__all__ = ["STOP_SIGNALS", "StopRequest", "deferred_interrupts", "is_pool_worker", "mark_pool_worker"]
+__all__ = ["STOP_SIGNALS", "StopRequest", "active_stop", "deferred_interrupts", "is_pool_worker", "mark_pool_worker"]

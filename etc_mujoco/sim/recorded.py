@@ -18,6 +18,7 @@ from ..plant.plant import Plant
 from ..problem.graph import Graph
 from ..records import RunMeta, StepRecord
 from ..runtime.interrupts import StopRequest, deferred_interrupts
+from ..runtime.pacing import Pacer
 from ..runtime.rundir import DiskWatch, finish_failed, new_run_dir, versions, write_json_atomic
 from .build import build_run
 from .loop import run_loop
@@ -56,10 +57,11 @@ class _Counting:
     """The recorders, counting the periods handed to them whole: when a second Ctrl-C ends a run
     before the loop returns, summary.json still says how far the recordings go."""
 
-    def __init__(self, inner: Recorder, disk: DiskWatch | None = None) -> None:
+    def __init__(self, inner: Recorder, disk: DiskWatch | None = None, pacer: Pacer | None = None) -> None:
         self.inner = inner
         self.periods = 0
         self.disk = disk
+        self.pacer = pacer
 
     def open(self, run_dir: Path, meta: RunMeta) -> None:
         self.inner.open(run_dir, meta)
@@ -69,6 +71,8 @@ class _Counting:
         self.periods += 1
         if self.disk is not None and self.periods % DISK_CHECK_PERIODS == 0:
             self.disk.check()  # a full disk ends the run (OSError ENOSPC) instead of losing every period after
+        if self.pacer is not None:
+            self.pacer.wait(float(rec.t))
 
     def flush(self) -> None:
         self.inner.flush()
@@ -88,6 +92,7 @@ def run(
     live: Live | None = None,
     force: bool = False,
     on_start: Callable[[Path, list[str]], None] | None = None,
+    realtime: float = 0.0,
 ) -> RunResult:
     """Run ``cfg`` into a new run directory under ``out`` (default :func:`~etc_mujoco.config.default_logs_dir`).
 
@@ -97,9 +102,11 @@ def run(
     the end — also after a divergence or Ctrl-C, with the status in it. ``live``: the live streams
     of ``--live`` (:func:`etc_mujoco.recording.live.open_live`), fed by the same recorders.
     ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
-    the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`).
+    the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`). ``realtime`` > 0 paces the
+    loop to that many simulated seconds per wall second (:class:`~etc_mujoco.runtime.pacing.Pacer`;
+    the files are the same).
     """
-    from ..recording.factory import encoder_mode, recorders_for
+    from ..recording.factory import encoder_mode
 
     parts = build_run(cfg, base=base, strict=strict, force=force)  # validates model, graph, controller, work
     assert parts.graph is not None
@@ -116,12 +123,7 @@ def run(
             (run_dir / "config.toml").write_text(meta.config_toml)
             if on_start is not None:  # before anything runs: where, and what the pre-run check found
                 on_start(run_dir, parts.resolution.notes + parts.resolution.messages)
-            recorders = _Counting(
-                recorders_for(
-                    run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live, encoder=encoder, disk=disk
-                ),
-                disk,
-            )
+            recorders = _recorders(cfg, run_dir, live, encoder, disk, realtime)
             recorders.open(run_dir, meta)
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
             result = run_loop(cfg, parts, recorder=recorders, progress=progress)  # type: ignore[arg-type]
@@ -132,10 +134,28 @@ def run(
             _end_failed(exc, cfg, meta, run_dir, recorders, result, stop, disk)  # raises instead of exc, if it must
             raise
         disk.close()  # the reserve goes before the listing below
-        result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
-        write_json_atomic(run_dir / "summary.json", result.summary)
+        _write_summary(result, run_dir, live)
     result.run_dir = run_dir
     return result
+
+
+def _recorders(
+    cfg: RunConfig, run_dir: Path, live: Live | None, encoder: str, disk: DiskWatch, realtime: float
+) -> _Counting:
+    """The run's recorders (and live streams), counted, paced to ``realtime`` when > 0."""
+    from ..recording.factory import recorders_for
+
+    inner = recorders_for(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live, encoder=encoder, disk=disk)
+    return _Counting(inner, disk, Pacer(realtime) if realtime > 0 else None)
+
+
+def _write_summary(result: RunResult, run_dir: Path, live: Live | None) -> None:
+    """summary.json of a run whose recordings are closed: its files, and what the live viewers got
+    (the status stays the run's own: a dropped viewer is not a failed run)."""
+    if live is not None and live.outcome:
+        result.summary["live"] = dict(live.outcome)
+    result.summary["files"] = sorted(p.name for p in run_dir.iterdir()) + ["summary.json"]
+    write_json_atomic(run_dir / "summary.json", result.summary)
 
 
 def _end_failed(
