@@ -228,6 +228,9 @@ def test_live_targets_are_checked_before_anything_is_written(tmp_path: Path) -> 
         (["--live", "bogus"], 2, "unknown target"),
         (["--live", "foxglove:99999"], 2, "0..65535"),
         (["--live", "rerun+grpc://[::1"], 2, "expected rerun+grpc://HOST:PORT"),  # urlsplit's ValueError
+        (["--live-wait"], 2, "need --live foxglove"),
+        (["--live", "foxglove:0", "--live-origin", "ftp://x"], 2, "expected an origin"),
+        (["--realtime", "-1"], 2, "expected a finite number >= 0"),
         (["--live", f"rerun+grpc://127.0.0.1:{_free_port()}"], 1, "no rerun viewer listening"),
     ):
         r = subprocess.run(

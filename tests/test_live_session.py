@@ -28,6 +28,20 @@ def _cli(*args: str) -> subprocess.Popen:
     return popen_run(*args, cwd=ROOT)
 
 
+def _stderr_line(proc: subprocess.Popen, prefix: str, timeout: float = 120) -> tuple[str, list[str]]:
+    """The first stderr line starting with ``prefix``, and the lines before it."""
+    deadline = time.monotonic() + timeout
+    assert proc.stderr is not None
+    seen: list[str] = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if line.startswith(prefix):
+            return line, seen
+        assert line or proc.poll() is None, f"the run ended without printing {prefix!r}: {seen}"
+        seen.append(line)
+    raise AssertionError(f"no {prefix!r} line within {timeout} s")
+
+
 def test_the_rerun_blueprint_has_the_views_docs_recordings_lists() -> None:
     """docs/recordings.md, "Default blueprint": per follower tab, 7 views for the paper controller
     (tracking, control & events, weights, inter-event/K_u, applied/saturation, identifier, RBF
@@ -282,3 +296,165 @@ def test_view_opens_its_own_viewer_and_hands_nothing_to_what_holds_9876(
             proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+# -- a person joins with the official Foxglove client ----------------------------------------------------
+NODE_NEEDED = ("@foxglove/ws-protocol", "ws")
+
+
+def _node_modules() -> Path:
+    modules = Path(os.environ.get("ETC_MUJOCO_NODE_MODULES", ROOT / ".ci/node/node_modules"))
+    if shutil.which("node") is None or not all((modules / name).is_dir() for name in NODE_NEEDED):
+        pytest.skip(f"node or the npm packages {', '.join(NODE_NEEDED)} are absent (.ci/run installs them)")
+    return modules
+
+
+def _reap(*procs: subprocess.Popen | None) -> None:
+    """Kill what a failed test left running."""
+    for p in procs:
+        if p is not None and p.poll() is None:
+            p.kill()
+
+
+def _join(modules: Path, url: str, delay_ms: int) -> subprocess.Popen:
+    """tests/node/live_client.cjs: FoxgloveClient, default subprotocol, subscribing after ``delay_ms``."""
+    return subprocess.Popen(
+        ["node", str(ROOT / "tests/node/live_client.cjs"), url, str(delay_ms)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "NODE_PATH": str(modules)},
+    )
+
+
+def _file_times(run_dir: Path) -> dict[str, list[int]]:
+    times: dict[str, list[int]] = {}
+    with open(run_dir / "run.mcap", "rb") as f:
+        for _, c, m in make_reader(f).iter_messages(log_time_order=False):
+            times.setdefault(c.topic, []).append(m.log_time)
+    return times
+
+
+def test_the_official_client_joins_2_s_late_and_gets_the_scene_and_every_period(tmp_path: Path) -> None:
+    """``@foxglove/ws-protocol``'s FoxgloveClient with its default subprotocol (foxglove.websocket.v1,
+    which the SDK alone answers with 400) joins ``--live foxglove --live-wait`` and subscribes 2 s
+    after the address is printed: the loop waits for it; it gets /scene and, on every topic, every
+    recorded period from its first message to the end, equal to the file's log times."""
+    modules = _node_modules()
+    proc = _cli("--duration", "2", "--live", "foxglove:0", "--live-wait", "--no-rerun", "--out", str(tmp_path))
+    try:
+        line, _ = _stderr_line(proc, "live: Foxglove WebSocket server on ")
+        client = _join(modules, line.split(" on ", 1)[1].split()[0], 2000)
+        got_out, client_err = client.communicate(timeout=180)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        _reap(proc, locals().get("client"))
+    got = json.loads(got_out)
+    assert got.get("status") is None and got["protocol"] == "foxglove.websocket.v1", (got, client_err)
+    assert proc.returncode == 0, err
+    assert "live: a client subscribed; the run starts" in err
+    file_times = _file_times(_run_dir(out))
+    assert [int(t) for t in got["topics"]["/scene"]] == file_times["/scene"]
+    for topic in ("/follower/1/state", "/follower/3/weights", "/disturbance/2", "/leader", "/tf"):
+        seen = sorted({int(t) for t in got["topics"][topic]})
+        assert seen == [t for t in file_times[topic] if t >= seen[0]], topic
+        assert len(seen) >= 0.9 * len(file_times[topic]), (topic, seen[0])  # the loop waited for it
+
+
+def test_a_client_joining_after_the_run_gets_the_last_message_of_every_topic(tmp_path: Path) -> None:
+    """``--live-hold``: after the run the server stays up (one line says so) until Ctrl-C, and a
+    client that subscribes then gets each topic's last message — /scene included (the SDK itself
+    keeps none); Ctrl-C ends it with the run's own exit code."""
+    modules = _node_modules()
+    proc = _cli("--duration", "1", "--live", "foxglove:0", "--live-hold", "--no-rerun", "--out", str(tmp_path))
+    try:
+        line, _ = _stderr_line(proc, "live: Foxglove WebSocket server on ")
+        _stderr_line(proc, "live: the run is over; the Foxglove server stays up on ws://127.0.0.1:")
+        client = _join(modules, line.split(" on ", 1)[1].split()[0], 500)
+        time.sleep(5)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+        got_out, _ = client.communicate(timeout=60)
+    finally:
+        _reap(proc, locals().get("client"))
+    assert proc.returncode == 0
+    file_times = _file_times(_run_dir(out))
+    got = json.loads(got_out)["topics"]
+    assert set(got) == set(file_times)
+    assert {topic: [int(t) for t in ts] for topic, ts in got.items()} == {t: [v[-1]] for t, v in file_times.items()}
+
+
+def test_realtime_paces_a_3_s_run_to_at_least_2_7_s_of_wall_time(tmp_path: Path) -> None:
+    """``--realtime`` (factor 1, the default under --live) paces the loop to wall time; the run
+    writes the same messages as unpaced."""
+    from etc_mujoco import sim
+    from etc_mujoco.cli import build_parser
+    from etc_mujoco.cli.scenario import config_from_args
+
+    args = build_parser().parse_args(["run", "--duration", "3", "--realtime"])
+    assert args.realtime == 1.0
+    cfg = config_from_args(args).with_overrides({"record.rerun": False})
+    t0 = time.monotonic()
+    paced = sim.run(cfg, out=tmp_path / "paced", realtime=args.realtime)
+    assert time.monotonic() - t0 >= 2.7
+    fast = sim.run(cfg, out=tmp_path / "fast")
+    assert fast.summary["wall_time"] < paced.summary["wall_time"]
+
+    def messages(d: Path) -> list[tuple[str, int, bytes]]:
+        with open(d / "run.mcap", "rb") as f:
+            return [(c.topic, m.log_time, bytes(m.data)) for _, c, m in make_reader(f).iter_messages()]
+
+    assert messages(paced.run_dir) == messages(fast.run_dir)
+
+
+# -- who may connect ----------------------------------------------------------------------------------
+def _handshake(port: int, origin: str | None, host: str = "127.0.0.1", protocol: str = "foxglove.sdk.v1") -> str:
+    """The status line of a WebSocket upgrade request to 127.0.0.1:``port``."""
+    head = [
+        "GET / HTTP/1.1",
+        f"Host: {host}:{port}",
+        "Upgrade: websocket",
+        "Connection: Upgrade",
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+        "Sec-WebSocket-Version: 13",
+        f"Sec-WebSocket-Protocol: {protocol}",
+        *([f"Origin: {origin}"] if origin is not None else []),
+    ]
+    with socket.create_connection(("127.0.0.1", port), timeout=20) as s:
+        s.sendall(("\r\n".join(head) + "\r\n\r\n").encode())
+        return s.recv(4096).decode("latin-1").split("\r\n", 1)[0]
+
+
+def test_only_local_origins_may_connect_unless_allowed(tmp_path: Path) -> None:
+    """A web page open during the run could read the live stream (the SDK accepts any Origin/Host):
+    now a foreign Origin gets 403 (one warning line naming --live-origin), a foreign Host (DNS
+    rebinding) 400; programs (no Origin), local pages and the origins of --live-origin get 101."""
+    proc = _cli(
+        "--duration", "1", "--live", "foxglove:0", "--live-wait", "60", "--live-origin", "https://app.foxglove.dev",
+        "--no-rerun", "--no-mcap", "--out", str(tmp_path),
+    )  # fmt: skip
+    try:
+        line, _ = _stderr_line(proc, "live: Foxglove WebSocket server on ")
+        port = int(line.split("ws://127.0.0.1:", 1)[1].split()[0])
+        assert _handshake(port, "https://evil.example").startswith("HTTP/1.1 403")
+        assert _handshake(port, None, host="evil.example").startswith("HTTP/1.1 400")
+        for origin in (None, "http://localhost:8080", "file://", "https://app.foxglove.dev"):
+            assert _handshake(port, origin).startswith("HTTP/1.1 101"), origin
+        assert _handshake(port, None, protocol="foxglove.websocket.v1").startswith("HTTP/1.1 101")
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    refused = [ln for ln in err.splitlines() if "refused a Foxglove client from origin" in ln]
+    assert len(refused) == 1 and "https://evil.example" in refused[0] and "--live-origin" in refused[0]
+
+
+def test_origin_rules() -> None:
+    from etc_mujoco.recording.live_gate import origin_allowed
+
+    assert origin_allowed(None) and origin_allowed("null") and origin_allowed("file://")
+    assert origin_allowed("http://127.0.0.1:3000") and origin_allowed("https://[::1]")
+    assert not origin_allowed("https://app.foxglove.dev") and not origin_allowed("http://localhost.evil.example")
+    assert origin_allowed("https://app.foxglove.dev", ("https://app.foxglove.dev/",)) and origin_allowed("x", ("*",))

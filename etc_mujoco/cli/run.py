@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -56,6 +57,27 @@ def _add_run_parser(sub: Any) -> None:
         "127.0.0.1, default port 8765); repeatable. The files written do not change",
     )
     r.add_argument(
+        "--live-wait",
+        type=_factor,
+        nargs="?",
+        const=math.inf,
+        metavar="SECONDS",
+        help="with --live foxglove: start the loop when the first client subscribes (at most SECONDS; "
+        "no value: no limit)",
+    )
+    r.add_argument(
+        "--live-hold",
+        action="store_true",
+        help="with --live foxglove: after the run keep the server up (late clients get the last messages) until Ctrl-C",
+    )
+    r.add_argument(
+        "--live-origin",
+        action="append",
+        metavar="ORIGIN",
+        help="with --live foxglove: also accept WebSocket clients from this web page origin (e.g. "
+        "https://app.foxglove.dev; * for any); by default only programs and local pages",
+    )
+    r.add_argument(
         "--realtime",
         type=_factor,
         nargs="?",
@@ -68,9 +90,7 @@ def _add_run_parser(sub: Any) -> None:
 
 
 def _factor(text: str) -> float:
-    """``--realtime``'s value: a finite number >= 0."""
-    import math
-
+    """``--realtime``'s and ``--live-wait``'s value: a finite number >= 0."""
     try:
         value = float(text)
     except ValueError:
@@ -157,39 +177,26 @@ class _RunDisplay:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .. import sim
     from ..recording.factory import check_encoder_live
     from ..recording.live import open_live, parse_live
 
     cfg = _run_config(args)
-    targets = parse_live(args.live)  # a malformed target: ConfigError before anything happens
+    targets = parse_live(args.live, args.live_origin)  # a malformed target: ConfigError before anything happens
+    if (args.live_wait is not None or args.live_hold) and targets.foxglove is None:
+        raise ConfigError("--live-wait and --live-hold need --live foxglove")
     check_encoder_live(cfg.record.encoder, targets.foxglove is not None)  # before a server starts
-    display = _RunDisplay(args.quiet, cfg.sim.duration)
-    try:
-        with warnings.catch_warnings(record=True):
-            warnings.simplefilter("ignore", ParameterConditionWarning)
-            with open_live(targets) as live:  # viewers reached before the run directory exists
-                result = sim.run(
-                    cfg,
-                    out=args.out,
-                    base=args.config.resolve().parent if args.config else None,
-                    strict=args.strict,
-                    progress=display.progress,
-                    live=live if args.live else None,
-                    force=args.force,
-                    on_start=display.started,
-                    realtime=(1.0 if args.live else 0.0) if args.realtime is None else args.realtime,
-                )
-    finally:
-        display.close()
-    result.summary.setdefault("settle_after", cfg.metrics.settle_after)
+    with open_live(targets) as live:  # viewers reached before the run directory exists
+        live.wait = args.live_wait
+        result = _simulate(args, cfg, live if args.live else None)
 
-    def show() -> None:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
-        if not args.quiet:
-            print_summary(result)
-        sys.stdout.flush()
+        def show() -> None:  # the run is finished and on disk: a stdout that cannot be written must not make it a crash
+            if not args.quiet:
+                print_summary(result)
+            sys.stdout.flush()
 
-    _print_or_warn(show, f"the run finished, its results are in {result.run_dir}")
+        _print_or_warn(show, f"the run finished, its results are in {result.run_dir}")
+        if args.live_hold and result.status != "interrupted":
+            live.hold()  # until Ctrl-C; the run's own exit code stays
     if result.status == "diverged":
         print(f"etc-mujoco: {result.error}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -197,6 +204,31 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"etc-mujoco: {result.error}; partial results kept in {result.run_dir}", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK
+
+
+def _simulate(args: argparse.Namespace, cfg: config_mod.RunConfig, live: Any) -> Any:
+    """``sim.run`` with the flags of ``run``: the display, the live streams, the pacing."""
+    from .. import sim
+
+    display = _RunDisplay(args.quiet, cfg.sim.duration)
+    try:
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("ignore", ParameterConditionWarning)
+            result = sim.run(
+                cfg,
+                out=args.out,
+                base=args.config.resolve().parent if args.config else None,
+                strict=args.strict,
+                progress=display.progress,
+                live=live,
+                force=args.force,
+                on_start=display.started,
+                realtime=(1.0 if args.live else 0.0) if args.realtime is None else args.realtime,
+            )
+    finally:
+        display.close()
+    result.summary.setdefault("settle_after", cfg.metrics.settle_after)
+    return result
 
 
 def cmd_config(args: argparse.Namespace) -> int:

@@ -53,19 +53,16 @@ def make_recorders(
     run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None, live_rerun: bool = True
 ) -> MultiRecorder:
     """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``, plus the
-    live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`): a Foxglove server on
-    the MCAP recorder's channels, and (``live_rerun``) the rerun viewer's stream, which runs in a
+    live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`): a Foxglove server fed
+    by an MCAP recorder without a file (the same messages, on the live context), and (``live_rerun``) the rerun viewer's stream, which runs in a
     process of its own (:class:`~etc_mujoco.recording.live_rerun.LiveRerun`: a stalled viewer is
     dropped, never waited for), never on the file's recording stream."""
     run_dir = Path(run_dir)
     recorders: list[Recorder] = []
-    fox = live is not None and live.context is not None
-    if mcap or fox:
-        recorders.append(
-            McapRecorder(
-                run_dir / MCAP_FILE if mcap else None, context=live.context if live is not None and fox else None
-            )
-        )
+    if mcap:  # on a context of its own: what the live server's clients are sent again never reaches the file
+        recorders.append(McapRecorder(run_dir / MCAP_FILE))
+    if live is not None and live.context is not None:
+        recorders.append(McapRecorder(None, context=live.context, latch=live.latch))
     if rerun:
         recorders.append(RerunRecorder(run_dir / RRD_FILE))
     if live_rerun and live is not None and live.rerun_url is not None:

@@ -45,10 +45,12 @@ class LiveTargets:
 
     rerun: str | None = None
     foxglove: int | None = None
+    #: Web page origins the Foxglove server accepts beyond the local ones (``--live-origin``; ``*``: any).
+    origins: tuple[str, ...] = ()
 
 
-def parse_live(values: list[str] | None) -> LiveTargets:
-    """Parse ``--live`` values; a ConfigError names the bad one."""
+def parse_live(values: list[str] | None, origins: list[str] | None = None) -> LiveTargets:
+    """Parse ``--live`` values (and ``--live-origin``'s); a ConfigError names the bad one."""
     rerun: str | None = None
     fox: int | None = None
     for raw in values or []:
@@ -73,7 +75,13 @@ def parse_live(values: list[str] | None) -> LiveTargets:
             fox = int(port_text)
             continue
         raise ConfigError(f"--live {raw!r}: unknown target; use rerun, rerun+grpc://HOST:PORT or foxglove[:PORT]")
-    return LiveTargets(rerun=rerun, foxglove=fox)
+    for origin in origins or []:
+        parts = urlsplit(origin) if origin != "*" else None
+        if parts is not None and (parts.scheme not in ("http", "https") or not parts.netloc):
+            raise ConfigError(f"--live-origin {origin!r}: expected an origin like https://app.foxglove.dev, or *")
+    if origins and fox is None:
+        raise ConfigError("--live-origin needs --live foxglove")
+    return LiveTargets(rerun=rerun, foxglove=fox, origins=tuple(o.rstrip("/") for o in origins or []))
 
 
 def _rerun_url(value: str) -> str:
@@ -110,13 +118,34 @@ class Live:
 
     targets: LiveTargets = field(default_factory=LiveTargets)
     rerun_url: str | None = None
-    context: Any = None  # foxglove.Context shared with the McapRecorder
-    server: Any = None  # foxglove WebSocketServer
+    context: Any = None  # foxglove.Context of the live channels (the MCAP file has its own)
+    server: Any = None  # foxglove WebSocketServer, behind the gate
+    gate: Any = None  # recording.live_gate.Gate: the port clients connect to
+    latch: Any = None  # recording.live_foxglove.Latch: last messages, sent again on subscribe
     foxglove_port: int | None = None
+    #: ``--live-wait``: seconds to wait for the first subscriber before the loop (inf: no limit).
+    wait: float | None = None
     #: What happened to each live target (``summary.json``'s ``live``), e.g. a dropped rerun stream.
     outcome: dict[str, str] = field(default_factory=dict)
 
+    def before_loop(self, echo: IO[str] | None = None) -> None:
+        """``--live-wait``: return when a Foxglove client subscribed (or the wait ended)."""
+        if self.latch is not None and self.wait is not None and self.foxglove_port is not None:
+            from .live_foxglove import wait_for_client
+
+            wait_for_client(self.latch, self.wait, self.foxglove_port, echo if echo is not None else sys.stderr)
+
+    def hold(self, echo: IO[str] | None = None) -> None:
+        """``--live-hold``: keep the Foxglove server up after the run, until Ctrl-C."""
+        if self.latch is not None and self.foxglove_port is not None:
+            from .live_foxglove import hold
+
+            hold(self.latch, self.foxglove_port, echo if echo is not None else sys.stderr)
+
     def close(self) -> None:
+        gate, self.gate = self.gate, None
+        if gate is not None:
+            gate.close()
         server, self.server = self.server, None
         if server is not None:
             server.stop()
@@ -153,18 +182,17 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
         if live.rerun_url is not None:
             print(f"live: rerun stream to {live.rerun_url}", file=echo, flush=True)
         if targets.foxglove is not None:
-            import foxglove
+            from .live_foxglove import start_foxglove
 
-            live.context = foxglove.Context()
             try:
-                live.server = foxglove.start_server(
-                    name="etc-mujoco", host="127.0.0.1", port=targets.foxglove, context=live.context
+                live.context, live.server, live.gate, live.latch = start_foxglove(
+                    targets.foxglove, targets.origins, echo
                 )
-            except Exception as e:  # noqa: BLE001 - the SDK raises a RuntimeError subclass: one line
+            except Exception as e:  # noqa: BLE001 - OSError or the SDK's RuntimeError subclass: one line
                 raise LiveError(
                     f"--live foxglove: cannot start the WebSocket server on 127.0.0.1:{targets.foxglove} ({e})"
                 ) from None
-            live.foxglove_port = int(live.server.port)
+            live.foxglove_port = int(live.gate.port)
             print(
                 f"live: Foxglove WebSocket server on ws://127.0.0.1:{live.foxglove_port} "
                 "(Foxglove: Open connection → Foxglove WebSocket)",

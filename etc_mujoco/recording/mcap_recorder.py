@@ -39,7 +39,7 @@ import json
 from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import foxglove
 import numpy as np
@@ -68,6 +68,9 @@ from .mcap_schemas import (
     state_schema,
     weights_schema,
 )
+
+if TYPE_CHECKING:
+    from .live_foxglove import Latch
 
 __all__ = [
     "CHUNK_SIZE",
@@ -117,12 +120,20 @@ class McapRecorder:
         chunk_size: uncompressed bytes per chunk (small chunks lose less on a crash).
         context: the :class:`foxglove.Context` to create the channels on (a fresh private one by
             default; a live WebSocket server started on the same context sees every message).
+        latch: the live server's :class:`~etc_mujoco.recording.live_foxglove.Latch` (a recorder
+            without a file that feeds ``--live foxglove``): every log remembers its message, and
+            each period first sends again what late subscribers missed.
     """
 
     def __init__(
-        self, path: Path | None, chunk_size: int = CHUNK_SIZE, context: foxglove.Context | None = None
+        self,
+        path: Path | None,
+        chunk_size: int = CHUNK_SIZE,
+        context: foxglove.Context | None = None,
+        latch: Latch | None = None,
     ) -> None:
         self.path = Path(path) if path is not None else None
+        self._latch = latch
         self.chunk_size = int(chunk_size)
         self.context = context if context is not None else foxglove.Context()
         self._writer: Any = None
@@ -210,7 +221,13 @@ class McapRecorder:
         n = meta.n_followers
         self._every = max(1, int(meta.record_every))
         self._packed = packed(meta)
-        self._period_logs = [ch.log for ch in self._channels(meta)]
+        wrap = (lambda ch: ch.log) if self._latch is None else self._latch.wrap
+        self._period_logs = [wrap(ch) for ch in self._channels(meta)]
+        self._log_events, self._log_tf, self._log_scene = (
+            wrap(self._ch_events),
+            wrap(self._ch_tf),
+            wrap(self._ch_scene),
+        )
         self._scene = Scene3D(meta)
         if self._writer is not None:
             self._write_metadata(meta)
@@ -256,6 +273,8 @@ class McapRecorder:
         if not self._opened or meta is None or self._closed:
             raise RuntimeError(f"McapRecorder.record() on a recorder that is not open ({self.path})")
         n = meta.n_followers
+        if self._latch is not None:  # late subscribers first get the last message of their channel
+            self._latch.resend()
         obs, out = rec.obs, rec.out
         write = self.n_records % self._every == 0
         self.n_records += 1
@@ -294,7 +313,7 @@ class McapRecorder:
         ns = to_ns(t)
         kappa = np.asarray(rec.out.kappa, dtype=float)
         modes = np.asarray(rec.out.mode).astype(int)
-        log = self._ch_events.log
+        log = self._log_events
         for i in np.flatnonzero(triggered).tolist():
             log(event_message(t, i, MODE_NAMES[modes[i]], float(kappa[i]), float(self._u_before[i])), log_time=ns)
 
@@ -330,9 +349,9 @@ class McapRecorder:
             log(data, log_time=ns)
         if triggered.any():
             self._events(rec, triggered)
-        self._ch_tf.log(scene.transforms(ns, block[0], y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns)
+        self._log_tf(scene.transforms(ns, block[0], y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns)
         if self.n_written == 0:
-            self._ch_scene.log(scene.scene(ns), log_time=ns)
+            self._log_scene(scene.scene(ns), log_time=ns)
         self.n_written += 1
 
     def flush(self) -> None:

@@ -125,6 +125,8 @@ def run(
                 on_start(run_dir, parts.resolution.notes + parts.resolution.messages)
             recorders = _recorders(cfg, run_dir, live, encoder, disk, realtime)
             recorders.open(run_dir, meta)
+            if live is not None:  # --live-wait: the channels are advertised; the loop starts on a subscriber
+                live.before_loop()
             # The same parts and loop as simulate(cfg), so the run equals simulate(cfg).
             result = run_loop(cfg, parts, recorder=recorders, progress=progress)  # type: ignore[arg-type]
             recorders.close(result.summary)
