@@ -61,7 +61,7 @@ def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for name in ("etc_mujoco", "models", "controllers"):
+    for name in ("etc_mujoco", "models", "controllers", "docs/tune"):
         shutil.copytree(ROOT / name, src / name, ignore=ignore)
     wheels = tmp_path / "wheels"
     build = subprocess.run(
@@ -107,6 +107,8 @@ def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
     assert inst.returncode == 0, inst.stderr[-2000:]
     assert (target / "etc_mujoco" / "models" / "arm.xml").is_file()
     assert (target / "etc_mujoco" / "controllers" / "generic.toml").is_file()
+    # reproduce's "Beyond the paper" table and Pareto figure read the shipped tune fronts
+    assert (target / "etc_mujoco" / "tune_fronts" / "front_hybrid-zero.csv").is_file()
     assert (target / "bin" / "etc-mujoco").is_file()
 
     empty = tmp_path / "empty"
@@ -122,6 +124,20 @@ def test_wheel_installs_and_runs_from_an_empty_directory(tmp_path):
         timeout=60,
     )
     assert version.returncode == 0 and version.stdout.strip() == "etc-mujoco 0.1.0", version
+    fronts = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from etc_mujoco.experiments import beyond; print(len(beyond.read_front('hybrid-zero')))",
+        ],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert fronts.returncode == 0 and int(fronts.stdout) > 0, fronts.stderr[-2000:]
     run = subprocess.run(
         [
             sys.executable,

@@ -89,8 +89,15 @@ def register(sub: Any) -> None:
     _experiments.add_parsers(sub)
 
 
+#: What ``etc-mujoco --help`` says the program is (for its users, not the module's readers).
+DESCRIPTION = (
+    "The paper's optimal event-triggered distributed controller on MuJoCo followers: run a scenario, "
+    "record it to MCAP and rerun, reproduce the paper's experiments. 'etc-mujoco COMMAND --help' for each command."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = ArgumentParser(prog="etc-mujoco", description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="etc-mujoco", description=DESCRIPTION)
     p.add_argument("--version", action="version", version=f"etc-mujoco {_version()}")
     p.add_argument(
         "--debug",

@@ -69,8 +69,8 @@ def add_scenario_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--controller",
         metavar="NAME|PATH",
-        help="controller preset: a name in controllers/ (paper, tuned, generic, non-optimal, continuous, "
-        "pd, cart, two_link) or the path of a TOML file with a [controller] table (default: paper)",
+        help=f"controller preset: a name in controllers/ ({', '.join(config_mod.preset_names())}) or the path "
+        "of a TOML file with a [controller] table (default: paper)",
     )
     g.add_argument(
         "--reference",
@@ -158,7 +158,7 @@ def print_summary(result, stream=sys.stdout) -> None:
         ("events", "events"),
         ("static", "static_events"),
         ("dynamic", "dynamic_events"),
-        ("rate %", "rate"),
+        ("savings %", "rate"),
         ("values", "values_sent"),
         ("vrate %", "value_rate"),
         ("min Δt s", "min_inter_event"),

@@ -32,12 +32,13 @@ from .paths import (
     DATA_ROOT,
     MODELS_DIR,
     ROOT,
+    TUNE_FRONTS_DIR,
     default_logs_dir,
     is_checkout as is_checkout,
     path_exists as path_exists,
     resolve_path,
 )
-from .presets import load, load_preset
+from .presets import load, load_preset, preset_names
 from .run import (
     SECTION_TYPES as SECTION_TYPES,
     MetricsConfig,
@@ -72,6 +73,7 @@ __all__ = [
     "MetricsConfig",
     "load",
     "load_preset",
+    "preset_names",
     "from_dict",
     "to_dict",
     "to_toml",
@@ -81,6 +83,7 @@ __all__ = [
     "field_docs",
     "ROOT",
     "MODELS_DIR",
+    "TUNE_FRONTS_DIR",
     "CONTROLLERS_DIR",
     "DATA_ROOT",
     "default_logs_dir",

@@ -12,6 +12,9 @@ ROOT = _PACKAGE.parent
 DATA_ROOT = _PACKAGE if (_PACKAGE / "models").is_dir() else ROOT
 MODELS_DIR = DATA_ROOT / "models"
 CONTROLLERS_DIR = DATA_ROOT / "controllers"
+#: The Pareto fronts of ``etc-mujoco tune`` that ``reproduce``'s "Beyond the paper" reads: the
+#: checkout's ``docs/tune/``, shipped in a wheel as the package data ``tune_fronts/``.
+TUNE_FRONTS_DIR = DATA_ROOT / "tune_fronts" if DATA_ROOT == _PACKAGE else ROOT / "docs" / "tune"
 
 
 def is_checkout() -> bool:

@@ -14,12 +14,16 @@ from .run import RunConfig, from_dict
 from .toml_io import read_toml
 
 
+def preset_names() -> list[str]:
+    """The shipped controller presets: every ``controllers/<name>.toml``, sorted."""
+    return sorted(p.stem for p in CONTROLLERS_DIR.glob("*.toml"))
+
+
 def load_preset(name: str) -> dict[str, Any]:
     """The ``[controller]`` table of ``controllers/<name>.toml`` (or of a path to a TOML file)."""
     path = Path(name) if name.endswith(".toml") else CONTROLLERS_DIR / f"{name}.toml"
     if not path_exists(path):
-        known = sorted(p.stem for p in CONTROLLERS_DIR.glob("*.toml"))
-        raise ConfigError(f"unknown controller preset {show(name)} (known: {', '.join(known)})")
+        raise ConfigError(f"unknown controller preset {show(name)} (known: {', '.join(preset_names())})")
     data = read_toml(path, "controller preset")
     table = data.get("controller", data)
     table = dict(table)

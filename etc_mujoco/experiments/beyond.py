@@ -27,13 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from ..config import CONTROLLERS_DIR, ROOT, RunConfig, from_dict, load_preset
+from ..config import CONTROLLERS_DIR, TUNE_FRONTS_DIR, RunConfig, from_dict, load_preset
 from ..runtime.executor import Executor, LocalExecutor
 from .claims import PAPER_TABLE_I
 from .tune.study import ALL_VARIANTS
 
 #: Where the shipped fronts live.
-FRONTS_DIR = ROOT / "docs" / "tune"
+FRONTS_DIR = TUNE_FRONTS_DIR
 #: The preset the section judges.
 DOMINANT = "dominant"
 #: The preset the shipped fronts were searched on (``etc-mujoco tune``'s default base).
