@@ -293,3 +293,6 @@ def test_answer_follows_its_numbers():
     assert answer([none, entry("full", 0.99, -0.01, 0.001), entry("x", 0.5, -0.5, 0.01)]).startswith("Yes")
     assert answer([none, entry("full", 0.99, -0.01, 0.001)]).startswith("Barely")
     assert answer([none, entry("full", 0.99, -0.01, 0.02)]).startswith("No")
+    on, off = entry("learning", 0.03, -0.03, 0.001), entry("learning off", 0.06, 0.0, 0.0)
+    on["scenario"] = off["scenario"] = "learning preset, inertia x1.5"
+    assert "inertia x1.5: 2.0× (0.0600 vs 0.0300 rad)" in answer([none, entry("full", 0.99, -0.01, 0.02), on, off])

@@ -387,7 +387,23 @@ def answer(entries: list[dict[str, Any]]) -> str:
         word = "Barely: no variant is 5 % better on every follower"
     else:
         word = "No, not measurably"
-    return f"{word} — " + "; ".join(parts) + " (RMS e after the transient against no learning, paired seeds)."
+    out = f"{word} — " + "; ".join(parts) + " (RMS e after the transient against no learning, paired seeds)."
+    return out + _preset_sentence(entries)
+
+
+def _preset_sentence(entries: list[dict[str, Any]]) -> str:
+    """' The `learning` preset: …' — its worst follower with the learning off against on, per scenario."""
+    parts = []
+    for scen, _ in PRESET_SCENARIOS:
+        on, off = _pair(entries, scen, "learning"), _pair(entries, scen, "learning off")
+        if on is None or off is None:
+            continue
+        worst_on, worst_off = (float(np.max(np.asarray(e["rms_error_after"], float))) for e in (on, off))
+        if np.isfinite(worst_on) and np.isfinite(worst_off) and worst_on > 0:
+            parts.append(f"{scen.split(', ')[-1]}: {worst_off / worst_on:.1f}× ({worst_off:.4f} vs {worst_on:.4f} rad)")
+    if not parts:
+        return ""
+    return " With the learning off, the `learning` preset's worst follower is worse by " + "; ".join(parts) + "."
 
 
 def markdown(
