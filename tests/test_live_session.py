@@ -459,3 +459,35 @@ def test_origin_rules() -> None:
     assert origin_allowed("http://127.0.0.1:3000") and origin_allowed("https://[::1]")
     assert not origin_allowed("https://app.foxglove.dev") and not origin_allowed("http://localhost.evil.example")
     assert origin_allowed("https://app.foxglove.dev", ("https://app.foxglove.dev/",)) and origin_allowed("x", ("*",))
+
+
+@pytest.mark.parametrize("kind", ["closes at once", "sends garbage"])
+def test_a_rerun_target_that_closes_or_sends_garbage_is_dropped(tmp_path: Path, kind: str) -> None:
+    """A rerun target that closes every connection at once, or answers with garbage: before, a
+    traceback and a summary "failed" without results although the loop finished; now one warning,
+    exit 0, summary ok with every result."""
+    server = socket.create_server(("127.0.0.1", 0))
+
+    def serve() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            if kind == "sends garbage":
+                try:
+                    conn.sendall(b"HTTP/1.1 200 OK\r\n\r\n" + b"\x00\xff" * 5000)
+                except OSError:
+                    pass
+            conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        r, _ = _run("--duration", "2", "--realtime", "0", "--live", f"rerun+grpc://127.0.0.1:{server.getsockname()[1]}",
+                    "--out", str(tmp_path))  # fmt: skip
+    finally:
+        _end_listener(server)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert sum("stopped streaming to the rerun viewer" in ln for ln in r.stderr.splitlines()) == 1
+    s = json.loads((_run_dir(r.stdout) / "summary.json").read_text())
+    assert s["status"] == "ok" and len(s["followers"]) == 3 and s["t_reached"] == 2.0

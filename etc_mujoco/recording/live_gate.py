@@ -2,15 +2,15 @@
 
 foxglove-sdk 0.30's WebSocket server accepts one subprotocol name, ``foxglove.sdk.v1``, and any
 ``Origin``/``Host``; it has no setting for either. The viewers of the last two years offer
-``foxglove.websocket.v1`` (the npm ``@foxglove/ws-protocol`` client, Lichtblick before its 1.2x
-releases, older Foxglove apps) or ``foxglove.sdk.v1`` (current Foxglove and Lichtblick) — the
+``foxglove.websocket.v1`` (the npm ``@foxglove/ws-protocol`` client; Lichtblick before v1.22.1,
+December 2025, and beside the new name since) or ``foxglove.sdk.v1`` (current Foxglove) — the
 same protocol under two names. :class:`Gate` listens on the port the user asked for, checks the
 WebSocket upgrade request and hands the connection to the SDK's server:
 
-* ``Host`` must name the loopback (a DNS-rebinding page names its own host), ``Origin`` must be
-  absent (a program, not a web page), ``null``/``file://`` (a desktop app's page) or a loopback
-  http(s) origin — or one of the origins the user allowed (``--live-origin``). Anything else gets
-  ``403`` and one warning line per origin (tested: ``tests/test_live_session.py``).
+* ``Host`` must name the loopback (a DNS-rebinding page names its own host: ``400``), ``Origin``
+  must be absent (a program, not a web page), ``null``/``file://`` (a desktop app's page) or a
+  loopback http(s) origin — or one of the origins the user allowed (``--live-origin``). Anything
+  else gets ``403`` and one warning line per origin (tested: ``tests/test_live_session.py``).
 * A request offering ``foxglove.websocket.v1`` but not ``foxglove.sdk.v1`` is forwarded offering
   ``foxglove.sdk.v1``, and the server's answer names the client's subprotocol back; after the
   handshake the bytes pass through unchanged both ways (the frames do not depend on the name).
