@@ -491,3 +491,37 @@ def test_a_rerun_target_that_closes_or_sends_garbage_is_dropped(tmp_path: Path, 
     assert sum("stopped streaming to the rerun viewer" in ln for ln in r.stderr.splitlines()) == 1
     s = json.loads((_run_dir(r.stdout) / "summary.json").read_text())
     assert s["status"] == "ok" and len(s["followers"]) == 3 and s["t_reached"] == 2.0
+
+
+def test_live_foxglove_leaves_the_file_as_without_it(tmp_path: Path) -> None:
+    """The file is written on a Foxglove context of its own: with ``--live foxglove`` (and the
+    live recorder that sends messages again) run.mcap has the same messages as without."""
+    ref, _ = _run("--duration", "1", "--no-rerun", "--out", str(tmp_path / "ref"))
+    live, _ = _run(
+        "--duration", "1", "--no-rerun", "--live", "foxglove:0", "--realtime", "0", "--out", str(tmp_path / "l")
+    )
+    assert ref.returncode == 0 and live.returncode == 0, live.stderr
+
+    def messages(d: Path) -> list[tuple[str, int, bytes]]:
+        with open(d / "run.mcap", "rb") as f:
+            return [(c.topic, m.log_time, bytes(m.data)) for _, c, m in make_reader(f).iter_messages()]
+
+    assert messages(_run_dir(live.stdout)) == messages(_run_dir(ref.stdout))
+
+
+def test_sigterm_while_waiting_for_a_client_exits_130_at_once(tmp_path: Path) -> None:
+    """``--live-wait`` with nobody coming: SIGTERM ends the wait, the run stops at its first
+    period, exit 130 with a complete run directory."""
+    proc = _cli("--duration", "5", "--live", "foxglove:0", "--live-wait", "--no-rerun", "--out", str(tmp_path))
+    try:
+        _stderr_line(proc, "live: waiting for a Foxglove client on ws://127.0.0.1:")
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+        elapsed = time.monotonic() - t0
+    finally:
+        _reap(proc)
+    assert proc.returncode == 130, err
+    assert elapsed < 5.0, elapsed
+    s = json.loads((_run_dir(out) / "summary.json").read_text())
+    assert s["status"] == "interrupted" and s["t_reached"] < 0.1
