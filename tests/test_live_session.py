@@ -525,3 +525,32 @@ def test_sigterm_while_waiting_for_a_client_exits_130_at_once(tmp_path: Path) ->
     assert elapsed < 5.0, elapsed
     s = json.loads((_run_dir(out) / "summary.json").read_text())
     assert s["status"] == "interrupted" and s["t_reached"] < 0.1
+
+
+def test_a_foxglove_client_that_stops_reading_does_not_hold_the_run(tmp_path: Path) -> None:
+    """A client that subscribes to every channel and then reads nothing more: the run ends as
+    without it (exit 0, summary ok): the SDK drops what the client's queue cannot take, and the
+    gate's copying threads never block the run's thread (a guard for the gate, not a past failure)."""
+    from websockets.sync.client import connect
+
+    proc = _cli(
+        "--duration", "5", "--realtime", "0", "--live", "foxglove:0", "--live-wait", "60", "--no-rerun",
+        "--out", str(tmp_path),
+    )  # fmt: skip
+    try:
+        line, _ = _stderr_line(proc, "live: Foxglove WebSocket server on ")
+        url = line.split(" on ", 1)[1].split()[0]
+        with connect(url, subprotocols=["foxglove.sdk.v1"], max_queue=1, max_size=None) as ws:  # type: ignore[list-item]
+            channels: list[int] = []
+            while len(channels) < 13:
+                msg = ws.recv(timeout=60)
+                if isinstance(msg, str) and json.loads(msg)["op"] == "advertise":
+                    channels += [c["id"] for c in json.loads(msg)["channels"]]
+            subs = [{"id": k, "channelId": c} for k, c in enumerate(channels)]
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            out, err = proc.communicate(timeout=180)  # nothing read from here on
+    finally:
+        _reap(proc)
+    assert proc.returncode == 0, err
+    s = json.loads((_run_dir(out) / "summary.json").read_text())
+    assert s["status"] == "ok" and s["t_reached"] == 5.0
