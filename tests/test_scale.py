@@ -404,7 +404,7 @@ def test_bench_sdk_floor_logs_the_recorders_own_messages(tmp_path):
     file: the same topics, schemas, bytes and log times in the same order, the same metadata."""
     from mcap.reader import make_reader
 
-    from etc_mujoco.bench_recorders import sdk_replay
+    from etc_mujoco.bench.recorders import sdk_replay
     from etc_mujoco.sim import run
 
     cfg = C.RunConfig().with_overrides({"sim.duration": 0.2, "record.rerun": False})

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..errors import ConfigError, EtcError
 from ..runtime.environment import has_display
-from .factory import RRD_FILE
+from .base import RRD_FILE
 
 
 class ViewerError(EtcError):

@@ -16,12 +16,12 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from .config import RunConfig
+from ..config import RunConfig
 
 if TYPE_CHECKING:
-    from .control.base import Controller
-    from .plant.plant import Plant
-    from .records import RunMeta
+    from ..control.base import Controller
+    from ..plant.plant import Plant
+    from ..records import RunMeta
 
 __all__ = ["recorders_line", "recorders_vs_none", "recorders_vs_sdk", "sdk_line", "sdk_replay"]
 
@@ -37,9 +37,9 @@ def recorders_vs_none(
     ``record.encoder`` (default: the config's; ``"encoder"`` in the result says which mode ran).
     CPU time counts the recorder process too (``os.times`` of the waited-for children).
     """
-    from .plant.plant import Plant
-    from .recording.factory import encoder_mode, recorders_for
-    from .sim import build_controller, make_graph, run_meta, simulate
+    from ..plant.plant import Plant
+    from ..recording.factory import encoder_mode, recorders_for
+    from ..sim import build_controller, make_graph, run_meta, simulate
 
     k = cfg.record.every if every is None else every
     enc = cfg.record.encoder if encoder is None else encoder
@@ -101,7 +101,7 @@ def _recorded_run(
 ) -> None:
     """One ``simulate`` with both recorders (in ``record.encoder``'s mode), opened and closed
     around it (case 2's timed unit)."""
-    from .sim import simulate
+    from ..sim import simulate
 
     with recorders_for(run_dir, mcap=True, rerun=True, encoder=cfg.record.encoder) as rec:
         rec.open(run_dir, meta)
@@ -166,9 +166,9 @@ def recorders_vs_sdk(cfg: RunConfig, repeats: int) -> dict[str, Any]:
     its bytes and log time (plus its metadata records). Ratios of CPU time (this process; the SDK
     compresses on the calling thread) and of wall time.
     """
-    from .plant.plant import Plant
-    from .recording.factory import make_recorders
-    from .sim import build_controller, make_graph, run_meta, simulate
+    from ..plant.plant import Plant
+    from ..recording.factory import make_recorders
+    from ..sim import build_controller, make_graph, run_meta, simulate
 
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
     graph = make_graph(cfg)
@@ -217,7 +217,7 @@ def sdk_replay(source: Path, target: Path) -> tuple[Callable[[], None], int]:
     import foxglove
     from mcap.reader import make_reader
 
-    from .recording.mcap_recorder import write_options
+    from ..recording.mcap_recorder import write_options
 
     with open(source, "rb") as f:
         reader = make_reader(f)

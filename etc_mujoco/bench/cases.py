@@ -7,7 +7,7 @@ shared, timings are noisy). Cases:
    loop that calls ``mj_step`` on the same compiled model the same number of times (the floor);
 2. the recorders' cost per MCAP message — the MCAP recorder alone and both recorders, writing one
    captured N = 3 run — against the Foxglove SDK logging the same bytes on the same channels (the
-   *SDK floor*; :mod:`etc_mujoco.bench_recorders`); 2i/2p. the loop with both recorders (opened and
+   *SDK floor*; :mod:`etc_mujoco.bench.recorders`); 2i/2p. the loop with both recorders (opened and
    closed inside the timing) against without (``simulate`` on one plant built outside the timing),
    in each ``record.encoder`` mode, and the file sizes (no goal); 2b. the same at N = 300 (chain,
    15 s) with ``record.every = RECORD_EVERY_LARGE``;
@@ -36,12 +36,12 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from .bench_recorders import recorders_line, recorders_vs_none, recorders_vs_sdk, sdk_line
-from .config import RunConfig
-from .errors import ParameterConditionWarning
+from ..config import RunConfig
+from ..errors import ParameterConditionWarning
+from .recorders import recorders_line, recorders_vs_none, recorders_vs_sdk, sdk_line
 
 if TYPE_CHECKING:
-    from .plant.plant import Plant
+    from ..plant.plant import Plant
 
 
 @dataclass(frozen=True)
@@ -125,8 +125,8 @@ def physics_floor(plant, cfg: RunConfig) -> Callable[[], None]:
 
 def loop_vs_floor(cfg: RunConfig, repeats: int) -> dict[str, float]:
     """Median time of ``simulate`` (plant built once, outside the timing) and of its physics floor."""
-    from .plant.plant import Plant
-    from .sim import simulate
+    from ..plant.plant import Plant
+    from ..sim import simulate
 
     t0 = time.perf_counter()
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
@@ -157,8 +157,8 @@ def rollout_floor(cfg: RunConfig, replicas: int) -> tuple[Callable[[], object], 
     import mujoco
     from mujoco import rollout
 
-    from .plant.plant import Plant
-    from .sim import initial_positions
+    from ..plant.plant import Plant
+    from ..sim import initial_positions
 
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
     plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
@@ -176,8 +176,8 @@ def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats:
     """A ``seeds``-replica Monte Carlo in one batched model against ``seeds`` single runs, in-process,
     and against :func:`rollout_floor` of the same replica-steps (the batched run and the floor
     alternated, medians of ``repeats``)."""
-    from .montecarlo import replica_config, run_replicas
-    from .sim import simulate
+    from ..montecarlo import replica_config, run_replicas
+    from ..sim import simulate
 
     floor, info = rollout_floor(cfg, seeds)
     t_batched, t_floor = [], []
@@ -202,8 +202,8 @@ def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats:
 def batched_sweep_vs_per_point(grid: dict[str, list[float]] | None, duration: float) -> dict[str, float]:
     """``sweep`` end to end (no plot, no reference run, one process): each grid point its own run
     against the points batched as replica blocks of one model per group (experiments/sweep.py)."""
-    from .config import load
-    from .experiments.sweep import DEFAULT_GRID, sweep
+    from ..config import load
+    from ..experiments.sweep import DEFAULT_GRID, sweep
 
     g = DEFAULT_GRID if grid is None else grid
     base = load(preset="tuned", overrides={"sim.duration": duration, "record.mcap": False, "record.rerun": False})
@@ -226,7 +226,7 @@ def batched_sweep_vs_per_point(grid: dict[str, list[float]] | None, duration: fl
 
 def peak_memory(cfg: RunConfig) -> dict[str, float]:
     """Peak numpy/Python allocation (tracemalloc) of one run of ``cfg``, and the process peak RSS."""
-    from .sim import simulate
+    from ..sim import simulate
 
     plant = _PLANTS.pop(cfg.digest(), None)
     tracemalloc.start()
@@ -245,7 +245,7 @@ def peak_memory(cfg: RunConfig) -> dict[str, float]:
 def _recorder_cases(plan: BenchPlan, out: dict[str, object], echo: Callable[[str], None]) -> None:
     """(2) per message against the SDK; (2i)/(2p) the loop with recorders in each encoder mode (what
     ``auto`` picks first); (2b) a large N."""
-    from .recording.factory import encoder_mode
+    from ..recording.factory import encoder_mode
 
     n_rec, d_rec = plan.recorders_n
     few = max(1, plan.repeats - 2)
