@@ -161,7 +161,7 @@ def rollout_floor(cfg: RunConfig, replicas: int) -> tuple[Callable[[], object], 
     from ..sim import initial_positions
 
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
-    plant.reset(initial_positions(cfg), np.asarray(cfg.per_follower("scene", "theta_dot0")))
+    plant.reset(initial_positions(cfg) + plant.home_y, np.asarray(cfg.per_follower("scene", "theta_dot0")))
     m, spec = plant.model, mujoco.mjtState.mjSTATE_FULLPHYSICS
     x0 = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, plant.data, x0, spec)
