@@ -65,10 +65,11 @@ def entry() -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")
         os.environ.setdefault(*NO_HUGEPAGES)  # before numpy is imported (it reads it once, at import)
         from .errors import ConfigError
-        from .runtime.environment import check_render_env
+        from .runtime.environment import check_open_files, check_render_env
 
         try:
             check_render_env()
+            check_open_files()
         except ConfigError as exc:
             print(f"etc-mujoco: error: {exc}", file=sys.stderr)
             return 2

@@ -23,10 +23,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # rerun's file sink reports a failed write from Rust, once per attempt, on stderr; the run notices a
 # full disk itself and says so in one line (docs/failure-modes.md). Other Rust warnings stay on.
 os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
+# Mesa's EGL prints its own warnings (a driver it cannot open under ``ulimit -v``) beside the one line.
+os.environ.setdefault("EGL_LOG_LEVEL", "fatal")
 
 from ..errors import ConfigError, DivergenceError, EtcError  # noqa: E402
 from ..runtime import textio  # noqa: E402
-from ..runtime.environment import check_render_env  # noqa: E402
+from ..runtime.environment import check_open_files, check_render_env  # noqa: E402
 from . import experiments as _experiments, run as _run  # noqa: E402
 from .common import (  # noqa: E402
     EXIT_DIVERGED,
@@ -121,6 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     textio.make_streams_safe()  # a stream that cannot encode τ, Δ, · gets ASCII instead of a crash
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
+        check_open_files()  # before rerun's import (it panics with too few) or a pool
         check_render_env()  # MUJOCO_GL / PYOPENGL_PLATFORM the renderer imports would trip over
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -145,23 +148,54 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # the environment, not a bug: disk full, read-only folder, I/O error
         return _fail(f"error: {textio.describe_os_error(exc)}", 1, debug)
     except MemoryError:
+        return _fail(f"error: out of memory ({_memory_hint()})", 1, debug)
+    except Exception as exc:  # a failure caused by a full disk is one line too; anything else is a bug
+        return _environment_failure(exc, debug)
+
+
+def _address_space_limit() -> int | None:
+    """The process's address-space limit in KiB (``ulimit -v``), None when unlimited."""
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+    return None if soft == resource.RLIM_INFINITY else soft // 1024
+
+
+def _memory_hint() -> str:
+    limit = _address_space_limit()
+    where = "" if limit is None else f"ulimit -v {limit} limits this process; raise it, or "
+    return where + "reduce what the command asks for"
+
+
+def _environment_failure(exc: Exception, debug: bool) -> int:
+    """One line for what the environment caused (a full disk; memory: MuJoCo's allocation failure,
+    a library that cannot be loaded under ``ulimit -v``); anything else is a bug: re-raised."""
+    disk = textio.os_error_in_chain(exc)
+    if disk is not None:
+        return _fail(f"error: {textio.describe_os_error(disk)}", 1, debug)
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if type(exc).__name__ == "FatalError" and "allocate" in text:  # mujoco.FatalError
+        return _fail(f"error: out of memory: MuJoCo: {text} ({_memory_hint()})", 1, debug)
+    limit = _address_space_limit()
+    if isinstance(exc, ImportError) and limit is not None:  # "failed to map segment", an EGL that cannot start
         return _fail(
-            "error: out of memory (the run needs more than the system can give; "
-            "reduce scene.n_followers or sim.duration, or raise sim.physics_dt)",
+            f"error: out of memory: a library cannot be loaded ({text}); ulimit -v {limit} limits this "
+            "process: raise it",
             1,
             debug,
         )
-    except Exception as exc:  # a failure caused by a full disk is one line too; anything else is a bug
-        disk = textio.os_error_in_chain(exc)
-        if disk is None:
-            raise
-        return _fail(f"error: {textio.describe_os_error(disk)}", 1, debug)
+    raise exc
 
 
 def _fail(message: str, code: int, debug: bool) -> int:
-    """In an ``except`` block: the traceback (with ``--debug``), one line ``etc-mujoco: message``, the exit code."""
-    if debug:
-        traceback.print_exc()
+    """In an ``except`` block: the traceback (with ``--debug``), one line ``etc-mujoco: message``
+    (its notes appended, control characters escaped, cut to :data:`~etc_mujoco.runtime.textio.MAX_MESSAGE_CHARS`),
+    the exit code — also when stderr cannot be written (``2> /dev/full``)."""
     notes = getattr(sys.exc_info()[1], "__notes__", ())  # e.g. where an unfinished result directory is
-    print(f"etc-mujoco: {message}" + "".join(f"; {n}" for n in notes), file=sys.stderr)
+    try:
+        if debug:
+            traceback.print_exc()
+        print(f"etc-mujoco: {textio.one_line(message + ''.join(f'; {n}' for n in notes))}", file=sys.stderr, flush=True)
+    except OSError:
+        pass
     return code

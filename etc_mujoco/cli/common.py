@@ -6,10 +6,11 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Callable, NoReturn
 
 from .. import config as config_mod
 from ..records import joint_units
+from ..runtime import textio
 from ..runtime.executor import add_executor_args
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 2, 3, 130
@@ -139,6 +140,17 @@ def table_row(row: dict, cols: list[tuple[str, str]]) -> str:
         else:
             cells.append(f"{v:>9}")
     return " ".join(cells)
+
+
+def print_or_warn(show: Callable[[], None], then: str) -> None:
+    """``show()`` and flush; a stdout that cannot be written is given up with a warning (``then``:
+    what happened to the results) instead of failing a command whose results are on disk."""
+    try:
+        show()
+        sys.stdout.flush()
+    except OSError as exc:
+        textio.abandon_stdout()
+        print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); {then}", file=sys.stderr)
 
 
 def print_summary(result, stream=sys.stdout) -> None:

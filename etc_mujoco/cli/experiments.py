@@ -27,10 +27,10 @@ from ..experiments import (
 from ..experiments.ablation import DEFAULT_SEEDS as ABLATION_SEEDS
 from ..experiments.formatting import fmt
 from ..experiments.tune.study import ALL_VARIANTS as TUNE_VARIANTS
-from ..montecarlo import montecarlo
+from ..montecarlo import check_montecarlo_work, montecarlo
 from ..montecarlo.outputs import within_text
 from ..runtime.executor import executor_from_args
-from .common import add_common_args, add_output_args, add_scenario_parser
+from .common import add_common_args, add_output_args, add_scenario_parser, print_or_warn
 from .scenario import config_from_args
 
 
@@ -217,10 +217,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             beyond_seeds=None if args.no_beyond else args.beyond_seeds,
             ablation_seeds=args.ablation_seeds,
         )
-    print(f"reproduction directory: {res.out_dir}")
-    print(f"report: {res.report}")
-    for p, family in res.families.items():
-        _print_family(p, family, configs[p].metrics.band)
+
+    def show() -> None:
+        print(f"reproduction directory: {res.out_dir}")
+        print(f"report: {res.report}")
+        for p, family in res.families.items():
+            _print_family(p, family, configs[p].metrics.band)
+
+    print_or_warn(show, f"the results are in {res.out_dir}")
     for p, family in res.families.items():
         for n, v in family["variants"].items():
             if v["status"] != "ok":
@@ -259,6 +263,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             executor=ex,
             force=args.force,
         )
+    print_or_warn(lambda: _print_sweep(grid, rows, out_dir, base), f"the results are in {out_dir}")
+    return 0
+
+
+def _print_sweep(grid: dict[str, Any], rows: list[dict[str, Any]], out_dir: Path, base: config_mod.RunConfig) -> None:
+    """What ``sweep`` found: the Pareto front and the paper preset."""
     keys = list(grid)
     front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["rms_mean"])
     print(f"sweep directory: {out_dir}  ({len(rows)} runs; {sum(r['status'] != 'ok' for r in rows)} not ok)")
@@ -274,7 +284,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 f"paper preset as published: savings {100 * r['rate_mean']:.2f} %, RMS e {r['rms_mean']:.4f}"
                 f" (paper: mean savings {100 * PAPER_MEAN_RATE:.2f} %, no RMS published)"
             )
-    return 0
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -282,8 +291,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     for name in ("seeds", "workers"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)!r}")
+    if args.batch < 0:
+        raise ConfigError(f"--batch must be >= 0 (0 = auto), got {args.batch!r}")
     if not args.bound > 0:
         raise ConfigError(f"--bound must be > 0, got {args.bound!r}")
+    check_montecarlo_work(cfg, args.seeds, force=args.force)
     base = args.config.resolve().parent if args.config else None
     with executor_from_args(args) as ex:
         run_dir, stats = montecarlo(
@@ -296,29 +308,35 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             executor=ex,
         )
-    v = stats["verdict"]
-    print(f"monte carlo directory: {run_dir}")
-    print(
-        f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
-        f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {within_text(v)}"
-    )
-    print(v["verdict"])
+
+    def show() -> None:
+        v = stats["verdict"]
+        print(f"monte carlo directory: {run_dir}")
+        print(
+            f"runs: {v['replicas']}, diverged: {v['diverged']}, sup Ê[e²] after {v['settle_after']:g} s: "
+            f"{v['sup_e2_after']:.4g} rad², within {v['bound']:g} rad: {within_text(v)}"
+        )
+        print(v["verdict"])
+
+    print_or_warn(show, f"the results are in {run_dir}")
     return 0
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ..experiments.tune.outputs import value_savings
+    from ..experiments.tune.storage import study_guard
     from ..experiments.tune.study import paper_rates, tune
 
     if args.controller is None and args.config is None:
         args.controller = "tuned"  # the base the search varies: u scaled by the inertia, known feed-forward
     base = config_from_args(args)
     variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
+    if not variants:
+        raise ConfigError(f"--variants {args.variants!r} names no variant (known: {','.join(TUNE_VARIANTS)})")
     out = args.out or config_mod.default_logs_dir() / f"tune-s{base.sim.seed}"
     around = None
     if args.around:
         around = config_mod.from_dict({"controller": config_mod.load_preset(args.around)}).controller
-    with executor_from_args(args) as ex:
+    with study_guard(out), executor_from_args(args) as ex:
         fronts = tune(
             base,
             out,
@@ -334,9 +352,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
             plot=not args.no_plot,
             around=around,
         )
+    paper, n = paper_rates(), base.scene.n_followers
+    print_or_warn(lambda: _print_tune(out, fronts, paper, n), f"the results are in {out}")
+    return 0
+
+
+def _print_tune(out: Path, fronts: dict[str, list[dict[str, Any]]], paper: list[float], n: int) -> None:
+    """What ``tune`` found: per variant (``n`` followers) its front and its best point."""
+    from ..experiments.tune.outputs import value_savings
+
     print(f"tune directory: {out}  (study.db, trials.csv, front_<variant>.csv, pareto.png)")
-    paper = paper_rates()
-    n = base.scene.n_followers
     print("paper Table I savings (one value per event): " + " / ".join(f"{p:.2f}" for p in paper) + " %")
     for v, rows in fronts.items():
         within = [r for r in rows if r["worst_rms"] <= 0.05]
@@ -355,7 +380,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
             + " rad"
             + ("  (dominates Table I)" if r["dominates_table_i"] else "")
         )
-    return 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -374,6 +398,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if Path("/proc/cpuinfo").exists()
         else ""
     )
+    if args.json:
+        _check_writable(args.json, "--json")  # before minutes of benchmarks, not after them
     print(f"machine: {os.cpu_count()} cores, {cpu}; medians of repeated runs", flush=True)
     out = bench(quick=args.quick, echo=lambda s: print(s, flush=True))
     out["machine"] = {"nproc": os.cpu_count(), "cpu": cpu}
@@ -382,6 +408,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         write_json_atomic(args.json, out)
     return 0
+
+
+def _check_writable(path: Path, flag: str) -> None:
+    """A ConfigError naming ``flag`` unless a file can be created at ``path`` (its folder exists, is
+    a folder and writable; ``path`` itself is not a folder)."""
+    import os
+
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise ConfigError(f"{flag} {path}: is a folder, not a file")
+    if not folder.is_dir():
+        raise ConfigError(f"{flag} {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag} {path}: the folder {folder} is not writable")
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {

@@ -11,7 +11,6 @@ from typing import Any, Callable
 
 from .. import config as config_mod
 from ..errors import ConfigError, ParameterConditionWarning
-from ..runtime import textio
 from .common import (
     EXIT_DIVERGED,
     EXIT_INTERRUPTED,
@@ -19,6 +18,7 @@ from .common import (
     add_common_args,
     add_scenario_parser,
     out_path,
+    print_or_warn,
     print_summary,
 )
 from .scenario import config_from_args
@@ -126,16 +126,6 @@ def _run_config(args: argparse.Namespace) -> config_mod.RunConfig:
     return cfg
 
 
-def _print_or_warn(show: Callable[[], None], then: str) -> None:
-    """``show()``; a stdout that cannot be written is given up with a warning (``then``: what happens
-    to the run) instead of stopping or failing it."""
-    try:
-        show()
-    except OSError as exc:
-        textio.abandon_stdout()
-        print(f"etc-mujoco: warning: cannot write to stdout ({exc.strerror or exc}); {then}", file=sys.stderr)
-
-
 class _RunDisplay:
     """What ``run`` shows while it goes: where the run directory is, the pre-run notes, a progress
     bar (only on a terminal, never in a pipe)."""
@@ -148,7 +138,7 @@ class _RunDisplay:
         """The run directory exists and nothing has run yet: say where, and what the pre-run check found."""
         from tqdm import tqdm
 
-        _print_or_warn(
+        print_or_warn(
             lambda: print(run_dir if self.quiet else f"run directory: {run_dir}", flush=True),
             f"the run goes on, its results will be in {run_dir}",
         )
@@ -194,7 +184,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print_summary(result)
             sys.stdout.flush()
 
-        _print_or_warn(show, f"the run finished, its results are in {result.run_dir}")
+        print_or_warn(show, f"the run finished, its results are in {result.run_dir}")
         if args.live_hold and result.status != "interrupted":
             live.hold()  # until Ctrl-C; the run's own exit code stays
     if result.status == "diverged":

@@ -33,7 +33,7 @@ def config_from_args(args: argparse.Namespace) -> config_mod.RunConfig:
         kind, _, path = args.graph.partition(":")
         overrides["graph.kind"] = kind
         if path:
-            overrides["graph.file"] = str(Path(path).expanduser().resolve())
+            overrides["graph.file"] = str(config_mod.absolute(path, "graph file"))
     if args.seed is not None:
         overrides["sim.seed"] = args.seed
     if args.duration is not None:

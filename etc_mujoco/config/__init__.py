@@ -44,6 +44,7 @@ from .run import (
     MetricsConfig,
     RecordConfig,
     RunConfig,
+    accepts as accepts,
     coerce as coerce,
     from_dict,
     to_dict,
@@ -51,6 +52,13 @@ from .run import (
 )
 from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig, SimConfig
 from .toml_io import parse_overrides, parse_value, read_toml as read_toml
+from .user_files import (
+    MAX_MODEL_BYTES as MAX_MODEL_BYTES,
+    MAX_TOML_BYTES as MAX_TOML_BYTES,
+    absolute as absolute,
+    check_user_file as check_user_file,
+    read_user_file as read_user_file,
+)
 from .work import (
     BYTES_PER_FOLLOWER_PAIR as BYTES_PER_FOLLOWER_PAIR,
     BYTES_PER_FOLLOWER_SCENE as BYTES_PER_FOLLOWER_SCENE,

@@ -23,6 +23,9 @@ MAX_ABS_VALUE = 1e12
 #: Largest seed: numpy seeds are unbounded, but a seed ends up in the run directory's name.
 MAX_SEED = 2**64 - 1
 
+#: Largest integer TOML can write (a signed 64-bit integer): config.toml must read back.
+MAX_TOML_INTEGER = 2**63 - 1
+
 #: Deepest nesting of arrays/tables a config file or ``--set`` value may have (the deepest
 #: setting, ``graph.adjacency``, needs 2); deeper input is refused before it reaches a parser
 #: that would recurse (tomllib) and hit Python's recursion limit.

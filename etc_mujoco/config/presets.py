@@ -51,8 +51,8 @@ def load(
     base = None
     if path is not None:
         path = Path(path)
+        data = read_toml(path, "config file")  # first: a symlink loop is its one-line error
         base = path.resolve().parent
-        data = read_toml(path, "config file")
         if not isinstance(data, dict):  # pragma: no cover - tomllib always returns a dict
             raise ConfigError(f"config file {path} must be a TOML table")
     file_ctrl = dict(data.get("controller", {})) if isinstance(data.get("controller", {}), dict) else data["controller"]

@@ -11,7 +11,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
-from .checks import MAX_ABS_VALUE, check_bounded, check_non_negative, check_one_of, check_positive, show
+from .checks import (
+    MAX_ABS_VALUE,
+    MAX_TOML_INTEGER,
+    check_bounded,
+    check_non_negative,
+    check_one_of,
+    check_positive,
+    show,
+)
 from .controller import ControllerConfig
 from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig, SimConfig, setting
 
@@ -66,8 +74,10 @@ class RecordConfig:
 
     def __post_init__(self) -> None:
         check_one_of("record", "encoder", self.encoder, ("auto", "process", "inline"))
-        if isinstance(self.every, bool) or not isinstance(self.every, int) or self.every < 1:
-            raise ConfigError(f"record.every must be an integer >= 1, got {self.every!r}")
+        if isinstance(self.every, bool) or not isinstance(self.every, int) or not 1 <= self.every <= MAX_TOML_INTEGER:
+            raise ConfigError(
+                f"record.every must be an integer in 1 .. 2**63 - 1 (TOML's integers), got {show(self.every)}"
+            )
         check_positive("record", "flush_every", self.flush_every)
         check_non_negative("record", "flush_wall", self.flush_wall)
 
@@ -123,7 +133,7 @@ class RunConfig:
             value = getattr(getattr(self, section), name)
             if len(value) not in (1, n):
                 raise ConfigError(
-                    f"{section}.{name} must have 1 or scene.n_followers = {n} entries, got {len(value)}: {value!r}"
+                    f"{section}.{name} must have 1 or scene.n_followers = {n} entries, got {len(value)}: {show(value)}"
                 )
 
     def per_follower(self, section: str, name: str) -> tuple[float, ...]:
@@ -236,6 +246,15 @@ def _section_from_dict(name: str, cls: type, data: Any) -> Any:
         raise ConfigError(f"unknown key {name}.{show(unknown[0])[1:-1]} (known: {', '.join(sorted(fields))})")
     kwargs = {k: coerce(f"{name}.{k}", hints[k], v) for k, v in data.items()}
     return cls(**kwargs)
+
+
+def accepts(cfg: RunConfig, overrides: dict[str, Any]) -> bool:
+    """Whether ``cfg`` with ``overrides`` passes every check (a note suggests only settings that do)."""
+    try:
+        cfg.with_overrides(overrides)
+    except ConfigError:
+        return False
+    return True
 
 
 def from_dict(data: dict[str, Any]) -> RunConfig:

@@ -8,6 +8,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from .checks import MAX_NESTING, show
+from .user_files import MAX_TOML_BYTES, read_user_file
 
 
 def nesting_depth(text: str) -> int:
@@ -80,18 +81,9 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:
     """The TOML table in ``path``; any failure is one ConfigError naming ``what`` and the file
-    (missing, a directory, unreadable, not UTF-8, nested deeper than :data:`MAX_NESTING`, not TOML)."""
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise ConfigError(f"{what} not found: {show(str(path))[1:-1]}") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{what} is a directory, not a TOML file: {path}") from None
-    except (OSError, ValueError) as exc:  # name too long, permission denied, NUL in the name
-        raise ConfigError(
-            f"{what} {show(str(path))[1:-1]} cannot be read: {getattr(exc, 'strerror', None) or exc}"
-        ) from None
+    (missing, not a regular file, larger than :data:`MAX_TOML_BYTES`, unreadable, not UTF-8, nested
+    deeper than :data:`MAX_NESTING`, not TOML)."""
+    raw = read_user_file(path, what, MAX_TOML_BYTES)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

@@ -54,54 +54,111 @@ def available_memory() -> int | None:
         return None
 
 
-def work_estimate(cfg: RunConfig, physics_dt: float | None = None) -> dict[str, float]:
+#: Bytes per follower and RBF node (``controller.rbf_nodes``): every network's weights, centres and
+#: the period's activations (measured: peak RSS growth 263 B per follower and node at 3 followers x
+#: 10⁵ and 10⁶ nodes, linear in both).
+BYTES_PER_FOLLOWER_NODE = 300
+
+#: RBF node evaluations x followers x control periods one run may take without ``--force``
+#: (measured: 0.77 µs each at 3 followers x 10⁶ nodes, so 1e9 is ~13 minutes).
+MAX_NODE_PERIODS_WITHOUT_FORCE = 1e9
+
+#: What to change when a term of :func:`work_estimate` is the largest: (what it is, the fix).
+_TERMS = {
+    "trajectory": (
+        "the trajectory ({n} followers x {periods:.0f} control periods)",
+        "reduce sim.duration or scene.n_followers",
+    ),
+    "scene": (
+        "the scene ({n} followers x {per_follower} of compiled model{models})",
+        "reduce scene.n_followers or use a lighter model",
+    ),
+    "graph": ("the dense {n} x {n} graph", "reduce scene.n_followers"),
+    "substeps": ("the period buffers ({substeps:.3g} physics steps per control period)", "raise sim.physics_dt"),
+    "rbf": ("the RBF networks ({n} followers x controller.rbf_nodes = {nodes})", "reduce controller.rbf_nodes"),
+}
+
+
+def work_estimate(
+    cfg: RunConfig, physics_dt: float | None = None, *, scene_bytes: float | None = None
+) -> dict[str, float]:
     """What a run of ``cfg`` will cost, before anything is built.
 
     Args:
         physics_dt: the physics step [s] if known (``sim.physics_dt`` when > 0, else the model's
             timestep once compiled); ``None``: the sub-step terms are left out.
+        scene_bytes: the composed scene's bytes when the models are known (the plant measures
+            them on each model compiled alone); ``None``: :data:`BYTES_PER_FOLLOWER_SCENE` each.
 
     Returns:
         ``periods``, ``substeps`` (per period, 0 if unknown), ``follower_steps`` (physics steps ×
-        followers), ``memory`` (bytes: trajectory, period buffers, scene, graph) and ``graph``
-        (bytes of it for the dense (N, N) graph arrays).
+        followers), ``node_periods`` (RBF nodes × followers × periods), ``memory`` (bytes, the sum
+        of the terms) and each term of it in bytes: ``trajectory``, ``scene``, ``graph``,
+        ``substeps_memory``, ``rbf``.
     """
     n = cfg.scene.n_followers
     periods = cfg.sim.n_steps
     dt = physics_dt if physics_dt is not None else (cfg.sim.physics_dt or None)
     substeps = cfg.sim.control_dt / dt if dt else 0.0
-    graph = float(n) * n * BYTES_PER_FOLLOWER_PAIR
-    memory: float = periods * n * BYTES_PER_PERIOD_FOLLOWER + n * BYTES_PER_FOLLOWER_SCENE + graph
-    memory += substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER)
+    terms = {
+        "trajectory": float(periods) * n * BYTES_PER_PERIOD_FOLLOWER,
+        "scene": float(n) * BYTES_PER_FOLLOWER_SCENE if scene_bytes is None else float(scene_bytes),
+        "graph": float(n) * n * BYTES_PER_FOLLOWER_PAIR,
+        "substeps_memory": substeps * (BYTES_PER_SUBSTEP + n * BYTES_PER_SUBSTEP_FOLLOWER),
+        "rbf": float(n) * cfg.controller.rbf_nodes * BYTES_PER_FOLLOWER_NODE,
+    }
     return {
         "periods": float(periods),
         "substeps": substeps,
         "follower_steps": periods * substeps * n,
-        "memory": float(memory),
-        "graph": graph,
+        "node_periods": float(periods) * n * cfg.controller.rbf_nodes,
+        "memory": sum(terms.values()),
+        **terms,
     }
 
 
-def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool = False) -> dict[str, float]:
+def _largest(cfg: RunConfig, est: dict[str, float], models: str) -> str:
+    """The largest memory term, said as what it is and how to shrink it."""
+    key = max(_TERMS, key=lambda k: est["substeps_memory" if k == "substeps" else k])
+    what, fix = _TERMS[key]
+    n = cfg.scene.n_followers
+    text = what.format(
+        n=n,
+        periods=est["periods"],
+        per_follower=f"{est['scene'] / n / 2**20:.3g} MiB",
+        models=f" {models}" if models else "",
+        substeps=est["substeps"],
+        nodes=cfg.controller.rbf_nodes,
+    )
+    size = est["substeps_memory" if key == "substeps" else key]
+    return f"the largest part is {text}, {size / 2**30:.3g} GiB; {fix}"
+
+
+def check_work(
+    cfg: RunConfig,
+    physics_dt: float | None = None,
+    *,
+    force: bool = False,
+    scene_bytes: float | None = None,
+    models: str = "",
+) -> dict[str, float]:
     """Refuse, with one :class:`ConfigError` line, a run that cannot fit in memory or finish.
 
-    Two limits, both lifted by ``force`` (``--force``): the estimated memory
-    (:func:`work_estimate`) must be below what the system has available now, and the physics
-    steps × followers at most :data:`MAX_FOLLOWER_STEPS_WITHOUT_FORCE`. Returns the estimate.
+    Three limits, all lifted by ``force`` (``--force``): the estimated memory
+    (:func:`work_estimate`; the message names its largest term and how to shrink it) must be below
+    what the system has available now, the physics steps × followers at most
+    :data:`MAX_FOLLOWER_STEPS_WITHOUT_FORCE` and the RBF node evaluations at most
+    :data:`MAX_NODE_PERIODS_WITHOUT_FORCE`. ``models`` names the models in the scene term's
+    message. Returns the estimate.
     """
-    est = work_estimate(cfg, physics_dt)
+    est = work_estimate(cfg, physics_dt, scene_bytes=scene_bytes)
     if force:
         return est
-    n = cfg.scene.n_followers
     free = available_memory()
     if free is not None and est["memory"] > free:
         raise ConfigError(
-            f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory ({n} followers x "
-            f"{est['periods']:.0f} control periods"
-            + (f" x {est['substeps']:.3g} physics steps per period" if est["substeps"] else "")
-            + (f"; its dense {n} x {n} graph alone {est['graph'] / 2**30:.3g} GiB" if est["graph"] > free / 2 else "")
-            + f"), more than the {free / 2**30:.3g} GiB available; reduce scene.n_followers, sim.duration or "
-            "raise sim.physics_dt, or pass --force"
+            f"this run needs about {est['memory'] / 2**30:.3g} GiB of memory, more than the "
+            f"{free / 2**30:.3g} GiB available: {_largest(cfg, est, models)}, or pass --force"
         )
     if est["follower_steps"] > MAX_FOLLOWER_STEPS_WITHOUT_FORCE:
         raise ConfigError(
@@ -109,6 +166,13 @@ def check_work(cfg: RunConfig, physics_dt: float | None = None, *, force: bool =
             f"steps per control period of {cfg.sim.control_dt!r} s, {est['periods']:.0f} periods, "
             f"{cfg.scene.n_followers} followers), more than {MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e}: hours of "
             "wall time; raise sim.physics_dt, or pass --force"
+        )
+    if est["node_periods"] > MAX_NODE_PERIODS_WITHOUT_FORCE:
+        raise ConfigError(
+            f"this run evaluates {est['node_periods']:.3g} RBF nodes x followers x control periods "
+            f"(controller.rbf_nodes = {cfg.controller.rbf_nodes}, {cfg.scene.n_followers} followers, "
+            f"{est['periods']:.0f} periods), more than {MAX_NODE_PERIODS_WITHOUT_FORCE:.0e}: hours of wall time; "
+            "reduce controller.rbf_nodes, or pass --force"
         )
     return est
 

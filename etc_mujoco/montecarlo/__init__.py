@@ -41,11 +41,14 @@ verdict), :mod:`~etc_mujoco.montecarlo.outputs` (CSV, figure, summaries); :func:
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 import time
 from pathlib import Path
 
-from ..config import RunConfig, default_logs_dir
+from ..config import MAX_FOLLOWER_STEPS_WITHOUT_FORCE, RunConfig, default_logs_dir, work_estimate
+from ..config.work import available_memory
+from ..errors import ConfigError
 from ..runtime.executor import Executor, LocalExecutor
 from .batch import MAX_BATCH_FOLLOWERS, batched_config, block_graph, replica_config, simulate_batch
 from .outputs import write_outputs
@@ -88,12 +91,51 @@ def montecarlo(
     return run_dir, stats
 
 
+#: Bytes the parent holds per replica and follower (its trigger rate and RMS error, float64) and
+#: per replica (max |e|, the diverged flag, its index).
+BYTES_PER_REPLICA_FOLLOWER, BYTES_PER_REPLICA = 16, 17
+
+
+def check_montecarlo_work(cfg: RunConfig, m: int, *, force: bool = False) -> None:
+    """A ConfigError naming ``--seeds`` when ``m`` replicas of ``cfg`` exceed what one run may
+    take (:func:`~etc_mujoco.config.check_work`): physics steps × followers over all replicas (a
+    lower bound of one physics step per period while the model's step is unknown), the memory of
+    the per-replica statistics, and the disk of their memory-mapped rows (above STORE_ABOVE).
+    ``force`` (``--force``) lifts all three."""
+    if force:
+        return
+    n, k = cfg.scene.n_followers, cfg.sim.n_steps
+    est = work_estimate(cfg)
+    per_run = est["follower_steps"] or est["periods"] * n
+    if m * per_run > MAX_FOLLOWER_STEPS_WITHOUT_FORCE:
+        raise ConfigError(
+            f"--seeds {m}: this Monte Carlo takes at least {m * per_run:.3g} physics steps x followers "
+            f"({m} replicas x {per_run:.3g}), more than {MAX_FOLLOWER_STEPS_WITHOUT_FORCE:.0e}: hours of wall "
+            "time; lower --seeds, or pass --force"
+        )
+    rows = 2 * 8 * float(m) * k  # Ê[e²], Ê[z²] per replica and period
+    memory = m * (n * BYTES_PER_REPLICA_FOLLOWER + BYTES_PER_REPLICA) + (rows if m * k <= STORE_ABOVE else 0)
+    free = available_memory()
+    if free is not None and memory > free:
+        raise ConfigError(
+            f"--seeds {m}: the statistics of {m} replicas need about {memory / 2**30:.3g} GiB of memory, "
+            f"more than the {free / 2**30:.3g} GiB available; lower --seeds, or pass --force"
+        )
+    disk = shutil.disk_usage(tempfile.gettempdir()).free
+    if m * k > STORE_ABOVE and rows > disk:
+        raise ConfigError(
+            f"--seeds {m}: the per-replica rows need {rows / 2**30:.3g} GiB in {tempfile.gettempdir()}, "
+            f"more than its {disk / 2**30:.3g} GiB free; lower --seeds, or pass --force"
+        )
+
+
 #: Replica × period count above which :func:`montecarlo` keeps Ê[e²], Ê[z²] per replica in
 #: memory-mapped files instead of memory (2 × 8 bytes each: 10⁶ ≈ 16 MB).
 STORE_ABOVE = 1_000_000
 
 
 __all__ = [
+    "check_montecarlo_work",
     "montecarlo",
     "simulate_batch",
     "run_replicas",

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from ..config import show
 from ..errors import ModelError
 
 FloatArray = npt.NDArray[np.float64]
@@ -64,6 +65,12 @@ def names_by_prefix(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[in
     return out
 
 
+def printable(name: str) -> str:
+    """A name from the model as a message may show it: control characters (a newline would forge a
+    line of its own) escaped as ``--set`` values are (tests/test_hostile_limits.py)."""
+    return name if name.isprintable() else show(name)[1:-1]
+
+
 _JOINT, _ACTUATOR = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR
 _FOLLOWER_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
@@ -80,10 +87,10 @@ class _Candidates:
     joint_acts: dict[int, list[int]]  #: joint id → actuators whose transmission is that joint
 
     def jname(self, j: int) -> str:
-        return object_name(self.model, _JOINT, j)[len(self.prefix) :]
+        return printable(object_name(self.model, _JOINT, j)[len(self.prefix) :])
 
     def aname(self, a: int) -> str:
-        return object_name(self.model, _ACTUATOR, a)[len(self.prefix) :]
+        return printable(object_name(self.model, _ACTUATOR, a)[len(self.prefix) :])
 
     def kind(self, j: int) -> str:
         return mujoco.mjtJoint(self.model.jnt_type[j]).name.removeprefix("mjJNT_").lower()

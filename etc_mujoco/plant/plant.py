@@ -33,7 +33,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from ..config import RunConfig, check_divides, check_work  # noqa: E402
+from ..config import RunConfig, accepts, check_divides, check_work  # noqa: E402
 from ..errors import DivergenceError, ModelError  # noqa: E402
 from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
 from .followers import Followers  # noqa: E402
@@ -41,7 +41,7 @@ from .geoms import drawing_extra, geom_meshes, visible_geoms  # noqa: E402
 from .noise import NormalSource  # noqa: E402
 from .period_times import TimeTable  # noqa: E402
 from .physics_steps import BADCTRL, BADQACC, field_view, raise_divergence  # noqa: E402
-from .scene import compile_alone, compile_scene, compose_scene, is_paper_arm, model_files  # noqa: E402
+from .scene import compile_alone, compile_scene, compose_scene, is_paper_arm, model_files, scene_work  # noqa: E402
 
 if TYPE_CHECKING:
     from ..records import MeshData
@@ -113,6 +113,7 @@ class Plant:
         #: each follower's MJCF file, ``(N,)`` (all equal unless ``scene.models`` mixes models)
         self.model_paths = model_files(sc.follower_models(), base)
         self.model_path = self.model_paths[0]
+        self._scene_bytes = scene_work(cfg, self.model_paths, force=force)  # before N copies exist
         self.arena = compose_scene(
             list(self.model_paths), sc.spacing, physics_dt=cfg.sim.physics_dt, period=layout_period
         )
@@ -157,14 +158,15 @@ class Plant:
         if cfg.sim.physics_dt <= 0 and model_dt > control_dt:
             # a step longer than the control period can never divide it: step at the control period
             self.physics_dt = control_dt
+            keep = f", or --set sim.control_dt={model_dt:g} to keep the model's"  # only if the limits accept it
             self.notes.append(
                 f"the <option timestep> {model_dt:g} s of {self.model_path.name} is longer than the "
                 f"control period {control_dt:g} s: MuJoCo steps at {control_dt:g} s (--physics-dt "
-                f"to choose the step, or --set sim.control_dt={model_dt:g} to keep the model's)"
+                f"to choose the step{keep if accepts(cfg, {'sim.control_dt': model_dt}) else ''})"
             )
         where = f" (<option timestep> of {self.model_path})" if cfg.sim.physics_dt <= 0 else ""
         self.n_substeps = check_divides(control_dt, self.physics_dt, where)
-        check_work(cfg, self.physics_dt, force=force)  # before the period buffers (n_substeps x N) exist
+        check_work(cfg, self.physics_dt, force=force, scene_bytes=self._scene_bytes)  # before the period buffers
         m.opt.timestep = self.physics_dt
 
     def _index_followers(self) -> FollowerIndex:

@@ -22,8 +22,19 @@ from typing import Any  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..config import DATA_ROOT, MODELS_DIR, path_exists, resolve_path, show  # noqa: E402
+from ..config import (  # noqa: E402
+    BYTES_PER_FOLLOWER_SCENE,
+    DATA_ROOT,
+    MODELS_DIR,
+    RunConfig,
+    check_work,
+    path_exists,
+    resolve_path,
+    show,
+)
 from ..errors import ModelError  # noqa: E402
+from .mjcf_files import check_model_files  # noqa: E402
+from .model_checks import check_finite_physics  # noqa: E402
 
 #: The paper's arm: the one model ``disturbance.paper_terms = "auto"`` gives f and the fault to.
 PAPER_ARM = MODELS_DIR / "arm.xml"
@@ -65,11 +76,9 @@ def _load_mjcf(path: Path):
 
 
 def _check_file(path: Path) -> None:
-    """A ModelError unless ``path`` names an existing file (a name too long to look up counts as missing)."""
-    if not path_exists(path):
-        raise ModelError(f"model file not found: {show(str(path))[1:-1]}")
-    if path.is_dir():
-        raise ModelError(f"model path is a directory, not an MJCF file: {path}")
+    """A ModelError unless ``path`` and every file it includes or loads are regular files of bounded
+    size (a name too long to look up counts as missing): :func:`~etc_mujoco.plant.mjcf_files.check_model_files`."""
+    check_model_files(path)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -120,6 +129,26 @@ def compile_alone(path: Path) -> mujoco.MjModel:
         raise ModelError(f"model {path} does not compile: {_first_line(exc)}") from None
     finally:
         absl_logging.set_verbosity(verbosity)
+
+
+#: Bytes a composed scene holds per byte of a follower's model compiled alone (``MjModel.nbuffer``):
+#: the replicated MJCF, its spec and the compiled copy (measured: 3.5 for the paper arm, 39.5 kB per
+#: follower at nbuffer 11 kB; 3.1 for an arm with a 200k-face mesh, 110 MB at 36 MB).
+SCENE_BYTES_PER_MODEL_BYTE = 4
+
+
+def scene_work(cfg: RunConfig, model_paths: tuple[Path, ...], *, force: bool = False) -> float:
+    """The composed scene's bytes, estimated from each distinct model parsed and compiled alone (per
+    follower ``SCENE_BYTES_PER_MODEL_BYTE`` × nbuffer, at least ``BYTES_PER_FOLLOWER_SCENE``), after
+    :func:`~etc_mujoco.config.check_work` refused a scene that cannot fit (``force`` lifts it)."""
+    per_file = {}
+    for path in dict.fromkeys(model_paths):
+        _load_mjcf(path)  # its files checked, parsed; dm_control routes MuJoCo's warnings from here on
+        nbuffer = float(compile_alone(path).nbuffer)
+        per_file[path] = max(BYTES_PER_FOLLOWER_SCENE, SCENE_BYTES_PER_MODEL_BYTE * nbuffer)
+    total = sum(per_file[p] for p in model_paths)
+    check_work(cfg, force=force, scene_bytes=total, models=", ".join(map(str, per_file)))
+    return total
 
 
 def compose_scene(model_paths: list[Path], spacing: float, *, physics_dt: float = 0.0, period: int = 0):
@@ -365,6 +394,7 @@ def attach_scene(model_paths: list[Path], spacing: float, *, physics_dt: float =
         follower = _load_mjcf(path)
         if path not in options:
             alone = compile_alone(path)
+            check_finite_physics(alone, path)
             ts = float(alone.opt.timestep)
             if physics_dt <= 0 and not (math.isfinite(ts) and ts > 0):
                 raise ModelError(

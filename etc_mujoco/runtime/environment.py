@@ -53,7 +53,28 @@ def check_render_env(environ: Mapping[str, str] | None = None) -> None:
         )
 
 
-__all__ = ["MUJOCO_GL_VALUES", "check_render_env"]
+#: Fewest open files a command may be limited to (``ulimit -n``): below it the imports themselves
+#: fail (measured: rerun's Rust runtime panics with SIGABRT at 8, its package cannot be read at 9).
+#: From 10 on, a run that runs out of descriptors says so in one line and its summary.json. A run
+#: with both recorders and the recorder process needs about 20.
+MIN_OPEN_FILES = 10
+
+
+def check_open_files() -> None:
+    """Raise :class:`ConfigError` when the open-file limit is below :data:`MIN_OPEN_FILES`
+    (before rerun, MuJoCo or a pool need them: tests/test_hostile_limits.py)."""
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft != resource.RLIM_INFINITY and soft < MIN_OPEN_FILES:
+        raise ConfigError(
+            f"this process may open only {soft} files (ulimit -n {soft}), too few to import the recorders "
+            f"(at least {MIN_OPEN_FILES}; a recorded run needs about 20): raise it with ulimit -n 1024"
+            + (f" (its hard limit is {hard}: raise that first)" if hard < MIN_OPEN_FILES else "")
+        )
+
+
+__all__ = ["MIN_OPEN_FILES", "MUJOCO_GL_VALUES", "check_open_files", "check_render_env"]
 
 
 def has_display() -> bool:

@@ -36,6 +36,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Self
 
 from ..errors import ConfigError, EtcError
+from .ray_probe import probe_ray_address
 
 #: How often Ray resubmits a task whose worker process (or node) died before giving up on it.
 RAY_RETRIES = 3
@@ -296,6 +297,8 @@ class RayExecutor(Executor):
             if address is None:
                 _check_loopback(self.ray)
                 kwargs["num_cpus"] = workers or default_workers()
+            else:
+                probe_ray_address(address)  # a cluster that does not answer: one line within RAY_CONNECT_TIMEOUT
             try:
                 _init_keeping_handlers(self.ray, address if address is not None else "local", **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:

@@ -178,4 +178,19 @@ def describe_os_error(exc: OSError) -> str:
     return f"{what}: {exc.strerror or exc}{tail}"
 
 
-__all__ = ["ASCII", "abandon_stdout", "describe_os_error", "make_streams_safe", "os_error_in_chain"]
+#: Longest message the CLI prints as its one line (a 2·10⁶-entry list would be megabytes).
+MAX_MESSAGE_CHARS = 1000
+
+
+def one_line(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``message`` as one line of at most about ``limit`` characters: line breaks and other control
+    characters escaped (a name from a model cannot forge a line), the middle of a long one cut."""
+    if not message.isprintable():
+        message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+    if len(message) > limit:
+        cut = len(message) - limit
+        message = f"{message[: limit // 2]} … ({cut} characters cut) … {message[-limit // 2 :]}"
+    return message
+
+
+__all__ = ["ASCII", "abandon_stdout", "describe_os_error", "make_streams_safe", "one_line", "os_error_in_chain"]
