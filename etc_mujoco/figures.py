@@ -295,7 +295,7 @@ def identifier_target(
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     units = {1: "rad/s (units of ż_1)", 2: "rad/s² (units of ż_2, eq. 1's unit input gain)"}
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    w = max(1, int(round(window / dt)))
+    w = max(1, min(len(t), int(round(window / dt))))  # a run shorter than the window: the whole run
     kernel = np.ones(w) / w
     for row, k in enumerate((1, 2)):
         ax = axes[row]
