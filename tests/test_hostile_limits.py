@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from subprocess_cli import child_default_sigint, ctrl_c_group, etc
+from test_hostile import tiny_disk  # noqa: F401  # the fixture: a 400 kB tmpfs
 
 from etc_mujoco import config as C
 
@@ -258,6 +259,18 @@ def test_two_tunes_on_one_out_the_second_is_refused(tmp_path):
     assert first.returncode == 130, err[-2000:]
     assert second.returncode == 2, second.stderr[-2000:]
     assert "another tune is using" in one_line(second.stderr)
+
+
+def test_tune_on_a_full_disk_is_one_line(tiny_disk):  # noqa: F811  (the fixture imported above)
+    """``tune`` on a tmpfs left with ~40 kB free: SQLite's "database or disk is full" is the one
+    line of a full disk naming study.db (a sqlalchemy traceback before)."""
+    st = os.statvfs(tiny_disk)
+    (tiny_disk / "filler").write_bytes(bytes(max(0, st.f_bavail * st.f_frsize - 40_000)))
+    out = tiny_disk / "study"
+    r = etc(*TUNE[:4], "3", *TUNE[5:], "--out", str(out), timeout=120)
+    assert r.returncode == 1, r.stderr[-2000:]
+    line = one_line(r.stderr)
+    assert line.startswith(f"etc-mujoco: error: disk full writing {out / 'study.db'}: No space left"), line
 
 
 @pytest.mark.parametrize(
