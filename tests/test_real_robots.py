@@ -196,3 +196,19 @@ def test_one_motor_among_servos_is_found_without_a_joint_name(tmp_path):
     )
     plant = Plant(cfg_for(write(tmp_path, "one_motor", text)), np.random.default_rng(0))
     assert plant.index.joint_names == ("f1/j3", "f2/j3", "f3/j3")
+
+
+def test_a_joint_whose_holding_takes_half_the_actuator_still_gets_a_usable_amplitude(tmp_path):
+    # a horizontal 1 kg link at 0.3 m needs m g l = 2.94 N·m to hold, 45 % of its ±6.5 N·m: the
+    # reference's own motion gets half of what holding leaves, not half of the whole limit
+    text = (
+        '<mujoco><compiler angle="radian" autolimits="true"/><option timestep="0.002"/><worldbody>'
+        '<body pos="0 0 1"><joint name="q" axis="0 1 0" damping="0.05"/><geom type="capsule" '
+        'fromto="0 0 0 0.6 0 0" size="0.03" mass="1"/></body></worldbody>'
+        '<actuator><motor joint="q" ctrlrange="-6.5 6.5"/></actuator></mujoco>'
+    )
+    res = run(cfg_for(write(tmp_path, "held_out", text), **{"sim.duration": 6.0, "leader.frequency": 4.0}))
+    ref = res.summary["reference"]
+    # at 4 rad/s the cap A = 0.25 rad needs ≈ 3.4 N·m: over half the limit, under 0.45 + ½ · 0.55 of it
+    assert ref["amplitude"] == 0.25 and 0.5 * 6.5 < ref["required_force"][0] <= 0.725 * 6.5, ref
+    assert all(f["tracked"] is True for f in res.summary["followers"]), res.summary["tracking"]

@@ -408,11 +408,13 @@ def prerun_check(
 
 
 def _fit_amplitude(cap: float, dry, groups: dict, limit: FloatArray) -> tuple[float, dict]:
-    """The largest amplitude ≤ ``cap`` whose dry run needs at most AUTO_FORCE_SHARE of every limit.
+    """The largest amplitude ≤ ``cap`` whose dry run needs at most the target share of every limit:
+    s₀ + AUTO_FORCE_SHARE · (1 − s₀), s₀ the share a small reference (cap/64) already needs.
 
-    When even a small reference (cap/64) needs more than that share — the other joints' own motion
-    loads the joint whatever the amplitude (a passive link falling) — the target is half of what
-    that small reference leaves below the limit. A bisection on log A (six dry runs) finds it.
+    s₀ is what loads the joint whatever the amplitude — holding it against gravity (a leg held
+    out, dm_control's cheetah thigh: 0.5 of its limit), a passive link falling — so the reference's
+    own motion gets half of what s₀ leaves (AUTO_FORCE_SHARE when s₀ ≈ 0). A bisection on log A
+    (six dry runs) finds it.
     """
 
     def worst(runs: dict) -> float:  # max over the follower models of F / limit
@@ -424,7 +426,9 @@ def _fit_amplitude(cap: float, dry, groups: dict, limit: FloatArray) -> tuple[fl
     lo = cap / 64
     runs_lo = dry(lo)
     small = worst(runs_lo)
-    target = AUTO_FORCE_SHARE if small < AUTO_FORCE_SHARE else small + 0.5 * max(1.0 - small, 0.0)
+    target = small + AUTO_FORCE_SHARE * max(1.0 - small, 0.0)
+    if worst(runs) <= target:
+        return cap, runs
     if small >= target:
         return lo, runs_lo
     hi = cap
