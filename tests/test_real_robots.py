@@ -149,12 +149,19 @@ def test_qpos0_outside_the_range_moves_the_home_inside(tmp_path):
             r"spans -0\.4 … .* rad \(offset -0\.2, amplitude 0\.2\) but the joint.s range is \[-2\.5, -0\.1\] rad",
         ),
         ({"leader.amplitude": 0.0}, "amplitude is 0 .* set leader.amplitude to a number > 0"),
-        ({"scene.theta0": [0.0, -0.1, 1.2]}, r"follower 3 would start at 0 rad \(home -1\.2 \+ scene\.theta0 1\.2\)"),
     ],
 )
 def test_a_reference_or_start_outside_the_range_is_refused_before_the_run(tmp_path, overrides, match):
     with pytest.raises(ConfigError, match=match):
         run(cfg_for(servo_arm(tmp_path), "j2", **overrides))
+
+
+def test_a_start_outside_the_range_is_moved_inside_with_a_note(tmp_path):
+    # home −1.2 + θ0 1.2 = 0 lies outside [−2.5, −0.1]: follower 3 starts 5 % of the width inside, −0.22
+    res = run(cfg_for(servo_arm(tmp_path), "j2", **{"scene.theta0": [0.0, -0.1, 1.2], "sim.duration": 0.5}))
+    (note,) = [n for n in res.summary["prerun"] if "would start at" in n]
+    assert "follower 3 would start at 0 rad (home + scene.theta0 1.2)" in note and "it starts at -0.22" in note
+    assert res.trajectory.y[0, 2] == pytest.approx(-0.22, abs=0.02)  # where the first period ended
 
 
 def test_floating_base_is_fixed_and_the_leg_tracks(tmp_path):

@@ -158,10 +158,11 @@ def rollout_floor(cfg: RunConfig, replicas: int) -> tuple[Callable[[], object], 
     from mujoco import rollout
 
     from ..plant.plant import Plant
+    from ..plant.ranges import start_positions
     from ..sim import initial_positions
 
     plant = Plant(cfg, np.random.default_rng(cfg.sim.seed))
-    plant.reset(initial_positions(cfg) + plant.home_y, np.asarray(cfg.per_follower("scene", "theta_dot0")))
+    plant.reset(start_positions(plant, initial_positions(cfg))[0], np.asarray(cfg.per_follower("scene", "theta_dot0")))
     m, spec = plant.model, mujoco.mjtState.mjSTATE_FULLPHYSICS
     x0 = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, plant.data, x0, spec)

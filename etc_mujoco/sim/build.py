@@ -97,8 +97,11 @@ def prepare(cfg: RunConfig, plant: Plant) -> "Resolution":
     """Resolve the model-derived settings ("auto") and run the pre-run check (:mod:`etc_mujoco.plant.nominal`);
     the plant's Wiener intensities are set to the resolved ones."""
     from ..plant.nominal import resolve
+    from ..plant.ranges import start_positions
 
-    res = resolve(cfg, plant, initial_positions(cfg) + plant.home_y)
+    y0, notes = start_positions(plant, initial_positions(cfg))
+    plant.notes += [n for n in notes if n not in plant.notes]
+    res = resolve(cfg, plant, y0)
     if not np.array_equal(res.wiener, plant.wiener):
         plant.set_wiener(res.wiener)
     return res

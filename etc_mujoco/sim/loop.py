@@ -21,6 +21,7 @@ from ..control.base import Controller, ControlOutput, Observation, non_finite_st
 from ..errors import DivergenceError, ParameterConditionWarning
 from ..plant.follower_index import FollowerIndex
 from ..plant.plant import Plant
+from ..plant.ranges import start_positions
 from ..records import StepRecord
 from ..runtime.interrupts import StopRequest, deferred_interrupts
 from .build import RunParts, build_run, initial_positions
@@ -205,7 +206,8 @@ def run_loop(
 ) -> RunResult:
     """The loop of :func:`simulate` and :func:`~etc_mujoco.sim.run`: observe → control → actuate → step → record."""
     plant, ctrl = parts.plant, parts.controller
-    plant.reset(initial_positions(cfg) + plant.home_y, np.asarray(cfg.per_follower("scene", "theta_dot0")))
+    y0, _ = start_positions(plant, initial_positions(cfg))  # its notes were said by prepare
+    plant.reset(y0, np.asarray(cfg.per_follower("scene", "theta_dot0")))
     steps, dt = cfg.sim.n_steps, cfg.sim.control_dt
     observe = _Observer(cfg, parts)
     traj = Trajectory.empty(steps, plant.n, ctrl.order, tuple(ctrl.weight_names))
