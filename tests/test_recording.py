@@ -983,3 +983,62 @@ def test_a_controller_without_networks_records_without_rerun_warnings(tmp_path: 
     (run_dir,) = tmp_path.iterdir()
     assert r.stdout.strip() == str(run_dir)
     assert "weights" not in (run_dir / "foxglove-layout.json").read_text()
+
+
+# -- extension: the base class and the registry of outputs -----------------------------------------
+def test_recorder_base_lifecycle(tmp_path: Path) -> None:
+    """RecorderBase: every K-th period written, every other period's events kept, one open, idempotent close."""
+    import dataclasses
+
+    from etc_mujoco.recording.base import RecorderBase
+
+    class Log(RecorderBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls: list[tuple[str, float]] = []
+
+        def start(self, run_dir: Path, meta: RunMeta) -> None:
+            self.calls.append(("start", meta.record_every))
+
+        def write_period(self, rec: StepRecord) -> None:
+            self.calls.append(("write", round(rec.t / DT)))
+
+        def skip_period(self, rec: StepRecord) -> None:
+            self.calls.append(("skip", round(rec.t / DT)))
+
+        def finish(self, summary: dict | None) -> None:
+            self.calls.append(("finish", len(summary or {})))
+
+    meta, run = dataclasses.replace(make_meta(), record_every=3), None
+    rec = Log()
+    with pytest.raises(RuntimeError, match="not open"):
+        rec.record(FakeRun(meta).record(0))
+    run = FakeRun(meta)
+    with rec:
+        rec.open(tmp_path, meta)
+        with pytest.raises(RuntimeError, match="already open"):
+            rec.open(tmp_path, meta)
+        for k in range(7):
+            rec.record(run.record(k))
+        rec.close({"a": 1})
+    rec.close()
+    kinds = [c for c in rec.calls if c[0] in ("write", "skip")]
+    assert kinds == [("write" if k % 3 == 0 else "skip", k) for k in range(7)]
+    assert rec.calls[0] == ("start", 3) and rec.calls[-1] == ("finish", 1) and rec.n_records == 7
+    with pytest.raises(RuntimeError, match="not open"):
+        rec.record(run.record(7))
+
+
+def test_every_output_has_a_recorder(tmp_path: Path) -> None:
+    """The registry of outputs is the config's [record] output switches, and without_recording turns all off."""
+    from etc_mujoco import config as C
+    from etc_mujoco.recording.factory import OUTPUTS
+
+    assert tuple(OUTPUTS) == C.OUTPUTS == ("mcap", "rerun")
+    assert {name: file for name, (file, _) in OUTPUTS.items()} == {"mcap": "run.mcap", "rerun": "run.rrd"}
+    off = C.without_recording(C.RunConfig())
+    assert off.record.outputs() == {"mcap": False, "rerun": False}
+    assert off == C.RunConfig().with_overrides({"record.mcap": False, "record.rerun": False})
+    assert [type(r) for r in make_recorders(tmp_path, rerun=True).recorders] == [RerunRecorder]
+    with pytest.raises(ValueError, match="no output named"):
+        make_recorders(tmp_path, mcap=True, hdf5=True)

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from ..config import RunConfig
+from ..config import OUTPUTS, RunConfig
 from ..errors import ParameterConditionWarning
 from .recorders import recorders_line, recorders_vs_none, recorders_vs_sdk, sdk_line
 
@@ -101,7 +101,7 @@ def _median_time(fn: Callable[[], object], repeats: int) -> float:
 
 def _cfg(n: int, duration: float, *, graph: str = "paper", record: bool = False) -> RunConfig:
     cfg = RunConfig()
-    over: dict[str, object] = {"sim.duration": duration, "record.mcap": record, "record.rerun": record}
+    over: dict[str, object] = {"sim.duration": duration, **{f"record.{name}": record for name in OUTPUTS}}
     if n != 3 or graph != "paper":
         over.update({"scene.n_followers": n, "scene.theta0": [0.0], "scene.theta0_spread": 0.2, "graph.kind": graph})
     return cfg.with_overrides(over)
@@ -203,11 +203,11 @@ def batched_vs_sequential(cfg: RunConfig, seeds: int, repeats: int, seq_repeats:
 def batched_sweep_vs_per_point(grid: dict[str, list[float]] | None, duration: float) -> dict[str, float]:
     """``sweep`` end to end (no plot, no reference run, one process): each grid point its own run
     against the points batched as replica blocks of one model per group (experiments/sweep.py)."""
-    from ..config import load
+    from ..config import load, without_recording
     from ..experiments.sweep import DEFAULT_GRID, sweep
 
     g = DEFAULT_GRID if grid is None else grid
-    base = load(preset="tuned", overrides={"sim.duration": duration, "record.mcap": False, "record.rerun": False})
+    base = without_recording(load(preset="tuned", overrides={"sim.duration": duration}))
     with tempfile.TemporaryDirectory(prefix="etc-bench-") as tmp:
         t0 = time.perf_counter()
         _, rows_b = sweep(base, g, parent=Path(tmp), workers=1, progress=False, plot=False, batched=True)

@@ -169,7 +169,7 @@ def _reproduce_configs(args: argparse.Namespace) -> tuple[list[str], dict[str, c
     for p in presets:
         cfg = config_from_args(argparse.Namespace(**{**vars(args), "controller": p}))
         if not args.record:
-            cfg = cfg.with_overrides({"record.mcap": False, "record.rerun": False})
+            cfg = config_mod.without_recording(cfg)
         configs[cfg.controller.preset] = cfg
     return presets, configs
 

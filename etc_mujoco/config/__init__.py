@@ -40,6 +40,7 @@ from .paths import (
 )
 from .presets import load, load_preset, preset_names
 from .run import (
+    OUTPUTS as OUTPUTS,
     SECTION_TYPES as SECTION_TYPES,
     MetricsConfig,
     RecordConfig,
@@ -49,6 +50,7 @@ from .run import (
     from_dict,
     to_dict,
     to_toml,
+    without_recording,
 )
 from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig, SimConfig
 from .toml_io import parse_overrides, parse_value, read_toml as read_toml
@@ -85,6 +87,7 @@ __all__ = [
     "from_dict",
     "to_dict",
     "to_toml",
+    "without_recording",
     "parse_overrides",
     "parse_value",
     "resolve_path",

@@ -28,8 +28,8 @@ from .sections import DisturbanceConfig, GraphConfig, LeaderConfig, SceneConfig,
 class RecordConfig:
     """What a run writes besides config.toml and summary.json."""
 
-    mcap: bool = setting(True, "", "", "write run.mcap")
-    rerun: bool = setting(True, "", "", "write run.rrd")
+    mcap: bool = setting(True, "", "", "write run.mcap", output="run.mcap")
+    rerun: bool = setting(True, "", "", "write run.rrd", output="run.rrd")
     flush_every: float = setting(
         1.0,
         "s (simulated)",
@@ -80,6 +80,15 @@ class RecordConfig:
             )
         check_positive("record", "flush_every", self.flush_every)
         check_non_negative("record", "flush_wall", self.flush_wall)
+
+    def outputs(self) -> dict[str, bool]:
+        """Every output switch by name (:data:`OUTPUTS`), e.g. ``{"mcap": True, "rerun": True}``."""
+        return {name: getattr(self, name) for name in OUTPUTS}
+
+
+#: The [record] switches that each write one output file, in field order (``setting(..., output=FILE)``);
+#: the recording package builds a recorder for each (tests/test_recording.py::test_every_output_has_a_recorder).
+OUTPUTS = tuple(f.name for f in dataclasses.fields(RecordConfig) if f.metadata.get("output"))
 
 
 @dataclass(frozen=True)
@@ -172,6 +181,18 @@ class RunConfig:
     def digest(self) -> str:
         """SHA-256 of the resolved TOML: the run's config hash."""
         return hashlib.sha256(self.to_toml().encode()).hexdigest()
+
+
+def without_recording(cfg: RunConfig) -> RunConfig:
+    """``cfg`` with every output of :data:`OUTPUTS` switched off (a run that writes only its summary).
+
+    Args:
+        cfg: any run configuration.
+
+    Returns:
+        The same configuration with ``record.<output> = false`` for each output.
+    """
+    return cfg.with_overrides({f"record.{name}": False for name in OUTPUTS})
 
 
 SECTION_TYPES = {

@@ -32,14 +32,18 @@ def setting(
     *,
     per_follower: bool = False,
     in_toml: bool = True,
+    output: str = "",
     **kw: Any,
 ) -> Any:
     """A dataclass field with unit / paper symbol / doc metadata (``per_follower``: may be a list of 1
     or N; ``in_toml=False``: how a run executes, never what it writes — left out of the resolved
-    TOML and so of the config hash)."""
+    TOML and so of the config hash; ``output``: the file a ``[record]`` switch writes, so
+    :func:`~etc_mujoco.config.without_recording` finds every output)."""
     meta: dict[str, Any] = {"unit": unit, "symbol": symbol, "doc": doc}
     if per_follower:
         meta["per_follower"] = True
+    if output:
+        meta["output"] = output
     if not in_toml:
         meta["in_toml"] = False
     if isinstance(default, (list, dict)):

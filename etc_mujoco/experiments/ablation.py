@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import RunConfig, from_dict, load_preset, to_dict
+from ..config import RunConfig, from_dict, load_preset, to_dict, without_recording
 from ..control.trigger.hold import values_per_event
 from ..errors import ParameterConditionWarning
 from ..runtime.executor import Executor, LocalExecutor
@@ -150,8 +150,7 @@ def scenario_config(
     nominal inertia ×``inertia_ratio`` of its own, the variant's switches and settings, the fault on."""
     data = to_dict(base)
     data["controller"] = load_preset(preset)
-    data["record"] = {**data["record"], "mcap": False, "rerun": False}
-    cfg = from_dict(data)
+    cfg = without_recording(from_dict(data))
     changes: dict[str, Any] = {}
     if preset == "tuned":
         changes = {"controller.feedforward": "none", "controller.rbf_inputs": "scaled"}

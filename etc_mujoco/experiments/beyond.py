@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import CONTROLLERS_DIR, TUNE_FRONTS_DIR, RunConfig, from_dict, load_preset
+from ..config import CONTROLLERS_DIR, TUNE_FRONTS_DIR, RunConfig, from_dict, load_preset, without_recording
 from ..runtime.executor import Executor, LocalExecutor
 from .claims import PAPER_TABLE_I
 from .tune.study import ALL_VARIANTS
@@ -115,7 +115,7 @@ def _run(cfg: RunConfig) -> dict[str, Any]:
 def preset_config(base: RunConfig, preset: str) -> RunConfig:
     """``base`` (the scenario of the report) with ``preset``'s controller, no recordings."""
     ctrl = from_dict({"controller": load_preset(preset)}).controller
-    return base.replace(controller=ctrl).with_overrides({"record.mcap": False, "record.rerun": False})
+    return without_recording(base.replace(controller=ctrl))
 
 
 def dominant_config(base: RunConfig) -> RunConfig:
@@ -201,7 +201,7 @@ def beyond(
 
     if not (CONTROLLERS_DIR / f"{DOMINANT}.toml").exists():
         return None
-    base = base.with_overrides({"record.mcap": False, "record.rerun": False})
+    base = without_recording(base)
     variants, jobs = _variant_points(base, fronts_dir)
     dom = dominant_config(base)
     ex = executor if executor is not None else LocalExecutor(1)

@@ -21,9 +21,11 @@ import functools
 import multiprocessing
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..config import OUTPUTS as OUTPUT_SWITCHES
 from ..errors import ConfigError
 from .base import MCAP_FILE, RRD_FILE, MultiRecorder, Recorder
 from .live import Live
@@ -36,6 +38,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MCAP_FILE",
+    "OUTPUTS",
     "RRD_FILE",
     "McapRecorder",
     "MultiRecorder",
@@ -46,27 +49,88 @@ __all__ = [
     "make_recorders",
     "read_mcap_recovering",
     "recorders_for",
+    "register_output",
 ]
+
+#: Builds an output's recorder for its file in the run directory.
+Builder = Callable[[Path], Recorder]
+
+#: Every output by its ``record.<name>`` switch: (file name in the run directory, builder of its
+#: recorder for that file), in the order the recorders are called.
+OUTPUTS: dict[str, tuple[str, Builder]] = {}
+
+
+def register_output(name: str, file: str) -> Callable[[Builder], Builder]:
+    """Decorator: make the function the builder of the output that ``record.<name>`` switches on,
+    written to ``run_dir/file`` (docs/extending.md)."""
+
+    def add(build: Builder) -> Builder:
+        OUTPUTS[name] = (file, build)
+        return build
+
+    return add
+
+
+@register_output("mcap", MCAP_FILE)
+def mcap_output(path: Path) -> Recorder:
+    """``run.mcap``, on a context of its own: what a live server's clients are sent again never reaches the file."""
+    return McapRecorder(path)
+
+
+@register_output("rerun", RRD_FILE)
+def rerun_output(path: Path) -> Recorder:
+    """``run.rrd``."""
+    return RerunRecorder(path)
+
+
+assert tuple(OUTPUTS) == OUTPUT_SWITCHES  # tests/test_recording.py::test_every_output_has_a_recorder
+
+
+def live_streams(live: Live | None, live_rerun: bool = True) -> list[Recorder]:
+    """The live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`): a Foxglove server fed
+    by an MCAP recorder without a file (the same messages, on the live context), and (``live_rerun``)
+    the rerun viewer's stream, which runs in a process of its own
+    (:class:`~etc_mujoco.recording.live_rerun.LiveRerun`: a stalled viewer is dropped, never waited
+    for), never on the file's recording stream."""
+    out: list[Recorder] = []
+    if live is not None and live.context is not None:
+        out.append(McapRecorder(None, context=live.context, latch=live.latch))
+    if live_rerun and live is not None and live.rerun_url is not None:
+        out.append(LiveRerun(live.rerun_url, outcome=live.outcome))
+    return out
 
 
 def make_recorders(
-    run_dir: Path, mcap: bool, rerun: bool, *, live: Live | None = None, live_rerun: bool = True
+    run_dir: Path,
+    mcap: bool = False,
+    rerun: bool = False,
+    *,
+    live: Live | None = None,
+    live_rerun: bool = True,
+    **more: bool,
 ) -> MultiRecorder:
-    """The recorders a run asked for: ``run_dir/run.mcap`` and/or ``run_dir/run.rrd``, plus the
-    live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`): a Foxglove server fed
-    by an MCAP recorder without a file (the same messages, on the live context), and (``live_rerun``) the rerun viewer's stream, which runs in a
-    process of its own (:class:`~etc_mujoco.recording.live_rerun.LiveRerun`: a stalled viewer is
-    dropped, never waited for), never on the file's recording stream."""
+    """The recorders a run asked for: one per output of :data:`OUTPUTS` switched on, then the live
+    streams of ``live`` (:func:`live_streams`).
+
+    Args:
+        run_dir: the run directory (each output's file goes there).
+        mcap, rerun, more: which outputs of :data:`OUTPUTS` to write, by name (``**cfg.record.outputs()``).
+        live: the live streams, or None.
+        live_rerun: include the live rerun stream (False in a recorder process: it has its own).
+
+    Returns:
+        A :class:`MultiRecorder` over the outputs' recorders (in :data:`OUTPUTS` order) and the live ones.
+
+    Raises:
+        ValueError: a name that is no output.
+    """
+    wanted = {"mcap": mcap, "rerun": rerun, **more}
+    unknown = set(wanted) - set(OUTPUTS)
+    if unknown:
+        raise ValueError(f"make_recorders: no output named {sorted(unknown)} (outputs: {', '.join(OUTPUTS)})")
     run_dir = Path(run_dir)
-    recorders: list[Recorder] = []
-    if mcap:  # on a context of its own: what the live server's clients are sent again never reaches the file
-        recorders.append(McapRecorder(run_dir / MCAP_FILE))
-    if live is not None and live.context is not None:
-        recorders.append(McapRecorder(None, context=live.context, latch=live.latch))
-    if rerun:
-        recorders.append(RerunRecorder(run_dir / RRD_FILE))
-    if live_rerun and live is not None and live.rerun_url is not None:
-        recorders.append(LiveRerun(live.rerun_url, outcome=live.outcome))
+    recorders = [build(run_dir / file) for name, (file, build) in OUTPUTS.items() if wanted.get(name)]
+    recorders += live_streams(live, live_rerun)
     return MultiRecorder(recorders)
 
 
@@ -115,12 +179,13 @@ def check_encoder_live(setting: str, foxglove: bool) -> None:
 
 def recorders_for(
     run_dir: Path,
-    mcap: bool,
-    rerun: bool,
+    mcap: bool = False,
+    rerun: bool = False,
     *,
     live: Live | None = None,
     encoder: str = "inline",
     disk: DiskWatch | None = None,
+    **more: bool,
 ) -> Recorder:
     """:func:`make_recorders` in mode ``encoder`` (``"inline"`` or ``"process"``, what
     :func:`encoder_mode` resolved ``record.encoder`` to): inline, or in a recorder process (:class:`~etc_mujoco.recording.process.ProcessRecorder`, which calls
@@ -128,12 +193,12 @@ def recorders_for(
     :class:`~etc_mujoco.runtime.rundir.DiskWatch` (the child's full-disk warnings reach it)."""
     if encoder not in ("process", "inline"):
         raise ValueError(f"recorders_for: encoder {encoder!r} (resolve auto with encoder_mode first)")
-    if encoder == "inline" or not (mcap or rerun):  # no file to encode: no recorder process
-        return make_recorders(run_dir, mcap, rerun, live=live)
+    if encoder == "inline" or not (mcap or rerun or any(more.values())):  # no file to encode: no recorder process
+        return make_recorders(run_dir, mcap, rerun, live=live, **more)
     from .process import ProcessRecorder
 
     files = ProcessRecorder(
-        functools.partial(make_recorders, run_dir, mcap, rerun, live=live, live_rerun=False), disk=disk
+        functools.partial(make_recorders, run_dir, mcap, rerun, live=live, live_rerun=False, **more), disk=disk
     )
     if live is None or live.rerun_url is None:
         return files

@@ -38,7 +38,6 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from pathlib import Path
-from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 import foxglove
@@ -51,6 +50,7 @@ from mcap.reader import NonSeekingReader
 from ..control.base import MODE_NAMES
 from ..records import RunMeta, StepRecord
 from ..runtime.rundir import jsonable
+from .base import RecorderBase
 from .foxglove_scene import LAYOUT_FILE, SCENE_TOPIC, TF_TOPIC, Scene3D, run_layout
 from .lichtblick_layout import LICHTBLICK_LAYOUT_FILE, run_lichtblick_layout
 from .mcap_encode import PackedEncoder, PeriodEncoder, event_message, leader_message, to_ns
@@ -107,7 +107,7 @@ def write_options(chunk_size: int = CHUNK_SIZE) -> MCAPWriteOptions:
     )
 
 
-class McapRecorder:
+class McapRecorder(RecorderBase):
     """Writes ``run.mcap`` (and/or feeds a live server) through Foxglove channels on one context.
 
     Use as a context manager; :meth:`close` is idempotent and always closes the writer, so the file
@@ -132,25 +132,23 @@ class McapRecorder:
         context: foxglove.Context | None = None,
         latch: Latch | None = None,
     ) -> None:
+        super().__init__()
         self.path = Path(path) if path is not None else None
         self._latch = latch
+        self.target = self.path
         self.chunk_size = int(chunk_size)
         self.context = context if context is not None else foxglove.Context()
         self._writer: Any = None
-        self._opened = False
-        self._closed = False
         self._meta: RunMeta | None = None
         self._u_before = np.zeros(0)
         self._zero = np.zeros(0)
         self._encoders: dict[int, PeriodEncoder | PackedEncoder] = {}  # per number of z columns
         self._scene: Scene3D | None = None
-        self._every = 1
         self._packed = False
-        self.n_records = 0  # periods seen
         self.n_written = 0  # periods written (every K-th)
 
     # -- lifecycle ---------------------------------------------------------------------------
-    def open(self, run_dir: Path, meta: RunMeta) -> None:
+    def start(self, run_dir: Path, meta: RunMeta) -> None:
         """Open the file, create the channels (schemas and channels go to the file), write the
         ``config``/``versions``/``run``/``recording`` metadata, and write the run's Foxglove
         layouts (``foxglove-layout.json``, ``lichtblick-layout.json``: its N and weights) beside it.
@@ -158,8 +156,6 @@ class McapRecorder:
         ``run_dir`` is accepted for the common :class:`~etc_mujoco.recording.base.Recorder` interface;
         the file goes to :attr:`path`.
         """
-        if self._opened:
-            raise RuntimeError(f"McapRecorder for {self.path} is already open")
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._writer = foxglove.open_mcap(
@@ -173,7 +169,6 @@ class McapRecorder:
         except BaseException:
             self._close_writer()
             raise
-        self._opened = True
 
     def _channels(self, meta: RunMeta) -> list[foxglove.Channel]:
         """Create every channel; returns the per-period JSON channels in the encoders' order."""
@@ -219,7 +214,6 @@ class McapRecorder:
 
     def _start(self, meta: RunMeta) -> None:
         n = meta.n_followers
-        self._every = max(1, int(meta.record_every))
         self._packed = packed(meta)
         wrap = (lambda ch: ch.log) if self._latch is None else self._latch.wrap
         self._period_logs = [wrap(ch) for ch in self._channels(meta)]
@@ -259,31 +253,33 @@ class McapRecorder:
                 "contract": CONTRACT_VERSION,
                 "layout": "packed" if self._packed else "per-follower",
                 "pack_above": str(PACK_ABOVE),
-                "record_every": str(self._every),
-                "recorded_dt": repr(float(meta.control_dt) * self._every),
+                "record_every": str(self.every),
+                "recorded_dt": repr(float(meta.control_dt) * self.every),
                 "non_finite": NON_FINITE_RULE,
                 "frames": FRAMES,
             },
         )
         w.flush()  # header, schemas, channels and metadata reach the disk before the first step
 
-    def record(self, rec: StepRecord) -> None:
-        """Record one control period: its events always, the rest when it is every K-th period."""
+    def skip_period(self, rec: StepRecord) -> None:
+        """A period the every-K-th rule skips: its ``/events`` only."""
+        assert self._meta is not None
+        if self._latch is not None:  # late subscribers first get the last message of their channel
+            self._latch.resend()
+        triggered = np.asarray(rec.out.triggered, dtype=bool).reshape(self._meta.n_followers)
+        if triggered.any():
+            self._events(rec, triggered)
+        np.copyto(self._u_before, rec.out.u)
+
+    def write_period(self, rec: StepRecord) -> None:
+        """A recorded period: every channel's message, its events, its frames."""
         meta = self._meta
-        if not self._opened or meta is None or self._closed:
-            raise RuntimeError(f"McapRecorder.record() on a recorder that is not open ({self.path})")
+        assert meta is not None
         n = meta.n_followers
         if self._latch is not None:  # late subscribers first get the last message of their channel
             self._latch.resend()
         obs, out = rec.obs, rec.out
-        write = self.n_records % self._every == 0
-        self.n_records += 1
         triggered = np.asarray(out.triggered, dtype=bool).reshape(n)
-        if not write:
-            if triggered.any():
-                self._events(rec, triggered)
-            np.copyto(self._u_before, out.u)
-            return
         z = np.asarray(out.z, dtype=float).reshape(n, -1)
         parts = (
             obs.y,
@@ -354,9 +350,9 @@ class McapRecorder:
             self._log_scene(scene.scene(ns), log_time=ns)
         self.n_written += 1
 
-    def flush(self) -> None:
+    def flush_output(self) -> None:
         """Finish the chunk in progress and flush the file (what is flushed survives SIGKILL)."""
-        if self._opened and not self._closed and self._writer is not None:
+        if self._writer is not None:
             self._writer.flush()
 
     def _close_writer(self) -> None:
@@ -364,12 +360,9 @@ class McapRecorder:
         if writer is not None:
             writer.close()
 
-    def close(self, summary: dict | None = None) -> None:
-        """Write the ``summary`` metadata (if given) and finish the file (summary, footer). Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        if not self._opened:
+    def finish(self, summary: dict | None) -> None:
+        """Write the ``summary`` metadata (if given) and finish the file (summary, footer)."""
+        if not self.is_open:
             return
         error: BaseException | None = None
         try:
@@ -380,14 +373,6 @@ class McapRecorder:
         self._close_writer()
         if error is not None:
             raise error
-
-    def __enter__(self) -> McapRecorder:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
 
 def read_mcap_recovering(path: Path) -> Iterator[tuple[str, int, dict[str, Any]]]:

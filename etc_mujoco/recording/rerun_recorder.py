@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import uuid
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -39,6 +38,7 @@ import rerun as rr
 
 from ..records import RunMeta, StepRecord
 from ..runtime.rundir import jsonable
+from .base import RecorderBase
 from .geometry import joint_types, leader_target_geometry, mat_to_quat_xyzw, target_vectors
 from .meshes import body_anchors, drawn_as_triangles, relative_pose, within_budget
 from .rerun_blueprint import (
@@ -59,7 +59,7 @@ APPLICATION_ID = "etc-mujoco"
 LIVE_FLUSH_TIMEOUT = 5.0
 
 
-class RerunRecorder:
+class RerunRecorder(RecorderBase):
     """Writes ``run.rrd`` headless (a file sink, no viewer is spawned), and/or streams to a viewer.
 
     Args:
@@ -72,12 +72,13 @@ class RerunRecorder:
     def __init__(self, path: Path | None, recording_id: str | None = None, live_url: str | None = None) -> None:
         if path is None and live_url is None:
             raise ValueError("RerunRecorder needs a path, a live_url or both")
+        super().__init__()
         self.path = Path(path) if path is not None else None
+        self.target = self.path
         self.live_url = live_url
         self.recording_id = recording_id or str(uuid.uuid4())
         self._rec: rr.RecordingStream | None = None
         self._meta: RunMeta | None = None
-        self._closed = False
         self._reset_buffers()
         self._last_event: npt.NDArray[np.float64] = np.zeros(0)
         self._geom_entities: list[str] = []
@@ -86,11 +87,9 @@ class RerunRecorder:
         self._anchor: list[int] = []
         self._fixed_logged = False
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._every = 1
         self._packed = False
         # packed: (entity, geom indices, moving) per geom kind; moving kinds index the moving geoms
         self._kinds: list[tuple[str, np.ndarray, bool]] = []
-        self.n_records = 0
 
     def _reset_buffers(self) -> None:
         self._t: list[float] = []
@@ -104,14 +103,11 @@ class RerunRecorder:
         self._ev: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     # -- lifecycle ---------------------------------------------------------------------------
-    def open(self, run_dir: Path, meta: RunMeta) -> None:
+    def start(self, run_dir: Path, meta: RunMeta) -> None:
         """Start the file sink with the default blueprint and log the static metadata once."""
-        if self._rec is not None:
-            raise RuntimeError(f"RerunRecorder for {self.path} is already open")
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._meta = meta
-        self._every = max(1, int(meta.record_every))
         # no wall-clock anywhere: no start-time property, no log_time/log_tick timelines
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id, send_properties=False)
         sinks: list[Any] = []
@@ -192,20 +188,19 @@ class RerunRecorder:
         contiguous = len(m) > 0 and bool(np.all(np.diff(m) == 1))
         self._moving_sel = slice(int(m[0]), int(m[-1]) + 1) if contiguous else m
 
-    def record(self, rec: StepRecord) -> None:
-        """Buffer one control period (copies every array it keeps)."""
-        meta = self._meta
-        if self._rec is None or meta is None or self._closed:
-            raise RuntimeError(f"RerunRecorder.record() on a recorder that is not open ({self.path})")
-        obs, out = rec.obs, rec.out
-        write = self.n_records % self._every == 0
-        self.n_records += 1
-        trig = np.asarray(out.triggered, dtype=bool)
+    def skip_period(self, rec: StepRecord) -> None:
+        """A period the every-K-th rule skips: buffer its events only."""
+        trig = np.asarray(rec.out.triggered, dtype=bool)
         if trig.any():
             idx = np.flatnonzero(trig)
-            self._ev.append((float(rec.t), idx, np.asarray(out.kappa, dtype=float)[idx]))
-        if not write:
-            return
+            self._ev.append((float(rec.t), idx, np.asarray(rec.out.kappa, dtype=float)[idx]))
+
+    def write_period(self, rec: StepRecord) -> None:
+        """Buffer a recorded period, its events first (copies every array it keeps)."""
+        meta = self._meta
+        assert meta is not None
+        obs, out = rec.obs, rec.out
+        self.skip_period(rec)
         self._t.append(float(rec.t))
         self._y_r.append(float(obs.y_r))
         parts = (
@@ -254,9 +249,9 @@ class RerunRecorder:
                 )
         self._fixed_logged = True
 
-    def flush(self) -> None:
+    def flush_output(self) -> None:
         """Send the buffered block with ``send_columns`` and flush rerun's batcher to the file."""
-        if self._rec is None or self._closed:
+        if self._rec is None:
             return
         self._send_block()
         self._flush_sinks()
@@ -410,7 +405,7 @@ class RerunRecorder:
             t: simulation times [s], ``(T,)``.
             ku: K_u values, ``(T, N)``.
         """
-        if self._rec is None or self._closed or self._meta is None:
+        if self._rec is None or self.closed or self._meta is None:
             raise RuntimeError(f"RerunRecorder.log_ku() on a recorder that is not open ({self.path})")
         t = np.asarray(t, dtype=float).reshape(-1)
         ku = np.asarray(ku, dtype=float)
@@ -422,11 +417,8 @@ class RerunRecorder:
         for i in range(ku.shape[1]):
             self._rec.send_columns(f"/followers/{i + 1}/K_u", indexes=idx, columns=rr.Scalars.columns(scalars=ku[:, i]))
 
-    def close(self, summary: dict | None = None) -> None:
-        """Send what is buffered, log the summary (static) and finalize the file. Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
+    def finish(self, summary: dict | None) -> None:
+        """Send what is buffered, log the summary (static) and finalize the file."""
         rec = self._rec
         if rec is None:
             return
@@ -445,11 +437,3 @@ class RerunRecorder:
             self._flush_sinks()
             rec.disconnect()  # writes the footer and closes the file
             self._rec = None
-
-    def __enter__(self) -> RerunRecorder:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()

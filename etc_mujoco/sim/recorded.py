@@ -147,7 +147,7 @@ def _recorders(
     """The run's recorders (and live streams), counted, paced to ``realtime`` when > 0."""
     from ..recording.factory import recorders_for
 
-    inner = recorders_for(run_dir, mcap=cfg.record.mcap, rerun=cfg.record.rerun, live=live, encoder=encoder, disk=disk)
+    inner = recorders_for(run_dir, live=live, encoder=encoder, disk=disk, **cfg.record.outputs())
     return _Counting(inner, disk, Pacer(realtime) if realtime > 0 else None)
 
 

@@ -8,7 +8,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from ...config import CONTROLLERS_DIR, RunConfig
+from ...config import CONTROLLERS_DIR, RunConfig, without_recording
 from ...errors import ConfigError
 from .space import ALL_VARIANTS
 
@@ -86,9 +86,7 @@ def preset_points(base: RunConfig, seed: int) -> list[dict[str, Any]]:
     for path in sorted(CONTROLLERS_DIR.glob("*.toml")):
         try:
             ctrl = from_dict({"controller": load_preset(path.stem)}).controller
-            cfg = base.replace(controller=ctrl).with_overrides(
-                {"sim.seed": seed, "record.mcap": False, "record.rerun": False}
-            )
+            cfg = without_recording(base.replace(controller=ctrl).with_overrides({"sim.seed": seed}))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ParameterConditionWarning)
                 res = sim.simulate(cfg)

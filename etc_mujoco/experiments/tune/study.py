@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from ...config import ControllerConfig, RunConfig
+from ...config import ControllerConfig, RunConfig, without_recording
 from ...errors import ConfigError
 from ...runtime.executor import Executor, LocalExecutor
 from .outputs import front, write_outputs
@@ -248,7 +248,7 @@ def _ask(
         trial = study.ask()
         over = suggest(trial, variant, base.scene.n_followers, around)
         try:
-            cfg = base.with_overrides({**over, "record.mcap": False, "record.rerun": False})
+            cfg = without_recording(base.with_overrides(over))
             margins = constraint_margins(cfg)
         except ConfigError as exc:
             cfg, margins = None, [1.0] * 6
