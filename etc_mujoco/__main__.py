@@ -10,7 +10,8 @@
   :func:`_forget_unhandled_interrupt` clears that mark.
 * ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` values the rendering stack cannot import with are refused
   with one line naming the variable (exit 2) before anything imports it.
-* ``NUMPY_MADVISE_HUGEPAGE`` defaults to 0 (:data:`NO_HUGEPAGES`), before numpy is imported.
+* ``MUJOCO_GL`` (egl), ``RUST_LOG`` and ``NUMPY_MADVISE_HUGEPAGE`` (0, :data:`NO_HUGEPAGES`) default to
+  :data:`PROCESS_ENV`, here only (tests/test_layering.py::test_no_library_module_sets_the_environment).
 """
 
 from __future__ import annotations
@@ -24,6 +25,19 @@ import sys
 #: every fresh trajectory (N = 3000, 3 s: ~2 s of system time per run, end to end 8-11 s instead of
 #: 11-14 s; docs/performance.md "Loop"): off for the CLI's processes unless the variable is set.
 NO_HUGEPAGES = ("NUMPY_MADVISE_HUGEPAGE", "0")
+
+#: What the CLI's process sets (unless already set) before the first heavy import; library modules set
+#: no environment variable. MUJOCO_GL: headless rendering (EGL); RUST_LOG: rerun's file sink reports a
+#: failed write from Rust, once per attempt, on stderr — the run notices a full disk itself and says so
+#: in one line (docs/failure-modes.md); other Rust warnings stay on; EGL_LOG_LEVEL: Mesa's EGL prints its
+#: own warnings (a driver it cannot open under ``ulimit -v``) beside the one line; NO_HUGEPAGES before
+#: numpy is imported (it reads it once, at import).
+PROCESS_ENV = (
+    ("MUJOCO_GL", "egl"),
+    ("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off"),
+    ("EGL_LOG_LEVEL", "fatal"),
+    NO_HUGEPAGES,
+)
 
 
 def _caused_by_interrupt(exc: BaseException | None) -> bool:
@@ -62,8 +76,8 @@ def entry() -> int:
         for sig in (signal.SIGTERM, signal.SIGHUP):  # a hangup too; one ignored (nohup) stays ignored
             if signal.getsignal(sig) is signal.SIG_DFL:
                 signal.signal(sig, _sigterm)
-        os.environ.setdefault("MUJOCO_GL", "egl")
-        os.environ.setdefault(*NO_HUGEPAGES)  # before numpy is imported (it reads it once, at import)
+        for name, value in PROCESS_ENV:  # the program's choices, made once, before anything reads them
+            os.environ.setdefault(name, value)  # before numpy is imported (it reads it once, at import)
         from .errors import ConfigError
         from .runtime.environment import check_open_files, check_render_env
 

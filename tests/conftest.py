@@ -2,7 +2,10 @@
 
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault(
+    "MUJOCO_GL", "egl"
+)  # the CLI sets both in etc_mujoco.__main__.entry; tests import the library directly
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

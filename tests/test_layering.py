@@ -194,3 +194,21 @@ def test_code_and_docs_speak_of_the_project_not_of_a_tracker():
         for m in re.finditer(r"\bissues? #?[0-9]+\b", p.read_text(encoding="utf-8"))
     ]
     assert found == []
+
+
+def test_no_library_module_sets_the_environment():
+    """No module sets an environment variable when it is imported (module level): the CLI's entry
+    (etc_mujoco.__main__) does, once. Setting one inside a function is the caller's choice."""
+    found = []
+    for name, path in modules().items():
+        if name == "etc_mujoco.__main__":
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for stmt in tree.body:
+            for node in ast.walk(stmt):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                    break
+                text = ast.unparse(node) if isinstance(node, (ast.Call, ast.Assign)) else ""
+                if "os.environ.setdefault" in text or "os.environ[" in text.split("=")[0] or "putenv" in text:
+                    found.append(f"{name}:{node.lineno}")
+    assert found == []

@@ -13,24 +13,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import signal
 import sys
 import traceback
 from typing import Any, Callable, Sequence
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-# rerun's file sink reports a failed write from Rust, once per attempt, on stderr; the run notices a
-# full disk itself and says so in one line (docs/failure-modes.md). Other Rust warnings stay on.
-os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
-# Mesa's EGL prints its own warnings (a driver it cannot open under ``ulimit -v``) beside the one line.
-os.environ.setdefault("EGL_LOG_LEVEL", "fatal")
-
-from ..errors import ConfigError, DivergenceError, EtcError  # noqa: E402
-from ..runtime import textio  # noqa: E402
-from ..runtime.environment import check_open_files, check_render_env  # noqa: E402
-from . import experiments as _experiments, run as _run  # noqa: E402
-from .common import (  # noqa: E402
+from ..errors import ConfigError, DivergenceError, EtcError
+from ..runtime import textio
+from ..runtime.environment import check_open_files, check_render_env
+from . import experiments as _experiments, run as _run
+from .common import (
     EXIT_DIVERGED,
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -44,8 +36,8 @@ from .common import (  # noqa: E402
     print_summary,
     table_row,
 )
-from .experiments import cmd_bench, cmd_montecarlo, cmd_reproduce, cmd_sweep, cmd_tune  # noqa: E402
-from .run import cmd_config, cmd_run, cmd_view  # noqa: E402
+from .experiments import cmd_bench, cmd_montecarlo, cmd_reproduce, cmd_sweep, cmd_tune
+from .run import cmd_config, cmd_run, cmd_view
 
 __all__ = [
     "COMMANDS",

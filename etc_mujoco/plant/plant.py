@@ -21,27 +21,22 @@ models (``scene.models``) when their ``<option>`` agree. docs/models.md says wha
 
 from __future__ import annotations
 
-import os
-from typing import TYPE_CHECKING, NamedTuple
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable, NamedTuple
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
+import numpy.typing as npt
 
-from pathlib import Path  # noqa: E402
-from typing import Callable  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
-
-from ..config import RunConfig, accepts, check_divides, check_work  # noqa: E402
-from ..errors import DivergenceError, ModelError  # noqa: E402
-from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower  # noqa: E402
-from .followers import Followers  # noqa: E402
-from .geoms import drawing_extra, geom_meshes, visible_geoms  # noqa: E402
-from .noise import NormalSource  # noqa: E402
-from .period_times import TimeTable  # noqa: E402
-from .physics_steps import BADCTRL, BADQACC, field_view, raise_divergence  # noqa: E402
-from .scene import compile_alone, compile_scene, compose_scene, is_paper_arm, model_files, scene_work  # noqa: E402
+from ..config import RunConfig, accepts, check_divides, check_work
+from ..errors import DivergenceError, ModelError
+from .follower_index import FollowerIndex, names_by_prefix, object_name, resolve_follower
+from .followers import Followers
+from .geoms import drawing_extra, geom_meshes, visible_geoms
+from .noise import NormalSource
+from .period_times import TimeTable
+from .physics_steps import BADCTRL, BADQACC, field_view, raise_divergence
+from .scene import compile_alone, compile_scene, compose_scene, is_paper_arm, model_files, scene_work
 
 if TYPE_CHECKING:
     from ..records import MeshData

@@ -9,20 +9,16 @@ found by name in :mod:`etc_mujoco.plant.follower_index`. docs/models.md says wha
 from __future__ import annotations
 
 import math
-import os
 import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
 
-from collections.abc import Callable  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..config import (  # noqa: E402
+from ..config import (
     BYTES_PER_FOLLOWER_SCENE,
     DATA_ROOT,
     MODELS_DIR,
@@ -32,9 +28,9 @@ from ..config import (  # noqa: E402
     resolve_path,
     show,
 )
-from ..errors import ModelError  # noqa: E402
-from .mjcf_files import check_model_files  # noqa: E402
-from .model_checks import check_finite_physics  # noqa: E402
+from ..errors import ModelError
+from .mjcf_files import check_model_files
+from .model_checks import check_finite_physics
 
 #: The paper's arm: the one model ``disturbance.paper_terms = "auto"`` gives f and the fault to.
 PAPER_ARM = MODELS_DIR / "arm.xml"
