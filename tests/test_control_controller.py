@@ -281,3 +281,19 @@ def test_paper_preset_is_the_published_numbers():
         3.2,
     )
     assert (cfg.kind, cfg.trigger, cfg.switch, cfg.dynamic_law) == ("optimal", "hybrid", "equations", "literal")
+
+
+def test_every_kind_is_registered_with_what_it_needs(monkeypatch):
+    """controller.kind words are exactly the registered factories; the loop reads needs, make_controller the factory."""
+    from etc_mujoco.config.controller import CONTROLLER_KINDS
+    from etc_mujoco.control import CONTROLLERS, Needs, needs_of
+
+    assert set(CONTROLLERS) == set(CONTROLLER_KINDS)
+    assert needs_of("pd") == Needs() and needs_of("optimal") == needs_of("non-optimal") == Needs(True, True, True)
+    made = []
+    monkeypatch.setitem(
+        CONTROLLERS, "pd", dataclasses.replace(CONTROLLERS["pd"], make=lambda *a, **kw: made.append((a, kw)) or "stub")
+    )
+    A, b = np.zeros((2, 2)), np.ones(2)
+    assert make_controller(ControllerConfig(kind="pd"), A, b, 0.01) == "stub"
+    assert made[0][0][3] == 0.01 and set(made[0][1]) == {"ranges", "nominal"}

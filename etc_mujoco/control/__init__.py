@@ -58,10 +58,65 @@ from ..config import ControllerConfig
 from ..errors import ConfigError
 from ..problem.graph import validate as validate_graph
 from .backstepping import BacksteppingController
-from .base import Controller, ControlOutput, NominalModel, Observation
+from .base import (
+    CONTROLLERS,
+    Controller,
+    ControlOutput,
+    Needs,
+    NominalModel,
+    Observation,
+    needs_of,
+    register_controller,
+)
 from .conditions import check_conditions
 from .pd import PDController
 from .scaling import InputRanges
+
+# -- the controller kinds (docs/extending.md: a new kind is one module plus one registration here) ----
+#: Both kinds of the paper's law read the nominal model's terms, obey the paper's conditions and identify h*.
+BACKSTEPPING_NEEDS = Needs(model_terms=True, conditions=True, identifiers=True)
+
+
+@register_controller("optimal", BACKSTEPPING_NEEDS)
+def make_optimal(
+    cfg: ControllerConfig,
+    adjacency: np.ndarray,
+    pinning: np.ndarray,
+    control_dt: float,
+    *,
+    ranges: InputRanges | None = None,
+    nominal: NominalModel | None = None,
+) -> Controller:
+    """``kind = "optimal"``: the paper's law with the actor–critic (eqs. 12–19)."""
+    return BacksteppingController(cfg, adjacency, pinning, control_dt, optimal=True, ranges=ranges, nominal=nominal)
+
+
+@register_controller("non-optimal", BACKSTEPPING_NEEDS)
+def make_non_optimal(
+    cfg: ControllerConfig,
+    adjacency: np.ndarray,
+    pinning: np.ndarray,
+    control_dt: float,
+    *,
+    ranges: InputRanges | None = None,
+    nominal: NominalModel | None = None,
+) -> Controller:
+    """``kind = "non-optimal"``: the same law without the actor–critic."""
+    return BacksteppingController(cfg, adjacency, pinning, control_dt, optimal=False, ranges=ranges, nominal=nominal)
+
+
+@register_controller("pd", Needs())
+def make_pd(
+    cfg: ControllerConfig,
+    adjacency: np.ndarray,
+    pinning: np.ndarray,
+    control_dt: float,
+    *,
+    ranges: InputRanges | None = None,
+    nominal: NominalModel | None = None,
+) -> Controller:
+    """``kind = "pd"``: the stand-in; it needs only y and ẏ (``ranges`` and ``nominal`` are unused)."""
+    return PDController(cfg, adjacency, pinning, control_dt)
 
 
 def make_controller(
@@ -74,7 +129,8 @@ def make_controller(
     nominal: NominalModel | None = None,
     checked: bool = False,
 ) -> Controller:
-    """Build the controller ``cfg.kind`` names for the graph (𝒜, b) and control period Δt.
+    """Build the controller ``cfg.kind`` names (its factory in :data:`~.base.CONTROLLERS`) for the graph
+    (𝒜, b) and control period Δt.
 
     Args:
         cfg: controller configuration.
@@ -100,15 +156,15 @@ def make_controller(
         validate_graph(A, b)
     if not control_dt > 0:
         raise ConfigError(f"control_dt must be > 0, got {control_dt!r}")
-    if cfg.kind == "pd":
-        return PDController(cfg, A, b, control_dt)
-    return BacksteppingController(
-        cfg, A, b, control_dt, optimal=(cfg.kind == "optimal"), ranges=ranges, nominal=nominal
-    )
+    return CONTROLLERS[cfg.kind].make(cfg, A, b, control_dt, ranges=ranges, nominal=nominal)
 
 
 __all__ = [
+    "CONTROLLERS",
+    "Needs",
     "make_controller",
+    "needs_of",
+    "register_controller",
     "check_conditions",
     "InputRanges",
     "BacksteppingController",

@@ -11,6 +11,7 @@ Shapes: ``N`` followers, ``n`` backstepping order (2 for a joint: position and v
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -156,3 +157,55 @@ class Controller(Protocol):
     def summary(self) -> dict[str, object]:
         """Per-follower counters at the end of a run (static, dynamic, total events, ...)."""
         ...
+
+
+@dataclass(frozen=True)
+class Needs:
+    """What a controller kind needs from the loop beyond the measurements of :class:`Observation`.
+
+    Attributes:
+        model_terms: the nominal model's terms its config may ask for — the effective inertia
+            (``nominal_inertia = "auto"`` / ``"auto-period"``) and the bias force
+            (``bias_feedforward = "model"``) in :class:`Observation`.
+        conditions: the paper's parameter conditions (:func:`~.conditions.check_conditions`) apply.
+        identifiers: it has identifier networks ĥ whose true target h* a run can log beside them
+            (``record.identifier_target``).
+    """
+
+    model_terms: bool = False
+    conditions: bool = False
+    identifiers: bool = False
+
+
+#: Builds a controller: ``make(cfg, adjacency, pinning, control_dt, *, ranges, nominal)``
+#: (the arguments of :func:`etc_mujoco.control.make_controller`).
+ControllerFactory = Callable[..., Controller]
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """A registered ``controller.kind``: how it is built and what it needs from the loop."""
+
+    make: ControllerFactory
+    needs: Needs
+
+
+#: Every controller kind by its config word (``controller.kind``); holds exactly
+#: :data:`~etc_mujoco.config.CONTROLLER_KINDS` once :mod:`etc_mujoco.control` is imported
+#: (tests/test_control_controller.py::test_every_kind_is_registered).
+CONTROLLERS: dict[str, ControllerKind] = {}
+
+
+def register_controller(name: str, needs: Needs) -> Callable[[ControllerFactory], ControllerFactory]:
+    """Decorator: make the function the factory of ``controller.kind = name`` (docs/extending.md)."""
+
+    def add(make: ControllerFactory) -> ControllerFactory:
+        CONTROLLERS[name] = ControllerKind(make, needs)
+        return make
+
+    return add
+
+
+def needs_of(kind: str) -> Needs:
+    """What the controller kind ``kind`` needs from the loop (:class:`Needs`)."""
+    return CONTROLLERS[kind].needs

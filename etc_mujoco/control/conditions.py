@@ -16,6 +16,7 @@ prints them, stores them in summary.json and raises only under ``--strict``.
 from __future__ import annotations
 
 from ..config import ControllerConfig
+from .base import needs_of
 from .trigger import RULES
 
 
@@ -43,7 +44,7 @@ def _gcd(a: int, b: int) -> int:
 
 def check_conditions(cfg: ControllerConfig) -> list[str]:
     """Human-readable warnings, one per broken condition (empty when all hold)."""
-    if cfg.kind == "pd":
+    if not needs_of(cfg.kind).conditions:
         return []
     out: list[str] = []
     if cfg.kind == "optimal":

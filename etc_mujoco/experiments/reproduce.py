@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..config import RunConfig, default_logs_dir
+from ..control.base import needs_of
 from ..errors import ConfigError
 from ..runtime.executor import Executor, LocalExecutor
 from . import ablation
@@ -159,7 +160,7 @@ def _experiment_set(configs: dict[str, RunConfig]) -> list[tuple[str, str, RunCo
     for p, base in configs.items():
         for v in VARIANTS:
             cfg = variant_config(base, v)
-            if v.name == "method" and cfg.controller.kind != "pd" and not ablation.available(cfg):
+            if v.name == "method" and needs_of(cfg.controller.kind).identifiers and not ablation.available(cfg):
                 cfg = cfg.with_overrides({"record.identifier_target": True})
             out.append((p, v.name, cfg))
     return out

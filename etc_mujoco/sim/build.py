@@ -108,10 +108,11 @@ def prepare(cfg: RunConfig, plant: Plant) -> "Resolution":
 
 
 def condition_warnings(cfg: RunConfig) -> list[str]:
-    """The paper's parameter conditions that ``cfg.controller`` breaks (docs/paper-map.md#conditions); none for PD."""
+    """The paper's parameter conditions that ``cfg.controller`` breaks (docs/paper-map.md#conditions); none for a
+    controller kind they do not apply to (:attr:`~etc_mujoco.control.Needs.conditions`, e.g. PD)."""
     from ..control import check_conditions
 
-    return list(check_conditions(cfg.controller)) if cfg.controller.kind != "pd" else []
+    return list(check_conditions(cfg.controller))
 
 
 @dataclass

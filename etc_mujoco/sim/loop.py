@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..config import RunConfig
-from ..control.base import Controller, ControlOutput, Observation, non_finite_state
+from ..control.base import Controller, ControlOutput, Observation, needs_of, non_finite_state
 from ..errors import DivergenceError, ParameterConditionWarning
 from ..plant.follower_index import FollowerIndex
 from ..plant.plant import Plant
@@ -136,9 +136,10 @@ class _Observer:
         res, c = parts.resolution, cfg.controller
         self.plant = parts.plant
         self.yr, self.yrd, self.yrdd = _leader(cfg, res)
-        self.inertia_period = c.kind != "pd" and c.nominal_inertia == "auto-period"  # the model's, every period
-        self.bias_on = c.kind != "pd" and c.bias_feedforward == "model"
-        self.inertia_const = res.inertia0 if c.kind != "pd" and c.nominal_inertia == "auto" else None
+        model = needs_of(c.kind).model_terms  # the controller kind reads the nominal model's terms
+        self.inertia_period = model and c.nominal_inertia == "auto-period"  # the model's, every period
+        self.bias_on = model and c.bias_feedforward == "model"
+        self.inertia_const = res.inertia0 if model and c.nominal_inertia == "auto" else None
         self.yrddd = _leader_jerk(cfg, res)
 
     def __call__(self, k: int, t: float) -> Observation:
