@@ -166,3 +166,36 @@ def test_every_config_word_has_a_strategy():
     assert {name: cls.values_sent for name, cls in HOLD_TYPES.items()} == {"zero": 1, "first-order": 2}
     trig = Trigger(TriggerParams(hold="first-order"), 2)
     assert trig.hold.values_sent == 2 and type(trig.rule) is RULES["hybrid"]
+
+
+def doc_example(marker: str, imports: dict[str, str]) -> str:
+    """The python block of docs/extending.md that contains ``marker``, with ``imports`` replaced
+    (its relative imports made absolute)."""
+    import re
+    import textwrap
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "extending.md").read_text(encoding="utf-8")
+    (code,) = [textwrap.dedent(b) for b in re.findall(r"```python\n(.*?)```", text, re.S) if marker in b]
+    for old, new in imports.items():
+        code = code.replace(old, new)
+    return code
+
+
+def test_extending_rule_example(monkeypatch):
+    """docs/extending.md's periodic rule registers under its word and fires every M-th period."""
+    from types import SimpleNamespace
+
+    from etc_mujoco.control.trigger import RULES
+
+    monkeypatch.setattr("etc_mujoco.control.trigger.rules.RULES", dict(RULES))
+    import etc_mujoco.control.trigger.rules as rules_mod
+
+    ns: dict = {}
+    imports = {"from ..base": "from etc_mujoco.control.base", "from .rules": "from etc_mujoco.control.trigger.rules"}
+    exec(compile(doc_example("class PeriodicRule", imports), "extending.md", "exec"), ns)
+    rule_cls = rules_mod.RULES["periodic"]
+    assert rule_cls is ns["PeriodicRule"] and "periodic" not in RULES
+    rule = rule_cls(SimpleNamespace(switch="equations", H_g=6.0, periodic_every=3.0), 0.01)
+    pattern = [bool(rule.fires(k, np.zeros(2), np.zeros(2), np.zeros(2, bool))[0]) for k in range(7)]
+    assert pattern == [True, False, False, True, False, False, True]

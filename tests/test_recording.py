@@ -1042,3 +1042,28 @@ def test_every_output_has_a_recorder(tmp_path: Path) -> None:
     assert [type(r) for r in make_recorders(tmp_path, rerun=True).recorders] == [RerunRecorder]
     with pytest.raises(ValueError, match="no output named"):
         make_recorders(tmp_path, mcap=True, hdf5=True)
+
+
+def test_extending_recorder_example(tmp_path: Path) -> None:
+    """docs/extending.md's CSV recorder, on RecorderBase: every K-th row, every event, a closed file."""
+    import csv
+    import dataclasses
+    import re
+    import textwrap
+
+    text = (Path(__file__).parents[1] / "docs" / "extending.md").read_text(encoding="utf-8")
+    (code,) = [textwrap.dedent(b) for b in re.findall(r"```python\n(.*?)```", text, re.S) if "class CsvRecorder" in b]
+    code = code.replace("from ..records", "from etc_mujoco.records").replace(
+        "from .base", "from etc_mujoco.recording.base"
+    )
+    ns: dict[str, Any] = {}
+    exec(compile(code, "extending.md", "exec"), ns)
+    meta = dataclasses.replace(make_meta(), record_every=4)
+    write_run(ns["CsvRecorder"](tmp_path / "run.csv"), tmp_path, meta, steps=40)
+    rows = list(csv.reader((tmp_path / "run.csv").open()))
+    run = FakeRun(meta)
+    recs = [run.record(k) for k in range(40)]
+    assert rows[0] == ["t", "y_1", "y_2"] and len(rows) == 1 + 10
+    assert [float(v) for v in rows[2]] == [recs[4].t, *recs[4].obs.y.tolist()]
+    events = [(float(t), int(i)) for t, i in csv.reader((tmp_path / "run.events.csv").open())]
+    assert events == [(r.t, i + 1) for r in recs for i in np.flatnonzero(r.out.triggered).tolist()]
