@@ -2,15 +2,42 @@
 
 import os
 
-os.environ.setdefault(
-    "MUJOCO_GL", "egl"
-)  # the CLI sets both in etc_mujoco.__main__.entry; tests import the library directly
+# the CLI sets both in etc_mujoco.__main__.entry; the tests import the library directly
+os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from etc_mujoco.control.base import ControlOutput, Observation  # noqa: E402
+
+
+def paper_disturbance(t, y, y_dot, u, plant, draw):
+    """The oracle of the physics steps' disturbance: (deterministic, fault, noise) [N·m] at one physics
+    step, written the plain way from the config (Plant.step_period fuses it; tests/test_plant.py
+    compares the two). ``draw()`` gives the next ``(N,)`` standard normals, in the order the plant draws.
+
+    deterministic = −f (or −f ΔW/Δt in diffusion mode, reported under noise), f = θ̇² sin θ + 0.1 sin t
+    cos(θ θ̇); fault = −c_i(t) ξ, c_i = 1 − e^{−μ_i (t − T_0,i)} after T_0,i, ξ = 10(θ θ̇ + sin u) + 8;
+    noise = σ_w ΔW/Δt with ΔW ~ N(0, Δt), i.e. σ_w N(0, 1)/√Δt. f and the fault only where
+    ``plant.paper_mask``.
+    """
+    d, mask, dt = plant.cfg.disturbance, plant.paper_mask, plant.physics_dt
+    paper = bool(mask.any())
+    zero = np.zeros(plant.n)
+    det, fault, noise = zero, zero, zero
+    f = y_dot * y_dot * np.sin(y) + 0.1 * np.sin(t) * np.cos(y * y_dot)
+    if paper and d.f_mode == "deterministic":
+        det = np.where(mask, -f, 0.0)
+    elif paper and d.f_mode == "diffusion" and d.noise:
+        noise = np.where(mask, -f * draw() / np.sqrt(dt), 0.0)
+    if paper and d.fault:
+        s = t - plant.fault_t0
+        c = np.where(s >= 0.0, 1.0 - np.exp(-plant.fault_mu * np.maximum(s, 0.0)), 0.0)
+        fault = np.where(mask, -c * (10.0 * (y * y_dot + np.sin(u)) + 8.0), 0.0)
+    if d.noise and d.f_mode in ("deterministic", "wiener") and np.any(plant.wiener > 0):
+        noise = plant.wiener * draw() / np.sqrt(dt)
+    return det, fault, noise
 
 
 class ScriptedTorque:

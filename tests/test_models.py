@@ -349,8 +349,10 @@ def test_paper_terms_auto_on_off(mode, arm_on, cart_on):
         disturbance=DisturbanceConfig(paper_terms=mode, noise=False, fault_t0=(0.0,)),
     )
     plant = Plant(cfg, np.random.default_rng(0))
-    y = np.array([0.3, 0.3])
-    det, fault, _ = plant.disturbance(1.0, y, y, y)
+    plant.reset(np.array([0.3, 0.3]), np.array([0.3, 0.3]))
+    plant.command(np.array([0.3, 0.3]))
+    terms = plant.step_period(1.0)
+    det, fault = terms["deterministic"], terms["fault"]
     assert (det[0] != 0, fault[0] != 0) == (arm_on, arm_on)
     assert (det[1] != 0, fault[1] != 0) == (cart_on, cart_on)
 

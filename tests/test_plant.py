@@ -120,7 +120,8 @@ def test_gravity_torque_is_MgK_sin_theta():
 
 
 def test_wiener_increment_variance_scales_with_step():
-    """σ_w ΔW/Δt per step: the torque's variance is σ_w²/Δt, so the velocity kick has variance ∝ Δt."""
+    """σ_w ΔW/Δt per physics step: the torque's variance is σ_w²/Δt, so the velocity kick has variance ∝ Δt
+    (read through step_period, which reports each period's mean over its physics steps)."""
     for dt in (0.002, 0.0005):
         cfg = RunConfig(
             sim=SimConfig(physics_dt=dt),
@@ -128,10 +129,11 @@ def test_wiener_increment_variance_scales_with_step():
             disturbance=DisturbanceConfig(paper_terms="off", wiener_intensity=2.0),
         )
         plant = Plant(cfg, np.random.default_rng(1))
-        z = np.zeros(3)
-        samples = np.array([plant.disturbance(0.0, z, z, z)[2] for _ in range(20000)])
-        var = samples.var()
-        np.testing.assert_allclose(var, 4.0 / dt, rtol=0.05)
+        plant.reset(np.zeros(3), np.zeros(3))
+        plant.command(np.zeros(3))
+        # a period's noise torque is the mean of n_sub physics steps' σ_w N(0,1)/√Δt: variance σ_w²/(n_sub Δt)
+        samples = np.array([plant.step_period(0.01 * k)["noise"] for k in range(4000)])
+        np.testing.assert_allclose(samples.var(), 4.0 / (plant.n_substeps * dt), rtol=0.05)
 
 
 def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
@@ -212,15 +214,17 @@ def test_chunked_block_draws_equal_step_by_step_draws():
 
 
 def _reference_step_period(plant, t0):
-    """Plant.step_period written the plain way: Plant.disturbance at every physics step."""
+    """Plant.step_period written the plain way: the oracle :func:`paper_disturbance` at every physics step."""
     import mujoco
+
+    from tests.conftest import paper_disturbance
 
     dta, idx = plant.data, plant.index
     acc = np.zeros((3, plant.n))
     applied = plant._applied_force()
     for k in range(plant.n_substeps):
         t = t0 + k * plant.physics_dt
-        terms = plant.disturbance(t, dta.qpos[idx.qpos_adr], dta.qvel[idx.dof_adr], applied)
+        terms = paper_disturbance(t, dta.qpos[idx.qpos_adr], dta.qvel[idx.dof_adr], applied, plant, plant.noise.draw)
         dta.qfrc_applied[idx.dof_adr] = terms[0] + terms[1] + terms[2]
         mujoco.mj_step(plant.model, dta)
         acc += terms

@@ -260,35 +260,6 @@ class Plant:
             self.data.ctrl[self.index.actuator_id] = self._ctrl
 
     # ----------------------------------------------------------------------------------------
-    def disturbance(
-        self, t: float, y: FloatArray, y_dot: FloatArray, u: FloatArray
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(deterministic, fault, noise) generalized forces [N·m] at time ``t`` for one physics step.
-
-        deterministic = −f (or −f ΔW/Δt in diffusion mode, reported under noise),
-        fault = −c_i(t) ξ(θ, θ̇, u), noise = σ_w ΔW/Δt. ``u`` is the applied joint torque.
-        """
-        n = self.n
-        zero = np.zeros(n)
-        det, fault, noise = zero, zero, zero
-        mask = self.paper_mask  # f and the fault only where the model is the paper's arm (or "on")
-        # which terms are on: decided once, in _prepare_period_loop, for this and step_period
-        if self._f_det or self._f_diffusion:
-            f = y_dot * y_dot * np.sin(y) + 0.1 * np.sin(t) * np.cos(y * y_dot)
-            if self._f_det:
-                det = np.where(mask, -f, 0.0)
-            else:
-                noise = np.where(mask, -f * self.noise.draw() / np.sqrt(self.physics_dt), 0.0)
-        if self._fault_on:
-            s = t - self.fault_t0
-            c = np.where(s >= 0.0, 1.0 - np.exp(-self.fault_mu * np.maximum(s, 0.0)), 0.0)
-            xi = 10.0 * (y * y_dot + np.sin(u)) + 8.0
-            fault = np.where(mask, -c * xi, 0.0)
-        if self._wiener:
-            # σ_w ΔW/Δt with ΔW ~ N(0, Δt)  →  σ_w N(0,1)/√Δt
-            noise = self.wiener * self.noise.draw() / np.sqrt(self.physics_dt)
-        return det, fault, noise
-
     def _prepare_period_loop(self) -> None:
         """Everything :meth:`step_period` can decide once: which terms are on, views, buffers.
 
@@ -299,7 +270,7 @@ class Plant:
         dta, idx, d = self.data, self.index, self.cfg.disturbance
         n, n_sub = self.n, self.n_substeps
         mask = self.paper_mask
-        #: which disturbance terms are on, for :meth:`disturbance` and :meth:`step_period` alike
+        #: which disturbance terms are on (tests/conftest.py::paper_disturbance is the plain oracle of step_period)
         self._f_det = self.any_paper_terms and d.f_mode == "deterministic"
         self._f_diffusion = self.any_paper_terms and d.f_mode == "diffusion" and d.noise
         self._fault_on = self.any_paper_terms and d.fault
@@ -333,14 +304,22 @@ class Plant:
     def step_period(self, t0: float) -> dict[str, FloatArray]:
         """Advance one control period (``n_substeps`` physics steps) with the held control.
 
-        Disturbances are re-evaluated from the state at every physics step — the terms of
-        :meth:`disturbance`, computed the same way but with everything that is constant over the
-        period done once per period: sin t_k and the fault factor c_i(t_k) of all its steps, sin u
-        of the held torque, the period's Wiener draws (one block of the same stream). Returns the
-        period's mean injected torques ``{"deterministic", "fault", "noise"}`` and ``"applied"``
-        (the actuator joint force MuJoCo applied, after its own clipping; constant over the
-        period). Raises :class:`DivergenceError` on a non-finite state or MuJoCo's
-        bad-acceleration warning.
+        Disturbances are re-evaluated from the state at every physics step (the module docstring has
+        the formulas), with everything that is constant over the period done once per period: sin t_k
+        and the fault factor c_i(t_k) of all its steps, sin u of the held torque, the period's Wiener
+        draws (one block of the same stream). tests/test_plant.py::test_fast_step_period_equals_per_step_disturbance
+        compares it with the plain per-step oracle tests/conftest.py::paper_disturbance.
+
+        Args:
+            t0: the period's start time t_k [s].
+
+        Returns:
+            The period's mean injected torques ``{"deterministic", "fault", "noise"}`` and
+            ``"applied"`` (the actuator joint force MuJoCo applied, after its own clipping; constant
+            over the period), each ``(N,)``.
+
+        Raises:
+            DivergenceError: a non-finite state or MuJoCo's bad-acceleration warning.
         """
         applied = self._applied_force()  # ctrl is held over the period: the same force every substep
         c = self._period_constants(t0, applied)
