@@ -9,7 +9,7 @@ os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_st
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from etc_mujoco.control.base import ControlOutput, Observation  # noqa: E402
+from etc_mujoco.control.base import MODE_CONTINUOUS, MODE_STATIC, ControlOutput, Observation  # noqa: E402
 
 
 def paper_disturbance(t, y, y_dot, u, plant, draw):
@@ -40,41 +40,53 @@ def paper_disturbance(t, y, y_dot, u, plant, draw):
     return det, fault, noise
 
 
-class ScriptedTorque:
-    """A test controller that applies a known torque sequence τ(t) to every follower.
+class StubController:
+    """The test suite's one stand-in controller (not a control law): torque τ = ``law(t, y)`` on every
+    follower, with the rest of its :class:`ControlOutput` given rather than computed.
 
-    Not a control law: it exists so plant tests can drive the arms open-loop.
+    Args:
+        law: τ(t, y) [N·m], a number or ``(N,)``.
+        events: every period an event (mode MODE_CONTINUOUS) or none (mode MODE_STATIC).
+        weight_names: the names of :attr:`ControlOutput.weights` it reports.
+        overrides: ``(t, n) -> {field: value}`` replacing fields of the output (e.g. a NaN κ).
     """
 
     order = 2
-    weight_names: tuple[str, ...] = ()
 
-    def __init__(self, torque_of_t):
-        self.torque_of_t = torque_of_t
+    def __init__(self, law, *, events=True, weight_names=(), overrides=None):
+        self.law, self.events, self.overrides = law, events, overrides
+        self.weight_names: tuple[str, ...] = tuple(weight_names)
+
+    @classmethod
+    def open_loop(cls, torque_of_t):
+        """A known torque sequence τ(t) on every follower, every period an event (plant tests)."""
+        return cls(lambda t, y: torque_of_t(t))
 
     def reset(self, obs: Observation) -> None:
         pass
 
     def step(self, obs: Observation) -> ControlOutput:
         n = obs.y.shape[0]
-        tau = np.broadcast_to(np.asarray(self.torque_of_t(obs.t), dtype=float), (n,)).copy()
-        zero = np.zeros(n)
-        return ControlOutput(
+        tau = np.broadcast_to(np.asarray(self.law(obs.t, obs.y), dtype=float), (n,)).copy()
+        fields = dict(
             u=tau,
             torque=tau,
-            u_star=zero,
+            u_star=np.zeros(n),
             kappa=tau,
             u_f=tau,
             z=np.zeros((n, 2)),
-            triggered=np.ones(n, bool),
-            mode=np.full(n, 2, np.int8),
+            triggered=np.full(n, bool(self.events)),
+            mode=np.full(n, MODE_CONTINUOUS if self.events else MODE_STATIC, np.int8),
             weights={},
         )
+        if self.overrides is not None:
+            fields.update(self.overrides(obs.t, n))
+        return ControlOutput(**fields)
 
     def summary(self) -> dict:
         return {}
 
 
 @pytest.fixture
-def scripted():
-    return ScriptedTorque
+def stub_controller():
+    return StubController

@@ -25,7 +25,7 @@ from mcap.reader import make_reader
 from subprocess_cli import child_default_sigint, etc
 
 from etc_mujoco import config as C, sim
-from etc_mujoco.control.base import ControlOutput
+from tests.conftest import StubController
 
 ARM = C.MODELS_DIR / "arm.xml"
 
@@ -337,40 +337,19 @@ def test_sigint_during_start_up_exits_130_with_one_line(tmp_path):
 # --------------------------------------------------------------------------------------------
 
 
-class _NanKappa:
-    """A stand-in controller whose κ and one weight turn NaN at t ≥ 0.05 s while the torque it
-    holds stays finite (what a NaN κ does to the real trigger: it never fires again)."""
-
-    order = 2
-    weight_names = ("W_h_1",)
-
-    def reset(self, obs):
-        pass
-
-    def step(self, obs):
-        n = obs.y.shape[0]
-        bad = np.where(np.arange(n) == 2, math.nan if obs.t >= 0.05 else 0.0, 0.0)
-        zero = np.zeros(n)
-        return ControlOutput(
-            u=zero,
-            torque=zero,
-            u_star=zero,
-            kappa=bad,
-            u_f=zero,
-            z=np.zeros((n, 2)),
-            triggered=np.zeros(n, bool),
-            mode=np.zeros(n, np.int8),
-            weights={"W_h_1": bad},
-        )
-
-    def summary(self):
-        return {}
+def _nan_kappa(t, n):
+    """κ and one weight turn NaN at t ≥ 0.05 s while the held torque stays finite (what a NaN κ does
+    to the real trigger: it never fires again)."""
+    bad = np.where(np.arange(n) == 2, math.nan if t >= 0.05 else 0.0, 0.0)
+    return {"kappa": bad, "weights": {"W_h_1": bad}}
 
 
 def test_non_finite_controller_state_is_a_divergence():
     """Case 1: the loop checks z, u*, κ, u_f and the weights, not only the torque."""
     cfg = C.load(overrides={"sim.duration": 0.3, "disturbance.noise": False})
-    result = sim.simulate(cfg, controller=_NanKappa())
+    result = sim.simulate(
+        cfg, controller=StubController(lambda t, y: 0.0, events=False, weight_names=("W_h_1",), overrides=_nan_kappa)
+    )
     assert result.status == "diverged", result.summary
     d = result.summary["divergence"]
     assert (d["follower"], d["quantity"], d["t"]) == (3, "kappa", 0.05)

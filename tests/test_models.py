@@ -21,7 +21,7 @@ from etc_mujoco.config import DisturbanceConfig, RunConfig, SceneConfig, SimConf
 from etc_mujoco.errors import ConfigError, ModelError
 from etc_mujoco.plant.plant import Plant
 from etc_mujoco.sim import simulate
-from tests.conftest import ScriptedTorque
+from tests.conftest import StubController
 
 MODELS = C.MODELS_DIR
 ETC = [sys.executable, "-m", "etc_mujoco"]
@@ -178,7 +178,7 @@ def test_heterogeneous_followers_one_scene():
     plant.reset(np.zeros(3), np.zeros(3))
     np.testing.assert_allclose(plant.inertia(), [10.5, 2.0, 0.9233333], rtol=1e-6)  # each from its own MJCF
     np.testing.assert_array_equal(plant.paper_mask, [True, False, False])  # "auto": only the paper arm
-    res = simulate(cfg, controller=ScriptedTorque(lambda t: 1.0), plant=plant)
+    res = simulate(cfg, controller=StubController.open_loop(lambda t: 1.0), plant=plant)
     assert res.status == "ok"
     assert np.all(res.trajectory.disturbance["fault"][:, 1:] == 0) and np.any(res.trajectory.disturbance["fault"][:, 0])
 
@@ -326,7 +326,7 @@ def test_tight_ctrlrange_reports_saturation_and_never_exceeds_it(tmp_path):
     path = write(tmp_path / "tight.xml", mjcf(SLIDER, '<motor name="m" joint="x" gear="2" ctrlrange="-1 1"/>'))
     cfg = scene(path, 2, theta0=(0.0,)).replace(sim=SimConfig(duration=1.0))
     # 5 N for 0.5 s (saturated: at most 2 N), then 1 N (within the range)
-    res = simulate(cfg, controller=ScriptedTorque(lambda t: 5.0 if t < 0.5 - 1e-9 else 1.0))
+    res = simulate(cfg, controller=StubController.open_loop(lambda t: 5.0 if t < 0.5 - 1e-9 else 1.0))
     traj = res.trajectory
     assert np.max(np.abs(traj.applied)) == 2.0
     np.testing.assert_array_equal(traj.saturated[:50], True)

@@ -50,9 +50,9 @@ def run_plant(physics_dt, duration, fault):
         sim=SimConfig(duration=duration, physics_dt=physics_dt),
         disturbance=DisturbanceConfig(noise=False, fault=fault, fault_t0=(0.5,)),
     )
-    from tests.conftest import ScriptedTorque
+    from tests.conftest import StubController
 
-    res = simulate(cfg, controller=ScriptedTorque(torque_seq))
+    res = simulate(cfg, controller=StubController.open_loop(torque_seq))
     return res.trajectory
 
 
@@ -154,10 +154,10 @@ def test_no_mujoco_log_in_cwd(tmp_path, monkeypatch):
 
 
 def _noisy(seed):
-    from tests.conftest import ScriptedTorque
+    from tests.conftest import StubController
 
     cfg = RunConfig(sim=SimConfig(duration=1.0, seed=seed))
-    return simulate(cfg, controller=ScriptedTorque(torque_seq)).trajectory
+    return simulate(cfg, controller=StubController.open_loop(torque_seq)).trajectory
 
 
 def test_same_seed_bit_identical_different_seed_differs():
@@ -170,12 +170,12 @@ def test_same_seed_bit_identical_different_seed_differs():
 
 
 def test_no_noise_switch_is_deterministic_across_seeds():
-    from tests.conftest import ScriptedTorque
+    from tests.conftest import StubController
 
     runs = [
         simulate(
             RunConfig(sim=SimConfig(duration=0.5, seed=s), disturbance=DisturbanceConfig(noise=False)),
-            controller=ScriptedTorque(torque_seq),
+            controller=StubController.open_loop(torque_seq),
         ).trajectory
         for s in (1, 2)
     ]
@@ -184,9 +184,9 @@ def test_no_noise_switch_is_deterministic_across_seeds():
 
 
 def test_divergence_stops_the_run_with_time_and_follower():
-    from tests.conftest import ScriptedTorque
+    from tests.conftest import StubController
 
-    res = simulate(RunConfig(sim=SimConfig(duration=1.0)), controller=ScriptedTorque(lambda t: np.nan))
+    res = simulate(RunConfig(sim=SimConfig(duration=1.0)), controller=StubController.open_loop(lambda t: np.nan))
     assert res.status == "diverged" and "control torque of follower 1" in res.error
     assert res.trajectory.length == 0
 
@@ -272,7 +272,7 @@ def test_wiener_velocity_variance_matches_ou_theory_at_two_steps():
     1200 samples per step (300 arms × 4 seeds): standard error ≈ 4 %; tolerance 15 %.
     Measured: 1.075e-3 at 2 ms, 1.090e-3 at 0.5 ms, theory 1.073e-3 (rad/s)²."""
     from etc_mujoco.plant.noise import NormalSource
-    from tests.conftest import ScriptedTorque
+    from tests.conftest import StubController
 
     t_end, sigma = 0.2, 1.0
     theory = sigma**2 / (2 * I * Q) * (1 - np.exp(-2 * Q * t_end / I))  # ≈ 1.07e-3 (rad/s)²
@@ -286,7 +286,7 @@ def test_wiener_velocity_variance_matches_ou_theory_at_two_steps():
         finals = []
         for seed in range(4):
             plant.noise = NormalSource([np.random.default_rng(100 + seed)], [300])
-            simulate(cfg, plant=plant, controller=ScriptedTorque(lambda t: 0.0))
+            simulate(cfg, plant=plant, controller=StubController.open_loop(lambda t: 0.0))
             finals.append(plant.observe()[1])
         var = np.var(np.concatenate(finals))
         print(f"dt={dt}: Var θ̇ = {var:.3e}, theory {theory:.3e}")

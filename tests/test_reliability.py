@@ -30,6 +30,7 @@ from etc_mujoco.errors import ConfigError, DivergenceError
 from etc_mujoco.plant.plant import Plant
 from etc_mujoco.problem import graph as G
 from etc_mujoco.runtime import interrupts, rundir
+from tests.conftest import StubController
 
 RERUN = Path(sys.executable).parent / "rerun"
 #: Summary keys that legitimately differ between identical runs.
@@ -297,40 +298,6 @@ def test_mujoco_auto_reset_is_disabled_and_badqacc_stops_the_loop():
     assert result.trajectory.length < cfg.sim.n_steps
 
 
-class _Feedback:
-    """A test controller τ = f(t, y) on every follower (not a control law)."""
-
-    order = 2
-    weight_names: tuple[str, ...] = ()
-
-    def __init__(self, law):
-        self.law = law
-
-    def reset(self, obs):
-        pass
-
-    def step(self, obs):
-        from etc_mujoco.control.base import ControlOutput
-
-        n = obs.y.shape[0]
-        tau = np.broadcast_to(np.asarray(self.law(obs.t, obs.y), dtype=float), (n,)).copy()
-        zero = np.zeros(n)
-        return ControlOutput(
-            u=tau,
-            torque=tau,
-            u_star=zero,
-            kappa=tau,
-            u_f=tau,
-            z=np.zeros((n, 2)),
-            triggered=np.zeros(n, bool),
-            mode=np.zeros(n, np.int8),
-            weights={},
-        )
-
-    def summary(self):
-        return {}
-
-
 @pytest.mark.parametrize(
     "law,quantity,follower",
     [
@@ -347,7 +314,7 @@ def test_custom_controller_divergence_names_time_follower_quantity(law, quantity
             "disturbance.fault": False,
         }
     )
-    result = sim.simulate(cfg, controller=_Feedback(law))
+    result = sim.simulate(cfg, controller=StubController(law, events=False))
     assert result.status == "diverged"
     d = result.summary["divergence"]
     assert (d["quantity"], d["follower"]) == (quantity, follower) and 0.05 <= d["t"] < 0.2
@@ -376,7 +343,7 @@ def test_divergence_cause_of_a_cart_in_a_mixed_scene_is_in_newtons(tmp_path):
         }
     )
     law = lambda t, y: np.where(np.arange(y.size) == 1, 5e7, 0.0)  # noqa: E731  # 2.5e7 m/s² on the 2 kg cart
-    result = sim.simulate(cfg, controller=_Feedback(law))
+    result = sim.simulate(cfg, controller=StubController(law, events=False))
     d = result.summary["divergence"]
     assert result.summary["joint_type"] == "mixed" and (d["quantity"], d["follower"]) == ("qvel", 2)
     assert "the largest torque on follower 2 in the last period was control 5e+07 N (" in result.error
