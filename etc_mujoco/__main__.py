@@ -21,9 +21,9 @@ import os
 import signal
 import sys
 
-#: numpy's madvise(MADV_HUGEPAGE) on its arrays of 4 MB and more made the kernel compact memory for
-#: every fresh trajectory (N = 3000, 3 s: ~2 s of system time per run, end to end 8-11 s instead of
-#: 11-14 s; docs/performance.md "Loop"): off for the CLI's processes unless the variable is set.
+#: numpy's madvise(MADV_HUGEPAGE) on its arrays of 4 MB and more: off for the CLI's processes unless
+#: the variable is set (the kernel compacts memory for every fresh trajectory otherwise;
+#: docs/performance.md, "numpy's huge pages off in the CLI", has the measurements).
 NO_HUGEPAGES = ("NUMPY_MADVISE_HUGEPAGE", "0")
 
 #: What the CLI's process sets (unless already set) before the first heavy import; library modules set

@@ -297,7 +297,7 @@ class McapRecorder(RecorderBase):
         )
         # [t, y_r, y_r_dot, *block.ravel()]: one vector the encoders gather from
         head = (np.array([rec.t, obs.y_r, obs.y_r_dot], dtype=float),)
-        flat = np.concatenate(head + parts, dtype=float, casting="unsafe")  # 2× cheaper than vstack
+        flat = np.concatenate(head + parts, dtype=float, casting="unsafe")  # one copy, no stacking
         if flat.size != 3 + len(parts) * n:  # some part is not (N,): let vstack say which
             flat = np.concatenate([head[0], np.vstack(parts).astype(float, copy=False).ravel()])
         self._write_period(rec, flat, z.shape[1], triggered)

@@ -62,9 +62,15 @@ def simulate(
         force: lift the work limits of :func:`~etc_mujoco.config.check_work` (``--force``).
         resolution: :func:`prepare` of that plant, when the caller has it (batched Monte Carlo).
 
-    Divergence (non-finite or exploding torque, non-finite controller state z/u*/κ/u_f/weights,
-    non-finite or huge joint state, MuJoCo's warnings) and Ctrl-C stop the loop; the partial trajectory and a summary with
-    ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
+    Returns:
+        The trajectory (arrays ``(n_steps, N)`` per quantity) and the summary. Divergence (non-finite
+        or exploding torque, non-finite controller state z/u*/κ/u_f/weights, non-finite or huge
+        joint state, MuJoCo's warnings) and Ctrl-C stop the loop; the partial trajectory and a
+        summary with ``status`` ``"diverged"``/``"interrupted"`` come back in the result (nothing is lost).
+
+    Raises:
+        ConfigError: a config, model or graph the run refuses (and, with ``strict``, a broken
+            parameter condition); ModelError: a model file that cannot be a follower.
     """
     parts = build_run(
         cfg, base=base, strict=strict, controller=controller, plant=plant, force=force, resolution=resolution

@@ -105,6 +105,14 @@ def run(
     the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`). ``realtime`` > 0 paces the
     loop to that many simulated seconds per wall second (:class:`~etc_mujoco.runtime.pacing.Pacer`;
     the files are the same).
+
+    Returns:
+        The run's :class:`RunResult` (as :func:`~etc_mujoco.sim.loop.simulate` returns it), its summary
+        the one written to ``summary.json``.
+
+    Raises:
+        ConfigError: a config, graph, model or work estimate refused before the directory exists
+            (nothing is written); ModelError: a model file that cannot be a follower.
     """
     from ..recording.factory import encoder_mode
 
