@@ -17,7 +17,7 @@ MAX_DURATION_WITHOUT_FORCE = 3600.0
 #: Largest magnitude any real-valued setting may have. Beyond it the controller's squares and
 #: products (z², Q = exp(−‖χ − c‖²/b²), τ², 1/τ² of the leader) leave the range of a double
 #: (≈ 1.8e308) or lose every digit, so such a value is refused up front instead of producing
-#: non-finite controller state (tests/test_hostile.py). Real settings are 10 orders below it.
+#: non-finite controller state (tests/system/test_hostile.py). Real settings are 10 orders below it.
 MAX_ABS_VALUE = 1e12
 
 #: Largest seed: numpy seeds are unbounded, but a seed ends up in the run directory's name.

@@ -216,7 +216,7 @@ class GraphConfig:
     def __post_init__(self) -> None:
         check_one_of("graph", "kind", self.kind, GRAPH_KINDS)
         # a setting the kind does not read would be recorded as if it had been used: refused
-        # (tests/test_hostile_results.py)
+        # (tests/system/test_hostile_results.py)
         default = {f.name: f.default for f in fields(self)}
         unused = [
             k for k, kinds in GRAPH_KEY_KINDS.items() if self.kind not in kinds and getattr(self, k) != default[k]

@@ -180,7 +180,7 @@ def check_work(
 def check_limits(cfg: RunConfig, *, force: bool = False, work: bool = True) -> None:
     """Every limit ``--force`` lifts, for one run: ``sim.duration`` at most an hour of simulated
     time (:data:`~.checks.MAX_DURATION_WITHOUT_FORCE`), then (with ``work``) :func:`check_work`.
-    ``run`` and each point of a ``sweep`` are checked alike (tests/test_hostile_results.py)."""
+    ``run`` and each point of a ``sweep`` are checked alike (tests/system/test_hostile_results.py)."""
     if cfg.sim.duration > MAX_DURATION_WITHOUT_FORCE and not force:
         raise ConfigError(
             f"sim.duration = {cfg.sim.duration!r} s is more than an hour of simulated time; "

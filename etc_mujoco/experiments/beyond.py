@@ -139,7 +139,7 @@ def _variant_points(base: RunConfig, fronts_dir: Path) -> tuple[list[dict[str, A
 def dominates(savings: float, paper: float, rms: float | None, *, ok: bool = True) -> bool | None:
     """Whether one follower beats Table I: ``savings`` ≥ ``paper`` [%] and ``rms`` ≤ :data:`RMS_BOUND`
     (and ``ok``: its runs finished); ``None`` — not judged — when its RMS after the transient is
-    not a number (a horizon with no sample after the transient: tests/test_hostile_results.py)."""
+    not a number (a horizon with no sample after the transient: tests/system/test_hostile_results.py)."""
     if not ok:
         return False
     if rms is None or not math.isfinite(rms):

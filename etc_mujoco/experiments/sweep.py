@@ -117,7 +117,7 @@ def _sweep_batch_job(jobs: list[tuple[int, RunConfig, dict[str, Any], str]]) -> 
     """Worker: the points ``jobs`` as replica blocks of one batched model, each block with its own
     ETC constants (per-follower arrays) and the common seed; point p is followers p·N … p·N + N − 1.
 
-    Each row equals :func:`_sweep_job` of that point alone (tests/test_scale.py). When a point
+    Each row equals :func:`_sweep_job` of that point alone (tests/system/test_scale.py). When a point
     diverges the batch stops; that point is run alone and the others are batched again. A batch
     that fails otherwise is rerun point by point, so each point gets its own status.
     """

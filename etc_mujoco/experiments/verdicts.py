@@ -314,7 +314,7 @@ def _needs_paper_horizon(family: dict[str, Any]) -> str:
     )
 
 
-#: What each claim needs beyond the runs themselves (tests/test_hostile_results.py).
+#: What each claim needs beyond the runs themselves (tests/system/test_hostile_results.py).
 NEEDS: dict[Callable[..., list[Verdict]], Callable[[dict[str, Any]], str]] = {
     tracking: _needs_after(PAPER_TRACKING_WITHIN),
     ku_band: _needs_after(PAPER_KU_AFTER),

@@ -22,7 +22,7 @@ with ``scene.theta0_spread > 0``, its θ(0) from ``default_rng([base_seed + r, 2
 ``etc-mujoco run --seed base_seed+r`` uses, so replica r *is* that single run, bit for bit:
 every replica block sits at the single run's base positions (the layout repeats every N
 followers; the blocks overlap, which only models without contacts allow — with contacts the
-replicas are spaced apart and agree to rounding, ~1e-15 rad at first); tests/test_scale.py
+replicas are spaced apart and agree to rounding, ~1e-15 rad at first); tests/system/test_scale.py
 checks it. The graph is the scenario's, built once from the base seed (a ``tree``
 graph is the same tree in every replica).
 

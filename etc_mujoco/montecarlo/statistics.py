@@ -27,7 +27,7 @@ def statistics(cfg: RunConfig, st: BatchStats, bound: float, *, columns: int = S
     """Mean, standard error and 5/50/95 % quantiles over replicas; the mean-square verdict.
 
     Computed ``columns`` periods at a time (every statistic is per period, so the blocks give
-    the same bits as the whole array at once: tests/test_scale.py)."""
+    the same bits as the whole array at once: tests/system/test_scale.py)."""
     steps = cfg.sim.n_steps
     t = np.arange(steps) * cfg.sim.control_dt
     ok = ~st.diverged
@@ -124,7 +124,7 @@ GROWTH_LIMIT = 2.0
 
 def verdict(v: dict[str, Any]) -> str:
     """One honest sentence on mean-square boundedness from the numbers in ``v``; "NOT JUDGED"
-    when the horizon leaves no window after the transient (tests/test_hostile_results.py)."""
+    when the horizon leaves no window after the transient (tests/system/test_hostile_results.py)."""
     m, n_div = v["replicas"], v["diverged"]
     horizon = "over the simulated horizon only (a finite run cannot prove *ultimate* boundedness)"
     if n_div:

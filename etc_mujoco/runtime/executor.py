@@ -223,7 +223,7 @@ def _ray_versions() -> dict[str, str]:
 #: Ray's single-machine mode (its default on macOS and Windows), read once when Ray is imported:
 #: the node's address is 127.0.0.1, so every process of a local cluster (driver, GCS, raylet,
 #: workers) listens on loopback only instead of on every interface
-#: (tests/test_hostile_security.py checks the listening sockets).
+#: (tests/system/test_hostile_security.py checks the listening sockets).
 RAY_LOOPBACK_ENV = ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 

@@ -66,7 +66,7 @@ def _git_commit() -> str:
 
     Git is asked only about that checkout: ``GIT_CEILING_DIRECTORIES`` stops it from looking
     above it, the toplevel it reports must be it, the system config, fsmonitor and hooks are off,
-    and no lock or index refresh is written (tests/test_hostile_security.py)."""
+    and no lock or index refresh is written (tests/system/test_hostile_security.py)."""
     root = own_checkout()
     if root is None:
         return "unknown"
@@ -155,7 +155,7 @@ def result_directory(path: Path) -> Iterator[Path]:
     directory is renamed ``NAME.partial`` (a rename needs no free block), so nothing half-written
     looks complete, and the error names it: a ``KeyboardInterrupt`` says "partial results kept in
     DIR.partial", any other exception carries it as a note (printed with its one line or its
-    traceback). tests/test_hostile_results.py checks each."""
+    traceback). tests/system/test_hostile_results.py checks each."""
     try:
         yield path
     except BaseException as exc:
