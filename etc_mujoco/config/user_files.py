@@ -4,7 +4,7 @@ Every file a user names (``--config``, a controller or reference preset, ``--gra
 ``--model`` and what an MJCF includes or loads) goes through :func:`check_user_file` or
 :func:`read_user_file`. A device (``/dev/zero``, ``/dev/urandom``), a FIFO, a socket, a
 directory, a symlink loop or a file larger than the limit is one :class:`ConfigError` line naming
-the file; nothing is read from it (tests/test_hostile_limits.py,
+the file; nothing is read from it (tests/system/test_hostile_limits.py,
 ``test_hostile_file_or_setting_is_refused_with_one_line``).
 """
 

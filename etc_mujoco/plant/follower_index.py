@@ -67,7 +67,7 @@ def names_by_prefix(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[in
 
 def printable(name: str) -> str:
     """A name from the model as a message may show it: control characters (a newline would forge a
-    line of its own) escaped as ``--set`` values are (tests/test_hostile_limits.py)."""
+    line of its own) escaped as ``--set`` values are (tests/system/test_hostile_limits.py)."""
     return name if name.isprintable() else show(name)[1:-1]
 
 

@@ -5,7 +5,7 @@
 asset file (``file``, ``fileright`` … attributes: meshes, textures, height fields, skins, relative to
 ``<compiler meshdir/texturedir/assetdir>`` or the model's folder). Each must be a regular file of at
 most :data:`~etc_mujoco.config.MAX_MODEL_BYTES` (:func:`~etc_mujoco.config.check_user_file`); an
-include that is not MJCF names the file, an include cycle names the chain (tests/test_hostile_limits.py).
+include that is not MJCF names the file, an include cycle names the chain (tests/system/test_hostile_limits.py).
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ _FINITE = (
 
 def check_finite_physics(m: mujoco.MjModel, path: Path) -> None:
     """A ModelError naming the element, its name and the attribute when a physics parameter of the
-    compiled model is NaN or infinite (tests/test_hostile_limits.py, ``gear nan``, ``damping nan``)."""
+    compiled model is NaN or infinite (tests/system/test_hostile_limits.py, ``gear nan``, ``damping nan``)."""
     for array, obj, element, attr in _FINITE:
         values = np.asarray(getattr(m, array), dtype=float)
         values = values.reshape(values.shape[0], -1) if values.size else values.reshape(0, 1)

@@ -62,7 +62,7 @@ MIN_OPEN_FILES = 10
 
 def check_open_files() -> None:
     """Raise :class:`ConfigError` when the open-file limit is below :data:`MIN_OPEN_FILES`
-    (before rerun, MuJoCo or a pool need them: tests/test_hostile_limits.py)."""
+    (before rerun, MuJoCo or a pool need them: tests/system/test_hostile_limits.py)."""
     import resource
 
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)

@@ -5,7 +5,7 @@ with nothing listening, or with ``auto`` finding a cluster that is gone), printi
 warnings. :func:`probe_ray_address` decides first: a TCP connection to ``HOST:PORT`` (refused at
 once when nothing listens), then ``ray.init`` in a child process that is killed after
 :data:`RAY_CONNECT_TIMEOUT` seconds. Either failure is one :class:`ExecutorError` line naming the
-address (tests/test_hostile_limits.py, ``test_a_wrong_ray_address_fails_within_15_s``).
+address (tests/system/test_hostile_limits.py, ``test_a_wrong_ray_address_fails_within_15_s``).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 same ``--out`` is refused while the first holds the folder's lock; an existing ``study.db`` that is
 not an SQLite database optuna can resume (random bytes, truncated, a folder) is refused naming the
 file and left as it is; SQLite's "database or disk is full" becomes the ``OSError`` of a full disk
-(one line from the CLI). tests/test_hostile_limits.py checks all three.
+(one line from the CLI). tests/system/test_hostile_limits.py checks all three.
 """
 
 from __future__ import annotations
