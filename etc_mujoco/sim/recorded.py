@@ -104,15 +104,8 @@ def run(
     ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
     the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`). ``realtime`` > 0 paces the
     loop to that many simulated seconds per wall second (:class:`~etc_mujoco.runtime.pacing.Pacer`;
-    the files are the same).
-
-    Returns:
-        The run's :class:`RunResult` (as :func:`~etc_mujoco.sim.loop.simulate` returns it), its summary
-        the one written to ``summary.json``.
-
-    Raises:
-        ConfigError: a config, graph, model or work estimate refused before the directory exists
-            (nothing is written); ModelError: a model file that cannot be a follower.
+    the files are the same). Returns the :class:`RunResult` (its summary is summary.json); raises ConfigError or ModelError
+    before the directory exists (nothing is written).
     """
     from ..recording.factory import encoder_mode
 
