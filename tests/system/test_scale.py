@@ -395,7 +395,9 @@ def test_a_dense_graph_too_large_for_memory_is_refused_before_anything_is_built(
     est = C.work_estimate(cfg, 0.002)
     assert est["memory"] - est["graph"] < 64 * 2**30 < 100_000**2 * 8 <= est["graph"]
     monkeypatch.setattr(work, "available_memory", lambda: 64 * 2**30)
-    with pytest.raises(C.ConfigError, match=r"GiB of memory.*the largest part is the dense 100000 x 100000 graph, 149 GiB"):
+    with pytest.raises(
+        C.ConfigError, match=r"GiB of memory.*the largest part is the dense 100000 x 100000 graph, 149 GiB"
+    ):
         C.check_work(cfg)
 
 
