@@ -243,7 +243,7 @@ def _reference_step_period(plant, t0):
 @pytest.mark.parametrize("models", [None, ("models/arm.xml", "models/cart.xml")])
 def test_fast_step_period_equals_per_step_disturbance(over, models):
     """step_period's per-period shortcuts (views, sin t and c(t) per period, block draws, the
-    all-paper-arm path) give the trajectory of Plant.disturbance evaluated at every physics step."""
+    all-paper-arm path) give the trajectory of the oracle paper_disturbance evaluated at every physics step."""
     from etc_mujoco.config import ROOT
 
     sc = (
