@@ -968,9 +968,46 @@ def test_number_tokens_spell_every_double_as_repr() -> None:
     v = mantissa * 10.0 ** rng.integers(-320, 308, 40_000).astype(float)
     edges = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 1e-4, 1e-5, 1.5e-05]
     edges += [9.999999999999999e-05, 1e-6, 1e-7, 1e15, 1e16, 9999999999999998.0, 1e22, 0.1 + 0.2, 1 / 3, 2.0**53]
+    edges += [10.00001, 100.00002, 1.00001, 20.000015, 1e-05 + 1e-20, 3.00000e-5, 1e-10, 1.5e-9, 1e17, 2.5e100]
     v = np.concatenate([v[np.isfinite(v)], edges, -np.array(edges), rng.standard_normal(5000) * 1e-5])
     for chunk in np.array_split(v, 97):  # periods of different sizes
         assert number_tokens(chunk) == [repr(x).encode() for x in chunk.tolist()]
+
+
+def test_mcap_messages_are_json_dumps_text_for_every_spelling(tmp_path: Path) -> None:
+    """Numbers orjson spells unlike repr (1e-07, 1.5e-05, 1e+16), numbers whose inside looks like
+    one (10.00001), -0.0, and every saturated/triggered/mode combination: each per-follower
+    message is compact json.dumps of its values, byte for byte (read_all checks the text)."""
+    meta = make_meta()
+    run = FakeRun(meta)
+    odd = [1.5e-05, -3.25e-05, 1e-07, -4.5e-09, 1e16, -2.5e17, 10.00001, -100.00002, -0.0, 1e-4, 5e-324, 0.0]
+    recs = []
+    with McapRecorder(tmp_path / "run.mcap") as r:
+        r.open(tmp_path, meta)
+        for k in range(2 * 2 * len(MODE_NAMES)):
+            rec = run.record(k)
+            vals = np.roll(odd, k)
+            rec.obs.y[:] = vals[:N]
+            rec.out.z[:] = vals[N : 3 * N].reshape(N, 2)
+            rec.out.weights["gap_1"] = vals[3 * N : 4 * N]
+            rec.disturbance["noise"] = vals[4 * N : 5 * N]
+            rec.saturated[:] = [bool(k & 1), not k & 1]
+            rec.out.triggered[:] = [bool(k & 2), not k & 2]
+            rec.out.mode[:] = [k % 3, (k + 1) % 3]
+            r.record(rec)
+            recs.append(rec)
+    msgs, _, _ = read_all(tmp_path / "run.mcap")
+    for k, rec in enumerate(recs):
+        for i in range(N):
+            s = msgs[f"/follower/{i + 1}/state"][k][1]
+            assert s["y"] == rec.obs.y[i] and s["z"] == rec.out.z[i].tolist()
+            assert (s["saturated"], s["triggered"]) == (bool(rec.saturated[i]), bool(rec.out.triggered[i]))
+            assert s["mode"] == MODE_NAMES[rec.out.mode[i]]
+            assert msgs[f"/follower/{i + 1}/weights"][k][1]["gap_1"] == rec.out.weights["gap_1"][i]
+            assert msgs[f"/disturbance/{i + 1}"][k][1]["noise"] == rec.disturbance["noise"][i]
+    texts = b"".join(m for _, _, m in _payloads(tmp_path / "run.mcap") if m.startswith(b"{"))
+    for spelled in (b"1.5e-05", b"1e-07", b"1e+16", b"10.00001", b"-0.0", b"0.0001", b"5e-324"):
+        assert spelled in texts
 
 
 def test_a_controller_without_networks_records_without_rerun_warnings(tmp_path: Path) -> None:

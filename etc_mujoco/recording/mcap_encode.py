@@ -33,13 +33,12 @@ from .mcap_schemas import DISTURBANCE_KEYS
 
 _OPT = orjson.OPT_SERIALIZE_NUMPY
 _encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
-#: the tokens of a period's booleans and modes, after its numbers (see PeriodEncoder)
-_CONSTS = [b"false", b"true", *(json.dumps(m).encode() for m in MODE_NAMES)]
 _MODES = np.array(MODE_NAMES, dtype=object)
-#: |x| in bin 1 = (0, 1e-4): repr writes an exponent there (orjson not always)
-_REPR_BINS = np.array([5e-324, 1e-4])
+# orjson's spellings that differ from repr's, respelled on the whole text of a period's numbers.
+# The first two replacements are literal (C only, whatever the number of matches).
 _EXP_POSITIVE = re.compile(rb"e(?=\d)")  # orjson's 1e16 → repr's 1e+16
-_EXP_1DIGIT = re.compile(rb"e-(\d)(?=[,\]])")  # orjson's 1e-7 → repr's 1e-07
+_EXP_1DIGIT = re.compile(rb"e-(?=\d[,\]])")  # orjson's 1e-7 → repr's 1e-07
+_FIXED_SMALL = re.compile(rb"0\.0000\d+")  # orjson's 0.000015 → repr's 1.5e-05 (a literal start: fast)
 _EVENT_T = '{"t":%r,"follower":%d,"mode":"%s","kappa":%r,"u_before":%r,"pi":%r}'
 
 
@@ -77,22 +76,34 @@ def finite_only(obj: dict[str, Any]) -> bytes:
     return _encode(out).encode()
 
 
-def number_tokens(vals: np.ndarray) -> list[bytes]:
-    """``repr`` of every float of ``vals`` (finite), as bytes, through one ``orjson.dumps``.
+def _respell(m: re.Match[bytes]) -> bytes:
+    """``repr`` of a matched number in [1e-5, 1e-4) (its sign stays in front); a match that is
+    the inside of a number (``10.00001``) unchanged."""
+    if m.string[m.start() - 1] in b",[-":
+        return repr(float(m[0])).encode()
+    return m[0]
+
+
+def number_text(vals: np.ndarray) -> bytes:
+    """The JSON array text of ``vals`` through one ``orjson.dumps``, every finite float spelled as
+    its ``repr`` (a non-finite one is ``null``).
 
     orjson writes the same shortest digits as ``repr`` but spells exponents its own way: ``1e16``
-    and ``1e-7`` (repr: ``1e+16``, ``1e-07``), fixed by two regular expressions on the whole text,
-    and ``0.00001`` for numbers in [1e-5, 1e-4) (repr: ``1e-05``), re-formatted with ``repr``.
+    and ``1e-7`` (repr: ``1e+16``, ``1e-07``), fixed by two literal replacements on the whole text,
+    and ``0.00001`` for numbers in [1e-5, 1e-4) (repr: ``1e-05``), re-formatted with ``repr``
+    (tests/test_recording.py::test_number_tokens_spell_every_double_as_repr).
     """
     raw = orjson.dumps(vals, option=_OPT)
     if b"e" in raw:
-        raw = _EXP_1DIGIT.sub(rb"e-0\1", _EXP_POSITIVE.sub(b"e+", raw))
-    toks = raw[1:-1].split(b",")
-    if b"0.0000" in raw:  # maybe a number below 1e-4 written without exponent
-        for j in np.flatnonzero(np.digitize(np.abs(vals), _REPR_BINS) == 1).tolist():
-            if b"e" not in toks[j]:
-                toks[j] = repr(float(vals[j])).encode()
-    return toks
+        raw = _EXP_POSITIVE.sub(b"e+", _EXP_1DIGIT.sub(b"e-0", raw))
+    if b"0.0000" in raw:  # a number in [1e-5, 1e-4) written without exponent
+        raw = _FIXED_SMALL.sub(_respell, raw)
+    return raw
+
+
+def number_tokens(vals: np.ndarray) -> list[bytes]:
+    """``repr`` of every float of ``vals`` (finite), as bytes (:func:`number_text`, split)."""
+    return number_text(vals)[1:-1].split(b",")
 
 
 def leader_message(t: float, y_r: float, y_r_dot: float) -> bytes:
@@ -115,19 +126,21 @@ class PeriodEncoder:
     ``disturbance``, then ``/leader`` (the order of :attr:`McapRecorder` channels).
 
     Built once per (N, order, weights): a bytes ``%``-template of the whole period whose ``%s``
-    slots take, in order, number tokens (gathered from ``[t, y_r, y_r_dot, *block.ravel()]``) or
-    the booleans' and modes' tokens; messages are ``\\n``-separated (compact JSON has none).
+    slots take, in order, the tokens of one :func:`number_text` of the numbers gathered from
+    ``[t, y_r, y_r_dot, *block.ravel()]`` in slot order — except each follower's flags slot
+    (``"saturated":%s``), which takes ``false,"triggered":true,"mode":"static"`` from a table; its
+    gathered number is a placeholder. Messages are ``\\n``-separated (compact JSON has none).
     """
 
     def __init__(self, n: int, n_z: int, weight_names: tuple[str, ...]) -> None:
         self.n, self.n_z = n, n_z
         self.weight_names = weight_names
         r = block_rows(n_z, len(weight_names))
-        slots: list[tuple[str, int]] = []  # ("num", index into src) | ("sat"/"trig"/"mode", follower)
+        slots: list[int] = []  # per slot: index into src, or -1 - i for follower i's flags
         messages: list[str] = []
 
-        def b(row: int, i: int) -> tuple[str, int]:
-            return ("num", 3 + row * n + i)
+        def b(row: int, i: int) -> int:
+            return 3 + row * n + i
 
         def message(fields: list[tuple[str, Any]]) -> str:
             parts = []
@@ -141,31 +154,40 @@ class PeriodEncoder:
                     parts.append(k + "%s")
             return "{" + ",".join(parts) + "}"
 
-        t, y_r = ("num", 0), ("num", 1)
         for i in range(n):
-            state: list[tuple[str, Any]] = [("t", t), ("y", b(r["y"], i)), ("y_dot", b(r["y_dot"], i)), ("y_ref", y_r)]
+            state: list[tuple[str, Any]] = [("t", 0), ("y", b(r["y"], i)), ("y_dot", b(r["y_dot"], i)), ("y_ref", 1)]
             state.append(("z", [b(r["z"] + j, i) for j in range(n_z)]))
             state += [(k, b(r["u_star"] + j, i)) for j, k in enumerate(_STATE_NUMS)]
-            state += [("saturated", ("sat", i)), ("triggered", ("trig", i)), ("mode", ("mode", i))]
+            state.append(("saturated", -1 - i))  # then "triggered" and "mode": the flags token
             messages.append(message(state))
-            messages.append(message([("t", t), *((w, b(r["w"] + j, i)) for j, w in enumerate(weight_names))]))
-            messages.append(message([("t", t), *((d, b(r["d"] + j, i)) for j, d in enumerate(DISTURBANCE_KEYS))]))
-        messages.append(message([("t", t), ("y_r", y_r), ("y_r_dot", ("num", 2))]))
+            messages.append(message([("t", 0), *((w, b(r["w"] + j, i)) for j, w in enumerate(weight_names))]))
+            messages.append(message([("t", 0), *((d, b(r["d"] + j, i)) for j, d in enumerate(DISTURBANCE_KEYS))]))
+        messages.append(message([("t", 0), ("y_r", 1), ("y_r_dot", 2)]))
         self.template = "\n".join(messages).encode()
-        nums = [j for j, (kind, _) in enumerate(slots) if kind == "num"]
-        extras = [j for j, (kind, _) in enumerate(slots) if kind != "num"]  # per follower: sat, trig, mode
-        assert [slots[j] for j in extras] == [(k, i) for i in range(n) for k in ("sat", "trig", "mode")]
-        self.gather = np.array([slots[j][1] for j in nums], dtype=np.intp)
-        # slot j takes token perm[j] of [*number tokens, *extra tokens] (a constant permutation)
-        where = {j: k for k, j in enumerate(nums + extras)}
-        self.perm = [where[j] for j in range(len(slots))]
+        #: the flags slot of each follower, in follower order
+        self.flag_at = [j for i in range(n) for j, s in enumerate(slots) if s == -1 - i]
+        self.gather = np.array([max(s, 0) for s in slots], dtype=np.intp)
+        # every number but u_before (the last row) is written: a non-finite one shows as null
+        assert {s for s in slots if s >= 0} == set(range(3 + r["u_before"] * n))
+        bools = (b"false", b"true")
+        #: flags[saturated][triggered][mode]: the rest of the state message after "saturated":
+        self.flags = [
+            [[b'%s,"triggered":%s,"mode":%s' % (s, tr, json.dumps(m).encode()) for m in MODE_NAMES] for tr in bools]
+            for s in bools
+        ]
 
-    def encode(self, src: np.ndarray, saturated: np.ndarray, triggered: np.ndarray, modes: np.ndarray) -> list[bytes]:
-        """The 3 N + 1 messages of a period; ``src = [t, y_r, y_r_dot, *block.ravel()]``, all finite."""
-        toks = number_tokens(src[self.gather])
-        for s, tr, m in zip(saturated.tolist(), triggered.tolist(), modes.tolist()):  # N <= 12: plain Python
-            toks += (_CONSTS[s], _CONSTS[tr], _CONSTS[2 + m])
-        return (self.template % tuple(map(toks.__getitem__, self.perm))).split(b"\n")
+    def encode(self, src: np.ndarray, saturated: list, triggered: list, modes: list) -> list[bytes] | None:
+        """The 3 N + 1 messages of a period, ``src = [t, y_r, y_r_dot, *block.ravel()]``, the flags
+        as lists (bool, bool, mode index); ``None`` if a written number is not finite (then
+        :meth:`encode_non_finite`)."""
+        raw = number_text(src[self.gather])
+        if b"null" in raw:
+            return None
+        toks = raw[1:-1].split(b",")
+        flags = self.flags
+        for j, s, tr, m in zip(self.flag_at, saturated, triggered, modes):
+            toks[j] = flags[s][tr][m]
+        return (self.template % tuple(toks)).split(b"\n")
 
     def encode_non_finite(
         self, t: float, y_r: float, y_r_dot: float, block: np.ndarray, saturated: list, triggered: list, modes: list

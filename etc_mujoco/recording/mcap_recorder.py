@@ -263,45 +263,35 @@ class McapRecorder(RecorderBase):
 
     def skip_period(self, rec: StepRecord) -> None:
         """A period the every-K-th rule skips: its ``/events`` only."""
-        assert self._meta is not None
         if self._latch is not None:  # late subscribers first get the last message of their channel
             self._latch.resend()
-        triggered = np.asarray(rec.out.triggered, dtype=bool).reshape(self._meta.n_followers)
-        if triggered.any():
+        triggered = np.asarray(rec.out.triggered, dtype=bool).reshape(len(self._u_before))
+        if True in triggered.tolist():
             self._events(rec, triggered)
         np.copyto(self._u_before, rec.out.u)
 
     def write_period(self, rec: StepRecord) -> None:
         """A recorded period: every channel's message, its events, its frames."""
-        meta = self._meta
-        assert meta is not None
-        n = meta.n_followers
         if self._latch is not None:  # late subscribers first get the last message of their channel
             self._latch.resend()
-        obs, out = rec.obs, rec.out
-        triggered = np.asarray(out.triggered, dtype=bool).reshape(n)
+        triggered = np.asarray(rec.out.triggered, dtype=bool).reshape(len(self._u_before))
+        self._write_period(rec, *self._gather(rec), triggered)
+        np.copyto(self._u_before, rec.out.u)  # the held u after this period is the next period's u_before
+
+    def _gather(self, rec: StepRecord) -> tuple[np.ndarray, int]:
+        """``[t, y_r, y_r_dot, *block.ravel()]`` of a period (block rows: :func:`block_rows`), one
+        vector the encoders gather from, and the number of z columns."""
+        obs, out, n = rec.obs, rec.out, len(self._u_before)
         z = np.asarray(out.z, dtype=float).reshape(n, -1)
-        parts = (
-            obs.y,
-            obs.y_dot,
-            *z.T,
-            out.u_star,
-            out.kappa,
-            out.u,
-            out.u_f,
-            out.torque,
-            rec.applied,
-            *(out.weights[name] for name in meta.weight_names),
-            *(rec.disturbance.get(k, self._zero) for k in DISTURBANCE_KEYS),
-            self._u_before,
-        )
-        # [t, y_r, y_r_dot, *block.ravel()]: one vector the encoders gather from
-        head = (np.array([rec.t, obs.y_r, obs.y_r_dot], dtype=float),)
-        flat = np.concatenate(head + parts, dtype=float, casting="unsafe")  # one copy, no stacking
-        if flat.size != 3 + len(parts) * n:  # some part is not (N,): let vstack say which
-            flat = np.concatenate([head[0], np.vstack(parts).astype(float, copy=False).ravel()])
-        self._write_period(rec, flat, z.shape[1], triggered)
-        np.copyto(self._u_before, out.u)  # the held u after this period is the next period's u_before
+        parts: list[Any] = [rec.t, obs.y_r, obs.y_r_dot, obs.y, obs.y_dot, z.T, out.u_star, out.kappa, out.u, out.u_f]
+        parts += (out.torque, rec.applied, *map(out.weights.__getitem__, self._weight_keys))
+        parts += [rec.disturbance.get(k, self._zero) for k in DISTURBANCE_KEYS]
+        parts.append(self._u_before)
+        flat = np.concatenate(parts, axis=None, dtype=float, casting="unsafe")  # one copy, no stacking
+        if flat.size != 3 + (len(parts) - 4 + z.shape[1]) * n:  # some part is not (N,): let vstack say which
+            np.vstack([np.asarray(p, dtype=float).reshape(-1) for p in parts[3:]])
+            raise ValueError(f"StepRecord arrays of the wrong size for N = {n}")
+        return flat, z.shape[1]
 
     def _events(self, rec: StepRecord, triggered: np.ndarray) -> None:
         """The ``/events`` messages of a period (decimation keeps every event)."""
@@ -324,28 +314,28 @@ class McapRecorder(RecorderBase):
     def _write_period(self, rec: StepRecord, src: np.ndarray, n_z: int, triggered: np.ndarray) -> None:
         """The period's JSON messages (file order: per follower state, weights, disturbance — or the
         three packed ones —, the leader), its events, its frames."""
-        meta, scene = self._meta, self._scene
-        assert meta is not None and scene is not None
-        n = meta.n_followers
-        t, y_r, y_r_dot = (float(v) for v in src[:3])
+        scene, n = self._scene, len(self._u_before)
+        assert scene is not None
+        t, y_r, y_r_dot = src[:3].tolist()
         ns = to_ns(t)
-        block = src[3:].reshape(-1, n)
         saturated = np.asarray(rec.saturated, dtype=bool).reshape(n)
         modes = np.asarray(rec.out.mode).reshape(n).astype(np.intp)
         enc = self._encoder(n_z)
+        datas: list[bytes] | None
         if isinstance(enc, PackedEncoder):
-            datas = enc.encode(t, y_r, block, saturated, triggered, modes)
+            datas = enc.encode(t, y_r, src[3:].reshape(-1, n), saturated, triggered, modes)
             datas.append(leader_message(t, y_r, y_r_dot))
-        elif np.isfinite(src[: 3 + (len(block) - 1) * n]).all():  # u_before (the last row) is not written
-            datas = enc.encode(src, saturated, triggered, modes)
         else:
-            names = [MODE_NAMES[m] for m in modes.tolist()]
-            datas = enc.encode_non_finite(t, y_r, y_r_dot, block, saturated.tolist(), triggered.tolist(), names)
+            datas = enc.encode(src, saturated.tolist(), triggered.tolist(), modes.tolist())
+            if datas is None:  # some written number is not finite
+                names = [MODE_NAMES[m] for m in modes.tolist()]
+                block = src[3:].reshape(-1, n)
+                datas = enc.encode_non_finite(t, y_r, y_r_dot, block, saturated.tolist(), triggered.tolist(), names)
         for log, data in zip(self._period_logs, datas):
             log(data, log_time=ns)
-        if triggered.any():
+        if True in triggered.tolist():
             self._events(rec, triggered)
-        self._log_tf(scene.transforms(ns, block[0], y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns)
+        self._log_tf(scene.transforms(ns, src[3 : 3 + n], y_r, rec.geom_xpos, rec.geom_xmat), log_time=ns)
         if self.n_written == 0:
             self._log_scene(scene.scene(ns), log_time=ns)
         self.n_written += 1
