@@ -150,7 +150,7 @@ def test_live_foxglove_websocket_client_receives_the_file_messages(tmp_path: Pat
 def test_live_rerun_grpc_server_receives_the_rrd_content(tmp_path: Path, encoder: str) -> None:
     """An in-process rerun gRPC server (rerun-sdk's serve_grpc) receives the run; what the wheel's
     `rerun --save` client then reads from it equals the run.rrd series. In both encoder modes the
-    gRPC sink lives in a live process of its own (recording.live_rerun), never on the file's stream."""
+    gRPC sink lives in a live process of its own (recording.live.rerun_stream), never on the file's stream."""
     import rerun as rr
 
     port = _free_port()
@@ -247,7 +247,7 @@ def test_live_targets_are_checked_before_anything_is_written(tmp_path: Path) -> 
 
 
 def test_live_rerun_spawn_without_display_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    from etc_mujoco.recording import live as recording_live
+    from etc_mujoco.recording.live import session as recording_live
 
     monkeypatch.setattr(recording_live, "DEFAULT_RERUN_PORT", _free_port())  # nothing listens there
     monkeypatch.delenv("DISPLAY", raising=False)

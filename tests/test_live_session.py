@@ -125,7 +125,7 @@ def test_a_rerun_viewer_that_never_reads_is_dropped_and_the_run_is_whole(tmp_pat
     bounded wait, exit 0, summary ok with every result of the same run without a live target,
     run.mcap byte for byte that run's messages, run.rrd complete; the loop's wall time is that
     run's plus at most two waits (a flush and the close)."""
-    from etc_mujoco.recording.live_rerun import LIVE_WAIT
+    from etc_mujoco.recording.live.rerun_stream import LIVE_WAIT
 
     common = ("--duration", "4", "--realtime", "0")
     ref, _ = _run(*common, "--out", str(tmp_path / "ref"))
@@ -453,7 +453,7 @@ def test_only_local_origins_may_connect_unless_allowed(tmp_path: Path) -> None:
 
 
 def test_origin_rules() -> None:
-    from etc_mujoco.recording.live_gate import origin_allowed
+    from etc_mujoco.recording.live.gate import origin_allowed
 
     assert origin_allowed(None) and origin_allowed("null") and origin_allowed("file://")
     assert origin_allowed("http://127.0.0.1:3000") and origin_allowed("https://[::1]")

@@ -23,7 +23,7 @@ from etc_mujoco import config as C, sim
 from etc_mujoco.errors import ConfigError
 from etc_mujoco.recording import factory as recording
 from etc_mujoco.recording.factory import encoder_mode, make_recorders, read_mcap_recovering
-from etc_mujoco.recording.live import Live
+from etc_mujoco.recording.live.session import Live
 from etc_mujoco.recording.pack import Flattener, Unpackable
 from etc_mujoco.recording.process import ProcessRecorder, RecorderProcessError
 from etc_mujoco.runtime import interrupts

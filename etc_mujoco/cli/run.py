@@ -168,7 +168,7 @@ class _RunDisplay:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from ..recording.factory import check_encoder_live
-    from ..recording.live import open_live, parse_live
+    from ..recording.live.session import open_live, parse_live
 
     cfg = _run_config(args)
     targets = parse_live(args.live, args.live_origin)  # a malformed target: ConfigError before anything happens

@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING
 from ..config import OUTPUTS as OUTPUT_SWITCHES
 from ..errors import ConfigError
 from .base import MCAP_FILE, RRD_FILE, MultiRecorder, Recorder
-from .live import Live
-from .live_rerun import LiveRerun
+from .live.rerun_stream import LiveRerun
+from .live.session import Live
 from .mcap_recorder import McapRecorder, read_mcap_recovering
 from .rerun_recorder import RerunRecorder
 
@@ -87,10 +87,10 @@ assert tuple(OUTPUTS) == OUTPUT_SWITCHES  # tests/test_recording.py::test_every_
 
 
 def live_streams(live: Live | None, live_rerun: bool = True) -> list[Recorder]:
-    """The live streams of ``live`` (:func:`etc_mujoco.recording.live.open_live`): a Foxglove server fed
+    """The live streams of ``live`` (:func:`etc_mujoco.recording.live.session.open_live`): a Foxglove server fed
     by an MCAP recorder without a file (the same messages, on the live context), and (``live_rerun``)
     the rerun viewer's stream, which runs in a process of its own
-    (:class:`~etc_mujoco.recording.live_rerun.LiveRerun`: a stalled viewer is dropped, never waited
+    (:class:`~etc_mujoco.recording.live.rerun_stream.LiveRerun`: a stalled viewer is dropped, never waited
     for), never on the file's recording stream."""
     out: list[Recorder] = []
     if live is not None and live.context is not None:

@@ -26,7 +26,7 @@ number (a diverging run) is **omitted** and named in the message's ``non_finite`
 
 Writing goes through ``foxglove.open_mcap`` on a private :class:`foxglove.Context` (the Rust
 ``mcap`` writer of the ``foxglove-sdk`` package); the same context can feed a live Foxglove
-WebSocket server (:mod:`etc_mujoco.recording.live`), which then sees exactly the file's messages.
+WebSocket server (:mod:`etc_mujoco.recording.live.session`), which then sees exactly the file's messages.
 
 Crash safety: the writer writes every completed chunk (:data:`CHUNK_SIZE`) to the file at once, and
 :meth:`McapRecorder.flush` finishes the chunk in progress, so a process killed with SIGKILL leaves
@@ -70,7 +70,7 @@ from .mcap_schemas import (
 )
 
 if TYPE_CHECKING:
-    from .live_foxglove import Latch
+    from .live.foxglove_server import Latch
 
 __all__ = [
     "CHUNK_SIZE",
@@ -120,7 +120,7 @@ class McapRecorder(RecorderBase):
         chunk_size: uncompressed bytes per chunk (small chunks lose less on a crash).
         context: the :class:`foxglove.Context` to create the channels on (a fresh private one by
             default; a live WebSocket server started on the same context sees every message).
-        latch: the live server's :class:`~etc_mujoco.recording.live_foxglove.Latch` (a recorder
+        latch: the live server's :class:`~etc_mujoco.recording.live.foxglove_server.Latch` (a recorder
             without a file that feeds ``--live foxglove``): every log remembers its message, and
             each period first sends again what late subscribers missed.
     """

@@ -18,7 +18,7 @@ Failure semantics (docs/recordings.md, "The recorder process"):
   the parent never blocks, and then closes the files with the parent's summary, as inline.
 * A child that dies (killed) makes the parent's next send, flush or close raise
   :class:`RecorderProcessError` — never a hang.
-* With a ``timeout`` (the live rerun stream, :mod:`etc_mujoco.recording.live_rerun`) every wait
+* With a ``timeout`` (the live rerun stream, :mod:`etc_mujoco.recording.live.rerun_stream`) every wait
   for the child lasts at most that long, and less once Ctrl-C/SIGTERM was asked for: then
   :class:`RecorderTimeout`; :meth:`ProcessRecorder.abandon` kills a child that is stuck.
 """

@@ -26,7 +26,7 @@ from .trajectory import RunResult
 
 if TYPE_CHECKING:  # the recorders pull in mcap and rerun: imported only where a run writes files
     from ..recording.factory import Recorder
-    from ..recording.live import Live
+    from ..recording.live.session import Live
 
 #: Periods between two checks for a full disk while a run records (one statvfs call each).
 DISK_CHECK_PERIODS = 8
@@ -100,7 +100,7 @@ def run(
     controller), so a bad input leaves nothing behind. The directory then receives
     ``config.toml`` at once, the recordings while running, and ``summary.json`` (atomically) at
     the end — also after a divergence or Ctrl-C, with the status in it. ``live``: the live streams
-    of ``--live`` (:func:`etc_mujoco.recording.live.open_live`), fed by the same recorders.
+    of ``--live`` (:func:`etc_mujoco.recording.live.session.open_live`), fed by the same recorders.
     ``on_start(run_dir, notes)`` is called once the directory exists, before the loop starts, with
     the pre-run check's lines (:func:`~etc_mujoco.sim.build.prepare`). ``realtime`` > 0 paces the
     loop to that many simulated seconds per wall second (:class:`~etc_mujoco.runtime.pacing.Pacer`;

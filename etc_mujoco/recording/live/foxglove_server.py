@@ -1,7 +1,7 @@
 """``--live foxglove``: a session a person can join — the server, the late subscriber, the waits.
 
 * :func:`start_foxglove`: the Foxglove SDK's WebSocket server on a private loopback address, behind
-  the :class:`~etc_mujoco.recording.live_gate.Gate` on the port the user asked for (subprotocol
+  the :class:`~etc_mujoco.recording.live.gate.Gate` on the port the user asked for (subprotocol
   names and Origin/Host checks).
 * :class:`Latch`: the SDK has no latched topics, so a client that subscribes after ``/scene`` (one
   message, at the first period) or between periods would wait for the next message or never get
@@ -25,8 +25,8 @@ from typing import IO, Any, Callable
 
 from foxglove.websocket import ServerListener
 
-from ..runtime.interrupts import deferred_interrupts
-from .live_gate import Gate, internal_host
+from ...runtime.interrupts import deferred_interrupts
+from .gate import Gate, internal_host
 
 #: Longest single wait [s] between two looks at a signal and at new subscriptions.
 SLICE = 0.1

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from typing import IO, Any
 from urllib.parse import urlsplit
 
-from ..errors import ConfigError, EtcError
+from ...errors import ConfigError, EtcError
 
 DEFAULT_RERUN_PORT = 9876  # the rerun viewer's usual gRPC port: a spawned one takes it if it is free
 DEFAULT_FOXGLOVE_PORT = 8765
@@ -120,8 +120,8 @@ class Live:
     rerun_url: str | None = None
     context: Any = None  # foxglove.Context of the live channels (the MCAP file has its own)
     server: Any = None  # foxglove WebSocketServer, behind the gate
-    gate: Any = None  # recording.live_gate.Gate: the port clients connect to
-    latch: Any = None  # recording.live_foxglove.Latch: last messages, sent again on subscribe
+    gate: Any = None  # recording.live.gate.Gate: the port clients connect to
+    latch: Any = None  # recording.live.foxglove_server.Latch: last messages, sent again on subscribe
     foxglove_port: int | None = None
     #: ``--live-wait``: seconds to wait for the first subscriber before the loop (inf: no limit).
     wait: float | None = None
@@ -131,14 +131,14 @@ class Live:
     def before_loop(self, echo: IO[str] | None = None) -> None:
         """``--live-wait``: return when a Foxglove client subscribed (or the wait ended)."""
         if self.latch is not None and self.wait is not None and self.foxglove_port is not None:
-            from .live_foxglove import wait_for_client
+            from .foxglove_server import wait_for_client
 
             wait_for_client(self.latch, self.wait, self.foxglove_port, echo if echo is not None else sys.stderr)
 
     def hold(self, echo: IO[str] | None = None) -> None:
         """``--live-hold``: keep the Foxglove server up after the run, until Ctrl-C."""
         if self.latch is not None and self.foxglove_port is not None:
-            from .live_foxglove import hold
+            from .foxglove_server import hold
 
             hold(self.latch, self.foxglove_port, echo if echo is not None else sys.stderr)
 
@@ -182,7 +182,7 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
         if live.rerun_url is not None:
             print(f"live: rerun stream to {live.rerun_url}", file=echo, flush=True)
         if targets.foxglove is not None:
-            from .live_foxglove import start_foxglove
+            from .foxglove_server import start_foxglove
 
             try:
                 live.context, live.server, live.gate, live.latch = start_foxglove(
@@ -206,9 +206,9 @@ def open_live(targets: LiveTargets, *, echo: IO[str] | None = None) -> Live:
 
 
 def _spawn_rerun(echo: IO[str]) -> str:
-    """Start the wheel's rerun viewer (:func:`~etc_mujoco.recording.live_rerun.spawn_viewer`) and say where."""
-    from ..runtime.environment import has_display
-    from .live_rerun import SpawnError, spawn_viewer
+    """Start the wheel's rerun viewer (:func:`~etc_mujoco.recording.live.rerun_stream.spawn_viewer`) and say where."""
+    from ...runtime.environment import has_display
+    from .rerun_stream import SpawnError, spawn_viewer
 
     if not has_display():
         raise LiveError(

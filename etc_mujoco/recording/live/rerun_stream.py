@@ -23,11 +23,11 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Callable
 
-from ..errors import EtcError
-from ..records import RunMeta, StepRecord
-from .base import MultiRecorder
-from .process import ProcessRecorder
-from .rerun_recorder import RerunRecorder
+from ...errors import EtcError
+from ...records import RunMeta, StepRecord
+from ..base import MultiRecorder
+from ..process import ProcessRecorder
+from ..rerun_recorder import RerunRecorder
 
 #: Seconds the run waits for the live rerun stream at a flush, a full pipe or the close, at most.
 LIVE_WAIT = 5.0
@@ -125,7 +125,7 @@ def spawn_viewer(port: int) -> tuple[int, int]:
         SpawnError: the ``rerun`` executable cannot be started, exits at once (its last line said
             why, e.g. a graphics driver it cannot draw with), or does not listen in time.
     """
-    from .viewer import rerun_command
+    from ..viewer import rerun_command
 
     if not _port_free(port):
         with socket.socket() as s:
